@@ -1,0 +1,1 @@
+"""Experiments: the study pipeline, reports, benchmarks and the ``tasnsc`` command line."""

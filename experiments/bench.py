@@ -1,0 +1,64 @@
+"""Prediction benchmark: latency per walker (single and batched) and training time.
+
+Run: ``tasnsc bench predict``. Data: the synthetic four-corner intersection
+(:mod:`tasnsc.synthetic`), so the numbers need no SUMO run. Medians and p95 are printed.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+
+def _timeit(fn, repeats: int) -> np.ndarray:
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return np.array(out)
+
+
+def bench_predict(n_train: int = 400, n_test: int = 300, train_sizes=(1000,), seed: int = 0,
+                  batch: int = 50) -> dict:
+    from tasnsc import TASNSC, ASNSC, ConstantVelocity, entry_events, sliding_windows
+    from tasnsc.synthetic import make_intersection
+
+    train = make_intersection(90.0, n_train, seed=seed)
+    test = make_intersection(90.0, n_test, seed=seed + 1)
+    events, _ = entry_events(test)
+    windows = sliding_windows(test)
+    results = {}
+    print(f"training set: {n_train} trajectories; test: {len(events)} corner events, {len(windows)} windows")
+    for name, model in (("tasnsc", TASNSC(seed=seed)), ("tasnsc-signal", TASNSC(use_signal=True, seed=seed)),
+                        ("asnsc", ASNSC(seed=seed)), ("cv", ConstantVelocity())):
+        t0 = time.perf_counter()
+        model.fit(train)
+        fit_s = time.perf_counter() - t0
+        corners = {c.id: c for c in test.corners}
+        model.predict(events[0].obs, corners[events[0].corner_id], events[0].signal)  # warm-up
+        single = np.array([_timeit(lambda e=e: model.predict(e.obs, corners[e.corner_id], e.signal), 1)[0]
+                           for e in events])
+        chunks = [windows[i:i + batch] for i in range(0, len(windows) - batch + 1, batch)][:20]
+        batched = np.array([_timeit(lambda c=c: model.predict_batch([s.obs for s in c],
+                                                                   [corners[s.corner_id] for s in c],
+                                                                   [s.signal for s in c]), 1)[0]
+                            for c in chunks])
+        results[name] = {"fit_s": fit_s, "single_median_ms": 1e3 * np.median(single),
+                         "single_p95_ms": 1e3 * np.percentile(single, 95),
+                         f"batch{batch}_median_ms": 1e3 * np.median(batched),
+                         f"batch{batch}_p95_ms": 1e3 * np.percentile(batched, 95)}
+        r = results[name]
+        print(f"{name:14s} fit {fit_s:6.1f} s | single: median {r['single_median_ms']:.2f} ms, "
+              f"p95 {r['single_p95_ms']:.2f} ms | batch of {batch}: median {r[f'batch{batch}_median_ms']:.2f} ms, "
+              f"p95 {r[f'batch{batch}_p95_ms']:.2f} ms", flush=True)
+    for n in train_sizes:
+        big = make_intersection(90.0, n, seed=seed + 2)
+        for name, model in (("tasnsc", TASNSC(seed=seed)), ("asnsc", ASNSC(seed=seed))):
+            t0 = time.perf_counter()
+            model.fit(big)
+            dt = time.perf_counter() - t0
+            results[f"train_{name}_{n}_s"] = dt
+            print(f"training {name} on {n} trajectories: {dt:.1f} s", flush=True)
+    return results

@@ -1,0 +1,182 @@
+"""The ``tasnsc`` command: one entry point with subcommands.
+
+Each subcommand's options are in ``--help`` with their defaults. Bad input ends with a non-zero
+exit and a one-line reason naming the file, field or value.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+MODELS = ("tasnsc", "tasnsc-signal", "asnsc", "cv")
+
+
+def make_model(name: str, seed: int = 0):
+    from tasnsc import ASNSC, TASNSC, ConstantVelocity
+
+    if name == "tasnsc":
+        return TASNSC(seed=seed)
+    if name == "tasnsc-signal":
+        return TASNSC(use_signal=True, seed=seed)
+    if name == "asnsc":
+        return ASNSC(seed=seed)
+    if name == "cv":
+        return ConstantVelocity()
+    raise ValueError(f"--model: unknown model {name!r}; expected one of {', '.join(MODELS)}")
+
+
+def split_scene(scene, which: str, test_frac: float, seed: int):
+    """The ``train``, ``test`` or ``all`` tracks of a scene, with the split's track ids."""
+    from tasnsc import split_tracks
+
+    train, test = split_tracks(scene.tracks["track_id"].unique(), test_frac, seed)
+    if which == "all":
+        return scene, {"train": train, "test": test, "used": "all"}
+    ids = train if which == "train" else test
+    return scene.subset(ids), {"train": train, "test": test, "used": which}
+
+
+def write_json_atomic(path: Path, obj) -> None:
+    import os
+    import tempfile
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    with os.fdopen(fd, "w") as f:
+        json.dump(obj, f, indent=2, default=float)
+    os.replace(tmp, path)
+
+
+def cmd_train(args) -> int:
+    import time
+
+    from tasnsc import load_scene
+
+    model = make_model(args.model, args.seed)
+    scenes = []
+    for d in args.scene:
+        sc, _ = split_scene(load_scene(d), args.split, args.test_frac, args.split_seed)
+        scenes.append(sc)
+    t0 = time.perf_counter()
+    model.fit(scenes)
+    model.save(args.out)
+    extra = ""
+    if hasattr(model, "patterns_"):
+        extra = f", {len(model.atoms_)} atoms, {len(model.patterns_)} motion patterns from {model.n_train_trajectories_} trajectories"
+    print(f"trained {args.model} in {time.perf_counter() - t0:.1f} s{extra} -> {args.out}")
+    return 0
+
+
+def cmd_evaluate(args) -> int:
+    from tasnsc import ProtocolConfig, load_model, load_scene
+    from tasnsc.evaluate import evaluate
+
+    model = load_model(args.model)
+    scene, split = split_scene(load_scene(args.scene), args.split, args.test_frac, args.split_seed)
+    cfg = ProtocolConfig(obs_s=args.obs, fut_s=args.future, zone_m=args.zone, stride_s=args.stride)
+    metrics = evaluate(model, scene, cfg, windows=not args.no_windows, seed=args.split_seed)
+    metrics["model"] = {"file": str(args.model), "class": type(model).__name__, "params": model.get_params()}
+    metrics["scene"] = {"folder": str(args.scene), "name": scene.name}
+    metrics["protocol"] = cfg.to_dict()
+    out = Path(args.out)
+    write_json_atomic(out / "split.json", {"seed": args.split_seed, "test_frac": args.test_frac, **split})
+    write_json_atomic(out / "metrics.json", metrics)
+    print(f"{scene.name}: {metrics['n_samples']} corner events, accuracy {metrics['accuracy']:.1f}%, "
+          f"MHD {metrics['mhd']:.2f} m, ADE/FDE {metrics['ade']:.2f}/{metrics['fde']:.2f} m, "
+          f"median {1000 * metrics['median_predict_s']:.2f} ms/prediction -> {out / 'metrics.json'}")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from experiments.bench import bench_predict
+
+    bench_predict(n_train=args.n_train, n_test=args.n_test, train_sizes=args.train_sizes, seed=args.seed,
+                  batch=args.batch)
+    return 0
+
+
+def cmd_synth(args) -> int:
+    from tasnsc import save_scene
+    from tasnsc.synthetic import make_intersection
+
+    sc = make_intersection(args.angle, args.tracks, seed=args.seed, geometry=args.geometry, cue=args.cue)
+    save_scene(sc, args.out)
+    print(f"wrote synthetic scene {sc.name} ({args.tracks} tracks) -> {args.out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    fmt = argparse.ArgumentDefaultsHelpFormatter
+    p = argparse.ArgumentParser(prog="tasnsc", description=__doc__.splitlines()[0], formatter_class=fmt)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def split_opts(sp, default):
+        sp.add_argument("--split", choices=("train", "test", "all"), default=default,
+                        help="which tracks of each scene to use (seeded split by track)")
+        sp.add_argument("--test-frac", type=float, default=0.15, help="share of tracks in the test split")
+        sp.add_argument("--split-seed", type=int, default=0, help="seed of the track split")
+
+    t = sub.add_parser("train", help="fit a predictor on one or more scene folders", formatter_class=fmt)
+    t.add_argument("--scene", action="append", required=True, metavar="DIR", help="scene folder (repeatable)")
+    t.add_argument("--model", choices=MODELS, default="tasnsc", help="which predictor")
+    t.add_argument("--out", required=True, metavar="FILE", help="model file to write (.npz)")
+    t.add_argument("--seed", type=int, default=0, help="model seed")
+    split_opts(t, "train")
+    t.set_defaults(func=cmd_train)
+
+    e = sub.add_parser("evaluate", help="evaluate a model file on a scene; writes metrics.json",
+                       formatter_class=fmt)
+    e.add_argument("--model", required=True, metavar="FILE", help="model file written by 'tasnsc train'")
+    e.add_argument("--scene", required=True, metavar="DIR", help="scene folder to test on")
+    e.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    e.add_argument("--obs", type=float, default=2.5, help="observed window, s")
+    e.add_argument("--future", type=float, default=5.0, help="predicted horizon, s")
+    e.add_argument("--zone", type=float, default=None, help="corner zone size, m (default: each corner's own)")
+    e.add_argument("--stride", type=float, default=1.0, help="sliding-window stride, s")
+    e.add_argument("--no-windows", action="store_true", help="skip the sliding-window sample set")
+    split_opts(e, "test")
+    e.set_defaults(func=cmd_evaluate)
+
+    b = sub.add_parser("bench", help="benchmarks (medians printed)", formatter_class=fmt)
+    bsub = b.add_subparsers(dest="what", required=True)
+    bp = bsub.add_parser("predict", help="prediction latency (single and batched) and training time",
+                         formatter_class=fmt)
+    bp.add_argument("--n-train", type=int, default=400, help="training trajectories for the latency model")
+    bp.add_argument("--n-test", type=int, default=300, help="test walkers")
+    bp.add_argument("--batch", type=int, default=50, help="walkers per batched call")
+    bp.add_argument("--train-sizes", type=int, nargs="*", default=[1000], help="training-set sizes to time")
+    bp.add_argument("--seed", type=int, default=0)
+    bp.set_defaults(func=cmd_bench)
+
+    s = sub.add_parser("synth", help="write a synthetic test intersection as a scene folder", formatter_class=fmt)
+    s.add_argument("--angle", type=float, default=90.0, help="angle at which the roads cross, deg")
+    s.add_argument("--tracks", type=int, default=300, help="number of walkers")
+    s.add_argument("--geometry", choices=("physical", "curbside"), default="physical",
+                   help="walker geometry (see tasnsc.synthetic)")
+    s.add_argument("--cue", type=float, default=0.8, help="how visible the route choice is before the corner, 0..1")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--out", required=True, metavar="DIR")
+    s.set_defaults(func=cmd_synth)
+
+    return p
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, FileNotFoundError, KeyError, RuntimeError) as e:
+        msg = e.args[0] if isinstance(e, KeyError) and e.args else e
+        print(f"tasnsc {args.command}: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"tasnsc {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

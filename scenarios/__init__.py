@@ -1,0 +1,1 @@
+"""Declarative scenario files (TOML) and their typed, validated spec."""

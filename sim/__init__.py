@@ -1,0 +1,1 @@
+"""SUMO simulation: network building, demand, recording scenes (imports libsumo lazily)."""

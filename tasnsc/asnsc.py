@@ -1,0 +1,226 @@
+"""ASNSC: augmented raster vectors, constrained dictionary learning, segmentation, transitions.
+
+Kernels are plain functions on arrays; the predictors in :mod:`tasnsc.models` wrap them.
+Reconstruction choices (see the project's algorithm notes) are marked [ours].
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import gaussian_filter
+from sklearn.decomposition import sparse_encode
+from sklearn.exceptions import ConvergenceWarning
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A raster of ``nx * ny`` square cells of ``cell`` m with lower-left corner ``(x0, y0)``."""
+
+    x0: float
+    y0: float
+    cell: float
+    nx: int
+    ny: int
+
+    @classmethod
+    def covering(cls, lo, hi, cell: float) -> "Grid":
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        n = np.maximum(np.ceil((hi - lo) / cell).astype(int), 1)
+        return cls(float(lo[0]), float(lo[1]), float(cell), int(n[0]), int(n[1]))
+
+    @property
+    def n_cells(self) -> int:
+        return self.nx * self.ny
+
+    def cell_index(self, q: np.ndarray) -> np.ndarray:
+        """Flat cell index of each point ``(n, 2)``; -1 outside the grid."""
+        ix = np.floor((q[:, 0] - self.x0) / self.cell).astype(int)
+        iy = np.floor((q[:, 1] - self.y0) / self.cell).astype(int)
+        ok = (ix >= 0) & (ix < self.nx) & (iy >= 0) & (iy < self.ny)
+        return np.where(ok, iy * self.nx + ix, -1)
+
+
+def headings(q: np.ndarray, dt: float, min_speed: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+    """Unit headings ``(n, 2)`` by central differences, and a mask of samples faster than ``min_speed``."""
+    v = np.gradient(q, dt, axis=0) if len(q) > 1 else np.zeros_like(q)
+    s = np.linalg.norm(v, axis=1)
+    moving = s > min_speed
+    h = np.zeros_like(v)
+    h[moving] = v[moving] / s[moving, None]
+    return h, moving
+
+
+def raster_vector(q: np.ndarray, grid: Grid, dt: float, *, min_speed: float = 0.2, blur: float = 1.0) -> np.ndarray:
+    """Augmented data vector ``[hx; hy; m]`` (length ``3 * n_cells``), unit norm.
+
+    Per visited cell the mean unit heading (signed) and its magnitude (non-negative) [ours];
+    each channel blurred with a Gaussian of ``blur`` cells so that offset walkers share support.
+    """
+    h, moving = headings(q, dt, min_speed)
+    idx = grid.cell_index(q)
+    ok = moving & (idx >= 0)
+    g = grid.n_cells
+    cnt = np.bincount(idx[ok], minlength=g).astype(float)
+    hx = np.bincount(idx[ok], weights=h[ok, 0], minlength=g)
+    hy = np.bincount(idx[ok], weights=h[ok, 1], minlength=g)
+    seen = cnt > 0
+    hx[seen] /= cnt[seen]
+    hy[seen] /= cnt[seen]
+    m = np.hypot(hx, hy)
+    chans = [hx, hy, m]
+    if blur > 0:
+        chans = [gaussian_filter(c.reshape(grid.ny, grid.nx), blur, mode="constant").ravel() for c in chans]
+    x = np.concatenate(chans)
+    n = np.linalg.norm(x)
+    return x / n if n > 0 else x
+
+
+def project_cone(D: np.ndarray, n_cells: int) -> np.ndarray:
+    """Project each atom (row of ``D``) onto ``{|(dx, dy)| <= dm per cell, |d| <= 1}``."""
+    D = D.copy()
+    dx, dy, dm = D[:, :n_cells], D[:, n_cells:2 * n_cells], D[:, 2 * n_cells:]
+    r = np.hypot(dx, dy)
+    inside = r <= dm
+    dead = r <= -dm
+    a = np.where(inside, dm, np.where(dead, 0.0, 0.5 * (r + dm)))
+    scale = np.where(inside, 1.0, np.where(dead, 0.0, a / np.maximum(r, 1e-300)))
+    D[:, :n_cells] = dx * scale
+    D[:, n_cells:2 * n_cells] = dy * scale
+    D[:, 2 * n_cells:] = a
+    norms = np.linalg.norm(D, axis=1)
+    big = norms > 1.0
+    D[big] /= norms[big, None]
+    return D
+
+
+def encode(X: np.ndarray, D: np.ndarray, lam: float) -> np.ndarray:
+    """Non-negative codes minimising ``0.5 |x - a D|^2 + lam |a|_1`` for each row of X."""
+    with warnings.catch_warnings():  # coordinate descent's duality-gap notes are not actionable here
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        return sparse_encode(X, D, algorithm="lasso_cd", alpha=lam, positive=True, max_iter=2000)
+
+
+@dataclass
+class DictionaryResult:
+    atoms: np.ndarray  # (K, 3G)
+    codes: np.ndarray  # (n, K)
+    objective: list[float]
+    n_iter: int
+
+
+def learn_dictionary(X: np.ndarray, n_atoms: int, lam: float, n_cells: int, *, max_iter: int = 30,
+                     tol: float = 1e-6, min_users: int = 2, seed: int = 0) -> DictionaryResult:
+    """Alternate non-negative lasso codes and block-coordinate atom updates with cone projection.
+
+    Atoms used by fewer than ``min_users`` trajectories are re-seeded from the worst-explained
+    trajectory during the first half of the iterations and dropped at the end.
+    """
+    rng = np.random.default_rng(seed)
+    n = len(X)
+    k = int(min(n_atoms, n))
+    D = project_cone(X[rng.choice(n, size=k, replace=False)], n_cells)
+    objective = []
+    A = encode(X, D, lam)
+    it = 0
+    for it in range(1, max_iter + 1):
+        B = X.T @ A  # (P, K)
+        C = A.T @ A  # (K, K)
+        for j in range(k):
+            if C[j, j] < 1e-12:
+                continue
+            D[j] += (B[:, j] - D.T @ C[:, j]) / C[j, j]
+            D[j] = project_cone(D[j:j + 1], n_cells)[0]
+        A = encode(X, D, lam)
+        users = (A > 1e-8).sum(axis=0)
+        if it <= max_iter // 2:
+            dead = np.flatnonzero(users < min_users)
+            if len(dead):
+                resid = np.linalg.norm(X - A @ D, axis=1)
+                worst = np.argsort(-resid)[:len(dead)]
+                D[dead] = project_cone(X[worst], n_cells)
+                A = encode(X, D, lam)
+        obj = 0.5 * float(np.sum((X - A @ D) ** 2)) + lam * float(A.sum())
+        objective.append(obj)
+        if len(objective) > 1 and abs(objective[-2] - obj) <= tol * max(abs(objective[-2]), 1e-12):
+            break
+    users = (A > 1e-8).sum(axis=0)
+    keep = users >= min(min_users, n)
+    D, A = D[keep], A[:, keep]
+    return DictionaryResult(D, A, objective, it)
+
+
+def _runs(labels: np.ndarray) -> list[list[int]]:
+    """Run-length encoding as [label, start, length] lists."""
+    out = []
+    for i, lab in enumerate(labels):
+        if out and out[-1][0] == lab:
+            out[-1][2] += 1
+        else:
+            out.append([int(lab), i, 1])
+    return out
+
+
+def segment(q: np.ndarray, code: np.ndarray, atoms: np.ndarray, grid: Grid, dt: float, *,
+            min_run: int = 10, min_speed: float = 0.2) -> np.ndarray:
+    """Label each sample with its dominant active atom; runs shorter than ``min_run`` are merged.
+
+    The dominant atom at a sample is the one whose code-weighted heading field at the sample's
+    cell agrees most with the sample's heading. Samples with no agreeing atom (standing still,
+    outside every atom) take the label of the nearest labelled sample.
+    """
+    g = grid.n_cells
+    h, moving = headings(q, dt, min_speed)
+    idx = grid.cell_index(q)
+    active = np.flatnonzero(code > 1e-8)
+    lab = np.full(len(q), -1)
+    if len(active) == 0:
+        return lab
+    ok = moving & (idx >= 0)
+    if ok.any():
+        fx = atoms[active][:, idx[ok]]
+        fy = atoms[active][:, g + idx[ok]]
+        score = code[active, None] * (fx * h[ok, 0] + fy * h[ok, 1])
+        best = np.argmax(score, axis=0)
+        good = score[best, np.arange(score.shape[1])] > 0
+        tmp = np.where(good, active[best], -1)
+        lab[np.flatnonzero(ok)] = tmp
+    known = np.flatnonzero(lab >= 0)
+    if len(known) == 0:
+        lab[:] = active[np.argmax(code[active])]
+        return lab
+    nearest = known[np.clip(np.searchsorted(known, np.arange(len(q))), 0, len(known) - 1)]
+    prev = known[np.clip(np.searchsorted(known, np.arange(len(q))) - 1, 0, len(known) - 1)]
+    pick = np.where(np.abs(prev - np.arange(len(q))) <= np.abs(nearest - np.arange(len(q))), prev, nearest)
+    lab = lab[pick]
+    # merge short runs into the longer neighbour until none is left (mode-filter in effect)
+    runs = _runs(lab)
+    while len(runs) > 1:
+        lengths = [r[2] for r in runs]
+        j = int(np.argmin(lengths))
+        if lengths[j] >= min_run:
+            break
+        left = runs[j - 1] if j > 0 else None
+        right = runs[j + 1] if j + 1 < len(runs) else None
+        tgt = left if right is None or (left is not None and left[2] >= right[2]) else right
+        lab[runs[j][1]:runs[j][1] + runs[j][2]] = tgt[0]
+        runs = _runs(lab)
+    return lab
+
+
+def atom_sequence(labels: np.ndarray) -> list[int]:
+    return [r[0] for r in _runs(labels) if r[0] >= 0]
+
+
+def transition_counts(sequences: list[list[int]], n_atoms: int) -> np.ndarray:
+    """``T[i, j]`` = number of trajectories going from atom i to atom j; a single-atom one counts (k, k)."""
+    T = np.zeros((n_atoms, n_atoms), dtype=int)
+    for seq in sequences:
+        if not seq:
+            continue
+        pairs = {(seq[0], seq[0])} if len(seq) == 1 else set(zip(seq[:-1], seq[1:]))
+        for i, j in pairs:
+            T[i, j] += 1
+    return T

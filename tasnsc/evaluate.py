@@ -1,0 +1,52 @@
+"""Evaluate a fitted predictor on a scene with the shared protocol.
+
+Corner entry events are the headline figures; sliding windows are reported beside them under
+``windows``. Time per prediction is measured by single ``predict`` calls on corner events.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .metrics import aggregate, bootstrap_interval, sample_metrics
+from .models import Predictor
+from .protocol import ProtocolConfig, Sample, entry_events, sliding_windows
+from .scene import Scene
+
+
+def score_samples(model: Predictor, scene: Scene, samples: list[Sample], *, timed: bool = False,
+                  batch: int = 256) -> tuple[list[dict], list[float], list]:
+    """Per-sample metric rows, per-call latencies (s) when ``timed``, and the predictions."""
+    rows, lat, preds = [], [], []
+    for start in range(0, len(samples), 1 if timed else batch):
+        chunk = samples[start:start + (1 if timed else batch)]
+        corners = [scene.corner(s.corner_id) for s in chunk]
+        t0 = time.perf_counter()
+        out = model.predict_batch([s.obs for s in chunk], corners, [s.signal for s in chunk])
+        lat.append(time.perf_counter() - t0)
+        for s, p in zip(chunk, out):
+            rows.append(sample_metrics(p.paths, p.weights, s.future, s.obs[-1]))
+            preds.append(p)
+    return rows, lat, preds
+
+
+def evaluate(model: Predictor, scene: Scene, cfg: ProtocolConfig = ProtocolConfig(), *,
+             windows: bool = True, max_windows: int | None = 2000, seed: int = 0) -> dict:
+    """``metrics.json`` content for ``model`` on ``scene`` (already restricted to its test tracks)."""
+    scene = scene.resampled(getattr(model, "dt", scene.dt))
+    events, skipped = entry_events(scene, cfg)
+    rows, lat, _ = score_samples(model, scene, events, timed=True)
+    out = aggregate(rows, [s.label for s in events])
+    out["accuracy_ci95"] = list(bootstrap_interval([r["accuracy"] for r in rows], seed=seed))
+    out["median_predict_s"] = float(np.median(lat)) if lat else float("nan")
+    out["skipped"] = skipped
+    if windows:
+        win = sliding_windows(scene, cfg)
+        if max_windows is not None and len(win) > max_windows:
+            rng = np.random.default_rng(seed)
+            win = [win[i] for i in sorted(rng.choice(len(win), max_windows, replace=False))]
+        wrows, _, _ = score_samples(model, scene, win)
+        out["windows"] = aggregate(wrows, [s.label for s in win])
+    return out

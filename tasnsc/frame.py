@@ -1,0 +1,130 @@
+"""The curbside coordinate frame of a corner (paper, section III).
+
+A corner is a point ``c`` and unit vectors ``u1``, ``u2`` along the two curbs that meet there.
+Handedness rule: ``u2`` is ``u1`` turned counter-clockwise by ``alpha`` with ``alpha`` in
+(0, pi), so the block (the sidewalk wedge between the curbs) is the quadrant ``x' > 0, y' > 0``
+at every corner, mirrored or not.
+
+The map to curbside coordinates takes contravariant components::
+
+    p - c = x' u1 + y' u2        <=>   p' = M R(-theta1) (p - c),
+    M = [[1, -cot(alpha)], [0, 1 / sin(alpha)]]
+
+It is affine, and rigid at ``alpha = 90 deg``. Velocities map with the linear part only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+#: Curbs meeting at less than this (or more than 180 minus this) are rejected as parallel.
+MIN_CURB_ANGLE_DEG = 10.0
+
+
+def _unit(v, name: str) -> np.ndarray:
+    v = np.asarray(v, dtype=float).reshape(-1)
+    if v.shape != (2,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{name}: expected a finite 2-vector, got {v.tolist()}")
+    n = float(np.hypot(v[0], v[1]))
+    if n < 1e-9:
+        raise ValueError(f"{name}: curb vector has zero length; expected a direction along the curb")
+    return v / n
+
+
+@dataclass(frozen=True)
+class CurbsideFrame:
+    """Affine map between a scene's world frame and one corner's curbside frame.
+
+    Build it with :meth:`from_curbs`. Positions are in m, arrays have shape ``(..., 2)``.
+    """
+
+    point: tuple[float, float]
+    curb1: tuple[float, float]
+    curb2: tuple[float, float]
+
+    @classmethod
+    def from_curbs(cls, point, curb1, curb2, *, name: str = "corner") -> "CurbsideFrame":
+        """Frame at ``point`` with curbs along ``curb1`` and ``curb2`` (any length, any order).
+
+        The two directions are relabelled by the handedness rule (``u2`` counter-clockwise
+        from ``u1``), so swapping the arguments gives the same frame.
+        """
+        c = np.asarray(point, dtype=float).reshape(-1)
+        if c.shape != (2,) or not np.all(np.isfinite(c)):
+            raise ValueError(f"{name}: point: expected finite [x, y], got {np.asarray(point).tolist()}")
+        a = _unit(curb1, f"{name}: curb1")
+        b = _unit(curb2, f"{name}: curb2")
+        cross = a[0] * b[1] - a[1] * b[0]
+        angle = float(np.degrees(np.arccos(np.clip(a @ b, -1.0, 1.0))))
+        if angle < MIN_CURB_ANGLE_DEG or angle > 180.0 - MIN_CURB_ANGLE_DEG:
+            raise ValueError(
+                f"{name}: curbs are parallel or nearly so (angle {angle:.1f} deg); "
+                f"expected {MIN_CURB_ANGLE_DEG:g}..{180 - MIN_CURB_ANGLE_DEG:g} deg"
+            )
+        if cross < 0:
+            a, b = b, a
+        return cls(tuple(map(float, c)), tuple(map(float, a)), tuple(map(float, b)))
+
+    # -- derived quantities ------------------------------------------------------------------
+    @cached_property
+    def alpha(self) -> float:
+        """Angle between the curbs, rad, in (0, pi)."""
+        u1, u2 = np.asarray(self.curb1), np.asarray(self.curb2)
+        return float(np.arctan2(u1[0] * u2[1] - u1[1] * u2[0], u1 @ u2))
+
+    @property
+    def angle_deg(self) -> float:
+        return float(np.degrees(self.alpha))
+
+    @cached_property
+    def basis(self) -> np.ndarray:
+        """``(2, 2)`` matrix with columns ``u1``, ``u2``: world offset = basis @ p'."""
+        return np.column_stack([self.curb1, self.curb2])
+
+    @cached_property
+    def linear(self) -> np.ndarray:
+        """``(2, 2)`` linear part ``M R(-theta1)`` of the map to curbside coordinates."""
+        return np.linalg.inv(self.basis)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """``(3, 3)`` homogeneous affine matrix of the map world -> curbside."""
+        lin = self.linear
+        out = np.eye(3)
+        out[:2, :2] = lin
+        out[:2, 2] = -lin @ np.asarray(self.point)
+        return out
+
+    # -- maps --------------------------------------------------------------------------------
+    def to_curb(self, p) -> np.ndarray:
+        """World positions ``(..., 2)`` -> contravariant curbside coordinates ``(..., 2)``."""
+        p = np.asarray(p, dtype=float)
+        return (p - np.asarray(self.point)) @ self.linear.T
+
+    def to_world(self, q) -> np.ndarray:
+        """Curbside coordinates ``(..., 2)`` -> world positions ``(..., 2)``."""
+        q = np.asarray(q, dtype=float)
+        return q @ self.basis.T + np.asarray(self.point)
+
+    def velocity_to_curb(self, v) -> np.ndarray:
+        """World velocities ``(..., 2)`` (m/s) -> curbside components (linear part only)."""
+        return np.asarray(v, dtype=float) @ self.linear.T
+
+    def velocity_to_world(self, w) -> np.ndarray:
+        return np.asarray(w, dtype=float) @ self.basis.T
+
+    def curb_distances(self, q) -> np.ndarray:
+        """Perpendicular distances (m) to the curb-1 and curb-2 lines, ``(..., 2)``, from curbside coords."""
+        q = np.asarray(q, dtype=float)
+        s = np.sin(self.alpha)
+        return np.stack([np.abs(q[..., 1]) * s, np.abs(q[..., 0]) * s], axis=-1)
+
+    def to_dict(self) -> dict:
+        return {"point": list(self.point), "curb1": list(self.curb1), "curb2": list(self.curb2)}
+
+
+#: The identity frame, used by models that learn in the scene's own frame.
+IDENTITY = CurbsideFrame((0.0, 0.0), (1.0, 0.0), (0.0, 1.0))

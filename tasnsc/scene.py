@@ -1,0 +1,446 @@
+"""Scenes in the common dataset format: one folder per intersection recording.
+
+Folder layout (see ``docs``/README):
+
+- ``tracks.parquet`` or ``tracks.csv``: ``track_id`` (str), ``t`` (s), ``x``, ``y`` (m).
+- ``signals.csv`` (optional): ``t`` (s), ``signal`` (id), ``state`` in ``red|yellow|green``;
+  a state holds until the next row of the same signal. Pedestrian walk = green,
+  flashing don't-walk = yellow, don't-walk = red.
+- ``scene.json``: ``name``, ``source``, ``dt``, ``corners`` and ``crossings``.
+
+Loading validates everything and raises :class:`SceneError` naming the file, the row or field,
+what was expected and what was found.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .frame import CurbsideFrame
+
+SIGNAL_STATES = ("red", "yellow", "green")
+DEFAULT_ZONE_M = 4.0
+
+
+class SceneError(ValueError):
+    """A scene folder or file does not match the common format."""
+
+
+@dataclass(frozen=True)
+class Corner:
+    """A corner: point (m), unit curb directions (handedness rule applied), zone size (m).
+
+    ``crossing1`` is the crosswalk over the road beside curb 1 (it leaves the block towards
+    ``y' < 0``); ``crossing2`` the one beside curb 2 (towards ``x' < 0``). Either may be None.
+    """
+
+    id: str
+    point: tuple[float, float]
+    curb1: tuple[float, float]
+    curb2: tuple[float, float]
+    zone: float = DEFAULT_ZONE_M
+    crossing1: str | None = None
+    crossing2: str | None = None
+
+    @classmethod
+    def from_curbs(cls, id, point, curb1, curb2, **kw) -> "Corner":
+        f = CurbsideFrame.from_curbs(point, curb1, curb2, name=f"corner {id!r}")
+        return cls(str(id), f.point, f.curb1, f.curb2, **kw)
+
+    @cached_property
+    def frame(self) -> CurbsideFrame:
+        return CurbsideFrame.from_curbs(self.point, self.curb1, self.curb2, name=f"corner {self.id!r}")
+
+    def to_dict(self) -> dict:
+        d = {"id": self.id, "point": list(self.point), "curb1": list(self.curb1),
+             "curb2": list(self.curb2), "zone": self.zone}
+        if self.crossing1 is not None:
+            d["crossing1"] = self.crossing1
+        if self.crossing2 is not None:
+            d["crossing2"] = self.crossing2
+        return d
+
+
+@dataclass(frozen=True)
+class Crossing:
+    """A crosswalk: its centreline ``(n, 2)`` in m (or polygon) and the signal that governs it."""
+
+    id: str
+    centreline: tuple[tuple[float, float], ...]
+    signal: str | None = None
+    polygon: tuple[tuple[float, float], ...] | None = None
+
+    def to_dict(self) -> dict:
+        d = {"id": self.id, "centreline": [list(p) for p in self.centreline], "signal": self.signal}
+        if self.polygon is not None:
+            d["polygon"] = [list(p) for p in self.polygon]
+        return d
+
+
+@dataclass(frozen=True)
+class Track:
+    id: str
+    t: np.ndarray  # (n,) s
+    xy: np.ndarray  # (n, 2) m
+
+
+@dataclass
+class Scene:
+    """One intersection recording in memory. ``tracks`` has columns track_id, t, x, y."""
+
+    name: str
+    tracks: pd.DataFrame
+    corners: list[Corner]
+    crossings: list[Crossing] = field(default_factory=list)
+    signals: pd.DataFrame | None = None
+    dt: float = 0.1
+    source: str = "unknown"
+    meta: dict = field(default_factory=dict)
+
+    # -- access ------------------------------------------------------------------------------
+    @cached_property
+    def track_list(self) -> list[Track]:
+        out = []
+        for tid, g in self.tracks.groupby("track_id", sort=False):
+            out.append(Track(str(tid), g["t"].to_numpy(float), g[["x", "y"]].to_numpy(float)))
+        return out
+
+    def corner(self, corner_id: str) -> Corner:
+        for c in self.corners:
+            if c.id == corner_id:
+                return c
+        raise KeyError(f"scene {self.name!r}: no corner {corner_id!r}; corners are {[c.id for c in self.corners]}")
+
+    def crossing(self, crossing_id: str) -> Crossing:
+        for c in self.crossings:
+            if c.id == crossing_id:
+                return c
+        raise KeyError(f"scene {self.name!r}: no crossing {crossing_id!r}")
+
+    @cached_property
+    def _signal_index(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        out = {}
+        if self.signals is None or len(self.signals) == 0:
+            return out
+        for sid, g in self.signals.groupby("signal", sort=False):
+            g = g.sort_values("t", kind="stable")
+            out[str(sid)] = (g["t"].to_numpy(float), g["state"].to_numpy(object))
+        return out
+
+    def signal_states(self, signal: str, t) -> np.ndarray:
+        """States of ``signal`` at times ``t`` (s), as an object array; None before the first row."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if signal not in self._signal_index:
+            return np.full(t.shape, None, dtype=object)
+        ts, states = self._signal_index[signal]
+        i = np.searchsorted(ts, t, side="right") - 1
+        out = np.where(i >= 0, states[np.clip(i, 0, None)], None)
+        return out.astype(object)
+
+    def signal_state(self, signal: str, t: float) -> str | None:
+        return self.signal_states(signal, [t])[0]
+
+    def walk_signal(self, corner: Corner, t) -> np.ndarray:
+        """``(n, 2)`` walk indicators (1 green, 0.5 yellow, 0 red or unknown) of the corner's two crossings."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        out = np.zeros((len(t), 2))
+        for k, cid in enumerate((corner.crossing1, corner.crossing2)):
+            if cid is None:
+                continue
+            sig = self.crossing(cid).signal
+            if sig is None:
+                continue
+            st = self.signal_states(sig, t)
+            out[:, k] = np.where(st == "green", 1.0, np.where(st == "yellow", 0.5, 0.0))
+        return out
+
+    # -- transforms --------------------------------------------------------------------------
+    def resampled(self, dt: float) -> "Scene":
+        """Tracks linearly interpolated onto a fixed step ``dt`` (s), grid at multiples of dt."""
+        if not dt > 0:
+            raise ValueError(f"dt: expected > 0 s, got {dt}")
+        parts = []
+        for tr in self.track_list:
+            t0 = np.ceil(tr.t[0] / dt - 1e-9) * dt
+            grid = np.round(np.arange(t0, tr.t[-1] + 1e-9, dt), 9)
+            if len(grid) < 2:
+                continue
+            parts.append(pd.DataFrame({
+                "track_id": tr.id, "t": grid,
+                "x": np.interp(grid, tr.t, tr.xy[:, 0]), "y": np.interp(grid, tr.t, tr.xy[:, 1]),
+            }))
+        tracks = pd.concat(parts, ignore_index=True) if parts else self.tracks.iloc[:0][["track_id", "t", "x", "y"]]
+        return Scene(self.name, tracks, self.corners, self.crossings, self.signals, dt, self.source, dict(self.meta))
+
+    def subset(self, track_ids) -> "Scene":
+        keep = set(map(str, track_ids))
+        tracks = self.tracks[self.tracks["track_id"].isin(keep)].reset_index(drop=True)
+        return Scene(self.name, tracks, self.corners, self.crossings, self.signals, self.dt, self.source, dict(self.meta))
+
+    def to_json_dict(self) -> dict:
+        d = dict(self.meta)
+        d.update({"name": self.name, "source": self.source, "dt": self.dt,
+                  "corners": [c.to_dict() for c in self.corners],
+                  "crossings": [c.to_dict() for c in self.crossings]})
+        return d
+
+
+# ---------------------------------------------------------------------------------------------
+# loading and validation
+
+
+def _read_table(path: Path) -> pd.DataFrame:
+    try:
+        if path.suffix == ".parquet":
+            return pd.read_parquet(path)
+        return pd.read_csv(path)
+    except Exception as e:  # pragma: no cover - pandas' own message is kept
+        raise SceneError(f"{path}: cannot read table: {e}") from e
+
+
+def validate_tracks(df: pd.DataFrame, where: str) -> pd.DataFrame:
+    """Check and normalise a tracks table; ``where`` names it in errors. Returns a clean copy."""
+    for col in ("track_id", "t", "x", "y"):
+        if col not in df.columns:
+            raise SceneError(f"{where}: missing column {col!r}; expected columns track_id, t, x, y "
+                             f"(found {list(df.columns)})")
+    out = pd.DataFrame({"track_id": df["track_id"].astype(str)})
+    for col in ("t", "x", "y"):
+        vals = pd.to_numeric(df[col], errors="coerce").to_numpy(float)
+        bad = ~np.isfinite(vals)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise SceneError(f"{where}: row {i}: field {col!r} is {df[col].iloc[i]!r}; expected a finite number")
+        out[col] = vals
+    for opt in ("vx", "vy"):
+        if opt in df.columns:
+            out[opt] = pd.to_numeric(df[opt], errors="coerce").to_numpy(float)
+    # rows of one track must be contiguous and strictly increasing in time
+    tid = out["track_id"].to_numpy()
+    t = out["t"].to_numpy()
+    same = tid[1:] == tid[:-1]
+    nonincr = same & (np.diff(t) <= 0)
+    if nonincr.any():
+        i = int(np.flatnonzero(nonincr)[0]) + 1
+        raise SceneError(f"{where}: row {i}: time {t[i]} s of track {tid[i]!r} does not increase "
+                         f"(previous {t[i - 1]} s); expected rows sorted by track, then strictly increasing t")
+    starts = np.flatnonzero(np.r_[True, ~same])
+    seen = tid[starts]
+    if len(set(seen)) != len(seen):
+        dup = pd.Series(seen).value_counts().index[0]
+        raise SceneError(f"{where}: track {dup!r} appears in more than one block of rows; "
+                         f"expected rows sorted by track, then time")
+    counts = np.diff(np.r_[starts, len(tid)])
+    if (counts < 2).any():
+        k = int(np.flatnonzero(counts < 2)[0])
+        raise SceneError(f"{where}: track {seen[k]!r} has {counts[k]} sample; expected at least 2")
+    return out
+
+
+def validate_signals(df: pd.DataFrame, where: str, known: set[str] | None = None) -> pd.DataFrame:
+    for col in ("t", "signal", "state"):
+        if col not in df.columns:
+            raise SceneError(f"{where}: missing column {col!r}; expected columns t, signal, state")
+    t = pd.to_numeric(df["t"], errors="coerce").to_numpy(float)
+    if (~np.isfinite(t)).any():
+        i = int(np.flatnonzero(~np.isfinite(t))[0])
+        raise SceneError(f"{where}: row {i}: field 't' is {df['t'].iloc[i]!r}; expected a finite number")
+    state = df["state"].astype(str).str.strip().str.lower()
+    bad = ~state.isin(SIGNAL_STATES)
+    if bad.any():
+        i = int(np.flatnonzero(bad.to_numpy())[0])
+        raise SceneError(f"{where}: row {i}: unknown signal state {df['state'].iloc[i]!r}; "
+                         f"expected one of {', '.join(SIGNAL_STATES)}")
+    sig = df["signal"].astype(str)
+    if known is not None:
+        unk = ~sig.isin(known)
+        if unk.any():
+            i = int(np.flatnonzero(unk.to_numpy())[0])
+            raise SceneError(f"{where}: row {i}: signal {sig.iloc[i]!r} governs no crossing in scene.json; "
+                             f"expected one of {sorted(known)}")
+    return pd.DataFrame({"t": t, "signal": sig.to_numpy(), "state": state.to_numpy()})
+
+
+def _vec(d: dict, key: str, where: str):
+    if key not in d:
+        raise SceneError(f"{where}: missing field {key!r}")
+    v = d[key]
+    if not (isinstance(v, (list, tuple)) and len(v) == 2):
+        raise SceneError(f"{where}: field {key!r} is {v!r}; expected [x, y]")
+    try:
+        return [float(v[0]), float(v[1])]
+    except (TypeError, ValueError):
+        raise SceneError(f"{where}: field {key!r} is {v!r}; expected two numbers") from None
+
+
+def parse_corners(items, where: str) -> list[Corner]:
+    if not isinstance(items, list) or not items:
+        raise SceneError(f"{where}: field 'corners' must be a non-empty list")
+    out = []
+    for k, c in enumerate(items):
+        w = f"{where}: corners[{k}]"
+        if not isinstance(c, dict) or "id" not in c:
+            raise SceneError(f"{w}: expected an object with id, point, curb1, curb2")
+        w = f"{where}: corner {c['id']!r}"
+        try:
+            corner = Corner.from_curbs(
+                str(c["id"]), _vec(c, "point", w), _vec(c, "curb1", w), _vec(c, "curb2", w),
+                zone=float(c.get("zone", DEFAULT_ZONE_M)),
+                crossing1=c.get("crossing1"), crossing2=c.get("crossing2"))
+        except SceneError:
+            raise
+        except ValueError as e:
+            raise SceneError(f"{where}: {e}") from None
+        if not corner.zone > 0:
+            raise SceneError(f"{w}: field 'zone' is {corner.zone}; expected > 0 m")
+        out.append(corner)
+    ids = [c.id for c in out]
+    if len(set(ids)) != len(ids):
+        raise SceneError(f"{where}: corner ids are not unique: {ids}")
+    return out
+
+
+def parse_crossings(items, where: str) -> list[Crossing]:
+    out = []
+    for k, c in enumerate(items or []):
+        w = f"{where}: crossings[{k}]"
+        if not isinstance(c, dict) or "id" not in c:
+            raise SceneError(f"{w}: expected an object with id, centreline or polygon, signal")
+        line = c.get("centreline")
+        poly = c.get("polygon")
+        if line is None and poly is None:
+            raise SceneError(f"{w}: expected field 'centreline' or 'polygon'")
+        pts = np.asarray(line if line is not None else poly, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2 or not np.isfinite(pts).all():
+            raise SceneError(f"{w}: expected a list of at least 2 finite [x, y] points")
+        if line is None:  # centreline of a polygon: its two longest-apart midpoints, roughly
+            line = _polygon_centreline(pts)
+        out.append(Crossing(str(c["id"]), tuple(map(tuple, np.asarray(line, float).tolist())),
+                            None if c.get("signal") is None else str(c["signal"]),
+                            None if poly is None else tuple(map(tuple, np.asarray(poly, float).tolist()))))
+    return out
+
+
+def _polygon_centreline(pts: np.ndarray) -> np.ndarray:
+    c = pts.mean(axis=0)
+    u, s, vt = np.linalg.svd(pts - c)
+    d = vt[0]
+    proj = (pts - c) @ d
+    return np.array([c + proj.min() * d, c + proj.max() * d])
+
+
+def assign_crossings(corners: list[Corner], crossings: list[Crossing], max_dist: float = 15.0) -> list[Corner]:
+    """Fill in each corner's ``crossing1`` / ``crossing2`` from the crossings' geometry.
+
+    A crossing belongs to a corner when one end of its centreline lies in or near the block
+    (``x', y' > -1``) within ``max_dist`` m; it is ``crossing1`` when it runs mostly along y'
+    (over the road beside curb 1), ``crossing2`` when mostly along x'.
+    """
+    out = []
+    for c in corners:
+        if c.crossing1 is not None and c.crossing2 is not None:
+            out.append(c)
+            continue
+        best = {1: (np.inf, None), 2: (np.inf, None)}
+        for x in crossings:
+            q = c.frame.to_curb(np.asarray(x.centreline))
+            ends = q[[0, -1]]
+            d = np.hypot(*(np.asarray(x.centreline)[[0, -1]] - np.asarray(c.point)).T)
+            e = int(np.argmin(d))
+            if d[e] > max_dist or ends[e].min() < -1.5:
+                continue
+            delta = np.abs(ends[1] - ends[0])
+            which = 1 if delta[1] > delta[0] else 2
+            if d[e] < best[which][0]:
+                best[which] = (d[e], x.id)
+        out.append(Corner(c.id, c.point, c.curb1, c.curb2, c.zone,
+                          c.crossing1 or best[1][1], c.crossing2 or best[2][1]))
+    return out
+
+
+def load_scene(folder) -> Scene:
+    """Load and validate a scene folder (``tracks.parquet|csv``, ``signals.csv``, ``scene.json``)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise SceneError(f"{folder}: not a scene folder (expected a directory with scene.json and tracks)")
+    meta_path = folder / "scene.json"
+    if not meta_path.exists():
+        raise SceneError(f"{meta_path}: missing; expected scene.json with name, dt, corners")
+    try:
+        meta = json.loads(meta_path.read_text())
+    except json.JSONDecodeError as e:
+        raise SceneError(f"{meta_path}: invalid JSON: {e}") from None
+    if not isinstance(meta, dict):
+        raise SceneError(f"{meta_path}: expected a JSON object")
+    corners = parse_corners(meta.get("corners"), str(meta_path))
+    crossings = parse_crossings(meta.get("crossings"), str(meta_path))
+    known_x = {x.id for x in crossings}
+    for c in corners:
+        for k in (c.crossing1, c.crossing2):
+            if k is not None and k not in known_x:
+                raise SceneError(f"{meta_path}: corner {c.id!r} names crossing {k!r}, which is not in 'crossings'")
+    corners = assign_crossings(corners, crossings)
+    try:
+        dt = float(meta.get("dt", 0.1))
+    except (TypeError, ValueError):
+        raise SceneError(f"{meta_path}: field 'dt' is {meta.get('dt')!r}; expected a number of seconds") from None
+    if not dt > 0:
+        raise SceneError(f"{meta_path}: field 'dt' is {dt}; expected > 0 s")
+    tpath = folder / "tracks.parquet"
+    if not tpath.exists():
+        tpath = folder / "tracks.csv"
+    if not tpath.exists():
+        raise SceneError(f"{folder}: missing tracks.parquet or tracks.csv")
+    tracks = validate_tracks(_read_table(tpath), str(tpath))
+    signals = None
+    spath = folder / "signals.csv"
+    if spath.exists():
+        known = {x.signal for x in crossings if x.signal is not None} or None
+        signals = validate_signals(_read_table(spath), str(spath), known)
+    rest = {k: v for k, v in meta.items() if k not in ("name", "source", "dt", "corners", "crossings")}
+    return Scene(str(meta.get("name", folder.name)), tracks, corners, crossings, signals, dt,
+                 str(meta.get("source", "unknown")), rest)
+
+
+def save_scene(scene: Scene, folder, *, fmt: str = "parquet") -> Path:
+    """Write ``scene`` to ``folder`` atomically: a temporary sibling folder, then a rename."""
+    if fmt not in ("parquet", "csv"):
+        raise ValueError(f"fmt: expected 'parquet' or 'csv', got {fmt!r}")
+    folder = Path(folder)
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    try:
+        cols = [c for c in ("track_id", "t", "x", "y", "vx", "vy") if c in scene.tracks.columns]
+        tracks = scene.tracks[cols]
+        if fmt == "parquet":
+            tracks.to_parquet(tmp / "tracks.parquet", index=False)
+        else:
+            tracks.to_csv(tmp / "tracks.csv", index=False)
+        if scene.signals is not None:
+            scene.signals[["t", "signal", "state"]].to_csv(tmp / "signals.csv", index=False)
+        (tmp / "scene.json").write_text(json.dumps(scene.to_json_dict(), indent=2))
+        atomic_replace_dir(tmp, folder)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return folder
+
+
+def atomic_replace_dir(tmp: Path, dest: Path) -> None:
+    """Move the finished folder ``tmp`` to ``dest``, replacing an old one without a half-state."""
+    if dest.exists():
+        old = dest.with_name(f".{dest.name}.old-{os.getpid()}")
+        os.replace(dest, old)
+        os.replace(tmp, dest)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(tmp, dest)
