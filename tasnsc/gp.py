@@ -101,16 +101,31 @@ class FlowFieldStack:
     def __len__(self) -> int:
         return len(self.sf2)
 
-    def _sqdist(self, z: np.ndarray, inv_ls: np.ndarray, dims=slice(None)) -> np.ndarray:
-        """Scaled squared distances of ``z`` ``(m, d)`` to every pattern's data: ``(P, m, n)``."""
+    def _scaled(self, key, inv_ls: np.ndarray, dims) -> tuple[np.ndarray, np.ndarray]:
+        """Training inputs scaled by ``inv_ls`` and their squared norms, cached per ``key``."""
+        cache = self.__dict__.setdefault("_cache", {})
+        if key not in cache:
+            Xs = self.X[:, :, dims] * inv_ls[:, None, :]
+            cache[key] = (Xs, (Xs * Xs).sum(-1))
+        return cache[key]
+
+    def _log_kernel(self, z: np.ndarray, inv_ls: np.ndarray, dims=slice(None), key="gp") -> np.ndarray:
+        """``-0.5 * |(z - x) / l|^2`` for points ``z`` ``(m, d)`` against every pattern's data: ``(P, m, n)``.
+
+        Expanded as ``z.x - |z|^2/2 - |x|^2/2`` with one matrix product and in-place updates:
+        this is memory-bound, so fewer passes over the ``(P, m, n)`` block is what counts."""
+        Xs, Xs2 = self._scaled(key, inv_ls, dims)
         Zs = z[None, :, dims] * inv_ls[:, None, :]  # (P, m, d)
-        Xs = self.X[:, :, dims] * inv_ls[:, None, :]  # (P, n, d)
-        sq = (Zs * Zs).sum(-1)[:, :, None] + (Xs * Xs).sum(-1)[:, None, :] - 2.0 * np.matmul(Zs, Xs.transpose(0, 2, 1))
-        return np.maximum(sq, 0.0)
+        e = np.matmul(Zs, Xs.transpose(0, 2, 1))
+        e -= 0.5 * (Zs * Zs).sum(-1)[:, :, None]
+        e -= 0.5 * Xs2[:, None, :]
+        return np.minimum(e, 0.0, out=e)
 
     def kernel_rows(self, z: np.ndarray) -> np.ndarray:
         """Kernel of points ``z`` ``(m, d)`` against every pattern's data: ``(P, m, n)``."""
-        return self.sf2[:, None, None] * np.exp(-0.5 * self._sqdist(z, self.inv_ls))
+        k = np.exp(self._log_kernel(z, self.inv_ls))
+        k *= self.sf2[:, None, None]
+        return k
 
     def loglik(self, z: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Gaussian log-likelihood of velocities ``v`` ``(m, 2)`` at inputs ``z`` ``(m, d)`` per pattern: ``(P, m)``."""
@@ -128,45 +143,144 @@ class FlowFieldStack:
         likelihood alone barely tells apart patterns that share a heading at the observed place.
         """
         inv = np.full((len(self), 2), 1.0 / bandwidth)
-        e = -0.5 * self._sqdist(pos, inv, slice(0, 2))
+        e = self._log_kernel(pos, inv, slice(0, 2), key=("density", bandwidth))
         mx = e.max(axis=2, keepdims=True)
-        lse = np.log(np.exp(e - mx).sum(axis=2)) + mx[..., 0]
+        e -= mx
+        lse = np.log(np.exp(e, out=e).sum(axis=2)) + mx[..., 0]
         return lse - np.log(self.n_points)[:, None] - np.log(2 * np.pi * bandwidth**2)
 
     def gather(self, b: np.ndarray) -> "GatheredFields":
-        return GatheredFields.build(self.X[b], self.alpha[b], self.inv_ls[b], self.sf2[b], self.mu[b])
+        return GatheredFields(self.X[b], self.alpha[b], self.inv_ls[b], self.sf2[b], self.mu[b])
 
 
-@dataclass
 class GatheredFields:
-    """One field per path (``m`` paths), for the integration loop; data pre-scaled by 1 / length."""
+    """One field per path (``m`` paths), for the integration loop; data pre-scaled by 1 / length.
 
-    Xs: np.ndarray  # (m, n, d) scaled inputs
-    Xs2_pos: np.ndarray  # (m, n) squared norm of the scaled position dims
-    Xs2_ctx: np.ndarray  # (m, n) squared norm of the scaled context dims
-    alpha_sf2: np.ndarray  # (m, n, 2)
-    inv_ls: np.ndarray  # (m, d)
-    mu: np.ndarray  # (m, 2)
+    Written with one array per input dimension: for the handful of dimensions here that is
+    several times faster than batched tiny matrix products.
+    """
 
-    @classmethod
-    def build(cls, X, alpha, inv_ls, sf2, mu) -> "GatheredFields":
-        Xs = X * inv_ls[:, None, :]
-        sq = Xs * Xs
-        return cls(Xs, sq[..., :2].sum(-1), sq[..., 2:].sum(-1), alpha * sf2[:, None, None], inv_ls, mu)
+    def __init__(self, X, alpha, inv_ls, sf2, mu):
+        f32 = np.float32  # the mean field does not need double precision; halves memory traffic
+        Xs = (X * inv_ls[:, None, :]).astype(f32)  # (m, n, d)
+        self.cols = [np.ascontiguousarray(Xs[..., j]) for j in range(Xs.shape[2])]
+        self.norm_pos = (Xs[..., :2] ** 2).sum(-1)
+        self.norm_all = (Xs ** 2).sum(-1)
+        self.ax = np.ascontiguousarray(alpha[..., 0] * sf2[:, None], dtype=f32)
+        self.ay = np.ascontiguousarray(alpha[..., 1] * sf2[:, None], dtype=f32)
+        self.inv_ls, self.mu = inv_ls.astype(f32), mu
 
     def mean_and_support(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Mean velocity ``(m, 2)`` at ``z`` ``(m, d)`` and support in [0, 1]: the largest
         kernel value over the position dimensions (1 on a training point, 0 far from all)."""
-        Zs = z * self.inv_ls
-        cross = np.matmul(self.Xs, Zs[:, :, None])[..., 0]  # (m, n)
-        zp = (Zs[:, :2] ** 2).sum(-1)[:, None]
-        sq_pos = np.maximum(zp + self.Xs2_pos - 2.0 * np.matmul(self.Xs[..., :2], Zs[:, :2, None])[..., 0], 0.0)
-        if z.shape[1] > 2:
-            zc = (Zs[:, 2:] ** 2).sum(-1)[:, None]
-            sq = np.maximum(zp + zc + self.Xs2_pos + self.Xs2_ctx - 2.0 * cross, 0.0)
+        Zs = z.astype(np.float32) * self.inv_ls
+        cross_pos = self.cols[0] * Zs[:, 0:1] + self.cols[1] * Zs[:, 1:2]
+        zp = Zs[:, 0:1] ** 2 + Zs[:, 1:2] ** 2
+        sq_pos = zp + self.norm_pos - 2.0 * cross_pos
+        if len(self.cols) > 2:
+            cross = cross_pos
+            for j in range(2, len(self.cols)):
+                cross = cross + self.cols[j] * Zs[:, j:j + 1]
+            sq = (Zs ** 2).sum(-1)[:, None] + self.norm_all - 2.0 * cross
         else:
             sq = sq_pos
-        k = np.exp(-0.5 * sq)
-        mean = np.matmul(k[:, None, :], self.alpha_sf2)[:, 0, :] + self.mu
-        support = np.exp(-0.5 * sq_pos.min(axis=1))
+        k = np.exp(np.minimum(-0.5 * sq, 0.0))
+        mean = np.empty((len(k), 2))
+        mean[:, 0] = np.einsum("mn,mn->m", k, self.ax)
+        mean[:, 1] = np.einsum("mn,mn->m", k, self.ay)
+        mean += self.mu
+        support = np.exp(-0.5 * np.maximum(sq_pos.min(axis=1), 0.0))
         return mean, support
+
+
+class FlowGrid:
+    """Mean flow and support of each pattern tabulated on a regular grid, for fast integration [ours].
+
+    The integrator asks for the GP mean velocity at every step of every path; with the
+    position-only (or constant-context) inputs used by default, bilinear interpolation in a
+    table (spacing a quarter of the shorter length scale, between ``cell`` and ``4 * cell`` m),
+    built once per (pattern, context), replaces the kernel sum
+    over the pattern's training points. Beyond ``margin`` length scales from the data the mean is
+    the pattern's mean velocity and the support is 0, as for the exact GP.
+    """
+
+    def __init__(self, stack: FlowFieldStack, cell: float = 0.25, margin: float = 3.0):
+        self.stack, self.cell, self.margin = stack, cell, margin
+        self._keys: dict[tuple, int] = {}
+        self._tables: list[np.ndarray] = []  # each (ny, nx, 3): vx, vy, support
+        self._meta: list[tuple[float, float, int, int, float]] = []
+        self._flat: np.ndarray | None = None
+        self._offsets = np.zeros(0, int)
+
+    def _build(self, p: int, ctx: tuple) -> np.ndarray:
+        st = self.stack
+        n = int(st.n_points[p])
+        X = st.X[p, :n]
+        ls = 1.0 / st.inv_ls[p]
+        cell = float(np.clip(ls[:2].min() / 4.0, self.cell, 4 * self.cell))  # ~4 cells per length scale
+        pad = self.margin * ls[:2]
+        lo = X[:, :2].min(axis=0) - pad
+        hi = X[:, :2].max(axis=0) + pad
+        nx, ny = (np.ceil((hi - lo) / cell).astype(int) + 1)
+        gx = lo[0] + cell * np.arange(nx)
+        gy = lo[1] + cell * np.arange(ny)
+        P = np.stack(np.meshgrid(gx, gy), axis=-1).reshape(-1, 2)
+        Z = np.concatenate([P, np.broadcast_to(np.asarray(ctx, float), (len(P), len(ctx)))], axis=1) if ctx else P
+        inv = st.inv_ls[p]
+        Xs, Zs = X * inv, Z * inv
+        table = np.empty((len(P), 3))
+        for a in range(0, len(P), 8192):  # chunks keep the (chunk, n) block small
+            z = Zs[a:a + 8192]
+            e = z @ Xs.T - 0.5 * (z * z).sum(1)[:, None] - 0.5 * (Xs * Xs).sum(1)[None, :]
+            table[a:a + 8192, :2] = np.exp(np.minimum(e, 0.0)) @ (st.alpha[p, :n] * st.sf2[p]) + st.mu[p]
+            zp, xp = z[:, :2], Xs[:, :2]
+            e_pos = zp @ xp.T - 0.5 * (zp * zp).sum(1)[:, None] - 0.5 * (xp * xp).sum(1)[None, :]
+            table[a:a + 8192, 2] = np.exp(np.minimum(e_pos.max(axis=1), 0.0))
+        self._meta.append((float(lo[0]), float(lo[1]), int(nx), int(ny), cell))
+        return table.reshape(ny, nx, 3)
+
+    def ids(self, patterns: np.ndarray, ctx: np.ndarray | None) -> np.ndarray:
+        """Table index of each path's (pattern, context), building missing tables."""
+        out = np.empty(len(patterns), int)
+        for i, p in enumerate(patterns):
+            key = (int(p),) + (() if ctx is None else tuple(np.round(ctx[i], 6).tolist()))
+            if key not in self._keys:
+                self._keys[key] = len(self._tables)
+                self._tables.append(self._build(int(p), key[1:]))
+                self._flat = None
+            out[i] = self._keys[key]
+        return out
+
+    def _pack(self):
+        if self._flat is None:
+            sizes = [t.shape[0] * t.shape[1] for t in self._tables]
+            self._offsets = np.r_[0, np.cumsum(sizes)[:-1]].astype(int)
+            self._flat = np.concatenate([t.reshape(-1, 3) for t in self._tables])
+            self._m = np.array(self._meta)
+
+    def lookup(self, ids: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bilinear mean velocity ``(m, 2)`` and support ``(m,)`` at positions ``q`` ``(m, 2)``."""
+        self._pack()
+        meta = self._m[ids]
+        fx = (q[:, 0] - meta[:, 0]) / meta[:, 4]
+        fy = (q[:, 1] - meta[:, 1]) / meta[:, 4]
+        nx, ny = meta[:, 2].astype(int), meta[:, 3].astype(int)
+        inside = (fx >= 0) & (fy >= 0) & (fx < nx - 1) & (fy < ny - 1)
+        ix = np.clip(fx.astype(int), 0, nx - 2)
+        iy = np.clip(fy.astype(int), 0, ny - 2)
+        tx = np.clip(fx - ix, 0.0, 1.0)[:, None]
+        ty = np.clip(fy - iy, 0.0, 1.0)[:, None]
+        base = self._offsets[ids] + iy * nx + ix
+        t = self._flat
+        v = ((1 - ty) * ((1 - tx) * t[base] + tx * t[base + 1])
+             + ty * ((1 - tx) * t[base + nx] + tx * t[base + nx + 1]))
+        mean = np.where(inside[:, None], v[:, :2], self.stack.mu[self._pattern_of(ids)])
+        support = np.where(inside, v[:, 2], 0.0)
+        return mean, support
+
+    def _pattern_of(self, ids: np.ndarray) -> np.ndarray:
+        if not hasattr(self, "_pat") or len(self._pat) != len(self._tables):
+            self._pat = np.empty(len(self._tables), int)
+            for k, i in self._keys.items():
+                self._pat[i] = k[0]
+        return self._pat[ids]

@@ -18,7 +18,7 @@ from sklearn.exceptions import NotFittedError
 
 from . import asnsc
 from .frame import IDENTITY, CurbsideFrame
-from .gp import FlowFieldStack, fit_flow_field
+from .gp import FlowFieldStack, FlowGrid, fit_flow_field
 from .scene import Corner, Scene
 
 MODEL_FORMAT = "tasnsc-model"
@@ -131,6 +131,9 @@ class ConstantVelocity(Predictor):
         self.fitted_ = True
         return self
 
+    def _check_fitted(self):  # nothing to learn: usable without fit
+        pass
+
     def predict_batch(self, obs_list, corners=None, signals=None) -> list[Prediction]:
         self._check_fitted()
         H = int(round(self.horizon_s / self.dt))
@@ -150,20 +153,20 @@ class _PatternPredictor(Predictor):
     frame_mode = "scene"
     _params = ("n_atoms", "lam", "cell", "roi", "blur", "min_support", "min_run_s", "max_points",
                "gp_optimise", "likelihood_weight", "lik_stride_s", "max_paths", "min_weight",
-               "support_threshold", "density_bandwidth", "horizon_s", "dt", "use_signal", "use_curb_distance", "max_iter", "seed")
+               "support_threshold", "density_bandwidth", "flow_grid_cell", "horizon_s", "dt", "use_signal", "use_curb_distance", "max_iter", "seed")
 
     def __init__(self, n_atoms: int = 12, lam: float = 0.05, cell: float = 1.0, roi=(-12.0, 16.0),
                  blur: float = 1.0, min_support: int = 3, min_run_s: float = 1.0, max_points: int = 60,
-                 gp_optimise: bool = True, likelihood_weight: float = 3.0, lik_stride_s: float = 0.5,
+                 gp_optimise: bool = True, likelihood_weight: float = 3.0, lik_stride_s: float = 0.6,
                  max_paths: int = 6, min_weight: float = 0.01, support_threshold: float = 0.1,
-                 density_bandwidth: float = 0.75,
+                 density_bandwidth: float = 0.75, flow_grid_cell: float = 0.25,
                  horizon_s: float = 5.0, dt: float = 0.1, use_signal: bool = False,
                  use_curb_distance: bool = False, max_iter: int = 30, seed: int = 0):
         self.n_atoms, self.lam, self.cell, self.roi, self.blur = n_atoms, lam, cell, roi, blur
         self.min_support, self.min_run_s, self.max_points = min_support, min_run_s, max_points
         self.gp_optimise, self.likelihood_weight, self.lik_stride_s = gp_optimise, likelihood_weight, lik_stride_s
         self.max_paths, self.min_weight, self.support_threshold = max_paths, min_weight, support_threshold
-        self.density_bandwidth = density_bandwidth
+        self.density_bandwidth, self.flow_grid_cell = density_bandwidth, flow_grid_cell
         self.horizon_s, self.dt, self.use_signal = horizon_s, dt, use_signal
         self.use_curb_distance, self.max_iter, self.seed = use_curb_distance, max_iter, seed
 
@@ -175,14 +178,17 @@ class _PatternPredictor(Predictor):
             raise ValueError(f"{type(self).__name__}.predict: a corner is required (curbside frames)")
         return corner.frame
 
-    def _features(self, q: np.ndarray, sin_a: np.ndarray | float, signal: np.ndarray | None) -> np.ndarray:
-        """GP inputs ``(..., d)``: position, then walk signals (2), then curb distances (2)."""
+    def _features(self, q: np.ndarray, sin_a, signal: np.ndarray | None) -> np.ndarray:
+        """GP inputs ``(..., d)``: position, then walk signals (2), then curb distances (2).
+
+        ``sin_a`` (sine of the corner angle) and ``signal`` broadcast against ``q[..., :1]``."""
         parts = [q]
         if self.use_signal:
             s = np.zeros(q.shape[:-1] + (2,)) if signal is None else np.broadcast_to(signal, q.shape[:-1] + (2,))
             parts.append(s)
         if self.use_curb_distance:
-            sa = np.asarray(sin_a)[..., None] if np.ndim(sin_a) else sin_a
+            sa = np.asarray(sin_a, float)
+            sa = sa[..., None] if sa.ndim == q.ndim - 1 else sa
             parts.append(np.abs(q[..., ::-1]) * sa)
         return np.concatenate(parts, axis=-1)
 
@@ -267,6 +273,8 @@ class _PatternPredictor(Predictor):
         self.n_train_trajectories_ = len(trajs)
         self.objective_ = res.objective
         self._build_successors()
+        self._table = None
+        self._flow_table()
         self.fitted_ = True
         return self
 
@@ -287,117 +295,148 @@ class _PatternPredictor(Predictor):
         """Predict for many walkers at once. ``obs_list``: windows ``(n_obs, 2)`` at ``dt``."""
         self._check_fitted()
         S = len(obs_list)
-        if corners is None:
-            corners = [None] * S
-        if signals is None:
-            signals = [None] * S
-        stride = max(1, int(round(self.lik_stride_s / self.dt)))
+        if S == 0:
+            return []
+        corners = [None] * S if corners is None else list(corners)
         frames = [self._frame(c) for c in corners]
         sin_a = np.array([np.sin(f.alpha) for f in frames])
-        qs, zs, vs, m_pts = [], [], [], None
+        sig = None
+        if self.use_signal:
+            sig = np.array([np.zeros(2) if signals is None or signals[s] is None else np.asarray(signals[s], float)
+                            for s in range(S)])
+        lin = np.stack([f.linear for f in frames])  # (S, 2, 2)
+        basis = np.stack([f.basis for f in frames])
+        origin = np.array([f.point for f in frames])
+        stride = max(1, int(round(self.lik_stride_s / self.dt)))
+        zs, vs, counts = [], [], []
         last_q = np.zeros((S, 2))
-        for s, (obs, f) in enumerate(zip(obs_list, frames)):
-            q = f.to_curb(np.asarray(obs, float))
-            last_q[s] = q[-1]
-            idx = np.arange(len(q) - 1, -1, -stride)[::-1]
+        by_len: dict[int, list[int]] = {}
+        for s, obs in enumerate(obs_list):
+            by_len.setdefault(len(obs), []).append(s)
+        for n, members in by_len.items():  # walkers with equal windows are handled together
+            mem = np.array(members)
+            obs = np.stack([np.asarray(obs_list[s], float) for s in members])  # (s, n, 2)
+            q = np.einsum("sij,snj->sni", lin[mem], obs - origin[mem][:, None, :])
+            last_q[mem] = q[:, -1]
+            idx = np.arange(n - 1, -1, -stride)[::-1]
             if len(idx) < 2:
-                idx = np.array([0, len(q) - 1])
-            pts = 0.5 * (q[idx[1:]] + q[idx[:-1]])
-            vel = (q[idx[1:]] - q[idx[:-1]]) / (np.diff(idx)[:, None] * self.dt)
-            sig = None if signals[s] is None else np.asarray(signals[s], float)
-            zs.append(self._features(pts, sin_a[s], sig))
-            vs.append(vel)
-        counts = np.array([len(z) for z in zs])
+                idx = np.array([0, n - 1])
+            pts = 0.5 * (q[:, idx[1:]] + q[:, idx[:-1]])
+            vel = (q[:, idx[1:]] - q[:, idx[:-1]]) / (np.diff(idx)[None, :, None] * self.dt)
+            z = self._features(pts, sin_a[mem][:, None], None if sig is None else sig[mem][:, None, :])
+            zs.append(z.reshape(-1, z.shape[-1]))
+            vs.append(vel.reshape(-1, 2))
+            counts.append(np.full(len(mem), len(idx) - 1))
+        order_s = np.concatenate([np.array(m) for m in by_len.values()])
+        counts = np.concatenate(counts)
         zall = np.concatenate(zs)
         ll = self.fields_.loglik(zall, np.concatenate(vs))  # (P, sum m)
         if self.density_bandwidth > 0:
             ll = ll + self.fields_.log_density(zall[:, :2], self.density_bandwidth)
         starts = np.r_[0, np.cumsum(counts)[:-1]]
-        mean_ll = np.add.reduceat(ll, starts, axis=1) / counts  # (P, S)
+        mean_ll = np.empty((len(self.log_prior_), S))
+        mean_ll[:, order_s] = np.add.reduceat(ll, starts, axis=1) / counts
         score = self.log_prior_[None, :] + self.likelihood_weight * mean_ll.T  # (S, P)
         score -= score.max(axis=1, keepdims=True)
         w = np.exp(score)
         w /= w.sum(axis=1, keepdims=True)
         k = min(self.max_paths, w.shape[1])
-        order = np.argsort(-w, axis=1)[:, :k]  # (S, k)
-        wk = np.take_along_axis(w, order, axis=1)
-        keep = (wk >= self.min_weight)
+        top = np.argsort(-w, axis=1)[:, :k]  # (S, k)
+        wk = np.take_along_axis(w, top, axis=1)
+        keep = wk >= self.min_weight
         keep[:, 0] = True
-        owner_grid = np.broadcast_to(np.arange(S)[:, None], order.shape)
         wk = np.where(keep, wk, 0.0)
         wk /= wk.sum(axis=1, keepdims=True)
-        path_pat, path_w, path_owner = order[keep], wk[keep], owner_grid[keep]
-        paths, weights, owner = self._integrate(path_pat, path_w, path_owner, last_q, sin_a, signals)
+        owner_grid = np.broadcast_to(np.arange(S)[:, None], top.shape)
+        paths, weights, owner = self._integrate(top[keep], wk[keep], owner_grid[keep], last_q, sin_a, sig)
+        # back to the world frame, then per walker: the max_paths heaviest paths, renormalised
+        world = np.einsum("pij,phj->phi", basis[owner], paths) + origin[owner][:, None, :]
+        srt = np.lexsort((-weights, owner))
+        world, weights, owner = world[srt], weights[srt], owner[srt]
+        bounds = np.searchsorted(owner, np.arange(S + 1))
         out = []
-        for s, f in enumerate(frames):
-            sel = owner == s
-            w = weights[sel]
-            order = np.argsort(-w)[:self.max_paths]
-            w = w[order] / w[order].sum()
-            out.append(Prediction(f.to_world(paths[sel][order]), w))
+        for s in range(S):
+            lo, hi = bounds[s], min(bounds[s + 1], bounds[s] + self.max_paths)
+            w_s = weights[lo:hi]
+            out.append(Prediction(world[lo:hi], w_s / w_s.sum()))
         return out
 
-    def _integrate(self, pat, w, owner, last_q, sin_a, signals):
+    def _integrate(self, pat, w, owner, last_q, sin_a, sig):
         """Euler-integrate the GP mean flow of each path's pattern, switching to successor patterns
         when a path leaves its pattern's support."""
         H = int(round(self.horizon_s / self.dt))
         m = len(pat)
         q = last_q[owner].copy()
         hist = np.zeros((m, H, 2))
-        sig = None
-        if self.use_signal:
-            sig = np.array([np.zeros(2) if signals[o] is None else np.asarray(signals[o], float) for o in owner])
+        sig = None if sig is None else sig[owner]
         sa = sin_a[owner]
-        g = self.fields_.gather(pat)
+        table = self._flow_table()
+        exact = table is None
+        g = self.fields_.gather(pat) if exact else None
+        ids = None if exact else table.ids(pat, sig)
         entered = np.zeros(m, bool)
         switched = np.zeros(m, bool)
+        contextual = self.use_signal or self.use_curb_distance
         for h in range(H):
-            z = self._features(q, sa, sig) if (self.use_signal or self.use_curb_distance) else q
-            v, support = g.mean_and_support(z)
+            if exact:
+                v, support = g.mean_and_support(self._features(q, sa, sig) if contextual else q)
+            else:
+                v, support = table.lookup(ids, q)
             inside = support >= self.support_threshold
             leaving = entered & ~inside & ~switched
             entered |= inside
             if leaving.any():
-                new = self._branch(np.flatnonzero(leaving), pat, w, owner)
+                new = self._branch(leaving, pat, w, owner)
+                switched |= leaving
                 if new is not None:
-                    pat, w, owner, keep_rows, switched = new[0], new[1], new[2], new[3], new[4]
-                    q, hist, sa, entered = q[keep_rows], hist[keep_rows], sa[keep_rows], entered[keep_rows]
-                    sig = None if sig is None else sig[keep_rows]
-                    g = self.fields_.gather(pat)
-                    z = self._features(q, sa, sig) if (self.use_signal or self.use_curb_distance) else q
-                    v, _ = g.mean_and_support(z)
-                else:
-                    switched |= leaving
+                    pat, w, owner, rows = new  # one switch per path: successors do not branch again
+                    q, hist, sa, entered, switched = q[rows], hist[rows], sa[rows], entered[rows], switched[rows]
+                    sig = None if sig is None else sig[rows]
+                    if exact:
+                        g = self.fields_.gather(pat)
+                        v, _ = g.mean_and_support(self._features(q, sa, sig) if contextual else q)
+                    else:
+                        ids = table.ids(pat, sig)
+                        v, _ = table.lookup(ids, q)
             q = q + v * self.dt
             hist[:, h] = q
         return hist, w, owner
 
-    def _branch(self, rows, pat, w, owner):
-        """Replace each leaving path by its successors (weights split by the transition counts)."""
-        rows_set = set(rows.tolist())
-        new_pat, new_w, new_owner, keep, sw = [], [], [], [], []
-        changed = False
-        for r in range(len(pat)):
-            succ, prob = self.successors_[pat[r]] if r in rows_set else (np.array([], int), None)
-            if r in rows_set and len(succ):
-                changed = True
-                for b, p in zip(succ, prob):
-                    if w[r] * p < 1e-3:
-                        continue
-                    new_pat.append(b)
-                    new_w.append(w[r] * p)
-                    new_owner.append(owner[r])
-                    keep.append(r)
-                    sw.append(True)
-            else:
-                new_pat.append(pat[r])
-                new_w.append(w[r])
-                new_owner.append(owner[r])
-                keep.append(r)
-                sw.append(r in rows_set)
-        if not changed:
+    def _flow_table(self):
+        """The tabulated mean flow (None when disabled or when inputs vary along a path)."""
+        if self.flow_grid_cell <= 0 or self.use_curb_distance:
             return None
-        return np.array(new_pat), np.array(new_w), np.array(new_owner), np.array(keep), np.array(sw)
+        if getattr(self, "_table", None) is None or self._table.stack is not self.fields_:
+            self._table = FlowGrid(self.fields_, self.flow_grid_cell)
+            ctx = None
+            if self.use_signal:  # tabulate the steady signal states up front
+                combos = np.array([[a, b] for a in (0.0, 1.0) for b in (0.0, 1.0)])
+                pats = np.repeat(np.arange(len(self.fields_)), len(combos))
+                ctx = np.tile(combos, (len(self.fields_), 1))
+                self._table.ids(pats, ctx)
+            else:
+                self._table.ids(np.arange(len(self.fields_)), ctx)
+        return self._table
+
+    def _branch(self, leaving, pat, w, owner):
+        """Replace each leaving path that has successor patterns by one path per successor
+        (weights split by the transition counts; branches under 1e-3 are pruned)."""
+        n_succ = np.array([len(self.successors_[p][0]) if l else 0 for p, l in zip(pat, leaving)])
+        if not n_succ.any():
+            return None
+        rows, new_pat, new_w = [], [], []
+        for r in range(len(pat)):
+            if n_succ[r] == 0:
+                rows.append(r), new_pat.append(pat[r]), new_w.append(w[r])
+                continue
+            succ, prob = self.successors_[pat[r]]
+            ok = w[r] * prob >= 1e-3
+            if not ok.any():
+                ok = prob == prob.max()
+            for b, p in zip(succ[ok], prob[ok] / prob[ok].sum()):
+                rows.append(r), new_pat.append(b), new_w.append(w[r] * p)
+        rows = np.array(rows)
+        return np.array(new_pat), np.array(new_w), owner[rows], rows
 
     # -- persistence ---------------------------------------------------------------------------
     def _state(self):
@@ -418,6 +457,8 @@ class _PatternPredictor(Predictor):
         self.fields_ = FlowFieldStack(a["f_X"], a["f_alpha"], a["f_Kinv"], a["f_inv_ls"], a["f_sf2"], a["f_sn2"],
                                       a["f_mu"], a["f_n_points"])
         self._build_successors()
+        self._table = None
+        self._flow_table()
 
     def get_params(self) -> dict:
         p = super().get_params()

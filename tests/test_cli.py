@@ -1,0 +1,37 @@
+import json
+import subprocess
+import sys
+
+from experiments.cli import main
+
+
+def test_synth_train_evaluate(tmp_path, capsys):
+    scene = tmp_path / "scene"
+    assert main(["synth", "--angle", "75", "--tracks", "120", "--out", str(scene)]) == 0
+    for model in ("tasnsc", "cv"):
+        out = tmp_path / f"{model}.npz"
+        assert main(["train", "--scene", str(scene), "--model", model, "--out", str(out)]) == 0
+        res = tmp_path / f"res-{model}"
+        assert main(["evaluate", "--model", str(out), "--scene", str(scene), "--out", str(res)]) == 0
+        m = json.loads((res / "metrics.json").read_text())
+        for key in ("accuracy", "mhd", "ade", "fde", "min_ade", "min_fde", "n_samples", "median_predict_s"):
+            assert key in m and key in m["windows"] or key == "median_predict_s"
+        assert m["n_samples"] > 0 and 0 <= m["accuracy"] <= 100
+        split = json.loads((res / "split.json").read_text())
+        assert split["used"] == "test" and not set(split["train"]) & set(split["test"])
+
+
+def test_bad_input_exits_with_a_reason(tmp_path, capsys):
+    assert main(["train", "--scene", str(tmp_path / "nope"), "--out", str(tmp_path / "m.npz")]) == 2
+    err = capsys.readouterr().err
+    assert "tasnsc train: error:" in err and "nope" in err
+    bad = tmp_path / "m.npz"
+    bad.write_text("x")
+    assert main(["evaluate", "--model", str(bad), "--scene", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
+    assert "not a tasnsc-model file" in capsys.readouterr().err
+
+
+def test_help_shows_defaults():
+    out = subprocess.run([sys.executable, "-m", "experiments.cli", "evaluate", "--help"],
+                         capture_output=True, text=True, check=True).stdout
+    assert "(default: 2.5)" in out
