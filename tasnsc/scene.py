@@ -338,30 +338,29 @@ def _polygon_centreline(pts: np.ndarray) -> np.ndarray:
     return np.array([c + proj.min() * d, c + proj.max() * d])
 
 
-def assign_crossings(corners: list[Corner], crossings: list[Crossing], max_dist: float = 15.0) -> list[Corner]:
+def assign_crossings(corners: list[Corner], crossings: list[Crossing], max_dist: float = 40.0) -> list[Corner]:
     """Fill in each corner's ``crossing1`` / ``crossing2`` from the crossings' geometry.
 
-    A crossing belongs to a corner when one end of its centreline lies in or near the block
-    (``x', y' > -1``) within ``max_dist`` m; it is ``crossing1`` when it runs mostly along y'
-    (over the road beside curb 1), ``crossing2`` when mostly along x'.
+    ``crossing1`` is the crossing with an end on the curb-1 line (within 2.5 m of it, on the
+    block side ``x' > -1``) and the other end across it (``y' < -1``), nearest the corner;
+    ``crossing2`` likewise for curb 2. Ends farther
+    than ``max_dist`` m from the corner point do not count.
     """
     out = []
     for c in corners:
-        if c.crossing1 is not None and c.crossing2 is not None:
-            out.append(c)
-            continue
+        f = c.frame
+        sin_a = np.sin(f.alpha)
         best = {1: (np.inf, None), 2: (np.inf, None)}
         for x in crossings:
-            q = c.frame.to_curb(np.asarray(x.centreline))
-            ends = q[[0, -1]]
-            d = np.hypot(*(np.asarray(x.centreline)[[0, -1]] - np.asarray(c.point)).T)
-            e = int(np.argmin(d))
-            if d[e] > max_dist or ends[e].min() < -1.5:
-                continue
-            delta = np.abs(ends[1] - ends[0])
-            which = 1 if delta[1] > delta[0] else 2
-            if d[e] < best[which][0]:
-                best[which] = (d[e], x.id)
+            ends = np.asarray(x.centreline)[[0, -1]]
+            q = f.to_curb(ends)
+            for qe, pe, qo in zip(q, ends, q[::-1]):  # qo: the crossing's other end
+                if np.linalg.norm(pe - np.asarray(c.point)) > max_dist:
+                    continue
+                if abs(qe[1]) * sin_a < 2.5 and qe[0] > -1 and qo[1] < -1 and qe[0] < best[1][0]:
+                    best[1] = (qe[0], x.id)
+                if abs(qe[0]) * sin_a < 2.5 and qe[1] > -1 and qo[0] < -1 and qe[1] < best[2][0]:
+                    best[2] = (qe[1], x.id)
         out.append(Corner(c.id, c.point, c.curb1, c.curb2, c.zone,
                           c.crossing1 or best[1][1], c.crossing2 or best[2][1]))
     return out

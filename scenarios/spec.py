@@ -1,0 +1,205 @@
+"""Scenario specs: typed, validated descriptions of a signalised four-arm intersection.
+
+A spec is read from TOML (``load_spec``) or named by a built-in preset (``*.toml`` beside this
+module). Every field is checked before SUMO starts; an error names the field, the expected
+range and the value received.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+
+PRESET_DIR = Path(__file__).resolve().parent
+ROUTES = ("continue", "cross_one", "cross_both", "turn_back")
+
+
+class SpecError(ValueError):
+    """A scenario spec field is missing, of the wrong type or out of range."""
+
+
+def _check(cond: bool, name: str, expected: str, value) -> None:
+    if not cond:
+        raise SpecError(f"{name}: expected {expected}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class SignalPlan:
+    """Fixed-time plan, s. Road A's vehicles move first; crossings over road B walk with them."""
+
+    cycle_s: float = 60.0
+    yellow_s: float = 3.0
+    all_red_s: float = 2.0
+    walk_s: float = 14.0  # pedestrian walk (green), from the start of each vehicle green
+    flash_s: float = 8.0  # flashing don't-walk (recorded as yellow), after the walk
+
+    def validate(self, p: str = "signal") -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            _check(isinstance(v, (int, float)) and v >= 0, f"{p}.{f.name}", "a number >= 0 s", v)
+        half = self.cycle_s / 2
+        _check(self.cycle_s >= 20, f"{p}.cycle_s", ">= 20 s", self.cycle_s)
+        _check(self.walk_s >= 1, f"{p}.walk_s", ">= 1 s", self.walk_s)
+        _check(self.walk_s + self.flash_s <= half - self.yellow_s - self.all_red_s + 1e-9,
+               f"{p}.walk_s + {p}.flash_s",
+               f"<= half the cycle minus yellow and all-red ({half - self.yellow_s - self.all_red_s:g} s)",
+               self.walk_s + self.flash_s)
+
+
+@dataclass(frozen=True)
+class Demand:
+    peds_per_hour: float = 1200.0
+    route_mix: dict = field(default_factory=lambda: {"continue": 0.35, "cross_one": 0.45,
+                                                     "cross_both": 0.15, "turn_back": 0.05})
+    speed_mean: float = 1.3  # m/s
+    speed_sd: float = 0.2
+    speed_min: float = 0.7
+    speed_max: float = 2.0
+    violators: float = 0.03  # share of walkers who cross against the signal
+    vehicles_per_hour: float = 600.0
+    intent_cue: float = 0.5  # 0: route cannot be guessed before the corner; 1: strongly visible
+
+    def validate(self, p: str = "demand") -> None:
+        _check(isinstance(self.route_mix, dict), f"{p}.route_mix", f"a table with keys {', '.join(ROUTES)}", self.route_mix)
+        unknown = set(self.route_mix) - set(ROUTES)
+        _check(not unknown, f"{p}.route_mix", f"keys among {', '.join(ROUTES)}", sorted(unknown))
+        for k, v in self.route_mix.items():
+            _check(isinstance(v, (int, float)) and v >= 0, f"{p}.route_mix.{k}", "a share >= 0", v)
+        total = sum(self.route_mix.values())
+        _check(abs(total - 1.0) < 1e-6, f"{p}.route_mix", "shares that sum to 1", round(total, 6))
+        _check(self.peds_per_hour > 0, f"{p}.peds_per_hour", "> 0", self.peds_per_hour)
+        _check(self.vehicles_per_hour >= 0, f"{p}.vehicles_per_hour", ">= 0", self.vehicles_per_hour)
+        _check(0 < self.speed_min <= self.speed_mean <= self.speed_max <= 3.0, f"{p}.speed_mean",
+               "0 < speed_min <= speed_mean <= speed_max <= 3 m/s",
+               (self.speed_min, self.speed_mean, self.speed_max))
+        _check(self.speed_sd >= 0, f"{p}.speed_sd", ">= 0 m/s", self.speed_sd)
+        _check(0 <= self.violators <= 1, f"{p}.violators", "a share in 0..1", self.violators)
+        _check(0 <= self.intent_cue <= 1, f"{p}.intent_cue", "a value in 0..1", self.intent_cue)
+
+
+@dataclass(frozen=True)
+class Noise:
+    """Optional tracking noise added to recorded positions, then a moving-average smoother."""
+
+    position_sd: float = 0.0  # m
+    smooth_s: float = 0.0  # window, s (0: none)
+
+    def validate(self, p: str = "noise") -> None:
+        _check(self.position_sd >= 0, f"{p}.position_sd", ">= 0 m", self.position_sd)
+        _check(self.smooth_s >= 0, f"{p}.smooth_s", ">= 0 s", self.smooth_s)
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """A four-arm signalised intersection. Road A runs along the x axis; road B crosses it at
+    ``angle_deg`` (counter-clockwise from road A's east arm), unless ``arm_headings_deg`` gives
+    the four arm headings explicitly."""
+
+    name: str = "custom"
+    angle_deg: float = 90.0
+    arm_headings_deg: tuple | None = None
+    lanes: int = 2  # vehicle lanes per direction on each arm
+    lane_width: float = 3.2
+    sidewalk_width: float = 3.0
+    curb_radius: float = 4.0
+    crossing_width: float = 4.0
+    arm_length: float = 60.0
+    speed_limit: float = 13.89  # m/s
+    signal: SignalPlan = field(default_factory=SignalPlan)
+    demand: Demand = field(default_factory=Demand)
+    noise: Noise = field(default_factory=Noise)
+    duration_s: float = 900.0
+    seed: int = 0
+
+    def headings(self) -> tuple[float, float, float, float]:
+        """Arm headings, deg, in counter-clockwise order starting with road A's east arm."""
+        if self.arm_headings_deg is not None:
+            return tuple(float(h) for h in self.arm_headings_deg)
+        a = float(self.angle_deg)
+        return (0.0, a, 180.0, 180.0 + a)
+
+    def validate(self) -> "ScenarioSpec":
+        _check(isinstance(self.name, str) and self.name.strip() != "", "name", "a non-empty string", self.name)
+        if self.arm_headings_deg is None:
+            _check(isinstance(self.angle_deg, (int, float)) and 30 <= self.angle_deg <= 150, "angle_deg",
+                   "an angle in 30..150 deg", self.angle_deg)
+        else:
+            h = self.arm_headings_deg
+            _check(len(h) == 4 and all(isinstance(x, (int, float)) for x in h), "arm_headings_deg",
+                   "four headings in deg", h)
+            hs = sorted(float(x) % 360 for x in h)
+            gaps = [(hs[(i + 1) % 4] - hs[i]) % 360 for i in range(4)]
+            _check(min(gaps) >= 30, "arm_headings_deg", "arms at least 30 deg apart", list(h))
+        _check(isinstance(self.lanes, int) and 1 <= self.lanes <= 4, "lanes", "an integer in 1..4", self.lanes)
+        for name, lo, hi in (("lane_width", 2.5, 5.0), ("sidewalk_width", 1.0, 8.0), ("curb_radius", 0.0, 20.0),
+                             ("crossing_width", 1.0, 10.0), ("arm_length", 30.0, 500.0), ("speed_limit", 1.0, 40.0),
+                             ("duration_s", 1.0, 86400.0)):
+            v = getattr(self, name)
+            _check(isinstance(v, (int, float)) and lo <= v <= hi, name, f"a number in {lo:g}..{hi:g}", v)
+        _check(isinstance(self.seed, int) and self.seed >= 0, "seed", "an integer >= 0", self.seed)
+        self.signal.validate()
+        self.demand.validate()
+        self.noise.validate()
+        return self
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        if d["arm_headings_deg"] is not None:
+            d["arm_headings_deg"] = list(d["arm_headings_deg"])
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict, where: str = "spec") -> "ScenarioSpec":
+        d = dict(d)
+        known = {f.name for f in fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise SpecError(f"{where}: unknown field(s) {sorted(unknown)}; expected some of {sorted(known)}")
+        sub = {"signal": SignalPlan, "demand": Demand, "noise": Noise}
+        for key, typ in sub.items():
+            if key in d:
+                v = d[key]
+                if not isinstance(v, dict):
+                    raise SpecError(f"{where}: {key}: expected a table, got {v!r}")
+                names = {f.name for f in fields(typ)}
+                bad = set(v) - names
+                if bad:
+                    raise SpecError(f"{where}: {key}: unknown field(s) {sorted(bad)}; expected some of {sorted(names)}")
+                d[key] = typ(**v)
+        if d.get("arm_headings_deg") is not None:
+            d["arm_headings_deg"] = tuple(d["arm_headings_deg"])
+        try:
+            spec = cls(**d)
+        except TypeError as e:
+            raise SpecError(f"{where}: {e}") from None
+        try:
+            return spec.validate()
+        except SpecError as e:
+            raise SpecError(f"{where}: {e}") from None
+
+    def with_overrides(self, **kw) -> "ScenarioSpec":
+        return replace(self, **{k: v for k, v in kw.items() if v is not None}).validate()
+
+
+def presets() -> dict[str, Path]:
+    return {p.stem: p for p in sorted(PRESET_DIR.glob("*.toml"))}
+
+
+def load_spec(name_or_path) -> ScenarioSpec:
+    """A preset by name (see ``presets()``) or a TOML file path."""
+    p = Path(str(name_or_path))
+    if not p.suffix:
+        known = presets()
+        if str(name_or_path) not in known:
+            raise SpecError(f"unknown scenario preset {str(name_or_path)!r}; presets are {', '.join(known)} "
+                            f"(or give a .toml file)")
+        p = known[str(name_or_path)]
+    if not p.exists():
+        raise SpecError(f"{p}: no such scenario file")
+    try:
+        data = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise SpecError(f"{p}: invalid TOML: {e}") from None
+    data.setdefault("name", p.stem)
+    return ScenarioSpec.from_dict(data, where=str(p))
