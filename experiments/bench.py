@@ -62,3 +62,38 @@ def bench_predict(n_train: int = 400, n_test: int = 300, train_sizes=(1000,), se
             results[f"train_{name}_{n}_s"] = dt
             print(f"training {name} on {n} trajectories: {dt:.1f} s", flush=True)
     return results
+
+
+def bench_simulation(peds_per_hour: float = 6500.0, duration_s: float = 600.0, repeats: int = 3) -> dict:
+    """Recording speed through libsumo at 0.1 s with many walkers present: median of ``repeats`` runs."""
+    import tempfile
+    from pathlib import Path
+
+    import numpy as np
+
+    from scenarios.spec import Demand, load_spec
+    from sim import simulate as simmod
+
+    base = load_spec("orthogonal")
+    spec = base.with_overrides(duration_s=duration_s, sidewalk_width=5.0,
+                               demand=Demand(**{**base.demand.__dict__, "peds_per_hour": peds_per_hour}))
+    walls, loops, present, trajs = [], [], [], []
+    for r in range(repeats):
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            net, tracks, signals, walkers = simmod.run(spec.with_overrides(seed=r), Path(tmp), progress=False)
+            walls.append(time.perf_counter() - t0)
+            loops.append(simmod.run.last_timing["loop_s"])
+        per_t = tracks.groupby("t").size()
+        present.append(float(per_t[per_t.index > duration_s / 2].median()))
+        trajs.append(tracks["track_id"].nunique())
+    wall, loop = float(np.median(walls)), float(np.median(loops))
+    out = {"loop_sim_s_per_wall_s": duration_s / loop, "end_to_end_sim_s_per_wall_s": duration_s / wall,
+           "trajectories_per_wall_s": float(np.median(trajs)) / wall,
+           "pedestrians_present_median": float(np.median(present)), "wall_s_median": wall, "loop_s_median": loop}
+    print(f"{duration_s:g} simulated s at 0.1 s with a median {out['pedestrians_present_median']:.0f} pedestrians present "
+          f"(second half), median of {repeats} runs:\n"
+          f"  step + record loop: {loop:.2f} s -> {out['loop_sim_s_per_wall_s']:.0f}x real time\n"
+          f"  end to end (netconvert, demand, loop, tables): {wall:.2f} s -> "
+          f"{out['end_to_end_sim_s_per_wall_s']:.0f}x real time, {out['trajectories_per_wall_s']:.1f} trajectories per wall s")
+    return out

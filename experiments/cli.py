@@ -108,6 +108,45 @@ def cmd_synth(args) -> int:
     return 0
 
 
+def cmd_scenarios(args) -> int:
+    from scenarios.spec import load_spec, presets
+
+    for name in presets():
+        s = load_spec(name)
+        h = ", ".join(f"{x:g}" for x in s.headings())
+        print(f"{name:12s} arms at {h} deg | {s.lanes} lane(s)/direction, sidewalk {s.sidewalk_width:g} m | "
+              f"{s.demand.peds_per_hour:g} ped/h, {s.demand.vehicles_per_hour:g} veh/h | {s.duration_s:g} s, seed {s.seed}")
+    return 0
+
+
+def cmd_simulate(args) -> int:
+    from scenarios.spec import load_spec
+    from sim.simulate import scene_summary, simulate
+
+    spec = load_spec(args.scenario).with_overrides(seed=args.seed, duration_s=args.duration)
+    out = simulate(spec, Path(args.out), progress=not args.quiet)
+    s = scene_summary(out)
+    print(f"{spec.name}: {s['tracks']} walkers, corner entry events {s['entry_events']} -> {out}")
+    return 0
+
+
+def cmd_plot_scene(args) -> int:
+    from experiments.plots import plot_scene
+    from tasnsc import load_scene
+
+    out = Path(args.out) if args.out else Path(args.scene) / "scene.png"
+    plot_scene(load_scene(args.scene), out, max_tracks=args.max_tracks)
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_bench_sim(args) -> int:
+    from experiments.bench import bench_simulation
+
+    bench_simulation(peds_per_hour=args.peds_per_hour, duration_s=args.duration, repeats=args.repeats)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     fmt = argparse.ArgumentDefaultsHelpFormatter
     p = argparse.ArgumentParser(prog="tasnsc", description=__doc__.splitlines()[0], formatter_class=fmt)
@@ -150,6 +189,32 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--train-sizes", type=int, nargs="*", default=[1000], help="training-set sizes to time")
     bp.add_argument("--seed", type=int, default=0)
     bp.set_defaults(func=cmd_bench)
+
+    bs = bsub.add_parser("sim", help="SUMO recording speed: simulated s per wall s, trajectories per s",
+                         formatter_class=fmt)
+    bs.add_argument("--peds-per-hour", type=float, default=6500.0, help="walker demand (about 200 present at once)")
+    bs.add_argument("--duration", type=float, default=600.0, help="simulated seconds per run")
+    bs.add_argument("--repeats", type=int, default=3, help="runs (the median is printed)")
+    bs.set_defaults(func=cmd_bench_sim)
+
+    sc = sub.add_parser("scenarios", help="list the built-in scenario presets", formatter_class=fmt)
+    sc.set_defaults(func=cmd_scenarios)
+
+    sm = sub.add_parser("simulate", help="simulate a scenario with SUMO and record it as a scene folder",
+                        formatter_class=fmt)
+    sm.add_argument("--scenario", required=True, metavar="NAME|FILE", help="preset name (see 'tasnsc scenarios') or TOML file")
+    sm.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
+    sm.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    sm.add_argument("--duration", type=float, default=None, help="override the simulated duration, s")
+    sm.add_argument("--quiet", action="store_true", help="no progress bar")
+    sm.set_defaults(func=cmd_simulate)
+
+    ps = sub.add_parser("plot-scene", help="draw a scene's tracks over its outline and crosswalks (PNG)",
+                        formatter_class=fmt)
+    ps.add_argument("scene", metavar="DIR", help="scene folder")
+    ps.add_argument("--out", default=None, metavar="PNG", help="output file (default: DIR/scene.png)")
+    ps.add_argument("--max-tracks", type=int, default=400, help="draw at most this many tracks")
+    ps.set_defaults(func=cmd_plot_scene)
 
     s = sub.add_parser("synth", help="write a synthetic test intersection as a scene folder", formatter_class=fmt)
     s.add_argument("--angle", type=float, default=90.0, help="angle at which the roads cross, deg")

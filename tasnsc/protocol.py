@@ -25,7 +25,7 @@ class ProtocolConfig:
     fut_s: float = 5.0
     zone_m: float | None = None  # None: each corner's own zone from scene.json
     stride_s: float = 1.0
-    label_horizon_s: float = 15.0
+    label_horizon_s: float = 60.0
     debounce_s: float = 2.5
 
     def to_dict(self) -> dict:

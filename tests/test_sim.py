@@ -1,0 +1,187 @@
+"""SUMO tests: real netconvert and libsumo from the PyPI wheels, no mocks of SUMO."""
+
+import json
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from scenarios.spec import Demand, ScenarioSpec, SpecError, load_spec, presets
+from sim import network
+from sim.simulate import simulate
+from tasnsc import entry_events, load_scene
+
+pytestmark = pytest.mark.sumo
+
+
+@pytest.mark.parametrize("angle", [45, 60, 75, 90, 105, 120])
+def test_networks_at_many_angles(tmp_path, angle):
+    spec = load_spec("orthogonal").with_overrides(angle_deg=float(angle))
+    net = network.build(spec, tmp_path)
+    root = ET.parse(net.net_file).getroot()
+    funcs = [e.get("function") for e in root.iter("edge")]
+    assert funcs.count("crossing") == 4
+    assert funcs.count("walkingarea") >= 4
+    ped_links = [c for c in root.iter("connection") if c.get("tl") == "C" and c.get("from", "").startswith(":C_w")]
+    assert len(ped_links) == 4  # each crossing is controlled by the traffic light
+    expected = sorted([angle, 180 - angle] * 2)
+    assert sorted(round(c.frame.angle_deg, 1) for c in net.corners) == pytest.approx(expected, abs=0.5)
+    for c in net.corners:
+        assert c.crossing1 is not None and c.crossing2 is not None
+        assert c.zone >= 4.0
+
+
+def test_presets_are_listed_and_valid():
+    names = set(presets())
+    assert {"orthogonal", "skew60", "skew75", "paper_a", "paper_b"} <= names
+    assert load_spec("skew60").angle_deg == 60.0
+
+
+@pytest.mark.parametrize("change,field", [
+    ({"angle_deg": 20.0}, "angle_deg"),
+    ({"sidewalk_width": -1.0}, "sidewalk_width"),
+    ({"demand": {"route_mix": {"continue": 0.5, "cross_one": 0.2}}}, "demand.route_mix"),
+    ({"demand": {"route_mix": {"fly": 1.0}}}, "demand.route_mix"),
+    ({"colour": "red"}, "unknown field"),
+])
+def test_invalid_specs_name_the_field(change, field):
+    d = load_spec("orthogonal").to_dict()
+    for k, v in change.items():
+        d[k] = {**d[k], **v} if isinstance(v, dict) and isinstance(d.get(k), dict) else v
+    if "route_mix" in str(change):
+        d["demand"]["route_mix"] = change["demand"]["route_mix"]
+    with pytest.raises(SpecError, match=field):
+        ScenarioSpec.from_dict(d)
+
+
+def test_unknown_preset_lists_the_presets():
+    with pytest.raises(SpecError, match="unknown scenario preset 'nope'; presets are .*orthogonal"):
+        load_spec("nope")
+
+
+def test_invalid_spec_fails_before_sumo(tmp_path, monkeypatch):
+    import sim.simulate as simmod
+
+    def boom(*a, **k):
+        raise AssertionError("SUMO was started")
+
+    monkeypatch.setattr(simmod, "run", boom)
+    bad = ScenarioSpec(angle_deg=10.0)
+    with pytest.raises(SpecError, match="angle_deg: expected an angle in 30..150 deg, got 10.0"):
+        simulate(bad, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_netconvert_failure_shows_its_stderr(tmp_path, monkeypatch):
+    def broken(spec, folder):
+        (folder / "plain.nod.xml").write_text("<nodes><node id='C' x='zero' y='0'/></nodes>")
+        (folder / "plain.edg.xml").write_text("<edges/>")
+        return folder / "plain.nod.xml", folder / "plain.edg.xml"
+
+    monkeypatch.setattr(network, "write_plain", broken)
+    with pytest.raises(network.NetworkError, match=r"netconvert failed .*\n.*(Error|error)"):
+        network.netconvert(load_spec("orthogonal"), tmp_path)
+
+
+def test_missing_sumo_binary_says_how_to_install(monkeypatch, tmp_path):
+    from sim import sumo as S
+
+    S.binary.cache_clear()
+    monkeypatch.setattr(S, "sumo_home", lambda: str(tmp_path))
+    import sumolib
+
+    monkeypatch.setattr(sumolib, "checkBinary", lambda name: str(tmp_path / "bin" / name))
+    try:
+        with pytest.raises(S.SumoNotFound, match="pip install eclipse-sumo libsumo sumolib"):
+            S.binary("sumo")
+    finally:
+        S.binary.cache_clear()
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    base = load_spec("orthogonal")
+    spec = base.with_overrides(duration_s=420.0, seed=5,
+                               demand=Demand(**{**base.demand.__dict__, "peds_per_hour": 2400.0, "violators": 0.05}))
+    out = simulate(spec, tmp_path_factory.mktemp("sim") / "scene", progress=False)
+    return spec, out
+
+
+def test_short_simulation_records_a_valid_scene(short_run):
+    spec, out = short_run
+    sc = load_scene(out)
+    meta = json.loads((out / "scene.json").read_text())
+    assert meta["source"] == "sumo" and meta["seed"] == 5 and meta["sumo_version"].startswith("SUMO")
+    assert meta["spec"]["angle_deg"] == 90.0
+    ev, _ = entry_events(sc)
+    per_corner = {c.id: sum(e.corner_id == c.id for e in ev) for c in sc.corners}
+    assert all(n > 0 for n in per_corner.values()), per_corner
+    assert {"cross1", "cross2", "none"} <= {e.label for e in ev}
+    states = set(sc.signals["state"])
+    assert {"green", "red"} <= states
+    assert set(sc.signals["signal"]) == {x.signal for x in sc.crossings}
+
+
+def test_nobody_enters_a_crosswalk_on_dont_walk_except_violators(short_run):
+    spec, out = short_run
+    sc = load_scene(out)
+    routes = ET.parse(out / "routes.rou.xml").getroot()
+    violators = {p.get("id") for p in routes.iter("person") if p.get("type") == "ped_violator"}
+    entries, bad = 0, []
+    for x in sc.crossings:
+        a, b = np.asarray(x.centreline)[[0, -1]]
+        length = np.linalg.norm(b - a)
+        u = (b - a) / length
+        half_w = 0.5 * spec.crossing_width
+        for tr in sc.track_list:
+            rel = tr.xy - a
+            s = rel @ u
+            d = np.abs(rel @ np.array([-u[1], u[0]]))
+            on_any = (s > 0.0) & (s < length) & (d < half_w)
+            mid = (s > 1.5) & (s < length - 1.5) & on_any  # well onto the crosswalk
+            for i in np.flatnonzero(mid[1:] & ~mid[:-1]) + 1:
+                j = i
+                while j > 0 and on_any[j - 1]:  # back to where the walker stepped off the kerb
+                    j -= 1
+                entries += 1
+                state = sc.signal_state(x.signal, tr.t[j])
+                if state != "green" and tr.id not in violators:
+                    bad.append((tr.id, x.id, float(tr.t[j]), state))
+    assert entries > 20
+    assert not bad, bad[:5]
+
+
+def test_same_seed_gives_byte_identical_tracks(tmp_path):
+    spec = load_spec("skew60").with_overrides(duration_s=90.0, seed=3)
+    a = simulate(spec, tmp_path / "a", progress=False)
+    b = simulate(spec, tmp_path / "b", progress=False)
+    assert (a / "tracks.parquet").read_bytes() == (b / "tracks.parquet").read_bytes()
+    c = simulate(spec.with_overrides(seed=4), tmp_path / "c", progress=False)
+    assert (a / "tracks.parquet").read_bytes() != (c / "tracks.parquet").read_bytes()
+
+
+def test_interrupted_run_leaves_no_scene_folder(tmp_path, monkeypatch):
+    import sim.simulate as simmod
+
+    calls = {"n": 0}
+    orig = simmod.SignalController.apply
+
+    def interrupt(self, t):
+        calls["n"] += 1
+        if calls["n"] > 50:
+            raise KeyboardInterrupt
+        return orig(self, t)
+
+    monkeypatch.setattr(simmod.SignalController, "apply", interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        simulate(load_spec("orthogonal").with_overrides(duration_s=60.0), tmp_path / "scene", progress=False)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_plot_scene(short_run, tmp_path):
+    from experiments.cli import main
+
+    _, out = short_run
+    png = tmp_path / "s.png"
+    assert main(["plot-scene", str(out), "--out", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
