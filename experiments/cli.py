@@ -147,6 +147,34 @@ def cmd_bench_sim(args) -> int:
     return 0
 
 
+def cmd_reproduce(args) -> int:
+    import time
+
+    from experiments.pipeline import reproduce
+
+    t0 = time.perf_counter()
+    df = reproduce(Path(args.out), quick=args.quick, workers=args.workers, ray_address=args.ray, seed=args.seed,
+                   progress=not args.quiet, scale=args.scale)
+    print((Path(args.out) / "table.md").read_text())
+    print(f"{len(df)} rows -> {Path(args.out) / 'table.csv'} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    import time
+
+    from experiments.pipeline import sweep
+
+    t0 = time.perf_counter()
+    angles = [float(a) for a in args.test_angles.split(",") if a.strip()]
+    df = sweep(Path(args.out), args.train_angle, angles, seeds=args.seeds, quick=args.quick,
+               duration_s=args.duration, workers=args.workers, ray_address=args.ray, progress=not args.quiet)
+    cols = ["model", "test_angle", "accuracy", "accuracy_ci_lo", "accuracy_ci_hi", "mhd", "n_samples"]
+    print(df[cols].to_string(index=False, float_format=lambda v: f"{v:.2f}"))
+    print(f"-> {Path(args.out) / 'sweep.csv'}, {Path(args.out) / 'sweep.png'} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     fmt = argparse.ArgumentDefaultsHelpFormatter
     p = argparse.ArgumentParser(prog="tasnsc", description=__doc__.splitlines()[0], formatter_class=fmt)
@@ -215,6 +243,32 @@ def build_parser() -> argparse.ArgumentParser:
     ps.add_argument("--out", default=None, metavar="PNG", help="output file (default: DIR/scene.png)")
     ps.add_argument("--max-tracks", type=int, default=400, help="draw at most this many tracks")
     ps.set_defaults(func=cmd_plot_scene)
+
+    def exec_opts(sp):
+        sp.add_argument("--workers", type=int, default=None, help="local worker processes (default: 2)")
+        sp.add_argument("--ray", default=None, metavar="ADDRESS",
+                        help="run the tasks on a Ray cluster at ADDRESS ('local' starts one here); needs the ray extra")
+        sp.add_argument("--quiet", action="store_true", help="no progress bars")
+
+    rp = sub.add_parser("reproduce", help="the paper's Table I on the A-like and B-like SUMO scenes, from nothing",
+                        formatter_class=fmt)
+    rp.add_argument("--out", required=True, metavar="DIR", help="study folder (rerun to resume)")
+    rp.add_argument("--quick", action="store_true", help="shorter simulations (about a third of the data)")
+    rp.add_argument("--scale", type=float, default=None, help="scale the simulated durations by this factor")
+    rp.add_argument("--seed", type=int, default=0, help="study seed (scenario and model seeds are offset by it)")
+    exec_opts(rp)
+    rp.set_defaults(func=cmd_reproduce)
+
+    sw = sub.add_parser("sweep", help="curb-angle stress test: train at one angle, test at others",
+                        formatter_class=fmt)
+    sw.add_argument("--train-angle", type=float, default=90.0, help="crossing angle of the training scene, deg")
+    sw.add_argument("--test-angles", default="45,60,75,90,105,120,135", help="comma-separated test angles, deg (30..150)")
+    sw.add_argument("--seeds", type=int, default=3, help="repetitions (scenes and models re-drawn)")
+    sw.add_argument("--quick", action="store_true", help="short simulations (240 s per scene)")
+    sw.add_argument("--duration", type=float, default=None, help="simulated seconds per scene (default 900, quick 240)")
+    sw.add_argument("--out", required=True, metavar="DIR", help="sweep folder (rerun to resume)")
+    exec_opts(sw)
+    sw.set_defaults(func=cmd_sweep)
 
     s = sub.add_parser("synth", help="write a synthetic test intersection as a scene folder", formatter_class=fmt)
     s.add_argument("--angle", type=float, default=90.0, help="angle at which the roads cross, deg")

@@ -152,8 +152,9 @@ def measure(spec: ScenarioSpec, net_file: Path) -> Network:
 
 
 def _with_zone(c: Corner, crossings: list[Crossing], reach: float, width: float) -> Corner:
-    """The corner zone reaches past the near edge of the corner's crosswalks (where the walker
-    must have chosen), at least 4 m; without crosswalks, to the end of the sidewalks."""
+    """The corner zone reaches to the far side of the corner's crosswalks, where a walker on the
+    sidewalk still has to choose (SUMO's walkers start to turn right after), at least 4 m;
+    without crosswalks, to the end of the sidewalks."""
     by_id = {x.id: x for x in crossings}
     near = []
     for k, cid in ((0, c.crossing1), (1, c.crossing2)):
@@ -161,7 +162,7 @@ def _with_zone(c: Corner, crossings: list[Crossing], reach: float, width: float)
             q = c.frame.to_curb(np.asarray(by_id[cid].centreline)[[0, -1]])
             kerb_end = q[int(np.argmax(q[:, 1 - k]))]  # the end on the block's side
             near.append(float(kerb_end[k]))
-    r = (max(near) + 0.5 * width + 1.0) if near else reach
+    r = (max(near) + 0.5 * width) if near else reach
     return replace(c, zone=float(max(4.0, np.ceil(2 * r) / 2)))
 
 

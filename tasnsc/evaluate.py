@@ -33,7 +33,8 @@ def score_samples(model: Predictor, scene: Scene, samples: list[Sample], *, time
 
 
 def evaluate(model: Predictor, scene: Scene, cfg: ProtocolConfig = ProtocolConfig(), *,
-             windows: bool = True, max_windows: int | None = 2000, seed: int = 0) -> dict:
+             windows: bool = True, max_windows: int | None = 2000, seed: int = 0,
+             keep_samples: bool = False) -> dict:
     """``metrics.json`` content for ``model`` on ``scene`` (already restricted to its test tracks)."""
     scene = scene.resampled(getattr(model, "dt", scene.dt))
     events, skipped = entry_events(scene, cfg)
@@ -42,6 +43,10 @@ def evaluate(model: Predictor, scene: Scene, cfg: ProtocolConfig = ProtocolConfi
     out["accuracy_ci95"] = list(bootstrap_interval([r["accuracy"] for r in rows], seed=seed))
     out["median_predict_s"] = float(np.median(lat)) if lat else float("nan")
     out["skipped"] = skipped
+    if keep_samples:  # per-event rows, for pooled intervals across seeds
+        out["samples"] = {"accuracy": [r["accuracy"] for r in rows], "mhd": [r["mhd"] for r in rows],
+                          "ade": [r["ade"] for r in rows], "fde": [r["fde"] for r in rows],
+                          "label": [s.label for s in events], "corner": [s.corner_id for s in events]}
     if windows:
         win = sliding_windows(scene, cfg)
         if max_windows is not None and len(win) > max_windows:

@@ -155,7 +155,7 @@ class _PatternPredictor(Predictor):
                "gp_optimise", "likelihood_weight", "lik_stride_s", "max_paths", "min_weight",
                "support_threshold", "density_bandwidth", "flow_grid_cell", "horizon_s", "dt", "use_signal", "use_curb_distance", "max_iter", "seed")
 
-    def __init__(self, n_atoms: int = 12, lam: float = 0.05, cell: float = 1.0, roi=(-12.0, 16.0),
+    def __init__(self, n_atoms: int = 12, lam: float = 0.05, cell: float = 1.0, roi=(-12.0, 30.0),
                  blur: float = 1.0, min_support: int = 3, min_run_s: float = 1.0, max_points: int = 60,
                  gp_optimise: bool = True, likelihood_weight: float = 3.0, lik_stride_s: float = 0.6,
                  max_paths: int = 6, min_weight: float = 0.01, support_threshold: float = 0.1,

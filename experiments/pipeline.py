@@ -1,0 +1,218 @@
+"""The study pipeline: simulate, train, evaluate same-scene and transfer; tables, sweeps, pictures.
+
+``reproduce`` builds the paper's Table I on the A-like and B-like SUMO scenarios (``paper_a``,
+``paper_b``) with constant-velocity rows beside TASNSC and ASNSC. ``sweep`` is the curb-angle
+stress test. Both are task graphs (:mod:`experiments.tasks`) run by :mod:`experiments.runner`;
+every task writes its own result, so a rerun skips what is finished.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from scenarios.spec import Demand, ScenarioSpec, load_spec
+
+from .runner import run_tasks
+from .tasks import Task, _write_json
+
+MODELS = ("tasnsc", "tasnsc-signal", "asnsc", "cv")
+LABELS = {"tasnsc": ("TASNSC", "N"), "tasnsc-signal": ("TASNSC", "Y"), "asnsc": ("ASNSC", "N"), "cv": ("CV", "N")}
+TABLE_COLUMNS = ["algorithm", "accuracy", "mhd", "time_s", "train", "test", "tr", "ade", "fde", "min_ade",
+                 "min_fde", "n_samples", "accuracy_ci_lo", "accuracy_ci_hi", "win_accuracy", "win_ade",
+                 "win_fde", "win_n"]
+
+
+def versions() -> dict:
+    import importlib.metadata as md
+
+    out = {"python": platform.python_version()}
+    for pkg in ("tasnsc", "numpy", "scipy", "scikit-learn", "pandas", "pyarrow", "eclipse-sumo", "libsumo",
+                "sumolib", "gymnasium", "matplotlib"):
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def quick_spec(spec: ScenarioSpec, factor: float) -> ScenarioSpec:
+    return replace(spec, duration_s=max(120.0, spec.duration_s * factor))
+
+
+def study_tasks(scenes: dict[str, str], out: Path, models=MODELS, seed: int = 0, split_seed: int = 0,
+                pairs=None) -> tuple[list[Task], list[Task], list[dict]]:
+    """Train every model on every scene's train split; evaluate on every scene's test split."""
+    train, evals, rows = [], [], []
+    pairs = pairs or [(a, b) for a in scenes for b in scenes]
+    for m in models:
+        for a in scenes:
+            mfile = str(out / "models" / f"{m}-{a}-s{seed}.npz")
+            if m != "cv":
+                train.append(Task("train", mfile, {"model": m, "scenes": [scenes[a]], "seed": seed,
+                                                   "split_seed": split_seed}, (scenes[a],)))
+        for a, b in pairs:
+            if m == "cv" and a != b:
+                continue  # nothing to transfer
+            mfile = None if m == "cv" else str(out / "models" / f"{m}-{a}-s{seed}.npz")
+            res = str(out / "results" / f"{m}-{a}-to-{b}-s{seed}.json")
+            evals.append(Task("evaluate", res, {"model_file": mfile, "scene": scenes[b], "split": "test",
+                                                "split_seed": split_seed}, (scenes[b],) + ((mfile,) if mfile else ())))
+            rows.append({"model": m, "train": a if m != "cv" else "-", "test": b, "result": res})
+    return train, evals, rows
+
+
+def table_rows(rows: list[dict]) -> pd.DataFrame:
+    out = []
+    for r in rows:
+        m = json.loads(Path(r["result"]).read_text())
+        alg, tr = LABELS[r["model"]]
+        w = m.get("windows", {})
+        out.append({"algorithm": alg, "accuracy": m["accuracy"], "mhd": m["mhd"], "time_s": m["median_predict_s"],
+                    "train": r["train"], "test": r["test"], "tr": tr, "ade": m["ade"], "fde": m["fde"],
+                    "min_ade": m["min_ade"], "min_fde": m["min_fde"], "n_samples": m["n_samples"],
+                    "accuracy_ci_lo": m["accuracy_ci95"][0], "accuracy_ci_hi": m["accuracy_ci95"][1],
+                    "win_accuracy": w.get("accuracy"), "win_ade": w.get("ade"), "win_fde": w.get("fde"),
+                    "win_n": w.get("n_samples")})
+    return pd.DataFrame(out, columns=TABLE_COLUMNS)
+
+
+def to_markdown(df: pd.DataFrame, names: dict[str, str]) -> str:
+    head = ("| algorithm | acc. % [95% CI] | MHD m | time ms | train | test | tr | ADE m | FDE m | "
+            "minADE m | minFDE m | n | windows: acc. % | ADE m | FDE m | n |")
+    lines = [head, "|" + "|".join(["---"] * 16) + "|"]
+    for _, r in df.iterrows():
+        lines.append(
+            f"| {r.algorithm} | {r.accuracy:.1f} [{r.accuracy_ci_lo:.1f}, {r.accuracy_ci_hi:.1f}] | {r.mhd:.3f} | "
+            f"{1000 * r.time_s:.2f} | {names.get(r.train, r.train)} | {names.get(r.test, r.test)} | {r.tr} | "
+            f"{r.ade:.2f} | {r.fde:.2f} | {r.min_ade:.2f} | {r.min_fde:.2f} | {int(r.n_samples)} | "
+            f"{r.win_accuracy:.1f} | {r.win_ade:.2f} | {r.win_fde:.2f} | {int(r.win_n)} |")
+    return "\n".join(lines) + "\n"
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    import os
+    import tempfile
+
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def reproduce(out: Path, *, quick: bool = False, workers: int | None = None, ray_address: str | None = None,
+              seed: int = 0, progress: bool = True, scale: float | None = None) -> pd.DataFrame:
+    """The paper's Table I on SUMO scenes A (near-orthogonal, more data) and B (skewed, less)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    factor = scale if scale is not None else (0.35 if quick else 1.0)
+    specs = {"A": load_spec("paper_a"), "B": load_spec("paper_b")}
+    if factor != 1.0:
+        specs = {k: quick_spec(v, factor) for k, v in specs.items()}
+    specs = {k: replace(v, seed=v.seed + seed) for k, v in specs.items()}
+    scenes = {k: str(out / "scenes" / k) for k in specs}
+    sim = [Task("simulate", scenes[k], {"spec": specs[k].to_dict()}) for k in specs]
+    train, evals, rows = study_tasks(scenes, out, seed=seed)
+    run_tasks(sim + train + evals, workers=workers, ray_address=ray_address, progress=progress, desc="reproduce")
+    df = table_rows(rows)
+    names = {"A": "A", "B": "B", "-": "-"}
+    order = {"A": 0, "B": 1}
+    df = df.sort_values(["test", "algorithm", "train", "tr"], key=lambda c: c.map(order) if c.name == "test" else c,
+                        kind="stable").reset_index(drop=True)
+    df.to_csv(out / ".table.csv.tmp", index=False)
+    (out / ".table.csv.tmp").replace(out / "table.csv")
+    _atomic_text(out / "table.md", to_markdown(df, names))
+    from .figures import prediction_figures
+
+    prediction_figures(out, scenes, seed=seed)
+    _write_json(out / "config.json", {"command": "reproduce", "quick": quick, "scale": factor, "seed": seed,
+                                      "split": {"test_frac": 0.15, "seed": 0},
+                                      "scenarios": {k: v.to_dict() for k, v in specs.items()},
+                                      "models": list(MODELS), "versions": versions(), "sumo": _sumo_version()})
+    return df
+
+
+def _sumo_version() -> str | None:
+    try:
+        from sim.sumo import version
+
+        return version()
+    except Exception:  # noqa: BLE001 - reported as unknown
+        return None
+
+
+# ---------------------------------------------------------------------------------------------
+# curb-angle sweep
+
+
+def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int = 3, quick: bool = False,
+          duration_s: float | None = None, workers: int | None = None, ray_address: str | None = None,
+          progress: bool = True, models=("tasnsc", "asnsc", "cv")) -> pd.DataFrame:
+    """Train at ``train_angle``, test at each of ``test_angles`` (deg), ``seeds`` repetitions."""
+    for a in [train_angle, *test_angles]:
+        if not 30 <= a <= 150:
+            raise ValueError(f"angle {a:g}: expected a crossing angle in 30..150 deg")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    base = load_spec("orthogonal")
+    dur = duration_s or (240.0 if quick else 900.0)
+    base = replace(base, duration_s=dur)
+    tasks, rows = [], []
+    for s in range(seeds):
+        train_scene = str(out / "scenes" / f"train-{train_angle:g}-s{s}")
+        tasks.append(Task("simulate", train_scene, {"spec": replace(base, angle_deg=float(train_angle), seed=1000 + s,
+                                                                     name=f"train-{train_angle:g}").to_dict()}))
+        test_scenes = {}
+        for a in test_angles:
+            p = str(out / "scenes" / f"test-{a:g}-s{s}")
+            test_scenes[a] = p
+            tasks.append(Task("simulate", p, {"spec": replace(base, angle_deg=float(a), seed=2000 + 17 * s + int(a),
+                                                               name=f"test-{a:g}").to_dict()}))
+        for m in models:
+            mfile = None
+            if m != "cv":
+                mfile = str(out / "models" / f"{m}-s{s}.npz")
+                tasks.append(Task("train", mfile, {"model": m, "scenes": [train_scene], "seed": s, "split": "all"},
+                                  (train_scene,)))
+            for a, p in test_scenes.items():
+                res = str(out / "results" / f"{m}-{a:g}-s{s}.json")
+                tasks.append(Task("evaluate", res, {"model_file": mfile, "scene": p, "split": "all"},
+                                  (p,) + ((mfile,) if mfile else ())))
+                rows.append({"model": m, "angle": a, "seed": s, "result": res})
+    run_tasks(tasks, workers=workers, ray_address=ray_address, progress=progress, desc="sweep")
+    per_seed, pooled = [], {}
+    for r in rows:
+        m = json.loads(Path(r["result"]).read_text())
+        per_seed.append({"model": r["model"], "test_angle": r["angle"], "seed": r["seed"], "accuracy": m["accuracy"],
+                         "mhd": m["mhd"], "ade": m["ade"], "fde": m["fde"], "n_samples": m["n_samples"],
+                         "win_accuracy": m.get("windows", {}).get("accuracy")})
+        key = (r["model"], r["angle"])
+        acc, mhd = pooled.setdefault(key, ([], []))
+        acc += m["samples"]["accuracy"]
+        mhd += m["samples"]["mhd"]
+    from tasnsc.metrics import bootstrap_interval
+
+    summary = []
+    for (model, angle), (acc, mhd) in sorted(pooled.items()):
+        lo, hi = bootstrap_interval(acc)
+        mlo, mhi = bootstrap_interval(mhd)
+        summary.append({"model": model, "train_angle": train_angle, "test_angle": angle, "seeds": seeds,
+                        "accuracy": float(np.mean(acc)) if acc else np.nan, "accuracy_ci_lo": lo, "accuracy_ci_hi": hi,
+                        "mhd": float(np.mean(mhd)) if mhd else np.nan, "mhd_ci_lo": mlo, "mhd_ci_hi": mhi,
+                        "n_samples": len(acc)})
+    df = pd.DataFrame(summary)
+    pd.DataFrame(per_seed).to_csv(out / "sweep_per_seed.csv", index=False)
+    df.to_csv(out / ".sweep.csv.tmp", index=False)
+    (out / ".sweep.csv.tmp").replace(out / "sweep.csv")
+    from .figures import sweep_plot
+
+    sweep_plot(df, out / "sweep.png", train_angle)
+    _write_json(out / "config.json", {"command": "sweep", "train_angle": train_angle, "test_angles": test_angles,
+                                      "seeds": seeds, "duration_s": dur, "models": list(models),
+                                      "scenario": base.to_dict(), "versions": versions(), "sumo": _sumo_version()})
+    return df
