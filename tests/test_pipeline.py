@@ -1,0 +1,56 @@
+"""End-to-end pipeline tests on miniature SUMO studies."""
+
+import json
+
+import pandas as pd
+import pytest
+
+from experiments.pipeline import TABLE_COLUMNS, reproduce, sweep
+
+pytestmark = pytest.mark.sumo
+
+
+def test_miniature_reproduce(tmp_path):
+    out = tmp_path / "study"
+    df = reproduce(out, scale=0.1, progress=False, workers=2)
+    for name in ("table.csv", "table.md", "config.json", "predictions-A.png", "predictions-B.png"):
+        assert (out / name).exists(), name
+    table = pd.read_csv(out / "table.csv")
+    assert list(table.columns) == TABLE_COLUMNS
+    # the paper's rows, plus constant velocity beside them
+    keys = {(r.algorithm, r.train, r.test, r.tr) for r in table.itertuples()}
+    for row in [("ASNSC", "A", "A", "N"), ("TASNSC", "A", "A", "N"), ("TASNSC", "B", "A", "N"),
+                ("TASNSC", "B", "A", "Y"), ("ASNSC", "B", "B", "N"), ("TASNSC", "B", "B", "N"),
+                ("TASNSC", "A", "B", "N"), ("TASNSC", "A", "B", "Y"), ("CV", "-", "A", "N"), ("CV", "-", "B", "N")]:
+        assert row in keys, row
+    assert (table["n_samples"] > 0).all()
+    assert ((table["accuracy"] >= 0) & (table["accuracy"] <= 100)).all()
+    assert (table["accuracy_ci_lo"] <= table["accuracy"]).all() and (table["accuracy"] <= table["accuracy_ci_hi"]).all()
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["versions"]["eclipse-sumo"] and cfg["sumo"].startswith("SUMO")
+    assert set(cfg["scenarios"]) == {"A", "B"}
+    md = (out / "table.md").read_text()
+    assert md.startswith("| algorithm |") and md.count("\n") == len(table) + 2
+
+
+def test_sweep_resumes_without_redoing_finished_tasks(tmp_path):
+    out = tmp_path / "sweep"
+    kw = dict(seeds=1, duration_s=150.0, progress=False, workers=1, models=("tasnsc", "cv"))
+    df = sweep(out, 90.0, [60.0, 90.0], **kw)
+    assert set(df["test_angle"]) == {60.0, 90.0} and set(df["model"]) == {"tasnsc", "cv"}
+    assert (out / "sweep.png").exists() and (out / "sweep.csv").exists()
+    done = sorted(p for p in out.rglob("*") if p.is_file() and p.parent.name in ("models", "results"))
+    stamps = {p: p.stat().st_mtime_ns for p in done}
+    # an interrupted sweep: one result is missing
+    victim = out / "results" / "tasnsc-60-s0.json"
+    victim.unlink()
+    sweep(out, 90.0, [60.0, 90.0], **kw)
+    assert victim.exists()
+    for p, t in stamps.items():
+        if p != victim:
+            assert p.stat().st_mtime_ns == t, f"{p.name} was redone"
+
+
+def test_sweep_rejects_bad_angles(tmp_path):
+    with pytest.raises(ValueError, match="angle 10: expected a crossing angle in 30..150 deg"):
+        sweep(tmp_path, 90.0, [10.0], progress=False)
