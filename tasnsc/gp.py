@@ -258,25 +258,34 @@ class FlowGrid:
             self._flat = np.concatenate([t.reshape(-1, 3) for t in self._tables])
             self._m = np.array(self._meta)
 
-    def lookup(self, ids: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Bilinear mean velocity ``(m, 2)`` and support ``(m,)`` at positions ``q`` ``(m, 2)``."""
+    def prepare(self, ids: np.ndarray) -> dict:
+        """Per-path constants for :meth:`lookup` (computed once per integration, not per step)."""
         self._pack()
         meta = self._m[ids]
-        fx = (q[:, 0] - meta[:, 0]) / meta[:, 4]
-        fy = (q[:, 1] - meta[:, 1]) / meta[:, 4]
-        nx, ny = meta[:, 2].astype(int), meta[:, 3].astype(int)
-        inside = (fx >= 0) & (fy >= 0) & (fx < nx - 1) & (fy < ny - 1)
-        ix = np.clip(fx.astype(int), 0, nx - 2)
-        iy = np.clip(fy.astype(int), 0, ny - 2)
-        tx = np.clip(fx - ix, 0.0, 1.0)[:, None]
-        ty = np.clip(fy - iy, 0.0, 1.0)[:, None]
-        base = self._offsets[ids] + iy * nx + ix
-        t = self._flat
-        v = ((1 - ty) * ((1 - tx) * t[base] + tx * t[base + 1])
-             + ty * ((1 - tx) * t[base + nx] + tx * t[base + nx + 1]))
-        mean = np.where(inside[:, None], v[:, :2], self.stack.mu[self._pattern_of(ids)])
-        support = np.where(inside, v[:, 2], 0.0)
-        return mean, support
+        nx = meta[:, 2].astype(int)
+        return {"o": meta[:, :2], "inv": 1.0 / meta[:, 4:5], "nx": nx,
+                "lim": meta[:, 2:4] - 1.0, "off": self._offsets[ids],
+                "nbr": np.stack([np.zeros_like(nx), np.ones_like(nx), nx, nx + 1], axis=1),
+                "mu": self.stack.mu[self._pattern_of(ids)]}
+
+    def lookup(self, P: dict, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bilinear mean velocity ``(m, 2)`` and support ``(m,)`` at positions ``q`` ``(m, 2)``;
+        ``P`` from :meth:`prepare` for the same paths. Few, whole-array operations: the
+        integrator calls this once per step with a handful of paths."""
+        f = (q - P["o"]) * P["inv"]
+        inside = ((f >= 0.0) & (f < P["lim"])).all(axis=1)
+        every = inside.all()
+        if not every:
+            f = np.clip(f, 0.0, P["lim"] - 1e-9)
+        i = f.astype(int)
+        r = f - i
+        g = self._flat[(i[:, 1] * P["nx"] + i[:, 0] + P["off"])[:, None] + P["nbr"]]  # (m, 4, 3)
+        x, y = r[:, 0:1], r[:, 1:2]
+        top = g[:, 0] + x * (g[:, 1] - g[:, 0])
+        v = top + y * (g[:, 2] + x * (g[:, 3] - g[:, 2]) - top)
+        if every:
+            return v[:, :2], v[:, 2]
+        return np.where(inside[:, None], v[:, :2], P["mu"]), np.where(inside, v[:, 2], 0.0)
 
     def _pattern_of(self, ids: np.ndarray) -> np.ndarray:
         if not hasattr(self, "_pat") or len(self._pat) != len(self._tables):

@@ -373,7 +373,7 @@ class _PatternPredictor(Predictor):
         table = self._flow_table()
         exact = table is None
         g = self.fields_.gather(pat) if exact else None
-        ids = None if exact else table.ids(pat, sig)
+        ids = None if exact else table.prepare(table.ids(pat, sig))
         entered = np.zeros(m, bool)
         switched = np.zeros(m, bool)
         contextual = self.use_signal or self.use_curb_distance
@@ -396,7 +396,7 @@ class _PatternPredictor(Predictor):
                         g = self.fields_.gather(pat)
                         v, _ = g.mean_and_support(self._features(q, sa, sig) if contextual else q)
                     else:
-                        ids = table.ids(pat, sig)
+                        ids = table.prepare(table.ids(pat, sig))
                         v, _ = table.lookup(ids, q)
             q = q + v * self.dt
             hist[:, h] = q
@@ -410,7 +410,7 @@ class _PatternPredictor(Predictor):
             self._table = FlowGrid(self.fields_, self.flow_grid_cell)
             ctx = None
             if self.use_signal:  # tabulate the steady signal states up front
-                combos = np.array([[a, b] for a in (0.0, 1.0) for b in (0.0, 1.0)])
+                combos = np.array([[a, b] for a in (0.0, 0.5, 1.0) for b in (0.0, 0.5, 1.0)])
                 pats = np.repeat(np.arange(len(self.fields_)), len(combos))
                 ctx = np.tile(combos, (len(self.fields_), 1))
                 self._table.ids(pats, ctx)
