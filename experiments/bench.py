@@ -97,3 +97,41 @@ def bench_simulation(peds_per_hour: float = 6500.0, duration_s: float = 600.0, r
           f"  end to end (netconvert, demand, loop, tables): {wall:.2f} s -> "
           f"{out['end_to_end_sim_s_per_wall_s']:.0f}x real time, {out['trajectories_per_wall_s']:.1f} trajectories per wall s")
     return out
+
+
+def bench_env(model=None, peds: int = 20, steps: int = 300) -> dict:
+    """Environment steps per second with TASNSC predictions for ``peds`` pedestrians per step."""
+    import tempfile
+    from pathlib import Path
+
+    import gymnasium as gym
+    import numpy as np
+
+    import sim  # noqa: F401
+
+    with tempfile.TemporaryDirectory() as tmp:
+        if model is None:
+            from experiments.planners import train_default_model
+
+            model = train_default_model(Path(tmp), duration_s=600.0)
+        env = gym.make("tasnsc/PedestrianCrossing-v0", predictor=str(model), max_peds=peds, peds_per_hour=6000.0,
+                       time_limit_s=steps * 0.1 + 5)
+        try:
+            env.reset(seed=0)
+            dts, n_peds, lat = [], [], []
+            for _ in range(steps):
+                t0 = time.perf_counter()
+                obs, r, term, trunc, info = env.step(np.array([0.0], np.float32))  # creep: stays among walkers
+                dts.append(time.perf_counter() - t0)
+                n_peds.append(info["n_pedestrians"])
+                lat.append(info["prediction_latency_s"])
+                if term or trunc:
+                    env.reset(seed=len(dts))
+        finally:
+            env.close()
+    out = {"steps_per_s": 1.0 / float(np.median(dts)), "median_step_ms": 1e3 * float(np.median(dts)),
+           "median_pedestrians": float(np.median(n_peds)), "median_prediction_ms": 1e3 * float(np.median(lat))}
+    print(f"{steps} steps, median {out['median_pedestrians']:.0f} pedestrians predicted per step: "
+          f"median step {out['median_step_ms']:.2f} ms -> {out['steps_per_s']:.0f} steps/s "
+          f"(prediction {out['median_prediction_ms']:.2f} ms of it)")
+    return out

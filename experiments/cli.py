@@ -175,6 +175,22 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def cmd_planner_study(args) -> int:
+    from experiments.planners import planner_study
+
+    summary = planner_study(Path(args.out), episodes=args.episodes, model=args.model, scenario=args.scenario,
+                            time_limit_s=args.time_limit, progress=not args.quiet)
+    print((Path(args.out) / "planners.md").read_text())
+    return 0
+
+
+def cmd_bench_env(args) -> int:
+    from experiments.bench import bench_env
+
+    bench_env(model=args.model, peds=args.peds, steps=args.steps)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     fmt = argparse.ArgumentDefaultsHelpFormatter
     p = argparse.ArgumentParser(prog="tasnsc", description=__doc__.splitlines()[0], formatter_class=fmt)
@@ -224,6 +240,23 @@ def build_parser() -> argparse.ArgumentParser:
     bs.add_argument("--duration", type=float, default=600.0, help="simulated seconds per run")
     bs.add_argument("--repeats", type=int, default=3, help="runs (the median is printed)")
     bs.set_defaults(func=cmd_bench_sim)
+
+    be = bsub.add_parser("env", help="gymnasium environment steps per second with TASNSC predictions",
+                         formatter_class=fmt)
+    be.add_argument("--model", default=None, metavar="FILE", help="TASNSC model file (default: train one on a SUMO run)")
+    be.add_argument("--peds", type=int, default=20, help="pedestrian slots predicted per step")
+    be.add_argument("--steps", type=int, default=300, help="steps to time")
+    be.set_defaults(func=cmd_bench_env)
+
+    pl = sub.add_parser("planner-study", help="scripted planners with and without predictions in the gymnasium env",
+                        formatter_class=fmt)
+    pl.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    pl.add_argument("--episodes", type=int, default=30, help="seeded episodes per planner")
+    pl.add_argument("--model", default=None, metavar="FILE", help="TASNSC model file (default: train one on a SUMO run)")
+    pl.add_argument("--scenario", default="orthogonal", help="scenario preset or TOML file")
+    pl.add_argument("--time-limit", type=float, default=40.0, help="episode time limit, s")
+    pl.add_argument("--quiet", action="store_true", help="no progress bars")
+    pl.set_defaults(func=cmd_planner_study)
 
     sc = sub.add_parser("scenarios", help="list the built-in scenario presets", formatter_class=fmt)
     sc.set_defaults(func=cmd_scenarios)
