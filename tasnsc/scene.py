@@ -341,7 +341,7 @@ def _polygon_centreline(pts: np.ndarray) -> np.ndarray:
 def assign_crossings(corners: list[Corner], crossings: list[Crossing], max_dist: float = 40.0) -> list[Corner]:
     """Fill in each corner's ``crossing1`` / ``crossing2`` from the crossings' geometry.
 
-    ``crossing1`` is the crossing with an end on the curb-1 line (within 2.5 m of it, on the
+    ``crossing1`` is the crossing with an end near the curb-1 line (within 5 m of it, on the
     block side ``x' > -1``) and the other end across it (``y' < -1``), nearest the corner;
     ``crossing2`` likewise for curb 2. Ends farther
     than ``max_dist`` m from the corner point do not count.
@@ -354,12 +354,15 @@ def assign_crossings(corners: list[Corner], crossings: list[Crossing], max_dist:
         for x in crossings:
             ends = np.asarray(x.centreline)[[0, -1]]
             q = f.to_curb(ends)
+            span = np.abs(q[1] - q[0])  # a crossing over curb k's road runs mostly across that curb
             for qe, pe, qo in zip(q, ends, q[::-1]):  # qo: the crossing's other end
                 if np.linalg.norm(pe - np.asarray(c.point)) > max_dist:
                     continue
-                if abs(qe[1]) * sin_a < 2.5 and qe[0] > -1 and qo[1] < -1 and qe[0] < best[1][0]:
+                if (abs(qe[1]) * sin_a < 5.0 and qe[0] > -1 and qo[1] < -1 and span[1] > span[0]
+                        and qe[0] < best[1][0]):
                     best[1] = (qe[0], x.id)
-                if abs(qe[0]) * sin_a < 2.5 and qe[1] > -1 and qo[0] < -1 and qe[1] < best[2][0]:
+                if (abs(qe[0]) * sin_a < 5.0 and qe[1] > -1 and qo[0] < -1 and span[0] > span[1]
+                        and qe[1] < best[2][0]):
                     best[2] = (qe[1], x.id)
         out.append(Corner(c.id, c.point, c.curb1, c.curb2, c.zone,
                           c.crossing1 or best[1][1], c.crossing2 or best[2][1]))

@@ -1,0 +1,1 @@
+"""Adapters from other data sources to the common scene format."""

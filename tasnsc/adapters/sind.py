@@ -1,0 +1,326 @@
+"""SinD adapter: ``Ped_smoothed_tracks.csv``, ``Traffic_Lights.csv`` and the lanelet2 ``map.osm``
+of one SinD intersection -> a scene in the common format.
+
+Geometry. The map is OSM XML with lat/lon near (0, 0); it is projected with UTM zone 31 (WGS84,
+EPSG:32631) relative to the projection of (0, 0), where the tracks line up with it. Ways tagged
+``type=curbstone`` are joined into chains at shared nodes; each chain with two long straight
+runs is one corner: a line is fitted (least squares) to each of the two longest ways, the corner
+point is where the lines meet, and the curbs point from it along the runs. The zone reaches to
+where the fillet meets the straight runs (real fillets are wide).
+
+Crosswalks. Ways tagged ``type=zebra`` are paired into crosswalks (the two borders of one
+crosswalk are parallel and close); without zebras, a crosswalk is derived between neighbouring
+corners across each road, from where one corner's fillet ends to where the other's begins.
+
+Signals. The light file has two clocks: ``RawFrameID`` (frames of the 29.97 Hz video; the
+README says track frame = raw frame / 3) and ``timestamp(ms)`` (negative where the log starts
+before the video). On the sample data they disagree by 30 s (Changchun) and 90 s (Chongqing).
+``clock="auto"`` (default) maps the signals under both and keeps the clock under which walkers
+step onto crosswalks on green most consistently; the timestamps win on both samples (Chongqing's
+four pedestrian lights, which switch together, then explain its crossings and its vehicle lights
+do not, as a scramble phase should). The choice and the scores go to ``scene.json``
+(``light_clock``). The state before the first row is unknown (no row is written for it). States: 0 red, 1 green, 3 yellow. Which
+light governs which crosswalk is not in the data: each crosswalk takes the light under which the
+largest share of walkers stepped onto it (walkers wait at red), among lights with a share of at
+least 0.6; the chosen mapping and the shares are written to ``scene.json`` (``signal_mapping``).
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..scene import Corner, Crossing, Scene, SceneError, assign_crossings, validate_tracks
+
+LIGHT_STATES = {0: "red", 1: "green", 3: "yellow"}
+RAW_FPS = 29.97
+
+
+def read_map(path: Path) -> tuple[dict, list[dict]]:
+    """Projected nodes ``{id: (x, y)}`` and ways ``[{id, nodes, tags}]`` of a lanelet2 OSM file."""
+    from pyproj import Transformer
+
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as e:
+        raise SceneError(f"{path}: cannot read the map: {e}") from None
+    tr = Transformer.from_crs("EPSG:4326", "EPSG:32631", always_xy=True)
+    e0, n0 = tr.transform(0.0, 0.0)
+    ids, lon, lat = [], [], []
+    for n in root.iter("node"):
+        try:
+            ids.append(n.get("id"))
+            lon.append(float(n.get("lon")))
+            lat.append(float(n.get("lat")))
+        except (TypeError, ValueError):
+            raise SceneError(f"{path}: node {n.get('id')!r}: expected numeric lat and lon") from None
+    e, nn = tr.transform(np.array(lon), np.array(lat))
+    nodes = {i: (float(a - e0), float(b - n0)) for i, a, b in zip(ids, e, nn)}
+    ways = []
+    for w in root.iter("way"):
+        tags = {t.get("k"): t.get("v") for t in w.iter("tag")}
+        refs = [nd.get("ref") for nd in w.iter("nd")]
+        missing = [r for r in refs if r not in nodes]
+        if missing:
+            raise SceneError(f"{path}: way {w.get('id')!r} refers to missing node {missing[0]!r}")
+        ways.append({"id": w.get("id"), "nodes": refs, "tags": tags})
+    return nodes, ways
+
+
+def _chains(ways: list[dict]) -> list[list[dict]]:
+    """Join ways that share end nodes into chains (lists of ways in order, reversed as needed)."""
+    left = [dict(w) for w in ways]
+    chains = []
+    while left:
+        chain = [left.pop(0)]
+        grown = True
+        while grown:
+            grown = False
+            for w in list(left):
+                a, b = chain[0]["nodes"][0], chain[-1]["nodes"][-1]
+                s, e = w["nodes"][0], w["nodes"][-1]
+                if s == b:
+                    chain.append(w)
+                elif e == b:
+                    chain.append({**w, "nodes": w["nodes"][::-1]})
+                elif e == a:
+                    chain.insert(0, w)
+                elif s == a:
+                    chain.insert(0, {**w, "nodes": w["nodes"][::-1]})
+                else:
+                    continue
+                left.remove(w)
+                grown = True
+        chains.append(chain)
+    return chains
+
+
+def _fit_line(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    c = pts.mean(axis=0)
+    _, _, vt = np.linalg.svd(pts - c)
+    return c, vt[0]
+
+
+def corners_from_curbs(nodes: dict, ways: list[dict], where: str, min_run_m: float = 8.0) -> list[Corner]:
+    curbs = [w for w in ways if w["tags"].get("type") == "curbstone"]
+    if not curbs:
+        raise SceneError(f"{where}: no ways tagged type=curbstone; expected the curbs of the intersection")
+    corners = []
+    for chain in _chains(curbs):
+        runs = []
+        for w in chain:
+            pts = np.array([nodes[n] for n in w["nodes"]])
+            length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+            chord = float(np.linalg.norm(pts[-1] - pts[0]))
+            if length >= min_run_m and chord >= 0.9 * length:  # a straight run
+                runs.append((length, pts))
+        if len(runs) < 2:
+            continue
+        runs.sort(key=lambda r: -r[0])
+        (_, p1), (_, p2) = runs[:2]
+        c1, d1 = _fit_line(p1)
+        c2, d2 = _fit_line(p2)
+        A = np.column_stack([d1, -d2])
+        if abs(np.linalg.det(A)) < 1e-3:
+            continue  # parallel runs: not a corner
+        s = np.linalg.solve(A, c2 - c1)
+        pt = c1 + s[0] * d1
+        # curbs point from the corner along the runs, towards their far ends
+        far1 = p1[np.argmax(np.linalg.norm(p1 - pt, axis=1))]
+        far2 = p2[np.argmax(np.linalg.norm(p2 - pt, axis=1))]
+        u1 = d1 if (far1 - pt) @ d1 > 0 else -d1
+        u2 = d2 if (far2 - pt) @ d2 > 0 else -d2
+        near1 = float(np.linalg.norm(p1 - pt, axis=1).min())
+        near2 = float(np.linalg.norm(p2 - pt, axis=1).min())
+        zone = float(max(4.0, np.ceil(2 * (max(near1, near2) + 1.0)) / 2))
+        corners.append((pt, ((u1, near1), (u2, near2)), zone))
+    if not corners:
+        raise SceneError(f"{where}: the curbstone ways form no corner (two straight runs of at least "
+                         f"{min_run_m:g} m meeting at an angle)")
+    # stable ids: counter-clockwise around the centroid, starting east
+    cen = np.mean([c[0] for c in corners], axis=0)
+    corners.sort(key=lambda c: np.arctan2(*(c[0] - cen)[::-1]) % (2 * np.pi))
+    out = []
+    for k, (pt, runs, zone) in enumerate(corners):
+        corner = Corner.from_curbs(f"c{k}", pt, runs[0][0], runs[1][0], zone=zone)
+        # where each (relabelled) curb's fillet ends: along curb1, then along curb2
+        near = {True: runs[0][1], False: runs[1][1]}
+        first_is_1 = bool(np.allclose(corner.curb1, runs[0][0]))
+        ends = (pt + np.asarray(corner.curb1) * near[first_is_1], pt + np.asarray(corner.curb2) * near[not first_is_1])
+        out.append((corner, ends))
+    return out
+
+
+def crossings_from_zebras(nodes: dict, ways: list[dict]) -> list[Crossing]:
+    zebras = []
+    for w in ways:
+        if w["tags"].get("type") == "zebra":
+            pts = np.array([nodes[n] for n in w["nodes"]])
+            c, d = _fit_line(pts)
+            zebras.append((pts[[0, -1]], c, d))
+    used, out = set(), []
+    for i, (ends_i, ci, di) in enumerate(zebras):
+        if i in used:
+            continue
+        best, best_j = np.inf, None
+        for j, (ends_j, cj, dj) in enumerate(zebras):
+            if j == i or j in used or abs(di @ dj) < 0.95:
+                continue
+            off = abs((cj - ci) @ np.array([-di[1], di[0]]))  # perpendicular spacing
+            along = abs((cj - ci) @ di)
+            if off < 12.0 and along < 10.0 and off < best:
+                best, best_j = off, j
+        if best_j is None:
+            continue
+        used |= {i, best_j}
+        ej = zebras[best_j][0]
+        if np.linalg.norm(ej[0] - ends_i[0]) > np.linalg.norm(ej[1] - ends_i[0]):
+            ej = ej[::-1]
+        centre = 0.5 * (ends_i + ej)
+        poly = np.array([ends_i[0], ends_i[1], ej[1], ej[0]])
+        out.append(Crossing(f"x{len(out)}", tuple(map(tuple, np.round(centre, 3).tolist())), None,
+                            tuple(map(tuple, np.round(poly, 3).tolist()))))
+    return out
+
+
+def crossings_between_corners(corner_ends) -> list[Crossing]:
+    """One crosswalk per road: between a corner's curb-1 fillet end and its neighbour's curb-2 end."""
+    out = []
+    for ci, ends_i in corner_ends:
+        best, best_j = np.inf, None
+        for cj, ends_j in corner_ends:
+            if cj.id == ci.id or np.asarray(cj.curb2) @ np.asarray(ci.curb1) < np.cos(np.radians(25)):
+                continue
+            q = ci.frame.to_curb(np.asarray(cj.point))
+            d = float(np.linalg.norm(np.asarray(cj.point) - np.asarray(ci.point)))
+            if q[1] < -2.0 and d < best:
+                best, best_j = d, (cj, ends_j)
+        if best_j is None:
+            continue
+        a, b = ends_i[0], best_j[1][1]
+        u = (b - a) / np.linalg.norm(b - a)
+        n = np.array([-u[1], u[0]]) * 3.0  # a 6 m band: where exactly walkers cross is not mapped
+        poly = np.array([a + n, b + n, b - n, a - n])
+        out.append(Crossing(f"x{len(out)}", (tuple(np.round(a, 3)), tuple(np.round(b, 3))), None,
+                            tuple(map(tuple, np.round(poly, 3).tolist()))))
+    return out
+
+
+def read_lights(path: Path, clock: str = "timestamp") -> pd.DataFrame:
+    """``Traffic_Lights.csv`` -> rows (t, signal, state); ``clock`` ``timestamp`` takes t from the
+    ``timestamp(ms)`` column, ``frames`` from ``RawFrameID / 29.97``."""
+    if clock not in ("timestamp", "frames"):
+        raise ValueError(f"clock: expected 'timestamp' or 'frames', got {clock!r}")
+    try:
+        df = pd.read_csv(path)
+    except pd.errors.EmptyDataError:
+        raise SceneError(f"{path}: empty light file; expected a header RawFrameID, timestamp(ms), <lights...> "
+                         f"and one row per state change") from None
+    for col in ("RawFrameID", "timestamp(ms)"):
+        if col not in df.columns:
+            raise SceneError(f"{path}: missing column {col!r}; expected RawFrameID, timestamp(ms), <lights...>")
+    times = (df["timestamp(ms)"] / 1000.0) if clock == "timestamp" else (df["RawFrameID"] / RAW_FPS)
+    lights = [c for c in df.columns if c not in ("RawFrameID", "timestamp(ms)")]
+    if not lights:
+        raise SceneError(f"{path}: no light columns after RawFrameID and timestamp(ms)")
+    if len(df) == 0:
+        raise SceneError(f"{path}: no rows; expected one row per state change")
+    rows = []
+    for col in lights:
+        sid = col.strip().lower().replace("vehicle traffic light ", "veh").replace("pedestrian traffic light ", "ped")
+        prev = None
+        for i, (tt, v) in enumerate(zip(times, df[col])):
+            if v not in LIGHT_STATES:
+                raise SceneError(f"{path}: row {i}: column {col!r} has state {v!r}; expected 0 (red), 1 (green) or 3 (yellow)")
+            st = LIGHT_STATES[int(v)]
+            if st != prev:
+                rows.append((round(float(tt), 3), sid, st))
+                prev = st
+    return pd.DataFrame(rows, columns=["t", "signal", "state"]).sort_values(["t", "signal"], kind="stable").reset_index(drop=True)
+
+
+def _entries(tracks: Scene, crossing: Crossing) -> list[float]:
+    """Times (s) at which walkers stepped onto the crosswalk's middle part from outside it."""
+    a, b = np.asarray(crossing.centreline)[[0, -1]]
+    L = float(np.linalg.norm(b - a))
+    u = (b - a) / L
+    half = 2.5
+    if crossing.polygon is not None:
+        poly = np.asarray(crossing.polygon)
+        half = float(max(1.0, np.abs((poly - a) @ np.array([-u[1], u[0]])).max()))
+    times = []
+    for tr in tracks.track_list:
+        rel = tr.xy - a
+        s, d = rel @ u, np.abs(rel @ np.array([-u[1], u[0]]))
+        on = (s > 0.15 * L) & (s < 0.85 * L) & (d < half)
+        for i in np.flatnonzero(on[1:] & ~on[:-1]) + 1:
+            times.append(float(tr.t[i]))
+    return times
+
+
+def map_signals(scene: Scene, min_share: float = 0.6) -> tuple[list[Crossing], dict]:
+    """Tie each crosswalk to the light under whose green most walkers stepped onto it; only
+    pedestrian lights compete when the file has any."""
+    mapping, crossings = {}, []
+    lights = sorted(set(scene.signals["signal"])) if scene.signals is not None else []
+    if any(s.startswith("ped") for s in lights):
+        lights = [s for s in lights if s.startswith("ped")]
+    for x in scene.crossings:
+        times = _entries(scene, x)
+        shares = {}
+        for sid in lights:
+            st = scene.signal_states(sid, times)
+            known = st != None  # noqa: E711 - object array of str/None
+            if known.sum() >= 3:
+                shares[sid] = float(np.mean(st[known] == "green"))
+        best = max(shares, key=shares.get) if shares else None
+        chosen = best if best is not None and shares[best] >= min_share else None
+        mapping[x.id] = {"signal": chosen, "entries": len(times), "green_share": {k: round(v, 3) for k, v in shares.items()}}
+        crossings.append(Crossing(x.id, x.centreline, chosen, x.polygon))
+    return crossings, mapping
+
+
+def import_sind(src, name: str | None = None, clock: str = "auto") -> Scene:
+    """Read one SinD intersection folder into a :class:`Scene` (validated)."""
+    src = Path(src)
+    tpath, lpath, mpath = src / "Ped_smoothed_tracks.csv", src / "Traffic_Lights.csv", src / "map.osm"
+    for p in (tpath, lpath, mpath):
+        if not p.exists():
+            raise SceneError(f"{p}: missing; a SinD folder holds Ped_smoothed_tracks.csv, Traffic_Lights.csv and map.osm")
+    raw = pd.read_csv(tpath)
+    for col in ("track_id", "timestamp_ms", "x", "y"):
+        if col not in raw.columns:
+            raise SceneError(f"{tpath}: missing column {col!r}; expected track_id, frame_id, timestamp_ms, agent_type, x, y, ...")
+    if "agent_type" in raw.columns:
+        raw = raw[raw["agent_type"].astype(str).str.lower() == "pedestrian"]
+    tracks = validate_tracks(pd.DataFrame({"track_id": raw["track_id"], "t": raw["timestamp_ms"] / 1000.0,
+                                           "x": raw["x"], "y": raw["y"]}).reset_index(drop=True), str(tpath))
+    nodes, ways = read_map(mpath)
+    corner_ends = corners_from_curbs(nodes, ways, str(mpath))
+    corners = [c for c, _ in corner_ends]
+    crossings = crossings_from_zebras(nodes, ways) or crossings_between_corners(corner_ends)
+    scene = Scene(name or src.name, tracks, corners, crossings, None, 0.1, "sind",
+                  {"source_folder": src.name, "projection": "EPSG:32631 relative to (0, 0)"})
+    clocks = ("timestamp", "frames") if clock == "auto" else (clock,)
+    fits = {}
+    for ck in clocks:
+        scene.signals = read_lights(lpath, ck)
+        scene.__dict__.pop("_signal_index", None)
+        crossings, mapping = map_signals(scene)
+        n = sum(m["entries"] for m in mapping.values() if m["green_share"])
+        score = sum(m["entries"] * max(m["green_share"].values()) for m in mapping.values() if m["green_share"])
+        fits[ck] = (score / n if n else 0.0, crossings, mapping, scene.signals)
+    chosen = max(fits, key=lambda k: fits[k][0])
+    _, crossings, mapping, signals = fits[chosen]
+    scene.meta["light_clock"] = {"chosen": chosen, "mean_green_share": {k: round(v[0], 3) for k, v in fits.items()}}
+    scene.crossings = crossings
+    scene.corners = assign_crossings(corners, crossings)
+    scene.meta["signal_mapping"] = mapping
+    scene.meta["outline"] = [[tuple(np.asarray(nodes[n]).round(3)) for n in w["nodes"]]
+                             for w in ways if w["tags"].get("type") == "curbstone"]
+    used = {x.signal for x in crossings if x.signal}
+    scene.signals = signals[signals["signal"].isin(used)].reset_index(drop=True) if used else None
+    return scene
