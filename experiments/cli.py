@@ -153,8 +153,14 @@ def cmd_reproduce(args) -> int:
     from experiments.pipeline import reproduce
 
     t0 = time.perf_counter()
-    df = reproduce(Path(args.out), quick=args.quick, workers=args.workers, ray_address=args.ray, seed=args.seed,
-                   progress=not args.quiet, scale=args.scale)
+    if args.real:
+        from experiments.pipeline import reproduce_real
+
+        df = reproduce_real(Path(args.out), Path(args.real), quick=args.quick, workers=args.workers,
+                            ray_address=args.ray, seed=args.seed, progress=not args.quiet, scale=args.scale)
+    else:
+        df = reproduce(Path(args.out), quick=args.quick, workers=args.workers, ray_address=args.ray, seed=args.seed,
+                       progress=not args.quiet, scale=args.scale)
     print((Path(args.out) / "table.md").read_text())
     print(f"{len(df)} rows -> {Path(args.out) / 'table.csv'} ({time.perf_counter() - t0:.0f} s)")
     return 0
@@ -188,6 +194,31 @@ def cmd_bench_env(args) -> int:
     from experiments.bench import bench_env
 
     bench_env(model=args.model, peds=args.peds, steps=args.steps)
+    return 0
+
+
+def cmd_import_sind(args) -> int:
+    from tasnsc import entry_events, save_scene
+    from tasnsc.adapters.sind import import_sind
+
+    sc = import_sind(args.src, name=args.name, clock=args.clock)
+    save_scene(sc, args.out)
+    ev, _ = entry_events(sc)
+    print(f"{sc.name}: {sc.tracks['track_id'].nunique()} tracks, corners "
+          + ", ".join(f"{c.id} {c.frame.angle_deg:.1f} deg ({sum(e.corner_id == c.id for e in ev)} entry events)" for c in sc.corners)
+          + f"; light clock {sc.meta['light_clock']['chosen']}; crosswalk signals "
+          + ", ".join(f"{x.id}={x.signal}" for x in sc.crossings) + f" -> {args.out}")
+    return 0
+
+
+def cmd_import_csv(args) -> int:
+    from tasnsc import save_scene
+    from tasnsc.adapters.csv import import_csv
+
+    sc = import_csv(args.tracks, args.corners, track_col=args.track_col, t_col=args.t_col, x_col=args.x_col,
+                    y_col=args.y_col, time_scale=args.time_scale, name=args.name)
+    save_scene(sc, args.out)
+    print(f"{sc.name}: {sc.tracks['track_id'].nunique()} tracks, {len(sc.corners)} corners -> {args.out}")
     return 0
 
 
@@ -289,6 +320,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--quick", action="store_true", help="shorter simulations (about a third of the data)")
     rp.add_argument("--scale", type=float, default=None, help="scale the simulated durations by this factor")
     rp.add_argument("--seed", type=int, default=0, help="study seed (scenario and model seeds are offset by it)")
+    rp.add_argument("--real", default=None, metavar="DIR",
+                    help="run the real-data study instead: SinD folders in DIR (same-scene, transfer, sim-to-real)")
     exec_opts(rp)
     rp.set_defaults(func=cmd_reproduce)
 
@@ -302,6 +335,28 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", required=True, metavar="DIR", help="sweep folder (rerun to resume)")
     exec_opts(sw)
     sw.set_defaults(func=cmd_sweep)
+
+    isd = sub.add_parser("import-sind", help="convert one SinD intersection folder to a scene folder",
+                         formatter_class=fmt)
+    isd.add_argument("--src", required=True, metavar="DIR", help="folder with Ped_smoothed_tracks.csv, Traffic_Lights.csv, map.osm")
+    isd.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
+    isd.add_argument("--name", default=None, help="scene name (default: the folder name)")
+    isd.add_argument("--clock", choices=("auto", "timestamp", "frames"), default="auto",
+                     help="which clock of the light file to align with the tracks")
+    isd.set_defaults(func=cmd_import_sind)
+
+    icv = sub.add_parser("import-csv", help="convert your own tracks CSV and corners JSON to a scene folder",
+                         formatter_class=fmt)
+    icv.add_argument("--tracks", required=True, metavar="CSV", help="one row per sample")
+    icv.add_argument("--corners", required=True, metavar="JSON", help="corners (id, point, curb1, curb2[, zone]) and optional crossings")
+    icv.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
+    icv.add_argument("--track-col", default="track_id", help="track id column")
+    icv.add_argument("--t-col", default="t", help="time column")
+    icv.add_argument("--x-col", default="x", help="x column (m)")
+    icv.add_argument("--y-col", default="y", help="y column (m)")
+    icv.add_argument("--time-scale", type=float, default=1.0, help="multiply the time column by this to get s (0.001 for ms)")
+    icv.add_argument("--name", default=None, help="scene name")
+    icv.set_defaults(func=cmd_import_csv)
 
     s = sub.add_parser("synth", help="write a synthetic test intersection as a scene folder", formatter_class=fmt)
     s.add_argument("--angle", type=float, default=90.0, help="angle at which the roads cross, deg")

@@ -90,3 +90,55 @@ def sweep_plot(df, path: Path, train_angle: float) -> Path:
     p = save_figure(fig, path)
     plt.close(fig)
     return p
+
+
+def corner_frame_figures(out: Path, scenes: dict[str, str]) -> list[Path]:
+    """Tracks over the curbs with the extracted corner frames, one picture per scene."""
+    from tasnsc import load_scene
+
+    from .plots import plot_scene
+
+    return [plot_scene(load_scene(p), Path(out) / f"frames-{name}.png") for name, p in scenes.items()]
+
+
+def prediction_figures_real(out: Path, scenes: dict[str, str], seed: int = 0) -> list[Path]:
+    """Prediction examples on each real scene: TASNSC same-scene, TASNSC transfer, sim-to-real.
+
+    Real recordings have few corner entry events, so the examples are sliding windows near a
+    corner in which the walker turns."""
+    from experiments.cli import split_scene
+    from tasnsc import load_model, load_scene, sliding_windows
+    from tasnsc.metrics import angle_between
+
+    plt = _mpl()
+    written = []
+    names = list(scenes)
+    for test in names:
+        other = [n for n in names if n != test]
+        scene, _ = split_scene(load_scene(scenes[test]), "test", 0.15, 0)
+        wins = sliding_windows(scene)
+        turn = [w for w in wins if np.linalg.norm(w.future[-1] - w.obs[-1]) > 2.0
+                and angle_between(w.obs[-1] - w.obs[-10], w.future[-1] - w.obs[-1]) > 30]
+        ex = (turn or wins)[:2]
+        if not ex:
+            continue
+        cols = [("tasnsc", test, f"TASNSC trained on {test}")]
+        cols += [("tasnsc", o, f"TASNSC trained on {o}") for o in other[:1]]
+        cols += [("tasnsc", "SUMO-A", "TASNSC trained on SUMO-A"), ("cv", None, "constant velocity")]
+        models = {}
+        for m, tr, _ in cols:
+            if m == "cv":
+                from tasnsc import ConstantVelocity
+
+                models[(m, tr)] = ConstantVelocity()
+            else:
+                models[(m, tr)] = load_model(Path(out) / "models" / f"{m}-{tr}-s{seed}.npz")
+        fig, axes = plt.subplots(len(ex), len(cols), figsize=(3.7 * len(cols), 3.7 * len(ex)), squeeze=False)
+        for i, e in enumerate(ex):
+            corner = scene.corner(e.corner_id)
+            for j, (m, tr, title) in enumerate(cols):
+                pred = models[(m, tr)].predict(e.obs, corner, e.signal)
+                draw_prediction(axes[i, j], scene, e, pred, f"{title}; test {test}")
+        written.append(save_figure(fig, Path(out) / f"predictions-{test}.png"))
+        plt.close(fig)
+    return written

@@ -86,12 +86,16 @@ def to_markdown(df: pd.DataFrame, names: dict[str, str]) -> str:
     head = ("| algorithm | acc. % [95% CI] | MHD m | time ms | train | test | tr | ADE m | FDE m | "
             "minADE m | minFDE m | n | windows: acc. % | ADE m | FDE m | n |")
     lines = [head, "|" + "|".join(["---"] * 16) + "|"]
+    def f(v, fmt):
+        return "–" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, fmt)
+
     for _, r in df.iterrows():
+        ci = "" if not np.isfinite(r.accuracy) else f" [{f(r.accuracy_ci_lo, '.1f')}, {f(r.accuracy_ci_hi, '.1f')}]"
         lines.append(
-            f"| {r.algorithm} | {r.accuracy:.1f} [{r.accuracy_ci_lo:.1f}, {r.accuracy_ci_hi:.1f}] | {r.mhd:.3f} | "
-            f"{1000 * r.time_s:.2f} | {names.get(r.train, r.train)} | {names.get(r.test, r.test)} | {r.tr} | "
-            f"{r.ade:.2f} | {r.fde:.2f} | {r.min_ade:.2f} | {r.min_fde:.2f} | {int(r.n_samples)} | "
-            f"{r.win_accuracy:.1f} | {r.win_ade:.2f} | {r.win_fde:.2f} | {int(r.win_n)} |")
+            f"| {r.algorithm} | {f(r.accuracy, '.1f')}{ci} | {f(r.mhd, '.3f')} | {f(1000 * r.time_s, '.2f')} | "
+            f"{names.get(r.train, r.train)} | {names.get(r.test, r.test)} | {r.tr} | {f(r.ade, '.2f')} | "
+            f"{f(r.fde, '.2f')} | {f(r.min_ade, '.2f')} | {f(r.min_fde, '.2f')} | {int(r.n_samples)} | "
+            f"{f(r.win_accuracy, '.1f')} | {f(r.win_ade, '.2f')} | {f(r.win_fde, '.2f')} | {int(r.win_n)} |")
     return "\n".join(lines) + "\n"
 
 
@@ -215,4 +219,59 @@ def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int
     _write_json(out / "config.json", {"command": "sweep", "train_angle": train_angle, "test_angles": test_angles,
                                       "seeds": seeds, "duration_s": dur, "models": list(models),
                                       "scenario": base.to_dict(), "versions": versions(), "sumo": _sumo_version()})
+    return df
+
+
+# ---------------------------------------------------------------------------------------------
+# the real-data study
+
+
+def find_sind(real_dir: Path) -> dict[str, Path]:
+    """SinD intersection folders under ``real_dir`` (or ``real_dir`` itself)."""
+    need = ("Ped_smoothed_tracks.csv", "Traffic_Lights.csv", "map.osm")
+    real_dir = Path(real_dir)
+    cands = [real_dir] + sorted(p for p in real_dir.iterdir() if p.is_dir()) if real_dir.is_dir() else []
+    found = {p.name: p for p in cands if all((p / n).exists() for n in need)}
+    if not found:
+        raise ValueError(f"{real_dir}: no SinD folder (one with {', '.join(need)}) in it or under it")
+    return found
+
+
+def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: int | None = None,
+                   ray_address: str | None = None, seed: int = 0, progress: bool = True,
+                   scale: float | None = None) -> pd.DataFrame:
+    """Same-scene and transfer between real intersections, and sim-to-real from SUMO scene A."""
+    from tasnsc import save_scene
+    from tasnsc.adapters.sind import import_sind
+
+    out = Path(out)
+    (out / "scenes").mkdir(parents=True, exist_ok=True)
+    real = {}
+    for name, src in find_sind(real_dir).items():
+        dest = out / "scenes" / name
+        if not dest.exists():
+            save_scene(import_sind(src, name=name), dest)
+        real[name] = str(dest)
+    factor = scale if scale is not None else (0.35 if quick else 1.0)
+    spec = load_spec("paper_a")
+    spec = replace(quick_spec(spec, factor) if factor != 1.0 else spec, seed=spec.seed + seed)
+    sumo = str(out / "scenes" / "SUMO-A")
+    scenes = {**real, "SUMO-A": sumo}
+    pairs = [(a, b) for a in real for b in real] + [("SUMO-A", b) for b in real]
+    train, evals, rows = study_tasks(scenes, out, seed=seed, pairs=pairs)
+    sim = [Task("simulate", sumo, {"spec": spec.to_dict()})]
+    run_tasks(sim + train + evals, workers=workers, ray_address=ray_address, progress=progress, desc="real study")
+    df = table_rows(rows)
+    df = df.sort_values(["test", "algorithm", "train", "tr"], kind="stable").reset_index(drop=True)
+    df.to_csv(out / ".table.csv.tmp", index=False)
+    (out / ".table.csv.tmp").replace(out / "table.csv")
+    _atomic_text(out / "table.md", to_markdown(df, {}))
+    from .figures import corner_frame_figures, prediction_figures_real
+
+    corner_frame_figures(out, real)
+    prediction_figures_real(out, real, seed=seed)
+    _write_json(out / "config.json", {"command": "reproduce --real", "real": {k: str(v) for k, v in find_sind(real_dir).items()},
+                                      "quick": quick, "scale": factor, "seed": seed, "sumo_scenario": spec.to_dict(),
+                                      "split": {"test_frac": 0.15, "seed": 0}, "models": list(MODELS),
+                                      "versions": versions(), "sumo": _sumo_version()})
     return df

@@ -9,8 +9,8 @@ point is where the lines meet, and the curbs point from it along the runs. The z
 where the fillet meets the straight runs (real fillets are wide).
 
 Crosswalks. Ways tagged ``type=zebra`` are paired into crosswalks (the two borders of one
-crosswalk are parallel and close); without zebras, a crosswalk is derived between neighbouring
-corners across each road, from where one corner's fillet ends to where the other's begins.
+crosswalk are parallel and close); without zebras (Changchun), a crosswalk is derived between
+neighbouring corners across each road, 3 m out along their curbs, where the walkers cross.
 
 Signals. The light file has two clocks: ``RawFrameID`` (frames of the 29.97 Hz video; the
 README says track frame = raw frame / 3) and ``timestamp(ms)`` (negative where the log starts
@@ -186,23 +186,26 @@ def crossings_from_zebras(nodes: dict, ways: list[dict]) -> list[Crossing]:
     return out
 
 
-def crossings_between_corners(corner_ends) -> list[Crossing]:
-    """One crosswalk per road: between a corner's curb-1 fillet end and its neighbour's curb-2 end."""
+def crossings_between_corners(corners: list[Corner], offset: float = 3.0, half_width: float = 3.0) -> list[Crossing]:
+    """One crosswalk per road where the map has none: from ``offset`` m along a corner's curb 1 to
+    ``offset`` m along the curb 2 of the neighbouring corner across that road (on the SinD samples
+    walkers cross close to the corners), ``2 * half_width`` m wide."""
     out = []
-    for ci, ends_i in corner_ends:
+    for ci in corners:
         best, best_j = np.inf, None
-        for cj, ends_j in corner_ends:
+        for cj in corners:
             if cj.id == ci.id or np.asarray(cj.curb2) @ np.asarray(ci.curb1) < np.cos(np.radians(25)):
                 continue
             q = ci.frame.to_curb(np.asarray(cj.point))
             d = float(np.linalg.norm(np.asarray(cj.point) - np.asarray(ci.point)))
             if q[1] < -2.0 and d < best:
-                best, best_j = d, (cj, ends_j)
+                best, best_j = d, cj
         if best_j is None:
             continue
-        a, b = ends_i[0], best_j[1][1]
+        a = np.asarray(ci.point) + offset * np.asarray(ci.curb1)
+        b = np.asarray(best_j.point) + offset * np.asarray(best_j.curb2)
         u = (b - a) / np.linalg.norm(b - a)
-        n = np.array([-u[1], u[0]]) * 3.0  # a 6 m band: where exactly walkers cross is not mapped
+        n = np.array([-u[1], u[0]]) * half_width
         poly = np.array([a + n, b + n, b - n, a - n])
         out.append(Crossing(f"x{len(out)}", (tuple(np.round(a, 3)), tuple(np.round(b, 3))), None,
                             tuple(map(tuple, np.round(poly, 3).tolist()))))
@@ -301,7 +304,7 @@ def import_sind(src, name: str | None = None, clock: str = "auto") -> Scene:
     nodes, ways = read_map(mpath)
     corner_ends = corners_from_curbs(nodes, ways, str(mpath))
     corners = [c for c, _ in corner_ends]
-    crossings = crossings_from_zebras(nodes, ways) or crossings_between_corners(corner_ends)
+    crossings = crossings_from_zebras(nodes, ways) or crossings_between_corners(corners)
     scene = Scene(name or src.name, tracks, corners, crossings, None, 0.1, "sind",
                   {"source_folder": src.name, "projection": "EPSG:32631 relative to (0, 0)"})
     clocks = ("timestamp", "frames") if clock == "auto" else (clock,)

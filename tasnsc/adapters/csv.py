@@ -1,0 +1,53 @@
+"""Generic CSV adapter: a user's own tracks CSV plus a corners JSON -> a scene.
+
+Tracks: one row per sample with a track id, a time (s) and a position (m); the column names
+are configurable. Corners JSON: either a list of corners or an object with ``corners`` (and
+optionally ``crossings``, ``name``, ``dt``), each corner ``{id, point, curb1, curb2[, zone]}``.
+Rows are sorted by track and time on the way in; everything else is validated exactly as a
+scene folder is.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+
+from ..scene import Scene, SceneError, assign_crossings, parse_corners, parse_crossings, validate_tracks
+
+
+def import_csv(tracks_csv, corners_json, *, track_col: str = "track_id", t_col: str = "t", x_col: str = "x",
+               y_col: str = "y", time_scale: float = 1.0, name: str | None = None) -> Scene:
+    """Read ``tracks_csv`` and ``corners_json``; ``time_scale`` converts the time column to s (0.001 for ms)."""
+    tracks_csv, corners_json = Path(tracks_csv), Path(corners_json)
+    if not tracks_csv.exists():
+        raise SceneError(f"{tracks_csv}: no such tracks file")
+    if not corners_json.exists():
+        raise SceneError(f"{corners_json}: no such corners file")
+    try:
+        raw = pd.read_csv(tracks_csv)
+    except pd.errors.EmptyDataError:
+        raise SceneError(f"{tracks_csv}: empty file; expected a header with columns {track_col}, {t_col}, {x_col}, {y_col}") from None
+    for role, col, opt in (("track id", track_col, "--track-col"), ("time", t_col, "--t-col"),
+                           ("x", x_col, "--x-col"), ("y", y_col, "--y-col")):
+        if col not in raw.columns:
+            raise SceneError(f"{tracks_csv}: missing {role} column {col!r} (found {list(raw.columns)}); "
+                             f"name the column with {opt}")
+    df = pd.DataFrame({"track_id": raw[track_col].astype(str), "t": pd.to_numeric(raw[t_col], errors="coerce") * time_scale,
+                       "x": raw[x_col], "y": raw[y_col]})
+    df = df.sort_values(["track_id", "t"], kind="stable").reset_index(drop=True)
+    tracks = validate_tracks(df, str(tracks_csv))
+    try:
+        meta = json.loads(corners_json.read_text())
+    except json.JSONDecodeError as e:
+        raise SceneError(f"{corners_json}: invalid JSON: {e}") from None
+    if isinstance(meta, list):
+        meta = {"corners": meta}
+    if not isinstance(meta, dict):
+        raise SceneError(f"{corners_json}: expected a list of corners or an object with 'corners'")
+    corners = parse_corners(meta.get("corners"), str(corners_json))
+    crossings = parse_crossings(meta.get("crossings"), str(corners_json))
+    dt = float(meta.get("dt", 0.1))
+    return Scene(name or meta.get("name", tracks_csv.stem), tracks, assign_crossings(corners, crossings), crossings,
+                 None, dt, "csv", {"tracks_file": tracks_csv.name})

@@ -1,0 +1,143 @@
+"""Adapters: SinD (real data when it is there) and the generic CSV import, with edge-case fixtures."""
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from experiments.cli import main
+from tasnsc import SceneError, entry_events, load_scene, sliding_windows
+from tasnsc.adapters.csv import import_csv
+from tasnsc.adapters.sind import import_sind, read_lights
+
+SIND = Path(__file__).resolve().parents[2] / "shared" / "data" / "sind"
+needs_sind = pytest.mark.skipif(not (SIND / "changchun" / "map.osm").exists(),
+                                reason=f"SinD samples not found at {SIND} (shared/data/sind beside the project)")
+
+
+@needs_sind
+@pytest.mark.parametrize("city", ["changchun", "chongqing"])
+def test_import_real_sind(city, tmp_path):
+    out = tmp_path / city
+    assert main(["import-sind", "--src", str(SIND / city), "--out", str(out)]) == 0
+    sc = load_scene(out)
+    assert sc.source == "sind" and sc.tracks["track_id"].nunique() >= 40
+    assert len(sc.corners) == 4
+    for c in sc.corners:
+        assert 80 < c.frame.angle_deg < 110  # near-orthogonal corners
+        assert c.crossing1 and c.crossing2 and c.crossing1 != c.crossing2
+        # the corner frame lines up with the tracks: near the corner, walkers are on the block or
+        # on its crosswalks, hardly ever in the quadrant opposite the block (the carriageway)
+        xy = sc.tracks[["x", "y"]].to_numpy()
+        q = c.frame.to_curb(xy)
+        near = np.hypot(*(xy - np.asarray(c.point)).T) < 12
+        assert near.sum() > 500
+        assert ((q[near] < -1).all(axis=1)).mean() < 0.1
+    assert len(sliding_windows(sc)) > 200
+    assert sc.meta["light_clock"]["chosen"] in ("timestamp", "frames")
+    assert any(x.signal for x in sc.crossings)
+    ev, _ = entry_events(sc)
+    assert len(ev) >= 1
+
+
+def write_fixture(tmp_path, tracks=True, lights="rows", curbs=True):
+    d = tmp_path / "sind"
+    d.mkdir()
+    if tracks:
+        rows = [{"track_id": "P0", "frame_id": i, "timestamp_ms": 100.0 * i, "agent_type": "pedestrian",
+                 "x": 10.0 - 0.13 * i, "y": 2.0} for i in range(80)]
+        pd.DataFrame(rows).to_csv(d / "Ped_smoothed_tracks.csv", index=False)
+    if lights == "rows":
+        (d / "Traffic_Lights.csv").write_text("RawFrameID,timestamp(ms),Vehicle Traffic light 1\n0,-500.0,0\n90,2500.0,1\n")
+    elif lights == "empty":
+        (d / "Traffic_Lights.csv").write_text("")
+    from pyproj import Transformer
+
+    tr = Transformer.from_crs("EPSG:32631", "EPSG:4326", always_xy=True)
+    e0, n0 = Transformer.from_crs("EPSG:4326", "EPSG:32631", always_xy=True).transform(0.0, 0.0)
+
+    def node(i, x, y):
+        lon, lat = tr.transform(e0 + x, n0 + y)
+        return f'<node id="{i}" lat="{lat:.11f}" lon="{lon:.11f}"/>'
+
+    nodes = [node(1, 30, 0), node(2, 4, 0), node(3, 0, 4), node(4, 0, 30)]
+    kind = "curbstone" if curbs else "virtual"
+    ways = (f'<way id="10"><nd ref="1"/><nd ref="2"/><tag k="type" v="{kind}"/></way>'
+            f'<way id="11"><nd ref="2"/><nd ref="3"/><tag k="type" v="{kind}"/></way>'
+            f'<way id="12"><nd ref="3"/><nd ref="4"/><tag k="type" v="{kind}"/></way>')
+    (d / "map.osm").write_text(f'<?xml version="1.0"?><osm version="0.6">{"".join(nodes)}{ways}</osm>')
+    return d
+
+
+def test_sind_fixture_corner_from_joined_curbs(tmp_path):
+    sc = import_sind(write_fixture(tmp_path))
+    assert len(sc.corners) == 1
+    c = sc.corners[0]
+    assert np.allclose(c.point, (0.0, 0.0), atol=0.05)  # the straight runs meet at the origin, not on the fillet
+    assert np.isclose(c.frame.angle_deg, 90.0, atol=0.2)
+    assert c.zone >= 4.0
+
+
+def test_sind_missing_column(tmp_path):
+    d = write_fixture(tmp_path)
+    pd.read_csv(d / "Ped_smoothed_tracks.csv").drop(columns="x").to_csv(d / "Ped_smoothed_tracks.csv", index=False)
+    with pytest.raises(SceneError, match=r"Ped_smoothed_tracks.csv: missing column 'x'"):
+        import_sind(d)
+
+
+def test_sind_empty_light_file(tmp_path):
+    d = write_fixture(tmp_path, lights="empty")
+    with pytest.raises(SceneError, match=r"Traffic_Lights.csv: empty light file"):
+        import_sind(d)
+
+
+def test_sind_map_without_curbstones(tmp_path):
+    d = write_fixture(tmp_path, curbs=False)
+    with pytest.raises(SceneError, match=r"map.osm: no ways tagged type=curbstone"):
+        import_sind(d)
+
+
+def test_sind_missing_file(tmp_path):
+    d = write_fixture(tmp_path)
+    (d / "map.osm").unlink()
+    assert main(["import-sind", "--src", str(d), "--out", str(tmp_path / "o")]) == 2
+
+
+def test_light_clocks(tmp_path):
+    d = write_fixture(tmp_path)
+    ts = read_lights(d / "Traffic_Lights.csv", "timestamp")
+    fr = read_lights(d / "Traffic_Lights.csv", "frames")
+    assert ts["t"].tolist() == [-0.5, 2.5]  # negative: the log starts before the video
+    assert np.allclose(fr["t"], [0.0, 90 / 29.97])
+    assert ts["state"].tolist() == ["red", "green"]
+    (d / "Traffic_Lights.csv").write_text("RawFrameID,timestamp(ms),Vehicle Traffic light 1\n0,0,7\n")
+    with pytest.raises(SceneError, match=r"row 0: column 'Vehicle Traffic light 1' has state 7"):
+        read_lights(d / "Traffic_Lights.csv")
+
+
+def test_import_csv_with_custom_columns(tmp_path):
+    tracks = pd.DataFrame({"id": ["b", "b", "a", "a"], "time_ms": [100, 0, 0, 100], "east": [1.0, 0.0, 5.0, 5.0],
+                           "north": [0.0, 0.0, 1.0, 2.0]})
+    tracks.to_csv(tmp_path / "t.csv", index=False)
+    (tmp_path / "c.json").write_text(json.dumps([{"id": "sw", "point": [0, 0], "curb1": [0, 1], "curb2": [1, 0]}]))
+    out = tmp_path / "scene"
+    assert main(["import-csv", "--tracks", str(tmp_path / "t.csv"), "--corners", str(tmp_path / "c.json"),
+                 "--track-col", "id", "--t-col", "time_ms", "--x-col", "east", "--y-col", "north",
+                 "--time-scale", "0.001", "--out", str(out)]) == 0
+    sc = load_scene(out)
+    assert sc.tracks["track_id"].tolist() == ["a", "a", "b", "b"] and sc.tracks["t"].tolist() == [0.0, 0.1, 0.0, 0.1]
+    assert sc.corners[0].curb1 == (1.0, 0.0)  # relabelled by the handedness rule
+
+
+def test_import_csv_errors(tmp_path):
+    pd.DataFrame({"track_id": ["a"], "t": [0.0], "x": [0.0]}).to_csv(tmp_path / "t.csv", index=False)
+    (tmp_path / "c.json").write_text(json.dumps([{"id": "sw", "point": [0, 0], "curb1": [0, 1], "curb2": [1, 0]}]))
+    with pytest.raises(SceneError, match=r"missing y column 'y'.*--y-col"):
+        import_csv(tmp_path / "t.csv", tmp_path / "c.json")
+    pd.DataFrame({"track_id": ["a", "a"], "t": [0.0, 0.1], "x": [0.0, 1.0], "y": [0.0, 0.0]}).to_csv(tmp_path / "t.csv", index=False)
+    (tmp_path / "c.json").write_text(json.dumps([{"id": "sw", "point": [0, 0], "curb1": [0, 1], "curb2": [0, 2]}]))
+    with pytest.raises(SceneError, match=r"corner 'sw': curbs are parallel"):
+        import_csv(tmp_path / "t.csv", tmp_path / "c.json")
