@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 from scipy.ndimage import uniform_filter1d
 
-from scenarios.spec import ROUTES, ScenarioSpec
+from scenarios.spec import ScenarioSpec
 from tasnsc.scene import Scene, atomic_replace_dir, save_scene
 
 from . import sumo as S
@@ -69,6 +69,7 @@ class Walker:
     lateral: float
     violator: bool
     depart_pos: float
+    first: str  # first manoeuvre at the corner: "turn" (over arm k), "straight" (over arm k+1), "stay"
 
 
 def draw_walkers(spec: ScenarioSpec, rng: np.random.Generator) -> list[Walker]:
@@ -77,33 +78,42 @@ def draw_walkers(spec: ScenarioSpec, rng: np.random.Generator) -> list[Walker]:
     names = list(d.route_mix)
     probs = np.array([d.route_mix[k] for k in names], float)
     half = max(0.0, spec.sidewalk_width / 2 - 0.35)
-    bias = {"continue": -0.6, "cross_one": 0.6, "cross_both": 0.6, "turn_back": 0.0}
+    # intent cue, lateral: those who will turn onto the crossing of their own road keep to the
+    # kerb, those who go straight over the next road walk in the middle, those who walk on keep to
+    # the buildings. (SUMO 1.28's striping model ignores departPosLat, measured: every walker
+    # takes the same stripe, so on SUMO the cue that shows is the speed one, see _cue_schedule.)
+    bias = {"turn": 0.8, "straight": 0.0, "stay": -0.8}
     out, t, k = [], 0.0, 0
     while True:
         t += rng.exponential(1.0 / rate)
         if t >= spec.duration_s:
             return out
         route = names[rng.choice(len(names), p=probs / probs.sum())]
+        if route == "cross_one":
+            first = "turn" if rng.random() < 0.5 else "straight"
+        else:
+            first = {"cross_both": "straight"}.get(route, "stay")
         speed = float(np.clip(rng.normal(d.speed_mean, d.speed_sd), d.speed_min, d.speed_max))
-        lat = d.intent_cue * bias[route] * half + (1 - d.intent_cue) * rng.uniform(-half, half)
+        lat = d.intent_cue * bias[first] * half + (1 - d.intent_cue) * rng.uniform(-half, half)
         out.append(Walker(f"p{k:05d}", round(t, 1), int(rng.integers(4)), route, round(speed, 3),
                           round(float(np.clip(lat, -half, half)), 3), bool(rng.random() < d.violators),
-                          round(float(rng.uniform(1.0, 8.0)), 2)))
+                          round(float(rng.uniform(1.0, 8.0)), 2), first))
         k += 1
 
 
-def _walk_stages(w: Walker, spec: ScenarioSpec, rng: np.random.Generator) -> list[dict]:
+def _walk_stages(w: Walker, spec: ScenarioSpec) -> list[dict]:
     """Walking stages (edges, arrivalPos) for a walker arriving at corner ``arm`` along ``in{arm}``."""
     k, L = w.arm, spec.arm_length - 5.0
     far = f"{L - 5.0:.1f}"
     if w.route == "continue":
         return [{"edges": f"in{k} out{(k + 1) % 4}", "arrivalPos": far}]
     if w.route == "cross_one":
-        if rng.random() < 0.5:  # straight on, over arm k+1, then along arm k+2
+        if w.first == "straight":  # over arm k+1, then along arm k+2
             return [{"edges": f"in{k} out{(k + 2) % 4}", "arrivalPos": far}]
         return [{"edges": f"in{k} in{(k - 1) % 4}", "arrivalPos": "5.0"}]  # over arm k, away along arm k-1
-    if w.route == "cross_both":
-        return [{"edges": f"in{k} out{(k + 3) % 4}", "arrivalPos": far}]
+    if w.route == "cross_both":  # over arm k+1, then over arm k+2, then along arm k+3
+        return [{"edges": f"in{k} out{(k + 2) % 4}", "arrivalPos": "1.0"},
+                {"edges": f"out{(k + 2) % 4} out{(k + 3) % 4}", "arrivalPos": far}]
     # turn back: up to the corner, then back along the same sidewalk
     return [{"edges": f"in{k}", "arrivalPos": f"{L - 2.0:.1f}"}, {"edges": f"in{k}", "arrivalPos": "6.0"}]
 
@@ -127,7 +137,7 @@ def write_routes(spec: ScenarioSpec, walkers: list[Walker], path: Path, rng: np.
         p = ET.SubElement(root, "person", id=w.id, depart=f"{w.depart:.1f}",
                           type="ped_violator" if w.violator else "ped",
                           departPos=f"{w.depart_pos:.2f}", departPosLat=f"{w.lateral:.3f}")
-        for st in _walk_stages(w, spec, rng):
+        for st in _walk_stages(w, spec):
             ET.SubElement(p, "walk", speed=f"{w.speed:.3f}", **st)
     # SUMO needs flows and persons sorted by departure
     items = sorted(list(root), key=lambda e: (e.tag != "vType", float(e.get("depart", e.get("begin", 0)))))
@@ -283,17 +293,19 @@ def _to_tracks(rec_ids, rec_pos, rec_t) -> pd.DataFrame:
 
 
 def _cue_schedule(spec: ScenarioSpec, walkers: list[Walker], ls) -> list[tuple[float, str, float]]:
-    """When each walker who will not simply walk on starts to slow down (``CUE_DISTANCE_M``
-    before the junction), and to what speed; sorted for popping from the end."""
+    """When each walker starts to slow down (``CUE_DISTANCE_M`` before the junction) and to what
+    speed, by its first move at the corner: turning onto its own road's crossing slows most,
+    going straight over the next road less, walking on not at all, turning back a lot; scaled by
+    ``intent_cue``. Sorted for popping from the end."""
     cue = spec.demand.intent_cue
     if cue <= 0:
         return []
     length = {k: ls.lane.getLength(f"in{k}_0") for k in range(4)}
     out = []
     for w in walkers:
-        if w.route == "continue":
+        slow = 0.45 if w.route == "turn_back" else {"turn": 0.35, "straight": 0.15, "stay": 0.0}[w.first]
+        if slow == 0.0:
             continue
-        slow = 0.4 if w.route == "turn_back" else 0.25
         when = w.depart + max(0.0, length[w.arm] - CUE_DISTANCE_M - w.depart_pos) / w.speed
         out.append((round(when, 1), w.id, w.speed * (1 - slow * cue)))
     return sorted(out, reverse=True)

@@ -153,13 +153,13 @@ class _PatternPredictor(Predictor):
     frame_mode = "scene"
     _params = ("n_atoms", "lam", "cell", "roi", "blur", "min_support", "min_run_s", "max_points",
                "gp_optimise", "likelihood_weight", "lik_stride_s", "max_paths", "min_weight",
-               "support_threshold", "density_bandwidth", "flow_grid_cell", "horizon_s", "dt", "use_signal", "use_curb_distance", "max_iter", "seed")
+               "support_threshold", "density_bandwidth", "flow_grid_cell", "keep_stationary", "horizon_s", "dt", "use_signal", "use_curb_distance", "max_iter", "seed")
 
     def __init__(self, n_atoms: int = 12, lam: float = 0.05, cell: float = 1.0, roi=(-12.0, 30.0),
                  blur: float = 1.0, min_support: int = 3, min_run_s: float = 1.0, max_points: int = 60,
                  gp_optimise: bool = True, likelihood_weight: float = 3.0, lik_stride_s: float = 0.6,
                  max_paths: int = 6, min_weight: float = 0.01, support_threshold: float = 0.1,
-                 density_bandwidth: float = 0.75, flow_grid_cell: float = 0.25,
+                 density_bandwidth: float = 0.75, flow_grid_cell: float = 0.25, keep_stationary: bool | None = None,
                  horizon_s: float = 5.0, dt: float = 0.1, use_signal: bool = False,
                  use_curb_distance: bool = False, max_iter: int = 30, seed: int = 0):
         self.n_atoms, self.lam, self.cell, self.roi, self.blur = n_atoms, lam, cell, roi, blur
@@ -167,6 +167,7 @@ class _PatternPredictor(Predictor):
         self.gp_optimise, self.likelihood_weight, self.lik_stride_s = gp_optimise, likelihood_weight, lik_stride_s
         self.max_paths, self.min_weight, self.support_threshold = max_paths, min_weight, support_threshold
         self.density_bandwidth, self.flow_grid_cell = density_bandwidth, flow_grid_cell
+        self.keep_stationary = keep_stationary
         self.horizon_s, self.dt, self.use_signal = horizon_s, dt, use_signal
         self.use_curb_distance, self.max_iter, self.seed = use_curb_distance, max_iter, seed
 
@@ -258,9 +259,14 @@ class _PatternPredictor(Predictor):
         bounds = [(0.5, 10.0)] * 2 + [(0.2, 20.0)] * (2 if self.use_signal else 0) + [(0.5, 10.0)] * (2 if self.use_curb_distance else 0)
         init = [2.0, 2.0] + [1.0] * (2 if self.use_signal else 0) + [2.0] * (2 if self.use_curb_distance else 0)
         fields = []
+        keep_still = self.use_signal if self.keep_stationary is None else self.keep_stationary
         for n, key in enumerate(keys):
             Z = np.concatenate([s[0] for s in samples[key]])
             V = np.concatenate([s[1] for s in samples[key]])
+            if not keep_still:  # [ours] without context the mean of "wait" and "go" is neither
+                moving = np.linalg.norm(V, axis=1) > 0.3
+                if moving.sum() >= 5:
+                    Z, V = Z[moving], V[moving]
             fields.append(fit_flow_field(Z, V, max_points=self.max_points, length_bounds=bounds[:d],
                                          initial_length=init[:d], optimise=self.gp_optimise, seed=self.seed + n))
         counts = np.array([T[k] for k in keys], float)

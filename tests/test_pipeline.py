@@ -54,3 +54,22 @@ def test_sweep_resumes_without_redoing_finished_tasks(tmp_path):
 def test_sweep_rejects_bad_angles(tmp_path):
     with pytest.raises(ValueError, match="angle 10: expected a crossing angle in 30..150 deg"):
         sweep(tmp_path, 90.0, [10.0], progress=False)
+
+
+SIND = __import__("pathlib").Path(__file__).resolve().parents[2] / "shared" / "data" / "sind"
+
+
+@pytest.mark.skipif(not (SIND / "changchun" / "map.osm").exists(),
+                    reason=f"SinD samples not found at {SIND} (shared/data/sind beside the project)")
+def test_miniature_real_study(tmp_path):
+    from experiments.pipeline import reproduce_real
+
+    out = tmp_path / "real"
+    df = reproduce_real(out, SIND, scale=0.1, progress=False, workers=2)
+    tests = set(df["test"])
+    assert tests == {"changchun", "chongqing"}
+    trains = set(df["train"])
+    assert {"changchun", "chongqing", "SUMO-A", "-"} <= trains  # same-scene, transfer, sim-to-real, CV
+    assert (df["win_n"] > 50).all()
+    for name in ("table.csv", "table.md", "config.json", "frames-changchun.png", "frames-chongqing.png"):
+        assert (out / name).exists(), name
