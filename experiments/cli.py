@@ -39,17 +39,6 @@ def split_scene(scene, which: str, test_frac: float, seed: int):
     return scene.subset(ids), {"train": train, "test": test, "used": which}
 
 
-def write_json_atomic(path: Path, obj) -> None:
-    import os
-    import tempfile
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w") as f:
-        json.dump(obj, f, indent=2, default=float)
-    os.replace(tmp, path)
-
-
 def cmd_train(args) -> int:
     import time
 
@@ -82,6 +71,8 @@ def cmd_evaluate(args) -> int:
     metrics["scene"] = {"folder": str(args.scene), "name": scene.name}
     metrics["protocol"] = cfg.to_dict()
     out = Path(args.out)
+    from experiments.io import write_json_atomic
+
     write_json_atomic(out / "split.json", {"seed": args.split_seed, "test_frac": args.test_frac, **split})
     write_json_atomic(out / "metrics.json", metrics)
     print(f"{scene.name}: {metrics['n_samples']} corner events, accuracy {metrics['accuracy']:.1f}%, "

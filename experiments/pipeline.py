@@ -19,7 +19,9 @@ import pandas as pd
 from scenarios.spec import Demand, ScenarioSpec, load_spec
 
 from .runner import run_tasks
-from .tasks import Task, _write_json
+from .io import write_json_atomic as _write_json
+from .io import write_text_atomic as _atomic_text
+from .tasks import Task
 
 MODELS = ("tasnsc", "tasnsc-signal", "asnsc", "cv")
 LABELS = {"tasnsc": ("TASNSC", "N"), "tasnsc-signal": ("TASNSC", "Y"), "asnsc": ("ASNSC", "N"), "cv": ("CV", "N")}
@@ -99,16 +101,6 @@ def to_markdown(df: pd.DataFrame, names: dict[str, str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _atomic_text(path: Path, text: str) -> None:
-    import os
-    import tempfile
-
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
-
-
 def reproduce(out: Path, *, quick: bool = False, workers: int | None = None, ray_address: str | None = None,
               seed: int = 0, progress: bool = True, scale: float | None = None) -> pd.DataFrame:
     """The paper's Table I on SUMO scenes A (near-orthogonal, more data) and B (skewed, less)."""
@@ -128,8 +120,7 @@ def reproduce(out: Path, *, quick: bool = False, workers: int | None = None, ray
     order = {"A": 0, "B": 1}
     df = df.sort_values(["test", "algorithm", "train", "tr"], key=lambda c: c.map(order) if c.name == "test" else c,
                         kind="stable").reset_index(drop=True)
-    df.to_csv(out / ".table.csv.tmp", index=False)
-    (out / ".table.csv.tmp").replace(out / "table.csv")
+    _atomic_text(out / "table.csv", df.to_csv(index=False))
     _atomic_text(out / "table.md", to_markdown(df, names))
     from .figures import prediction_figures
 
@@ -210,9 +201,8 @@ def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int
                         "mhd": float(np.mean(mhd)) if mhd else np.nan, "mhd_ci_lo": mlo, "mhd_ci_hi": mhi,
                         "n_samples": len(acc)})
     df = pd.DataFrame(summary)
-    pd.DataFrame(per_seed).to_csv(out / "sweep_per_seed.csv", index=False)
-    df.to_csv(out / ".sweep.csv.tmp", index=False)
-    (out / ".sweep.csv.tmp").replace(out / "sweep.csv")
+    _atomic_text(out / "sweep_per_seed.csv", pd.DataFrame(per_seed).to_csv(index=False))
+    _atomic_text(out / "sweep.csv", df.to_csv(index=False))
     from .figures import sweep_plot
 
     sweep_plot(df, out / "sweep.png", train_angle)
@@ -263,8 +253,7 @@ def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: i
     run_tasks(sim + train + evals, workers=workers, ray_address=ray_address, progress=progress, desc="real study")
     df = table_rows(rows)
     df = df.sort_values(["test", "algorithm", "train", "tr"], kind="stable").reset_index(drop=True)
-    df.to_csv(out / ".table.csv.tmp", index=False)
-    (out / ".table.csv.tmp").replace(out / "table.csv")
+    _atomic_text(out / "table.csv", df.to_csv(index=False))
     _atomic_text(out / "table.md", to_markdown(df, {}))
     from .figures import corner_frame_figures, prediction_figures_real
 

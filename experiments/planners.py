@@ -11,11 +11,12 @@ at its current speed.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from .io import write_json_atomic, write_text_atomic
 
 CRUISE = 9.0
 
@@ -110,22 +111,22 @@ def planner_study(out: Path, *, episodes: int = 30, model: Path | None = None, s
         finally:
             env.close()
     df = pd.DataFrame(rows)
-    df.to_csv(out / "episodes.csv", index=False)
+    write_text_atomic(out / "episodes.csv", df.to_csv(index=False))
     summary = df.groupby("planner", sort=False).agg(
         episodes=("seed", "size"), collisions=("collision", "sum"), near_misses=("near_miss", "sum"),
         min_distance_m=("min_distance_m", "median"), cleared=("cleared", "sum"),
         time_to_clear_s=("time_to_clear_s", "median"), prediction_ms=("median_prediction_latency_ms", "median"),
         prediction_ade_m=("prediction_ade_m", "mean")).reset_index()
-    summary.to_csv(out / "planners.csv", index=False)
+    write_text_atomic(out / "planners.csv", summary.to_csv(index=False))
     lines = ["| planner | episodes | collisions | near misses (< 1.5 m) | median min distance m | cleared | "
              "median time to clear s | prediction ms | prediction ADE m |", "|" + "---|" * 9]
     for r in summary.itertuples():
         lines.append(f"| {r.planner} | {r.episodes} | {r.collisions} | {r.near_misses} | {r.min_distance_m:.2f} | "
                      f"{r.cleared} | {r.time_to_clear_s:.1f} | {r.prediction_ms:.2f} | {r.prediction_ade_m:.2f} |")
-    (out / "planners.md").write_text("\n".join(lines) + "\n")
+    write_text_atomic(out / "planners.md", "\n".join(lines) + "\n")
     _plot(df, out / "planners.png")
-    (out / "config.json").write_text(json.dumps({"episodes": episodes, "model": str(model), "scenario": scenario,
-                                                 "time_limit_s": time_limit_s, "env_kwargs": env_kwargs or {}}, indent=2))
+    write_json_atomic(out / "config.json", {"episodes": episodes, "model": str(model), "scenario": scenario,
+                                            "time_limit_s": time_limit_s, "env_kwargs": env_kwargs or {}})
     return summary
 
 

@@ -7,12 +7,11 @@ resumes where it stopped. The same functions run on the local process pool and o
 
 from __future__ import annotations
 
-import json
-import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from .io import write_json_atomic
 
 
 @dataclass(frozen=True)
@@ -28,14 +27,6 @@ class Task:
 
     def to_dict(self) -> dict:
         return {"kind": self.kind, "out": self.out, "args": self.args, "deps": list(self.deps)}
-
-
-def _write_json(path: Path, obj) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w") as f:
-        json.dump(obj, f, indent=2, default=float)
-    os.replace(tmp, path)
 
 
 def run_task(task: dict) -> dict:
@@ -69,7 +60,7 @@ def run_task(task: dict) -> dict:
                            keep_samples=True)
         metrics["task"] = task
         metrics["split"] = {"used": split["used"], "n_test_tracks": len(split["test"])}
-        _write_json(out, metrics)
+        write_json_atomic(out, metrics)
     else:
         raise ValueError(f"task kind: expected simulate, train or evaluate, got {kind!r}")
     return {"out": str(out), "skipped": False, "seconds": time.perf_counter() - t0}

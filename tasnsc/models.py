@@ -85,6 +85,7 @@ class Predictor:
         os.close(fd)
         try:
             np.savez(tmp, __header__=np.array(json.dumps(header)), **arrays)
+            os.chmod(tmp, 0o644)
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

@@ -430,6 +430,7 @@ def save_scene(scene: Scene, folder, *, fmt: str = "parquet") -> Path:
         if scene.signals is not None:
             scene.signals[["t", "signal", "state"]].to_csv(tmp / "signals.csv", index=False)
         (tmp / "scene.json").write_text(json.dumps(scene.to_json_dict(), indent=2))
+        os.chmod(tmp, 0o755)  # mkdtemp makes the folder private
         atomic_replace_dir(tmp, folder)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
