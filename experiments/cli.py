@@ -105,7 +105,8 @@ def cmd_scenarios(args) -> int:
     for name in presets():
         s = load_spec(name)
         h = ", ".join(f"{x:g}" for x in s.headings())
-        print(f"{name:12s} arms at {h} deg | {s.lanes} lane(s)/direction, sidewalk {s.sidewalk_width:g} m | "
+        lanes = "/".join(str(s.arm_lanes(k)) for k in range(4))
+        print(f"{name:12s} arms at {h} deg | {lanes} lane(s)/direction per arm, sidewalk {s.sidewalk_width:g} m | "
               f"{s.demand.peds_per_hour:g} ped/h, {s.demand.vehicles_per_hour:g} veh/h | {s.duration_s:g} s, seed {s.seed}")
     return 0
 

@@ -99,8 +99,8 @@ class ScenarioSpec:
     name: str = "custom"
     angle_deg: float = 90.0
     arm_headings_deg: tuple | None = None
-    lanes: int = 2  # vehicle lanes per direction on each arm
-    lane_width: float = 3.2
+    lanes: int | tuple = 2  # vehicle lanes per direction: one number, or one per arm (CCW from road A east)
+    lane_width: float | tuple = 3.2  # m: one number, or one per arm
     sidewalk_width: float = 3.0
     curb_radius: float = 4.0
     crossing_width: float = 4.0
@@ -119,6 +119,12 @@ class ScenarioSpec:
         a = float(self.angle_deg)
         return (0.0, a, 180.0, 180.0 + a)
 
+    def arm_lanes(self, k: int) -> int:
+        return int(self.lanes[k]) if isinstance(self.lanes, tuple) else int(self.lanes)
+
+    def arm_lane_width(self, k: int) -> float:
+        return float(self.lane_width[k]) if isinstance(self.lane_width, tuple) else float(self.lane_width)
+
     def validate(self) -> "ScenarioSpec":
         _check(isinstance(self.name, str) and self.name.strip() != "", "name", "a non-empty string", self.name)
         if self.arm_headings_deg is None:
@@ -131,8 +137,14 @@ class ScenarioSpec:
             hs = sorted(float(x) % 360 for x in h)
             gaps = [(hs[(i + 1) % 4] - hs[i]) % 360 for i in range(4)]
             _check(min(gaps) >= 30, "arm_headings_deg", "arms at least 30 deg apart", list(h))
-        _check(isinstance(self.lanes, int) and 1 <= self.lanes <= 4, "lanes", "an integer in 1..4", self.lanes)
-        for name, lo, hi in (("lane_width", 2.5, 5.0), ("sidewalk_width", 1.0, 8.0), ("curb_radius", 0.0, 20.0),
+        for name, ok, what in (("lanes", lambda v: isinstance(v, int) and 1 <= v <= 4, "an integer in 1..4"),
+                               ("lane_width", lambda v: isinstance(v, (int, float)) and 2.5 <= v <= 5.0,
+                                "a width in 2.5..5 m")):
+            v = getattr(self, name)
+            vals = v if isinstance(v, tuple) else (v,)
+            _check(len(vals) in (1, 4) and all(ok(x) for x in vals), name, f"{what}, or a list of 4 (one per arm)",
+                   list(v) if isinstance(v, tuple) else v)
+        for name, lo, hi in (("sidewalk_width", 1.0, 8.0), ("curb_radius", 0.0, 20.0),
                              ("crossing_width", 1.0, 10.0), ("arm_length", 30.0, 500.0), ("speed_limit", 1.0, 40.0),
                              ("duration_s", 1.0, 86400.0)):
             v = getattr(self, name)
@@ -145,8 +157,9 @@ class ScenarioSpec:
 
     def to_dict(self) -> dict:
         d = asdict(self)
-        if d["arm_headings_deg"] is not None:
-            d["arm_headings_deg"] = list(d["arm_headings_deg"])
+        for key in ("arm_headings_deg", "lanes", "lane_width"):
+            if isinstance(d[key], tuple):
+                d[key] = list(d[key])
         return d
 
     @classmethod
@@ -167,8 +180,9 @@ class ScenarioSpec:
                 if bad:
                     raise SpecError(f"{where}: {key}: unknown field(s) {sorted(bad)}; expected some of {sorted(names)}")
                 d[key] = typ(**v)
-        if d.get("arm_headings_deg") is not None:
-            d["arm_headings_deg"] = tuple(d["arm_headings_deg"])
+        for key in ("arm_headings_deg", "lanes", "lane_width"):
+            if isinstance(d.get(key), list):
+                d[key] = tuple(d[key])
         try:
             spec = cls(**d)
         except TypeError as e:

@@ -41,11 +41,12 @@ class Network:
 
 
 def _edge_xml(spec: ScenarioSpec, k: int, frm: str, to: str, eid: str) -> ET.Element:
-    e = ET.Element("edge", id=eid, attrib={"from": frm, "to": to, "numLanes": str(spec.lanes + 1),
+    n = spec.arm_lanes(k)
+    e = ET.Element("edge", id=eid, attrib={"from": frm, "to": to, "numLanes": str(n + 1),
                                            "speed": f"{spec.speed_limit:.2f}"})
     ET.SubElement(e, "lane", index="0", allow="pedestrian", width=f"{spec.sidewalk_width:.2f}")
-    for i in range(1, spec.lanes + 1):
-        ET.SubElement(e, "lane", index=str(i), disallow="pedestrian", width=f"{spec.lane_width:.2f}")
+    for i in range(1, n + 1):
+        ET.SubElement(e, "lane", index=str(i), disallow="pedestrian", width=f"{spec.arm_lane_width(k):.2f}")
     return e
 
 

@@ -291,9 +291,7 @@ class _PatternPredictor(Predictor):
         T = self.transitions_
         self.successors_ = []
         for i, j in pats:
-            nxt = [b for b, (a, c) in enumerate(pats) if a == j and c != j and not (i == j)]
-            if i == j:
-                nxt = []
+            nxt = [] if i == j else [b for b, (a, c) in enumerate(pats) if a == j and c != j]
             w = np.array([T[pats[b][0], pats[b][1]] for b in nxt], float)
             self.successors_.append((np.array(nxt, int), w / w.sum() if len(w) else w))
 

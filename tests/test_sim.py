@@ -185,3 +185,17 @@ def test_plot_scene(short_run, tmp_path):
     png = tmp_path / "s.png"
     assert main(["plot-scene", str(out), "--out", str(png)]) == 0
     assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_per_arm_lanes_and_round_trip(tmp_path):
+    d = load_spec("orthogonal").to_dict()
+    d.update(lanes=[1, 2, 1, 3], lane_width=[3.0, 3.5, 3.0, 3.2], angle_deg=75.0)
+    spec = ScenarioSpec.from_dict(d)
+    assert ScenarioSpec.from_dict(spec.to_dict()) == spec
+    net = network.build(spec, tmp_path)
+    root = ET.parse(net.net_file).getroot()
+    n_lanes = {e.get("id"): len(list(e.iter("lane"))) for e in root.iter("edge") if e.get("function") is None}
+    assert n_lanes["in1"] == 3 and n_lanes["in3"] == 4 and n_lanes["out0"] == 2
+    bad = dict(d, lanes=[1, 2])
+    with pytest.raises(SpecError, match="lanes: expected an integer in 1..4, or a list of 4"):
+        ScenarioSpec.from_dict(bad)
