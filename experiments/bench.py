@@ -135,3 +135,28 @@ def bench_env(model=None, peds: int = 20, steps: int = 300) -> dict:
           f"median step {out['median_step_ms']:.2f} ms -> {out['steps_per_s']:.0f} steps/s "
           f"(prediction {out['median_prediction_ms']:.2f} ms of it)")
     return out
+
+
+def bench_transfer(geometry: str = "curbside", seeds: int = 3, n_train: int = 250, n_test: int = 200,
+                   train_angle: float = 90.0, test_angle: float = 60.0) -> dict:
+    """Synthetic transfer check: TASNSC and ASNSC trained at ``train_angle`` or ``test_angle``, tested at
+    ``test_angle`` (mean accuracy over ``seeds`` training draws)."""
+    import numpy as np
+
+    from tasnsc import ASNSC, TASNSC
+    from tasnsc.evaluate import evaluate
+    from tasnsc.synthetic import make_intersection
+
+    test = make_intersection(test_angle, n_test, seed=100, geometry=geometry)
+    acc = {}
+    for s in range(seeds):
+        for angle in (train_angle, test_angle):
+            train = make_intersection(angle, n_train, seed=10 * (1 + int(angle == test_angle)) + s, geometry=geometry)
+            for name, model in (("TASNSC", TASNSC(seed=s)), ("ASNSC", ASNSC(seed=s))):
+                acc.setdefault(f"{name} {angle:g}->{test_angle:g}", []).append(
+                    evaluate(model.fit(train), test, windows=False)["accuracy"])
+    out = {k: float(np.mean(v)) for k, v in acc.items()}
+    print(f"synthetic corners, geometry={geometry}, {seeds} seeds, mean corner-event accuracy:")
+    for k, v in out.items():
+        print(f"  {k:22s} {v:5.1f}%  (seeds: {', '.join(f'{x:.1f}' for x in acc[k])})")
+    return out

@@ -182,6 +182,13 @@ def cmd_planner_study(args) -> int:
     return 0
 
 
+def cmd_bench_transfer(args) -> int:
+    from experiments.bench import bench_transfer
+
+    bench_transfer(geometry=args.geometry, seeds=args.seeds)
+    return 0
+
+
 def cmd_bench_env(args) -> int:
     from experiments.bench import bench_env
 
@@ -280,6 +287,13 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--time-limit", type=float, default=40.0, help="episode time limit, s")
     pl.add_argument("--quiet", action="store_true", help="no progress bars")
     pl.set_defaults(func=cmd_planner_study)
+
+    bt = bsub.add_parser("transfer", help="synthetic 90 -> 60 deg transfer accuracy of TASNSC and ASNSC",
+                         formatter_class=fmt)
+    bt.add_argument("--geometry", choices=("curbside", "physical"), default="curbside",
+                    help="walker geometry of the synthetic corners (see tasnsc.synthetic)")
+    bt.add_argument("--seeds", type=int, default=3, help="training draws")
+    bt.set_defaults(func=cmd_bench_transfer)
 
     sc = sub.add_parser("scenarios", help="list the built-in scenario presets", formatter_class=fmt)
     sc.set_defaults(func=cmd_scenarios)
