@@ -27,7 +27,7 @@ MODELS = ("tasnsc", "tasnsc-signal", "asnsc", "cv")
 LABELS = {"tasnsc": ("TASNSC", "N"), "tasnsc-signal": ("TASNSC", "Y"), "asnsc": ("ASNSC", "N"), "cv": ("CV", "N")}
 TABLE_COLUMNS = ["algorithm", "accuracy", "mhd", "time_s", "train", "test", "tr", "ade", "fde", "min_ade",
                  "min_fde", "n_samples", "accuracy_ci_lo", "accuracy_ci_hi", "win_accuracy", "win_ade",
-                 "win_fde", "win_n"]
+                 "win_fde", "win_n", "fallback_share", "win_fallback_share"]
 
 
 def versions() -> dict:
@@ -80,7 +80,8 @@ def table_rows(rows: list[dict]) -> pd.DataFrame:
                     "min_ade": m["min_ade"], "min_fde": m["min_fde"], "n_samples": m["n_samples"],
                     "accuracy_ci_lo": m["accuracy_ci95"][0], "accuracy_ci_hi": m["accuracy_ci95"][1],
                     "win_accuracy": w.get("accuracy"), "win_ade": w.get("ade"), "win_fde": w.get("fde"),
-                    "win_n": w.get("n_samples")})
+                    "win_n": w.get("n_samples"), "fallback_share": m.get("fallback_share", 0.0),
+                    "win_fallback_share": w.get("fallback_share", 0.0)})
     return pd.DataFrame(out, columns=TABLE_COLUMNS)
 
 

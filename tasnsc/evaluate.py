@@ -38,8 +38,9 @@ def evaluate(model: Predictor, scene: Scene, cfg: ProtocolConfig = ProtocolConfi
     """``metrics.json`` content for ``model`` on ``scene`` (already restricted to its test tracks)."""
     scene = scene.resampled(getattr(model, "dt", scene.dt))
     events, skipped = entry_events(scene, cfg)
-    rows, lat, _ = score_samples(model, scene, events, timed=True)
+    rows, lat, preds = score_samples(model, scene, events, timed=True)
     out = aggregate(rows, [s.label for s in events])
+    out["fallback_share"] = float(np.mean([p.fallback for p in preds])) if preds else 0.0
     out["accuracy_ci95"] = list(bootstrap_interval([r["accuracy"] for r in rows], seed=seed))
     out["median_predict_s"] = float(np.median(lat)) if lat else float("nan")
     out["skipped"] = skipped
@@ -52,6 +53,7 @@ def evaluate(model: Predictor, scene: Scene, cfg: ProtocolConfig = ProtocolConfi
         if max_windows is not None and len(win) > max_windows:
             rng = np.random.default_rng(seed)
             win = [win[i] for i in sorted(rng.choice(len(win), max_windows, replace=False))]
-        wrows, _, _ = score_samples(model, scene, win)
+        wrows, _, wpreds = score_samples(model, scene, win)
         out["windows"] = aggregate(wrows, [s.label for s in win])
+        out["windows"]["fallback_share"] = float(np.mean([p.fallback for p in wpreds])) if wpreds else 0.0
     return out

@@ -27,10 +27,14 @@ MODEL_VERSION = 1
 
 @dataclass
 class Prediction:
-    """Predicted paths ``(k, H, 2)`` (world frame, m, at the model's dt) with weights ``(k,)``."""
+    """Predicted paths ``(k, H, 2)`` (world frame, m, at the model's dt) with weights ``(k,)``.
+
+    ``fallback`` is True when no learned pattern covers the walker and the model extrapolated
+    its velocity instead."""
 
     paths: np.ndarray
     weights: np.ndarray
+    fallback: bool = False
 
     @property
     def best(self) -> np.ndarray:
@@ -154,13 +158,15 @@ class _PatternPredictor(Predictor):
     frame_mode = "scene"
     _params = ("n_atoms", "lam", "cell", "roi", "blur", "min_support", "min_run_s", "max_points",
                "gp_optimise", "likelihood_weight", "lik_stride_s", "max_paths", "min_weight",
-               "support_threshold", "density_bandwidth", "flow_grid_cell", "keep_stationary", "horizon_s", "dt", "use_signal", "use_curb_distance", "max_iter", "seed")
+               "support_threshold", "density_bandwidth", "fallback_log_density", "flow_grid_cell",
+               "keep_stationary", "horizon_s", "dt", "use_signal", "use_curb_distance", "max_iter", "seed")
 
-    def __init__(self, n_atoms: int = 12, lam: float = 0.05, cell: float = 1.0, roi=(-12.0, 30.0),
+    def __init__(self, n_atoms: int = 12, lam: float = 0.05, cell: float = 1.0, roi=None,
                  blur: float = 1.0, min_support: int = 3, min_run_s: float = 1.0, max_points: int = 60,
                  gp_optimise: bool = True, likelihood_weight: float = 3.0, lik_stride_s: float = 0.6,
                  max_paths: int = 6, min_weight: float = 0.01, support_threshold: float = 0.1,
-                 density_bandwidth: float = 0.75, flow_grid_cell: float = 0.25, keep_stationary: bool | None = None,
+                 density_bandwidth: float = 0.75, fallback_log_density: float | None = -9.0,
+                 flow_grid_cell: float = 0.25, keep_stationary: bool | None = None,
                  horizon_s: float = 5.0, dt: float = 0.1, use_signal: bool = False,
                  use_curb_distance: bool = False, max_iter: int = 30, seed: int = 0):
         self.n_atoms, self.lam, self.cell, self.roi, self.blur = n_atoms, lam, cell, roi, blur
@@ -168,6 +174,7 @@ class _PatternPredictor(Predictor):
         self.gp_optimise, self.likelihood_weight, self.lik_stride_s = gp_optimise, likelihood_weight, lik_stride_s
         self.max_paths, self.min_weight, self.support_threshold = max_paths, min_weight, support_threshold
         self.density_bandwidth, self.flow_grid_cell = density_bandwidth, flow_grid_cell
+        self.fallback_log_density = fallback_log_density
         self.keep_stationary = keep_stationary
         self.horizon_s, self.dt, self.use_signal = horizon_s, dt, use_signal
         self.use_curb_distance, self.max_iter, self.seed = use_curb_distance, max_iter, seed
@@ -194,10 +201,20 @@ class _PatternPredictor(Predictor):
             parts.append(np.abs(q[..., ::-1]) * sa)
         return np.concatenate(parts, axis=-1)
 
+    def _roi(self, scenes: list[Scene]) -> tuple[float, float]:
+        """Region of interest in curbside coordinates (m): ``roi`` if given, else from 12 m past
+        the curbs (or the longest crosswalk plus 2 m, up to 25 m) to 30 m along them [ours]."""
+        if self.roi is not None:
+            return float(self.roi[0]), float(self.roi[1])
+        spans = [float(np.linalg.norm(np.subtract(x.centreline[-1], x.centreline[0]))) for sc in scenes for x in sc.crossings]
+        lo = min(25.0, max(12.0, max(spans, default=0.0) + 2.0))
+        return -lo, 30.0
+
     def _trajectories(self, scenes: list[Scene]) -> list[tuple[np.ndarray, np.ndarray]]:
         """Training trajectories in the learning frame with their GP inputs: ``[(q, z), ...]``."""
         out = []
         min_len = max(3, int(round(2.0 / self.dt)))
+        roi = self._roi(scenes)
         for sc in scenes:
             sc = sc.resampled(self.dt)
             for tr in sc.track_list:
@@ -207,7 +224,7 @@ class _PatternPredictor(Predictor):
                     continue
                 for corner in sc.corners:
                     q = corner.frame.to_curb(tr.xy)
-                    inside = ((q >= self.roi[0]) & (q <= self.roi[1])).all(axis=1)
+                    inside = ((q >= roi[0]) & (q <= roi[1])).all(axis=1)
                     if not inside.any():
                         continue
                     edges = np.flatnonzero(np.diff(np.r_[0, inside.astype(int), 0]))
@@ -230,7 +247,8 @@ class _PatternPredictor(Predictor):
             allq = np.concatenate([q for q, _ in trajs])
             grid = asnsc.Grid.covering(allq.min(axis=0) - 2, allq.max(axis=0) + 2, self.cell)
         else:
-            grid = asnsc.Grid.covering((self.roi[0],) * 2, (self.roi[1],) * 2, self.cell)
+            roi = self._roi(scenes)
+            grid = asnsc.Grid.covering((roi[0],) * 2, (roi[1],) * 2, self.cell)
         X = np.stack([asnsc.raster_vector(q, grid, self.dt, blur=self.blur) for q, _ in trajs])
         used = np.linalg.norm(X, axis=1) > 0
         trajs = [t for t, u in zip(trajs, used) if u]
@@ -336,9 +354,13 @@ class _PatternPredictor(Predictor):
         counts = np.concatenate(counts)
         zall = np.concatenate(zs)
         ll = self.fields_.loglik(zall, np.concatenate(vs))  # (P, sum m)
-        if self.density_bandwidth > 0:
-            ll = ll + self.fields_.log_density(zall[:, :2], self.density_bandwidth)
         starts = np.r_[0, np.cumsum(counts)[:-1]]
+        unsupported = np.zeros(S, bool)
+        if self.density_bandwidth > 0:
+            dens = self.fields_.log_density(zall[:, :2], self.density_bandwidth)
+            ll = ll + dens
+            if self.fallback_log_density is not None:  # walkers where no pattern has data [ours]
+                unsupported[order_s] = dens[:, starts + counts - 1].max(axis=0) < self.fallback_log_density
         mean_ll = np.empty((len(self.log_prior_), S))
         mean_ll[:, order_s] = np.add.reduceat(ll, starts, axis=1) / counts
         score = self.log_prior_[None, :] + self.likelihood_weight * mean_ll.T  # (S, P)
@@ -361,10 +383,20 @@ class _PatternPredictor(Predictor):
         bounds = np.searchsorted(owner, np.arange(S + 1))
         out = []
         for s in range(S):
+            if unsupported[s]:
+                out.append(self._extrapolate(np.asarray(obs_list[s], float)))
+                continue
             lo, hi = bounds[s], min(bounds[s + 1], bounds[s] + self.max_paths)
             w_s = weights[lo:hi]
             out.append(Prediction(world[lo:hi], w_s / w_s.sum()))
         return out
+
+    def _extrapolate(self, obs: np.ndarray) -> Prediction:
+        """Constant-velocity path (last 1 s), for walkers outside every learned pattern."""
+        H = int(round(self.horizon_s / self.dt))
+        n = min(len(obs) - 1, max(1, int(round(1.0 / self.dt))))
+        v = (obs[-1] - obs[-1 - n]) / (n * self.dt) if n > 0 else np.zeros(2)
+        return Prediction((obs[-1] + np.arange(1, H + 1)[:, None] * self.dt * v)[None], np.ones(1), fallback=True)
 
     def _integrate(self, pat, w, owner, last_q, sin_a, sig):
         """Euler-integrate the GP mean flow of each path's pattern, switching to successor patterns
@@ -467,7 +499,7 @@ class _PatternPredictor(Predictor):
 
     def get_params(self) -> dict:
         p = super().get_params()
-        p["roi"] = list(p["roi"])
+        p["roi"] = None if p["roi"] is None else list(p["roi"])
         return p
 
 

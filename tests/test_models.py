@@ -125,3 +125,16 @@ def test_tabulated_flow_matches_the_exact_gp(fitted, scene60, events):
         assert a.paths.shape == b.paths.shape and np.allclose(a.weights, b.weights)
         gaps.append(np.abs(a.paths - b.paths).max())
     assert np.median(gaps) < 0.15 and max(gaps) < 0.6
+
+
+def test_walkers_outside_every_pattern_fall_back_to_extrapolation(fitted):
+    far = np.stack([500 + np.arange(26) * 0.13, np.full(26, 500.0)], axis=1)  # nowhere near the training data
+    from tasnsc import Corner
+
+    corner = Corner.from_curbs("far", (0.0, 0.0), (1, 0), (0, 1))  # 500 m from the corner
+    p = fitted.predict(far, corner)
+    assert p.fallback and p.paths.shape == (1, 50, 2)
+    assert np.allclose(p.paths[0, -1], [far[-1, 0] + 1.3 * 5.0, 500.0])
+    off = TASNSC(**{**fitted.get_params(), "fallback_log_density": None})
+    off.__dict__.update({k: v for k, v in fitted.__dict__.items() if k.endswith("_")})
+    assert not off.predict(far, corner).fallback
