@@ -37,13 +37,14 @@ def bench_predict(n_train: int = 400, n_test: int = 300, train_sizes=(1000,), se
         model.fit(train)
         fit_s = time.perf_counter() - t0
         corners = {c.id: c for c in test.corners}
-        model.predict(events[0].obs, corners[events[0].corner_id], events[0].signal)  # warm-up
-        single = np.array([_timeit(lambda e=e: model.predict(e.obs, corners[e.corner_id], e.signal), 1)[0]
+        for e in events[:20]:  # warm-up: first calls pay for allocation and caches
+            model.predict(e.obs, corners[e.corner_id], e.signal)
+        single = np.array([_timeit(lambda e=e, m=model: m.predict(e.obs, corners[e.corner_id], e.signal), 1)[0]
                            for e in events])
         chunks = [windows[i:i + batch] for i in range(0, len(windows) - batch + 1, batch)][:20]
-        batched = np.array([_timeit(lambda c=c: model.predict_batch([s.obs for s in c],
-                                                                   [corners[s.corner_id] for s in c],
-                                                                   [s.signal for s in c]), 1)[0]
+        batched = np.array([_timeit(lambda c=c, m=model: m.predict_batch([s.obs for s in c],
+                                                                        [corners[s.corner_id] for s in c],
+                                                                        [s.signal for s in c]), 1)[0]
                             for c in chunks])
         results[name] = {"fit_s": fit_s, "single_median_ms": 1e3 * np.median(single),
                          "single_p95_ms": 1e3 * np.percentile(single, 95),

@@ -7,7 +7,6 @@ exit and a one-line reason naming the file, field or value.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -176,7 +175,7 @@ def cmd_sweep(args) -> int:
 def cmd_planner_study(args) -> int:
     from experiments.planners import planner_study
 
-    summary = planner_study(Path(args.out), episodes=args.episodes, model=args.model, scenario=args.scenario,
+    planner_study(Path(args.out), episodes=args.episodes, model=args.model, scenario=args.scenario,
                             time_limit_s=args.time_limit, progress=not args.quiet)
     print((Path(args.out) / "planners.md").read_text())
     return 0

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from scenarios.spec import Demand, ScenarioSpec, load_spec
+from scenarios.spec import ScenarioSpec, load_spec
 
 from .runner import run_tasks
 from .io import write_json_atomic as _write_json

@@ -99,7 +99,6 @@ class PedestrianCrossingEnv(gym.Env):
         if self._net is None:
             self._work = Path(tempfile.mkdtemp(prefix="tasnsc-env-"))
             self._net = build(self.scenario, self._work / "net")
-            self._corner_of_crossing = {}
             self._predictor = self._load_predictor()
 
     # -- gymnasium API -------------------------------------------------------------------------
@@ -130,7 +129,7 @@ class PedestrianCrossingEnv(gym.Env):
         self._elapsed = 0.0
         self._collisions = 0
         self._exit = to
-        self._cross_arm = int(to[3:]) if self.ego_route != "straight" else 1
+        self._cross_arm = int(to[3:])  # the crosswalk over the exit arm
         obs, info = self._observe(0.0)
         return obs, info
 

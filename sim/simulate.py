@@ -159,8 +159,8 @@ class SignalController:
         links = ls.trafficlight.getControlledLinks(tls_id)
         self.n = len(links)
         self.kind = []  # per link index: ("veh", road, straight) or ("ped", road_crossed, crossing_lane)
-        for i, group in enumerate(links):
-            inc, out, via = group[0]
+        for group in links:
+            inc, out, _via = group[0]
             if inc in net.crossing_arm or out in net.crossing_arm:
                 lane = out if out in net.crossing_arm else inc
                 arm = net.crossing_arm[lane]
@@ -231,7 +231,6 @@ def run(spec: ScenarioSpec, folder: Path, *, progress: bool = True):
     walkers = draw_walkers(spec, rng)
     routes = folder / "routes.rou.xml"
     write_routes(spec, walkers, routes, rng)
-    intent = {w.id: w for w in walkers}
     ls = start_sumo(sumo_args(net.net_file, routes, spec.seed))
     try:
         ctrl = SignalController(spec, ls, net)

@@ -32,10 +32,11 @@ def score_samples(model: Predictor, scene: Scene, samples: list[Sample], *, time
     return rows, lat, preds
 
 
-def evaluate(model: Predictor, scene: Scene, cfg: ProtocolConfig = ProtocolConfig(), *,
+def evaluate(model: Predictor, scene: Scene, cfg: ProtocolConfig | None = None, *,
              windows: bool = True, max_windows: int | None = 2000, seed: int = 0,
              keep_samples: bool = False) -> dict:
     """``metrics.json`` content for ``model`` on ``scene`` (already restricted to its test tracks)."""
+    cfg = cfg or ProtocolConfig()
     scene = scene.resampled(getattr(model, "dt", scene.dt))
     events, skipped = entry_events(scene, cfg)
     rows, lat, preds = score_samples(model, scene, events, timed=True)

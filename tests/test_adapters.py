@@ -1,7 +1,6 @@
 """Adapters: SinD (real data when it is there) and the generic CSV import, with edge-case fixtures."""
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np

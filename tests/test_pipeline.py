@@ -12,7 +12,7 @@ pytestmark = pytest.mark.sumo
 
 def test_miniature_reproduce(tmp_path):
     out = tmp_path / "study"
-    df = reproduce(out, scale=0.1, progress=False, workers=2)
+    reproduce(out, scale=0.1, progress=False, workers=2)
     for name in ("table.csv", "table.md", "config.json", "predictions-A.png", "predictions-B.png"):
         assert (out / name).exists(), name
     table = pd.read_csv(out / "table.csv")

@@ -166,7 +166,7 @@ def crossings_from_zebras(nodes: dict, ways: list[dict]) -> list[Crossing]:
         if i in used:
             continue
         best, best_j = np.inf, None
-        for j, (ends_j, cj, dj) in enumerate(zebras):
+        for j, (_, cj, dj) in enumerate(zebras):
             if j == i or j in used or abs(di @ dj) < 0.95:
                 continue
             off = abs((cj - ci) @ np.array([-di[1], di[0]]))  # perpendicular spacing
