@@ -165,7 +165,7 @@ class _PatternPredictor(Predictor):
                  blur: float = 1.0, min_support: int = 3, min_run_s: float = 1.0, max_points: int = 60,
                  gp_optimise: bool = True, likelihood_weight: float = 3.0, lik_stride_s: float = 0.6,
                  max_paths: int = 6, min_weight: float = 0.01, support_threshold: float = 0.1,
-                 density_bandwidth: float = 0.75, fallback_log_density: float | None = -9.0,
+                 density_bandwidth: float = 0.75, fallback_log_density: float | None = None,
                  flow_grid_cell: float = 0.25, keep_stationary: bool | None = None,
                  horizon_s: float = 5.0, dt: float = 0.1, use_signal: bool = False,
                  use_curb_distance: bool = False, max_iter: int = 30, seed: int = 0):

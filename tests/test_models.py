@@ -132,9 +132,10 @@ def test_walkers_outside_every_pattern_fall_back_to_extrapolation(fitted):
     from tasnsc import Corner
 
     corner = Corner.from_curbs("far", (0.0, 0.0), (1, 0), (0, 1))  # 500 m from the corner
-    p = fitted.predict(far, corner)
+    assert not fitted.predict(far, corner).fallback  # off by default: the method as published
+    on = TASNSC(**{**fitted.get_params(), "fallback_log_density": -9.0})
+    on.__dict__.update({k: v for k, v in fitted.__dict__.items() if k.endswith("_")})
+    p = on.predict(far, corner)
     assert p.fallback and p.paths.shape == (1, 50, 2)
     assert np.allclose(p.paths[0, -1], [far[-1, 0] + 1.3 * 5.0, 500.0])
-    off = TASNSC(**{**fitted.get_params(), "fallback_log_density": None})
-    off.__dict__.update({k: v for k, v in fitted.__dict__.items() if k.endswith("_")})
-    assert not off.predict(far, corner).fallback
+
