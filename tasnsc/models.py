@@ -392,11 +392,9 @@ class _PatternPredictor(Predictor):
         return out
 
     def _extrapolate(self, obs: np.ndarray) -> Prediction:
-        """Constant-velocity path (last 1 s), for walkers outside every learned pattern."""
-        H = int(round(self.horizon_s / self.dt))
-        n = min(len(obs) - 1, max(1, int(round(1.0 / self.dt))))
-        v = (obs[-1] - obs[-1 - n]) / (n * self.dt) if n > 0 else np.zeros(2)
-        return Prediction((obs[-1] + np.arange(1, H + 1)[:, None] * self.dt * v)[None], np.ones(1), fallback=True)
+        """Constant-velocity path, for walkers outside every learned pattern."""
+        p = ConstantVelocity(self.horizon_s, self.dt).predict(obs)
+        return Prediction(p.paths, p.weights, fallback=True)
 
     def _integrate(self, pat, w, owner, last_q, sin_a, sig):
         """Euler-integrate the GP mean flow of each path's pattern, switching to successor patterns
