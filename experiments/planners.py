@@ -4,9 +4,9 @@
 - ``brake-cv``: brake while a constant-velocity prediction conflicts with the ego's path;
 - ``brake-tasnsc``: the same with TASNSC predictions.
 
-A conflict is a predicted walker position (paths with weight >= ``min_weight``) within
-``conflict_m`` of where the ego will be at the same time, the ego extrapolated along its heading
-at its current speed.
+A conflict is a walker within ``conflict_m`` of the ego's next 2 s of travel now, or a predicted
+walker position (paths with weight >= ``min_weight``) within ``conflict_m`` of where the ego will
+be at the same time, the ego extrapolated along its heading at its current speed.
 """
 
 from __future__ import annotations
@@ -32,10 +32,13 @@ class Planner:
     def conflict(self, obs: np.ndarray) -> bool:
         v, heading = obs[2], obs[3:5]
         ego_future = heading[None, :] * (v * self.times)[:, None]  # (p, 2), relative to the ego
+        ahead = heading[None, :] * np.linspace(0.0, max(v * 2.0, 3.0), 6)[:, None]  # the next 2 s, >= 3 m
         for i in range(self.n):
             b = 6 + i * self.per
             if obs[b] < 0.5:
                 continue
+            if (np.linalg.norm(ahead - obs[b + 1:b + 3], axis=1) < self.conflict_m).any():
+                return True  # someone is in the way now
             paths = obs[b + 5:b + 5 + self.k * self.p * 2].reshape(self.k, self.p, 2)
             w = obs[b + 5 + self.k * self.p * 2:b + self.per]
             for path, wt in zip(paths, w):
@@ -64,7 +67,8 @@ def run_episode(env, planner: Planner, seed: int, near_miss_m: float = 1.5) -> d
             ades.append(info["prediction_ade_m"])
         if term or trunc:
             break
-    return {"seed": seed, "collision": info["collisions"] > 0, "near_miss": min_d < near_miss_m, "min_distance_m": min_d,
+    return {"seed": seed, "collision": info["collisions"] > 0, "contacts_while_stopped": info["contacts_while_stopped"],
+            "near_miss": min_d < near_miss_m, "min_distance_m": min_d,
             "cleared": info["cleared"], "time_to_clear_s": steps * 0.1 if info["cleared"] else float("nan"),
             "return": ret, "steps": steps, "median_prediction_latency_ms": 1e3 * float(np.median(lat)),
             "prediction_ade_m": float(np.mean(ades)) if ades else float("nan")}
@@ -113,15 +117,17 @@ def planner_study(out: Path, *, episodes: int = 30, model: Path | None = None, s
     df = pd.DataFrame(rows)
     write_text_atomic(out / "episodes.csv", df.to_csv(index=False))
     summary = df.groupby("planner", sort=False).agg(
-        episodes=("seed", "size"), collisions=("collision", "sum"), near_misses=("near_miss", "sum"),
+        episodes=("seed", "size"), collisions=("collision", "sum"), contacts=("contacts_while_stopped", "sum"),
+        near_misses=("near_miss", "sum"),
         min_distance_m=("min_distance_m", "median"), cleared=("cleared", "sum"),
         time_to_clear_s=("time_to_clear_s", "median"), prediction_ms=("median_prediction_latency_ms", "median"),
         prediction_ade_m=("prediction_ade_m", "mean")).reset_index()
     write_text_atomic(out / "planners.csv", summary.to_csv(index=False))
-    lines = ["| planner | episodes | collisions | near misses (< 1.5 m) | median min distance m | cleared | "
-             "median time to clear s | prediction ms | prediction ADE m |", "|" + "---|" * 9]
+    lines = ["| planner | episodes | collisions (ego moving) | walkers into the stopped ego | near misses (< 1.5 m) | "
+             "median min distance m | cleared | median time to clear s | prediction ms | prediction ADE m |",
+             "|" + "---|" * 10]
     for r in summary.itertuples():
-        lines.append(f"| {r.planner} | {r.episodes} | {r.collisions} | {r.near_misses} | {r.min_distance_m:.2f} | "
+        lines.append(f"| {r.planner} | {r.episodes} | {r.collisions} | {r.contacts} | {r.near_misses} | {r.min_distance_m:.2f} | "
                      f"{r.cleared} | {r.time_to_clear_s:.1f} | {r.prediction_ms:.2f} | {r.prediction_ade_m:.2f} |")
     write_text_atomic(out / "planners.md", "\n".join(lines) + "\n")
     _plot(df, out / "planners.png")

@@ -25,7 +25,9 @@ Truncation: ``time_limit_s``.
 ``info``: ``prediction_latency_s`` (this step; wall time, so leave it out with
 ``timing_in_info=False`` where info must be bit-for-bit reproducible, as in gymnasium's
 determinism check), ``min_distance_m`` (ego footprint to the nearest pedestrian), ``collisions``
-(this episode, geometric and SUMO's), ``prediction_ade_m`` / ``prediction_fde_m`` (best path of
+(this episode: the moving ego's footprint, faster than 0.5 m/s, touching a walker, or SUMO's own
+pedestrian collisions), ``contacts_while_stopped`` (walkers who walked into the stopped ego;
+SUMO's walkers do not avoid it), ``prediction_ade_m`` / ``prediction_fde_m`` (best path of
 predictions whose 5 s horizon ended this step, against what the walkers did; None when none
 ended), ``n_pedestrians``, ``sim_time_s``.
 
@@ -51,6 +53,7 @@ from . import simulate as simmod
 from .network import build
 
 EGO_LENGTH, EGO_WIDTH, PED_RADIUS = 4.5, 1.8, 0.3
+MOVING_MS = 0.5  # an ego slower than this does not hit anyone: walkers walked into it
 ROUTES = {"right": ("in0", "out1"), "straight": ("in0", "out2"), "left": ("in0", "out3")}
 
 
@@ -128,6 +131,7 @@ class PedestrianCrossingEnv(gym.Env):
         self._speed = self.ego_speed
         self._elapsed = 0.0
         self._collisions = 0
+        self._contacts = 0
         self._exit = to
         self._cross_arm = int(to[3:])  # the crosswalk over the exit arm
         obs, info = self._observe(0.0)
@@ -213,6 +217,7 @@ class PedestrianCrossingEnv(gym.Env):
         self._score_predictions(info)
         if st is None:
             info["collisions"] = self._collisions
+            info["contacts_while_stopped"] = self._contacts
             if not self.timing_in_info:
                 del info["prediction_latency_s"]
             return obs, info
@@ -230,8 +235,11 @@ class PedestrianCrossingEnv(gym.Env):
             sumo_hits = [c for c in ls.simulation.getCollisions() if "ego" in (c.collider, c.victim)
                          and "pedestrian" in (c.colliderType, c.victimType)]
             if hit.any() or sumo_hits:
-                self._collisions += 1
-                info["collision_this_step"] = True
+                if speed > MOVING_MS:  # the ego drove into a walker
+                    self._collisions += 1
+                    info["collision_this_step"] = True
+                else:  # a walker walked into the stopped ego (SUMO walkers do not avoid it)
+                    self._contacts += 1
             near = np.hypot(*(pos - ego).T) <= self.visible_m
             order = [i for i in np.argsort(d_all) if near[i]][:self.max_peds]
             info["n_pedestrians"] = len(order)
@@ -255,6 +263,7 @@ class PedestrianCrossingEnv(gym.Env):
                     w[:len(top)] = p.weights[top]
                     obs[base + 5 + blk.size:base + per_ped] = w
         info["collisions"] = self._collisions
+        info["contacts_while_stopped"] = self._contacts
         if not self.timing_in_info:
             del info["prediction_latency_s"]
         return obs, info
