@@ -115,15 +115,16 @@ def planner_study(out: Path, *, episodes: int = 30, model: Path | None = None, s
         finally:
             env.close()
     df = pd.DataFrame(rows)
+    df["stopped_contact"] = df["contacts_while_stopped"] > 0
     write_text_atomic(out / "episodes.csv", df.to_csv(index=False))
     summary = df.groupby("planner", sort=False).agg(
-        episodes=("seed", "size"), collisions=("collision", "sum"), contacts=("contacts_while_stopped", "sum"),
+        episodes=("seed", "size"), collisions=("collision", "sum"), contacts=("stopped_contact", "sum"),
         near_misses=("near_miss", "sum"),
         min_distance_m=("min_distance_m", "median"), cleared=("cleared", "sum"),
         time_to_clear_s=("time_to_clear_s", "median"), prediction_ms=("median_prediction_latency_ms", "median"),
         prediction_ade_m=("prediction_ade_m", "mean")).reset_index()
     write_text_atomic(out / "planners.csv", summary.to_csv(index=False))
-    lines = ["| planner | episodes | collisions (ego moving) | walkers into the stopped ego | near misses (< 1.5 m) | "
+    lines = ["| planner | episodes | collisions (ego moving) | walkers touched the stopped ego | near misses (< 1.5 m) | "
              "median min distance m | cleared | median time to clear s | prediction ms | prediction ADE m |",
              "|" + "---|" * 10]
     for r in summary.itertuples():
