@@ -40,7 +40,7 @@ def draw_prediction(ax, scene, event, pred, title: str) -> None:
 
 def prediction_figures(out: Path, scenes: dict[str, str], seed: int = 0) -> list[Path]:
     """For each test scene: ASNSC same-scene, TASNSC same-scene, TASNSC transfer (rows: examples)."""
-    from experiments.cli import split_scene
+    from experiments.models import split_scene
     from tasnsc import entry_events, load_model, load_scene
 
     plt = _mpl()
@@ -106,7 +106,7 @@ def prediction_figures_real(out: Path, scenes: dict[str, str], seed: int = 0) ->
 
     Real recordings have few corner entry events, so the examples are sliding windows near a
     corner in which the walker turns."""
-    from experiments.cli import split_scene
+    from experiments.models import split_scene
     from tasnsc import load_model, load_scene, sliding_windows
     from tasnsc.metrics import angle_between
 

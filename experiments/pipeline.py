@@ -20,10 +20,10 @@ from scenarios.spec import ScenarioSpec, load_spec
 
 from .runner import run_tasks
 from .io import write_json_atomic as _write_json
+from .models import MODELS
 from .io import write_text_atomic as _atomic_text
 from .tasks import Task
 
-MODELS = ("tasnsc", "tasnsc-signal", "asnsc", "cv")
 LABELS = {"tasnsc": ("TASNSC", "N"), "tasnsc-signal": ("TASNSC", "Y"), "asnsc": ("ASNSC", "N"), "cv": ("CV", "N")}
 TABLE_COLUMNS = ["algorithm", "accuracy", "mhd", "time_s", "train", "test", "tr", "ade", "fde", "min_ade",
                  "min_fde", "n_samples", "accuracy_ci_lo", "accuracy_ci_hi", "win_accuracy", "win_ade",
