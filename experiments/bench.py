@@ -22,7 +22,7 @@ def _timeit(fn, repeats: int) -> np.ndarray:
 
 def bench_predict(n_train: int = 400, n_test: int = 300, train_sizes=(1000,), seed: int = 0,
                   batch: int = 50) -> dict:
-    from tasnsc import TASNSC, ASNSC, ConstantVelocity, entry_events, sliding_windows
+    from tasnsc import ASNSC, TASNSC, ConstantVelocity, entry_events, sliding_windows
     from tasnsc.synthetic import make_intersection
 
     train = make_intersection(90.0, n_train, seed=seed)

@@ -18,10 +18,10 @@ import pandas as pd
 
 from scenarios.spec import ScenarioSpec, load_spec
 
-from .runner import run_tasks
 from .io import write_json_atomic as _write_json
-from .models import MODELS
 from .io import write_text_atomic as _atomic_text
+from .models import MODELS
+from .runner import run_tasks
 from .tasks import Task
 
 LABELS = {"tasnsc": ("TASNSC", "N"), "tasnsc-signal": ("TASNSC", "Y"), "asnsc": ("ASNSC", "N"), "cv": ("CV", "N")}

@@ -76,8 +76,8 @@ def run_episode(env, planner: Planner, seed: int, near_miss_m: float = 1.5) -> d
 
 def train_default_model(out: Path, scenario: str = "orthogonal", duration_s: float = 900.0) -> Path:
     """A TASNSC model trained on a simulated run of ``scenario`` (cached in ``out``)."""
-    from experiments.tasks import Task
     from experiments.runner import run_tasks
+    from experiments.tasks import Task
     from scenarios.spec import load_spec
 
     scene = out / "train-scene"

@@ -1,8 +1,15 @@
 import numpy as np
 import pytest
 
-from tasnsc.metrics import (ade, aggregate, bootstrap_interval, classification_accuracy, fde,
-                            modified_hausdorff, sample_metrics)
+from tasnsc.metrics import (
+    ade,
+    aggregate,
+    bootstrap_interval,
+    classification_accuracy,
+    fde,
+    modified_hausdorff,
+    sample_metrics,
+)
 
 
 def test_accuracy_weights_correct_paths():
