@@ -195,6 +195,19 @@ def cmd_import_csv(args) -> int:
     return 0
 
 
+def cmd_tune(args) -> int:
+    from experiments.tune import tune
+    from tasnsc import load_scene
+
+    scenes = [split_scene(load_scene(d), "train", args.test_frac, args.split_seed)[0] for d in args.scene]
+    df = tune(scenes, model=args.model, atoms=[int(v) for v in args.atoms.split(",")],
+              lams=[float(v) for v in args.lams.split(",")], seed=args.seed, progress=not args.quiet)
+    print(df.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    best = df.iloc[0]
+    print(f"best: n_atoms={int(best.n_atoms)}, lam={best.lam:g} (validation accuracy {best.val_accuracy:.1f}%)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     fmt = argparse.ArgumentDefaultsHelpFormatter
     p = argparse.ArgumentParser(prog="tasnsc", description=__doc__.splitlines()[0], formatter_class=fmt)
@@ -337,6 +350,17 @@ def build_parser() -> argparse.ArgumentParser:
     icv.add_argument("--time-scale", type=float, default=1.0, help="multiply the time column by this to get s (0.001 for ms)")
     icv.add_argument("--name", default=None, help="scene name")
     icv.set_defaults(func=cmd_import_csv)
+
+    tn = sub.add_parser("tune", help="choose K (atoms) and lambda by validation prediction accuracy",
+                        formatter_class=fmt)
+    tn.add_argument("--scene", action="append", required=True, metavar="DIR", help="scene folder (repeatable)")
+    tn.add_argument("--model", choices=("tasnsc", "tasnsc-signal", "asnsc"), default="tasnsc", help="which predictor")
+    tn.add_argument("--atoms", default="8,12,16", help="comma-separated K values")
+    tn.add_argument("--lams", default="0.02,0.05,0.1", help="comma-separated lambda values")
+    tn.add_argument("--seed", type=int, default=0, help="seed of the validation split and the models")
+    tn.add_argument("--quiet", action="store_true", help="no progress bar")
+    split_opts(tn, "train")
+    tn.set_defaults(func=cmd_tune)
 
     s = sub.add_parser("synth", help="write a synthetic test intersection as a scene folder", formatter_class=fmt)
     s.add_argument("--angle", type=float, default=90.0, help="angle at which the roads cross, deg")

@@ -35,3 +35,12 @@ def test_help_shows_defaults():
     out = subprocess.run([sys.executable, "-m", "experiments.cli", "evaluate", "--help"],
                          capture_output=True, text=True, check=True).stdout
     assert "(default: 2.5)" in out
+
+
+def test_tune_reports_a_grid(tmp_path, capsys):
+    scene = tmp_path / "scene"
+    assert main(["synth", "--angle", "90", "--tracks", "150", "--out", str(scene)]) == 0
+    assert main(["tune", "--scene", str(scene), "--atoms", "6,12", "--lams", "0.05", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "best: n_atoms=" in out and out.count("0.05") >= 2
+    assert main(["tune", "--scene", str(scene), "--model", "cv"]) == 2
