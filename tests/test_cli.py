@@ -43,4 +43,8 @@ def test_tune_reports_a_grid(tmp_path, capsys):
     assert main(["tune", "--scene", str(scene), "--atoms", "6,12", "--lams", "0.05", "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "best: n_atoms=" in out and out.count("0.05") >= 2
-    assert main(["tune", "--scene", str(scene), "--model", "cv"]) == 2
+    import pytest
+
+    with pytest.raises(SystemExit) as e:  # argparse rejects it with its usage line
+        main(["tune", "--scene", str(scene), "--model", "cv"])
+    assert e.value.code == 2
