@@ -210,7 +210,12 @@ def cmd_tune(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     fmt = argparse.ArgumentDefaultsHelpFormatter
-    p = argparse.ArgumentParser(prog="tasnsc", description=__doc__.splitlines()[0], formatter_class=fmt)
+    p = argparse.ArgumentParser(
+        prog="tasnsc", formatter_class=fmt,
+        description="Transferable pedestrian motion prediction at intersections (TASNSC): simulate SUMO scenes, "
+                    "import real recordings, train and evaluate predictors, reproduce the paper's table, sweep curb "
+                    "angles, and test planners with a predictor in the loop.",
+        epilog="Quickstart: tasnsc reproduce --quick --out runs/quick   (each subcommand has --help)")
     sub = p.add_subparsers(dest="command", required=True)
 
     def split_opts(sp, default):
