@@ -68,16 +68,17 @@ def bench_predict(n_train: int = 400, n_test: int = 300, train_sizes=(1000,), se
 def bench_simulation(peds_per_hour: float = 6500.0, duration_s: float = 600.0, repeats: int = 3) -> dict:
     """Recording speed through libsumo at 0.1 s with many walkers present: median of ``repeats`` runs."""
     import tempfile
+    from dataclasses import replace
     from pathlib import Path
 
     import numpy as np
 
-    from scenarios.spec import Demand, load_spec
+    from scenarios.spec import load_spec
     from sim import simulate as simmod
 
     base = load_spec("orthogonal")
     spec = base.with_overrides(duration_s=duration_s, sidewalk_width=5.0,
-                               demand=Demand(**{**base.demand.__dict__, "peds_per_hour": peds_per_hour}))
+                               demand=replace(base.demand, peds_per_hour=peds_per_hour))
     walls, loops, present, trajs = [], [], [], []
     for r in range(repeats):
         with tempfile.TemporaryDirectory() as tmp:

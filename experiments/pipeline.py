@@ -85,7 +85,7 @@ def table_rows(rows: list[dict]) -> pd.DataFrame:
     return pd.DataFrame(out, columns=TABLE_COLUMNS)
 
 
-def to_markdown(df: pd.DataFrame, names: dict[str, str]) -> str:
+def to_markdown(df: pd.DataFrame) -> str:
     head = ("| algorithm | acc. % [95% CI] | MHD m | time ms | train | test | tr | ADE m | FDE m | "
             "minADE m | minFDE m | n | windows: acc. % | ADE m | FDE m | n |")
     lines = [head, "|" + "|".join(["---"] * 16) + "|"]
@@ -96,7 +96,7 @@ def to_markdown(df: pd.DataFrame, names: dict[str, str]) -> str:
         ci = "" if not np.isfinite(r.accuracy) else f" [{f(r.accuracy_ci_lo, '.1f')}, {f(r.accuracy_ci_hi, '.1f')}]"
         lines.append(
             f"| {r.algorithm} | {f(r.accuracy, '.1f')}{ci} | {f(r.mhd, '.3f')} | {f(1000 * r.time_s, '.2f')} | "
-            f"{names.get(r.train, r.train)} | {names.get(r.test, r.test)} | {r.tr} | {f(r.ade, '.2f')} | "
+            f"{r.train} | {r.test} | {r.tr} | {f(r.ade, '.2f')} | "
             f"{f(r.fde, '.2f')} | {f(r.min_ade, '.2f')} | {f(r.min_fde, '.2f')} | {int(r.n_samples)} | "
             f"{f(r.win_accuracy, '.1f')} | {f(r.win_ade, '.2f')} | {f(r.win_fde, '.2f')} | {int(r.win_n)} |")
     return "\n".join(lines) + "\n"
@@ -117,12 +117,11 @@ def reproduce(out: Path, *, quick: bool = False, workers: int | None = None, ray
     train, evals, rows = study_tasks(scenes, out, seed=seed)
     run_tasks(sim + train + evals, workers=workers, ray_address=ray_address, progress=progress, desc="reproduce")
     df = table_rows(rows)
-    names = {"A": "A", "B": "B", "-": "-"}
     order = {"A": 0, "B": 1}
     df = df.sort_values(["test", "algorithm", "train", "tr"], key=lambda c: c.map(order) if c.name == "test" else c,
                         kind="stable").reset_index(drop=True)
     _atomic_text(out / "table.csv", df.to_csv(index=False))
-    _atomic_text(out / "table.md", to_markdown(df, names))
+    _atomic_text(out / "table.md", to_markdown(df))
     from .figures import prediction_figures
 
     prediction_figures(out, scenes, seed=seed)
@@ -255,7 +254,7 @@ def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: i
     df = table_rows(rows)
     df = df.sort_values(["test", "algorithm", "train", "tr"], kind="stable").reset_index(drop=True)
     _atomic_text(out / "table.csv", df.to_csv(index=False))
-    _atomic_text(out / "table.md", to_markdown(df, {}))
+    _atomic_text(out / "table.md", to_markdown(df))
     from .figures import corner_frame_figures, prediction_figures_real
 
     corner_frame_figures(out, real)

@@ -49,11 +49,11 @@ def run_task(task: dict) -> dict:
                   for d in a["scenes"]]
         make_model(a["model"], a.get("seed", 0)).fit(scenes).save(out)
     elif kind == "evaluate":
-        from experiments.models import split_scene
+        from experiments.models import make_model, split_scene
         from tasnsc import ProtocolConfig, load_model, load_scene
         from tasnsc.evaluate import evaluate
 
-        model = load_model(a["model_file"]) if a.get("model_file") else _cv()
+        model = load_model(a["model_file"]) if a.get("model_file") else make_model("cv")
         scene, split = split_scene(load_scene(a["scene"]), a.get("split", "test"), a.get("test_frac", 0.15),
                                    a.get("split_seed", 0))
         metrics = evaluate(model, scene, ProtocolConfig(**a.get("protocol", {})), seed=a.get("split_seed", 0),
@@ -64,9 +64,3 @@ def run_task(task: dict) -> dict:
     else:
         raise ValueError(f"task kind: expected simulate, train or evaluate, got {kind!r}")
     return {"out": str(out), "skipped": False, "seconds": time.perf_counter() - t0}
-
-
-def _cv():
-    from tasnsc import ConstantVelocity
-
-    return ConstantVelocity()

@@ -41,13 +41,15 @@ import shutil
 import tempfile
 import time
 from collections import deque
+from dataclasses import replace
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from scenarios.spec import Demand, load_spec
+from scenarios.spec import load_spec
+from tasnsc.scene import WALK_VALUE
 
 from . import simulate as simmod
 from .network import build
@@ -67,7 +69,7 @@ class PedestrianCrossingEnv(gym.Env):
         if ego_route not in ROUTES:
             raise ValueError(f"ego_route: expected one of {sorted(ROUTES)}, got {ego_route!r}")
         base = load_spec(scenario)
-        self.scenario = base.with_overrides(demand=Demand(**{**base.demand.__dict__, "peds_per_hour": peds_per_hour}),
+        self.scenario = base.with_overrides(demand=replace(base.demand, peds_per_hour=peds_per_hour),
                                         duration_s=warmup_s + time_limit_s + 30.0)
         self.predictor_arg = predictor
         self.max_peds, self.n_paths, self.path_points = max_peds, n_paths, path_points
@@ -211,8 +213,7 @@ class PedestrianCrossingEnv(gym.Env):
                 "n_pedestrians": 0}
         st = self._ego_state()
         # signals
-        states = {"green": 1.0, "yellow": 0.5, "red": 0.0}
-        sig = [states.get(self._signals.get(f"ped_{x.id}", "red"), 0.0) for x in self._net.crossings][:4]
+        sig = [WALK_VALUE[self._signals.get(f"ped_{x.id}", "red")] for x in self._net.crossings][:4]
         obs[-4:] = np.asarray(sig + [0.0] * (4 - len(sig)), np.float32)
         self._score_predictions(info)
         if st is None:
@@ -299,11 +300,10 @@ class PedestrianCrossingEnv(gym.Env):
         return self._net.corners[int(np.argmin(np.hypot(*(pts - xy).T)))]
 
     def _walk(self, corner) -> np.ndarray:
-        states = {"green": 1.0, "yellow": 0.5}
         out = np.zeros(2)
         for k, cid in enumerate((corner.crossing1, corner.crossing2)):
             if cid is not None:
-                out[k] = states.get(self._signals.get(f"ped_{cid}", "red"), 0.0)
+                out[k] = WALK_VALUE[self._signals.get(f"ped_{cid}", "red")]
         return out
 
     def _score_predictions(self, info: dict):

@@ -210,11 +210,10 @@ class _PatternPredictor(Predictor):
         lo = min(25.0, max(12.0, max(spans, default=0.0) + 2.0))
         return -lo, 30.0
 
-    def _trajectories(self, scenes: list[Scene]) -> list[tuple[np.ndarray, np.ndarray]]:
+    def _trajectories(self, scenes: list[Scene], roi) -> list[tuple[np.ndarray, np.ndarray]]:
         """Training trajectories in the learning frame with their GP inputs: ``[(q, z), ...]``."""
         out = []
         min_len = max(3, int(round(2.0 / self.dt)))
-        roi = self._roi(scenes)
         for sc in scenes:
             sc = sc.resampled(self.dt)
             for tr in sc.track_list:
@@ -240,14 +239,14 @@ class _PatternPredictor(Predictor):
     # -- fitting -------------------------------------------------------------------------------
     def fit(self, scenes) -> "_PatternPredictor":
         scenes = _as_list(scenes)
-        trajs = self._trajectories(scenes)
+        roi = self._roi(scenes)
+        trajs = self._trajectories(scenes, roi)
         if len(trajs) < 3:
             raise ValueError(f"fit: found {len(trajs)} training trajectories in {[s.name for s in scenes]}; expected at least 3")
         if self.frame_mode == "scene":
             allq = np.concatenate([q for q, _ in trajs])
             grid = asnsc.Grid.covering(allq.min(axis=0) - 2, allq.max(axis=0) + 2, self.cell)
         else:
-            roi = self._roi(scenes)
             grid = asnsc.Grid.covering((roi[0],) * 2, (roi[1],) * 2, self.cell)
         X = np.stack([asnsc.raster_vector(q, grid, self.dt, blur=self.blur) for q, _ in trajs])
         used = np.linalg.norm(X, axis=1) > 0

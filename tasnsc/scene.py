@@ -28,6 +28,8 @@ import pandas as pd
 from .frame import CurbsideFrame
 
 SIGNAL_STATES = ("red", "yellow", "green")
+#: walk indicator of a pedestrian signal state: walk 1, flashing 0.5, don't walk or unknown 0
+WALK_VALUE = {"green": 1.0, "yellow": 0.5, "red": 0.0}
 DEFAULT_ZONE_M = 4.0
 
 
@@ -160,7 +162,7 @@ class Scene:
             if sig is None:
                 continue
             st = self.signal_states(sig, t)
-            out[:, k] = np.where(st == "green", 1.0, np.where(st == "yellow", 0.5, 0.0))
+            out[:, k] = [WALK_VALUE.get(x, 0.0) for x in st]
         return out
 
     # -- transforms --------------------------------------------------------------------------

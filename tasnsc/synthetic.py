@@ -32,9 +32,9 @@ def _signal_plan(cycle: float, duration: float):
     return pd.DataFrame(rows, columns=["t", "signal", "state"])
 
 
-def _next_green(sig: pd.DataFrame, name: str, t: float) -> float:
-    s = sig[sig["signal"] == name]
-    ts, st = s["t"].to_numpy(), s["state"].to_numpy()
+def _next_green(plan: dict, name: str, t: float) -> float:
+    """First time >= ``t`` (s) at which signal ``name`` shows green; ``plan``: name -> (times, states)."""
+    ts, st = plan[name]
     i = np.searchsorted(ts, t, side="right") - 1
     if i >= 0 and st[i] == "green":
         return t
@@ -68,6 +68,7 @@ def make_intersection(angle_deg: float = 90.0, n_tracks: int = 300, *, seed: int
     arrival_rate = 1.0 / 3.0  # walkers per s
     duration = n_tracks / arrival_rate
     signals = _signal_plan(cycle, duration + 120)
+    plan = {n: (g["t"].to_numpy(), g["state"].to_numpy()) for n, g in signals.groupby("signal")}
 
     corners, geo = [], {}
     for sa in (1, -1):
@@ -137,7 +138,7 @@ def make_intersection(angle_deg: float = 90.0, n_tracks: int = 300, *, seed: int
             s_kerb = s1 + max(kerb - 0.4, 0.0)
             i_kerb = int(np.searchsorted(s_grid, s_kerb))
             t_kerb = t_start + i_kerb * dt
-            go = _next_green(signals, sig, t_kerb)
+            go = _next_green(plan, sig, t_kerb)
             if go > t_kerb:
                 go += rng.uniform(0.5, 1.5)
                 n_wait = int(round((go - t_kerb) / dt))
