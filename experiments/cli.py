@@ -68,7 +68,7 @@ def cmd_synth(args) -> int:
     from tasnsc.synthetic import make_intersection
 
     sc = make_intersection(args.angle, args.tracks, seed=args.seed, geometry=args.geometry, cue=args.cue)
-    save_scene(sc, args.out)
+    save_scene(sc, args.out, force=args.force)
     print(f"wrote synthetic scene {sc.name} ({args.tracks} tracks) -> {args.out}")
     return 0
 
@@ -90,7 +90,7 @@ def cmd_simulate(args) -> int:
     from sim.simulate import scene_summary, simulate
 
     spec = load_spec(args.scenario).with_overrides(seed=args.seed, duration_s=args.duration)
-    out = simulate(spec, Path(args.out), progress=not args.quiet)
+    out = simulate(spec, Path(args.out), progress=not args.quiet, force=args.force)
     s = scene_summary(out)
     print(f"{spec.name}: {s['tracks']} walkers, corner entry events {s['entry_events']} -> {out}")
     return 0
@@ -175,7 +175,7 @@ def cmd_import_sind(args) -> int:
     from tasnsc.adapters.sind import import_sind
 
     sc = import_sind(args.src, name=args.name, clock=args.clock)
-    save_scene(sc, args.out)
+    save_scene(sc, args.out, force=args.force)
     ev, _ = entry_events(sc)
     print(f"{sc.name}: {sc.tracks['track_id'].nunique()} tracks, corners "
           + ", ".join(f"{c.id} {c.frame.angle_deg:.1f} deg ({sum(e.corner_id == c.id for e in ev)} entry events)" for c in sc.corners)
@@ -190,7 +190,7 @@ def cmd_import_csv(args) -> int:
 
     sc = import_csv(args.tracks, args.corners, track_col=args.track_col, t_col=args.t_col, x_col=args.x_col,
                     y_col=args.y_col, time_scale=args.time_scale, name=args.name)
-    save_scene(sc, args.out)
+    save_scene(sc, args.out, force=args.force)
     print(f"{sc.name}: {sc.tracks['track_id'].nunique()} tracks, {len(sc.corners)} corners -> {args.out}")
     return 0
 
@@ -217,6 +217,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "angles, and test planners with a predictor in the loop.",
         epilog="Quickstart: tasnsc reproduce --quick --out runs/quick   (each subcommand has --help)")
     sub = p.add_subparsers(dest="command", required=True)
+
+    def force_opt(sp):
+        sp.add_argument("--force", action="store_true",
+                        help="replace --out even if it holds files tasnsc did not write (their contents are lost)")
 
     def split_opts(sp, default):
         sp.add_argument("--split", choices=("train", "test", "all"), default=default,
@@ -294,6 +298,7 @@ def build_parser() -> argparse.ArgumentParser:
                         formatter_class=fmt)
     sm.add_argument("--scenario", required=True, metavar="NAME|FILE", help="preset name (see 'tasnsc scenarios') or TOML file")
     sm.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
+    force_opt(sm)
     sm.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     sm.add_argument("--duration", type=float, default=None, help="override the simulated duration, s")
     sm.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -338,6 +343,7 @@ def build_parser() -> argparse.ArgumentParser:
                          formatter_class=fmt)
     isd.add_argument("--src", required=True, metavar="DIR", help="folder with Ped_smoothed_tracks.csv, Traffic_Lights.csv, map.osm")
     isd.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
+    force_opt(isd)
     isd.add_argument("--name", default=None, help="scene name (default: the folder name)")
     isd.add_argument("--clock", choices=("auto", "timestamp", "frames"), default="auto",
                      help="which clock of the light file to align with the tracks")
@@ -348,6 +354,7 @@ def build_parser() -> argparse.ArgumentParser:
     icv.add_argument("--tracks", required=True, metavar="CSV", help="one row per sample")
     icv.add_argument("--corners", required=True, metavar="JSON", help="corners (id, point, curb1, curb2[, zone]) and optional crossings")
     icv.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
+    force_opt(icv)
     icv.add_argument("--track-col", default="track_id", help="track id column")
     icv.add_argument("--t-col", default="t", help="time column")
     icv.add_argument("--x-col", default="x", help="x column (m)")
@@ -374,7 +381,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="walker geometry (see tasnsc.synthetic)")
     s.add_argument("--cue", type=float, default=0.8, help="how visible the route choice is before the corner, 0..1")
     s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--out", required=True, metavar="DIR")
+    s.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
+    force_opt(s)
     s.set_defaults(func=cmd_synth)
 
     return p

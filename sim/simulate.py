@@ -20,7 +20,7 @@ import pandas as pd
 from scipy.ndimage import uniform_filter1d
 
 from scenarios.spec import ScenarioSpec
-from tasnsc.scene import Scene, atomic_replace_dir, save_scene
+from tasnsc.scene import Scene, atomic_replace_dir, check_output_dir, save_scene
 
 from . import sumo as S
 from .network import Network, build
@@ -328,11 +328,13 @@ def _tracking_noise(tracks: pd.DataFrame, spec: ScenarioSpec, rng) -> pd.DataFra
     return out
 
 
-def simulate(spec: ScenarioSpec, out: Path, *, progress: bool = True) -> Path:
-    """Simulate ``spec`` and write the scene folder ``out`` atomically (nothing half-written)."""
+def simulate(spec: ScenarioSpec, out: Path, *, progress: bool = True, force: bool = False) -> Path:
+    """Simulate ``spec`` and write the scene folder ``out`` atomically (nothing half-written).
+
+    An existing ``out`` is replaced only if tasnsc wrote it, or with ``force``."""
     spec.validate()
     S.binary("sumo"), S.binary("netconvert")  # fail early, with the install hint
-    out = Path(out)
+    out = check_output_dir(Path(out), force=force)  # before the simulation, not after it
     out.parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=f".{out.name}.work.", dir=out.parent))
     try:
@@ -344,7 +346,7 @@ def simulate(spec: ScenarioSpec, out: Path, *, progress: bool = True) -> Path:
         save_scene(scene, staged)
         shutil.copy(net.net_file, staged / "net.net.xml")
         shutil.copy(work / "routes.rou.xml", staged / "routes.rou.xml")
-        atomic_replace_dir(staged, out)
+        atomic_replace_dir(staged, out, force=force)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return out

@@ -415,35 +415,81 @@ def load_scene(folder) -> Scene:
                  str(meta.get("source", "unknown")), rest)
 
 
-def save_scene(scene: Scene, folder, *, fmt: str = "parquet") -> Path:
-    """Write ``scene`` to ``folder`` atomically: a temporary sibling folder, then a rename."""
+#: written into every scene folder tasnsc saves; a folder with it may be replaced by a later save
+OUTPUT_MARKER = ".tasnsc-scene"
+#: files a scene folder of earlier versions (before the marker) holds; such a folder counts as ours
+_SCENE_FILES = {"scene.json", "tracks.parquet", "tracks.csv", "signals.csv", "net.net.xml", "routes.rou.xml",
+                "scene.png", OUTPUT_MARKER}
+
+
+class OutputExistsError(ValueError):
+    """The output path holds something tasnsc did not write (replace it only with ``force``)."""
+
+
+def check_output_dir(dest, *, force: bool = False) -> Path:
+    """Refuse ``dest`` when replacing it could lose something of the user's.
+
+    Fine: a missing path, an empty folder, or a folder holding only the files a scene save writes
+    (the marker, scene.json, tracks, signals, SUMO net and routes, scene.png). Refused unless
+    ``force``: a folder with anything else in it, even one tasnsc wrote first. Always refused:
+    a file (or link) in the way; tasnsc never renames a user's file aside."""
+    dest = Path(dest)
+    if dest.is_symlink() or (dest.exists() and not dest.is_dir()):
+        raise OutputExistsError(f"{dest}: is a file, not a folder; choose another output folder (nothing was written)")
+    if not dest.exists() or force:
+        return dest
+    names = {p.name for p in dest.iterdir()}
+    if names <= _SCENE_FILES:  # empty, or only what a scene save writes
+        return dest
+    other = sorted(names - _SCENE_FILES)
+    shown = ", ".join(other[:3]) + (", ..." if len(other) > 3 else "")
+    raise OutputExistsError(f"{dest}: folder exists and holds files tasnsc did not write ({shown}); "
+                            "choose another output folder, or pass --force to replace it (nothing was written)")
+
+
+def save_scene(scene: Scene, folder, *, fmt: str = "parquet", force: bool = False) -> Path:
+    """Write ``scene`` to ``folder`` atomically: a temporary sibling folder, then a rename.
+
+    An existing folder is replaced only if tasnsc wrote it (see :func:`check_output_dir`) or ``force``."""
     if fmt not in ("parquet", "csv"):
         raise ValueError(f"fmt: expected 'parquet' or 'csv', got {fmt!r}")
-    folder = Path(folder)
+    folder = check_output_dir(folder, force=force)
     folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
     try:
-        cols = [c for c in ("track_id", "t", "x", "y", "vx", "vy") if c in scene.tracks.columns]
-        tracks = scene.tracks[cols]
-        if fmt == "parquet":
-            tracks.to_parquet(tmp / "tracks.parquet", index=False)
-        else:
-            tracks.to_csv(tmp / "tracks.csv", index=False)
-        if scene.signals is not None:
-            scene.signals[["t", "signal", "state"]].to_csv(tmp / "signals.csv", index=False)
-        (tmp / "scene.json").write_text(json.dumps(scene.to_json_dict(), indent=2))
-        os.chmod(tmp, 0o755)  # mkdtemp makes the folder private
-        atomic_replace_dir(tmp, folder)
+        write_scene_files(scene, tmp, fmt=fmt)
+        atomic_replace_dir(tmp, folder, force=force)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return folder
 
 
-def atomic_replace_dir(tmp: Path, dest: Path) -> None:
-    """Move the finished folder ``tmp`` to ``dest``, replacing an old one without a half-state."""
+def write_scene_files(scene: Scene, folder: Path, *, fmt: str = "parquet") -> None:
+    """Write the scene's files (and the tasnsc marker) into the existing folder ``folder``."""
+    cols = [c for c in ("track_id", "t", "x", "y", "vx", "vy") if c in scene.tracks.columns]
+    tracks = scene.tracks[cols]
+    if fmt == "parquet":
+        tracks.to_parquet(folder / "tracks.parquet", index=False)
+    else:
+        tracks.to_csv(folder / "tracks.csv", index=False)
+    if scene.signals is not None:
+        scene.signals[["t", "signal", "state"]].to_csv(folder / "signals.csv", index=False)
+    (folder / "scene.json").write_text(json.dumps(scene.to_json_dict(), indent=2))
+    (folder / OUTPUT_MARKER).write_text("written by tasnsc; a later save may replace this folder\n")
+    os.chmod(folder, 0o755)  # mkdtemp makes the folder private
+
+
+def atomic_replace_dir(tmp: Path, dest: Path, *, force: bool = False) -> None:
+    """Move the finished folder ``tmp`` to ``dest``.
+
+    An existing ``dest`` is checked again (:func:`check_output_dir`), moved to a hidden sibling,
+    replaced, and then removed, so there is never a half-state."""
+    dest = Path(dest)
+    check_output_dir(dest, force=force)
     if dest.exists():
-        old = dest.with_name(f".{dest.name}.old-{os.getpid()}")
+        old = Path(tempfile.mkdtemp(prefix=f".{dest.name}.old-", dir=dest.parent))
+        old.rmdir()
         os.replace(dest, old)
         os.replace(tmp, dest)
         shutil.rmtree(old, ignore_errors=True)
