@@ -162,3 +162,45 @@ def bench_transfer(geometry: str = "curbside", seeds: int = 3, n_train: int = 25
     for k, v in out.items():
         print(f"  {k:22s} {v:5.1f}%  (seeds: {', '.join(f'{x:.1f}' for x in acc[k])})")
     return out
+
+
+def bench_quality(models=("tasnsc", "tasnsc-paper", "knn", "cv"), *, geometry: str = "physical", cue: float = 0.8,
+                  n_tracks: int = 400, seeds: int = 1, params: dict | None = None, validation: bool = False,
+                  progress: bool = True):
+    """Predictor quality on synthetic corners with an intent cue: train 90 -> test 90, 90 -> 60 and
+    60 -> 60 (separate generator seeds for training and test), corner events and windows.
+
+    ``validation``: test on validation draws (seeds 500+) instead of the test draws (seeds 900+),
+    for choosing parameters without looking at the test scenes. Prints one row per model and case."""
+    import pandas as pd
+    from tqdm import tqdm
+
+    from experiments.models import make_model
+    from tasnsc.evaluate import evaluate
+    from tasnsc.synthetic import make_intersection
+
+    base = 500 if validation else 900
+    tests = {a: make_intersection(a, n_tracks // 2, seed=base + int(a), geometry=geometry, cue=cue) for a in (90.0, 60.0)}
+    cases = [(90.0, 90.0), (90.0, 60.0), (60.0, 60.0)]
+    rows = []
+    bar = tqdm(total=seeds * len(cases) * len(models), desc="bench quality", disable=not progress)
+    for s in range(seeds):
+        trains = {a: make_intersection(a, n_tracks, seed=10 * s + int(a), geometry=geometry, cue=cue) for a in (90.0, 60.0)}
+        for name in models:
+            fitted = {}
+            for tr, te in cases:
+                if tr not in fitted:
+                    fitted[tr] = make_model(name, s, params if name.startswith("tasnsc") else None).fit(trains[tr])
+                m = evaluate(fitted[tr], tests[te], seed=s, max_windows=1000)
+                w = m["windows"]
+                rows.append({"model": name, "case": f"{tr:g}->{te:g}", "seed": s, "acc": m["accuracy"],
+                             "top1": m["top1"], "fixed": m["fixed_heading_accuracy"], "ade": m["ade"],
+                             "fde": m["fde"], "nll5": m["nll_5s"], "fallback": m["fallback_share"],
+                             "win_acc": w["accuracy"], "win_fde": w["fde"], "n": m["n_samples"]})
+                bar.update()
+    bar.close()
+    df = pd.DataFrame(rows).groupby(["case", "model"], sort=False).mean(numeric_only=True).drop(columns="seed")
+    print(f"synthetic corners, geometry={geometry}, cue={cue:g}, {n_tracks} training tracks, {seeds} seed(s)"
+          f"{' [validation draws]' if validation else ''}:")
+    print(df.to_string(float_format=lambda v: f"{v:.2f}"))
+    return df

@@ -13,12 +13,36 @@ from pathlib import Path
 from experiments.models import MODELS, make_model, split_scene
 
 
+def parse_params(pairs, path=None) -> dict:
+    """Model parameters from ``--params FILE`` (JSON object) and ``--param name=value`` (JSON values;
+    bare words are strings); ``--param`` wins."""
+    import json
+
+    out = {}
+    if path:
+        try:
+            out = json.loads(Path(path).read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise ValueError(f"--params {path}: {e}") from None
+        if not isinstance(out, dict):
+            raise ValueError(f"--params {path}: expected a JSON object {{name: value}}")
+    for pair in pairs or []:
+        name, eq, value = pair.partition("=")
+        if not eq or not name.strip():
+            raise ValueError(f"--param {pair!r}: expected NAME=VALUE")
+        try:
+            out[name.strip()] = json.loads(value)
+        except json.JSONDecodeError:
+            out[name.strip()] = value
+    return out
+
+
 def cmd_train(args) -> int:
     import time
 
     from tasnsc import load_scene
 
-    model = make_model(args.model, args.seed)
+    model = make_model(args.model, args.seed, parse_params(args.param, args.params))
     scenes = []
     for d in args.scene:
         sc, _ = split_scene(load_scene(d), args.split, args.test_frac, args.split_seed)
@@ -163,6 +187,15 @@ def cmd_bench_transfer(args) -> int:
     return 0
 
 
+def cmd_bench_quality(args) -> int:
+    from experiments.bench import bench_quality
+
+    bench_quality(tuple(args.models.split(",")), geometry=args.geometry, cue=args.cue, n_tracks=args.tracks,
+                  seeds=args.seeds, params=parse_params(args.param, args.params), validation=args.validation,
+                  progress=not args.quiet)
+    return 0
+
+
 def cmd_bench_env(args) -> int:
     from experiments.bench import bench_env
 
@@ -218,6 +251,11 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Quickstart: tasnsc reproduce --quick --out runs/quick   (each subcommand has --help)")
     sub = p.add_subparsers(dest="command", required=True)
 
+    def param_opts(sp):
+        sp.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                        help="model parameter (repeatable), e.g. density_bandwidth=0.3 as printed by 'tasnsc tune'")
+        sp.add_argument("--params", default=None, metavar="JSON", help="file of model parameters {name: value}")
+
     def force_opt(sp):
         sp.add_argument("--force", action="store_true",
                         help="replace --out even if it holds files tasnsc did not write (their contents are lost)")
@@ -233,6 +271,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--model", choices=MODELS, default="tasnsc", help="which predictor")
     t.add_argument("--out", required=True, metavar="FILE", help="model file to write (.npz)")
     t.add_argument("--seed", type=int, default=0, help="model seed")
+    param_opts(t)
     split_opts(t, "train")
     t.set_defaults(func=cmd_train)
 
@@ -290,6 +329,18 @@ def build_parser() -> argparse.ArgumentParser:
                     help="walker geometry of the synthetic corners (see tasnsc.synthetic)")
     bt.add_argument("--seeds", type=int, default=3, help="training draws")
     bt.set_defaults(func=cmd_bench_transfer)
+
+    bq = bsub.add_parser("quality", help="predictor quality on synthetic corners with an intent cue (90/60 deg transfer)",
+                         formatter_class=fmt)
+    bq.add_argument("--models", default="tasnsc,tasnsc-paper,knn,cv", help="comma-separated model names")
+    bq.add_argument("--geometry", choices=("curbside", "physical"), default="physical", help="walker geometry")
+    bq.add_argument("--cue", type=float, default=0.8, help="intent cue of the synthetic walkers, 0..1")
+    bq.add_argument("--tracks", type=int, default=400, help="training tracks per scene (test scenes: half)")
+    bq.add_argument("--seeds", type=int, default=1, help="training draws")
+    bq.add_argument("--validation", action="store_true", help="test on validation draws (for tuning), not the test draws")
+    param_opts(bq)
+    bq.add_argument("--quiet", action="store_true", help="no progress bar")
+    bq.set_defaults(func=cmd_bench_quality)
 
     sc = sub.add_parser("scenarios", help="list the built-in scenario presets", formatter_class=fmt)
     sc.set_defaults(func=cmd_scenarios)

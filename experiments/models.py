@@ -2,21 +2,25 @@
 
 from __future__ import annotations
 
-MODELS = ("tasnsc", "tasnsc-signal", "asnsc", "cv")
+#: study models: TASNSC (with coverage fallback), with signal context, as published (no fallback,
+#: GP-flow paths at the pattern's pace), the ASNSC baseline, the curbside nearest-neighbour peer, constant velocity
+MODELS = ("tasnsc", "tasnsc-signal", "tasnsc-paper", "asnsc", "knn", "cv")
 
 
-def make_model(name: str, seed: int = 0):
-    from tasnsc import ASNSC, TASNSC, ConstantVelocity
+def make_model(name: str, seed: int = 0, params: dict | None = None):
+    """A fresh model by study name, with ``params`` (``--param name=value``) set on it."""
+    from tasnsc import ASNSC, TASNSC, ConstantVelocity, CurbsideKNN
 
-    if name == "tasnsc":
-        return TASNSC(seed=seed)
-    if name == "tasnsc-signal":
-        return TASNSC(use_signal=True, seed=seed)
-    if name == "asnsc":
-        return ASNSC(seed=seed)
-    if name == "cv":
-        return ConstantVelocity()
-    raise ValueError(f"--model: unknown model {name!r}; expected one of {', '.join(MODELS)}")
+    makers = {"tasnsc": lambda: TASNSC(seed=seed),
+              "tasnsc-signal": lambda: TASNSC(use_signal=True, seed=seed),
+              "tasnsc-paper": lambda: TASNSC(coverage=False, keep_speed=False, path_mode="flow", seed=seed),
+              "asnsc": lambda: ASNSC(seed=seed),
+              "knn": lambda: CurbsideKNN(seed=seed),
+              "cv": lambda: ConstantVelocity()}
+    if name not in makers:
+        raise ValueError(f"--model: unknown model {name!r}; expected one of {', '.join(MODELS)}")
+    model = makers[name]()
+    return model.set_params(**params) if params else model
 
 
 def split_scene(scene, which: str, test_frac: float, seed: int):

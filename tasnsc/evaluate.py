@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from .metrics import aggregate, bootstrap_interval, sample_metrics
+from .metrics import aggregate, bootstrap_interval, fixed_heading_accuracy, sample_metrics
 from .models import Predictor
 from .protocol import ProtocolConfig, Sample, entry_events, sliding_windows
 from .scene import Scene
@@ -27,7 +27,7 @@ def score_samples(model: Predictor, scene: Scene, samples: list[Sample], *, time
         out = model.predict_batch([s.obs for s in chunk], corners, [s.signal for s in chunk])
         lat.append(time.perf_counter() - t0)
         for s, p in zip(chunk, out):
-            rows.append(sample_metrics(p.paths, p.weights, s.future, s.obs[-1]))
+            rows.append(sample_metrics(p.paths, p.weights, s.future, s.obs[-1], scene.dt))
             preds.append(p)
     return rows, lat, preds
 
@@ -42,6 +42,8 @@ def evaluate(model: Predictor, scene: Scene, cfg: ProtocolConfig | None = None, 
     rows, lat, preds = score_samples(model, scene, events, timed=True)
     out = aggregate(rows, [s.label for s in events])
     out["fallback_share"] = float(np.mean([p.fallback for p in preds])) if preds else 0.0
+    out["fixed_heading_accuracy"], out["fixed_heading_deg"] = fixed_heading_accuracy(
+        [s.obs for s in events], [s.future for s in events])
     out["accuracy_ci95"] = list(bootstrap_interval([r["accuracy"] for r in rows], seed=seed))
     out["median_predict_s"] = float(np.median(lat)) if lat else float("nan")
     out["skipped"] = skipped
@@ -57,4 +59,6 @@ def evaluate(model: Predictor, scene: Scene, cfg: ProtocolConfig | None = None, 
         wrows, _, wpreds = score_samples(model, scene, win)
         out["windows"] = aggregate(wrows, [s.label for s in win])
         out["windows"]["fallback_share"] = float(np.mean([p.fallback for p in wpreds])) if wpreds else 0.0
+        out["windows"]["fixed_heading_accuracy"], out["windows"]["fixed_heading_deg"] = fixed_heading_accuracy(
+            [s.obs for s in win], [s.future for s in win])
     return out

@@ -1,8 +1,17 @@
-"""Metrics: 40-degree classification accuracy, modified Hausdorff distance, ADE and FDE.
+"""Metrics: 40-degree classification accuracy, modified Hausdorff distance, ADE and FDE,
+plus top-1 accuracy, a proper score of the predicted mixture and the best fixed heading.
 
 Direction of a path [ours, the paper leaves it open]: the displacement from the last observed
 point to the path's end. When the ground truth moves less than ``still_m`` (the walker waits),
 a predicted path is correct when it too moves less than ``still_m``.
+
+The paper's accuracy is likelihood-weighted: it rewards hedging between directions and
+penalises calibrated uncertainty. Beside it: ``top1`` (is the heaviest path right?), and the
+negative log-likelihood ``nll_{1,3,5}s`` of the true position under the weighted paths, each
+path an isotropic Gaussian of spread :func:`nll_sigma` (0.25 m + 0.25 m per second ahead)
+[ours]. :func:`fixed_heading_accuracy` is a model-free number per sample set: the accuracy of
+the best single turn away from the last observed heading, an upper bound on what a scene pays
+for always answering the same direction.
 """
 
 from __future__ import annotations
@@ -50,31 +59,95 @@ def fde(path: np.ndarray, truth: np.ndarray) -> float:
     return float(np.linalg.norm(path[n - 1] - truth[n - 1]))
 
 
-def sample_metrics(paths: np.ndarray, weights: np.ndarray, truth: np.ndarray, origin: np.ndarray) -> dict:
-    """All per-sample metrics; MHD, ADE and FDE of the best-weighted path, plus min over paths."""
-    best = paths[int(np.argmax(weights))]
+NLL_TIMES_S = (1.0, 3.0, 5.0)
+NLL_SIGMA_M, NLL_SIGMA_GROWTH = 0.25, 0.25  # spread of each predicted path: 0.25 m + 0.25 m/s * t
+
+
+def nll_sigma(t_s: float) -> float:
+    """Stated spread (m) of a predicted position ``t_s`` seconds ahead, for :func:`mixture_nll`."""
+    return NLL_SIGMA_M + NLL_SIGMA_GROWTH * t_s
+
+
+def mixture_nll(paths: np.ndarray, weights: np.ndarray, truth: np.ndarray, step: int, sigma: float) -> float:
+    """Negative log-likelihood (nats) of ``truth[step]`` under the paths' positions at ``step``, each an
+    isotropic Gaussian of spread ``sigma`` m, mixed with ``weights``. NaN when a path is too short."""
+    if step >= min(paths.shape[1], len(truth)):
+        return float("nan")
+    d2 = ((paths[:, step] - truth[step]) ** 2).sum(-1)
+    w = np.asarray(weights, float) / np.sum(weights)
+    logp = np.log(np.maximum(w, 1e-300)) - 0.5 * d2 / sigma**2 - np.log(2 * np.pi * sigma**2)
+    m = logp.max()
+    return float(-(m + np.log(np.exp(logp - m).sum())))
+
+
+def sample_metrics(paths: np.ndarray, weights: np.ndarray, truth: np.ndarray, origin: np.ndarray,
+                   dt: float = 0.1) -> dict:
+    """All per-sample metrics; MHD, ADE and FDE of the best-weighted path, plus min over paths,
+    top-1 accuracy and the mixture NLL at 1, 3 and 5 s (``dt``: the paths' time step, s)."""
+    best_i = int(np.argmax(weights))
+    best = paths[best_i]
     ades = [ade(p, truth) for p in paths]
     fdes = [fde(p, truth) for p in paths]
-    return {"accuracy": classification_accuracy(paths, weights, truth, origin),
-            "mhd": modified_hausdorff(best, truth), "ade": ade(best, truth), "fde": fde(best, truth),
-            "min_ade": float(min(ades)), "min_fde": float(min(fdes))}
+    ok = correct_paths(np.asarray(paths), np.asarray(truth), np.asarray(origin))
+    w = np.asarray(weights, float)
+    out = {"accuracy": float(100.0 * w[ok].sum() / w.sum()), "top1": 100.0 * float(ok[best_i]),
+           "mhd": modified_hausdorff(best, truth), "ade": ade(best, truth), "fde": fde(best, truth),
+           "min_ade": float(min(ades)), "min_fde": float(min(fdes))}
+    for t in NLL_TIMES_S:
+        out[f"nll_{t:g}s"] = mixture_nll(paths, w, truth, int(round(t / dt)) - 1, nll_sigma(t))
+    return out
 
 
-METRIC_KEYS = ("accuracy", "mhd", "ade", "fde", "min_ade", "min_fde")
+METRIC_KEYS = ("accuracy", "top1", "mhd", "ade", "fde", "min_ade", "min_fde") + tuple(f"nll_{t:g}s" for t in NLL_TIMES_S)
+
+
+def fixed_heading_accuracy(obs_list, futures, *, tol_deg: float = 40.0, still_m: float = 1.0,
+                           step_deg: float = 5.0, window: int = 10) -> tuple[float, float]:
+    """Accuracy (%) of the best single fixed turn from the last observed heading, and that turn (deg).
+
+    For each sample the direction of the true displacement is measured against the heading of
+    the last ``window`` observed steps; a turn ``theta`` is right where the two are within
+    ``tol_deg``. A waiting walker (truth moves < ``still_m``) counts as wrong for every turn, as
+    it is for a moving prediction. The best ``theta`` is chosen on these very samples: it says
+    how far answering one direction goes on this scene, not what a model can learn."""
+    rel, still = [], []
+    for obs, fut in zip(obs_list, futures):
+        obs, fut = np.asarray(obs, float), np.asarray(fut, float)
+        n = min(len(obs) - 1, window)
+        h = obs[-1] - obs[-1 - n] if n > 0 else np.zeros(2)
+        g = fut[-1] - obs[-1]
+        still.append(np.hypot(*g) < still_m)
+        ang = np.degrees(np.arctan2(h[0] * g[1] - h[1] * g[0], h @ g)) if np.hypot(*h) > 1e-9 else np.nan
+        rel.append(ang)
+    if not rel:
+        return float("nan"), float("nan")
+    rel, still = np.array(rel), np.array(still)
+    thetas = np.arange(-180.0, 180.0, step_deg)
+    diff = np.abs((rel[None, :] - thetas[:, None] + 180.0) % 360.0 - 180.0)
+    ok = (diff <= tol_deg) & ~still[None, :] & np.isfinite(rel)[None, :]
+    acc = ok.mean(axis=1)
+    b = int(np.argmax(acc))
+    return float(100.0 * acc[b]), float(thetas[b])
 
 
 def aggregate(rows: list[dict], labels: list[str] | None = None) -> dict:
     """Mean of each metric over samples, ``n_samples``, and the same per manoeuvre label."""
-    out = {k: (float(np.mean([r[k] for r in rows])) if rows else float("nan")) for k in METRIC_KEYS}
+    out = {k: _mean([r.get(k, np.nan) for r in rows]) for k in METRIC_KEYS}
     out["n_samples"] = len(rows)
     if labels is not None:
         per = {}
         for lab in sorted(set(labels)):
             sub = [r for r, l in zip(rows, labels) if l == lab]
-            per[lab] = {k: float(np.mean([r[k] for r in sub])) for k in METRIC_KEYS}
+            per[lab] = {k: _mean([r.get(k, np.nan) for r in sub]) for k in METRIC_KEYS}
             per[lab]["n_samples"] = len(sub)
         out["per_manoeuvre"] = per
     return out
+
+
+def _mean(values) -> float:
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if len(v) else float("nan")
 
 
 def bootstrap_interval(values, *, n_boot: int = 1000, level: float = 0.95, seed: int = 0) -> tuple[float, float]:

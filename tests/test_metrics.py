@@ -60,3 +60,39 @@ def test_bootstrap_interval_brackets_the_mean():
     v = np.r_[np.zeros(50), np.full(50, 100.0)]
     lo, hi = bootstrap_interval(v, seed=1)
     assert lo < 50 < hi and hi - lo < 30
+
+
+def test_top1_and_weighted_accuracy_differ_on_a_hedge():
+    truth = np.stack([np.linspace(0.1, 5, 50), np.zeros(50)], axis=1)
+    right, wrong = truth.copy(), truth[:, ::-1].copy()
+    m = sample_metrics(np.stack([wrong, right]), np.array([0.6, 0.4]), truth, np.zeros(2))
+    assert m["accuracy"] == pytest.approx(40.0) and m["top1"] == 0.0
+    m = sample_metrics(np.stack([wrong, right]), np.array([0.4, 0.6]), truth, np.zeros(2))
+    assert m["top1"] == 100.0
+
+
+def test_mixture_nll_is_proper():
+    from tasnsc.metrics import mixture_nll, nll_sigma
+
+    truth = np.stack([np.linspace(0.1, 5, 50), np.zeros(50)], axis=1)
+    off = truth + [0.0, 1.0]
+    step, sig = 29, nll_sigma(3.0)
+    exact = mixture_nll(truth[None], np.ones(1), truth, step, sig)
+    assert exact == pytest.approx(np.log(2 * np.pi * sig**2))  # the Gaussian's peak
+    assert mixture_nll(off[None], np.ones(1), truth, step, sig) > exact
+    # putting weight on the right path lowers the score; a hedge lies between
+    hedge = mixture_nll(np.stack([truth, off]), np.array([0.5, 0.5]), truth, step, sig)
+    assert exact < hedge < mixture_nll(off[None], np.ones(1), truth, step, sig)
+    assert np.isnan(mixture_nll(truth[None, :10], np.ones(1), truth, step, sig))
+
+
+def test_fixed_heading_accuracy_finds_the_common_turn():
+    from tasnsc.metrics import fixed_heading_accuracy
+
+    obs = np.stack([np.linspace(-2.5, 0, 26), np.zeros(26)], axis=1)  # walking along +x
+    left = np.stack([np.zeros(50), np.linspace(0.1, 5, 50)], axis=1)  # then turning 90 deg left
+    ahead = np.stack([np.linspace(0.1, 5, 50), np.zeros(50)], axis=1)
+    acc, theta = fixed_heading_accuracy([obs] * 3, [left, left, ahead])
+    assert acc == pytest.approx(100 * 2 / 3) and abs(theta - 90) <= 40
+    acc, _ = fixed_heading_accuracy([obs] * 2, [left, -left])  # opposite turns: one direction gets half
+    assert acc == pytest.approx(50.0)

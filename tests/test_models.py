@@ -132,10 +132,17 @@ def test_walkers_outside_every_pattern_fall_back_to_extrapolation(fitted):
     from tasnsc import Corner
 
     corner = Corner.from_curbs("far", (0.0, 0.0), (1, 0), (0, 1))  # 500 m from the corner
-    assert not fitted.predict(far, corner).fallback  # off by default: the method as published
-    on = TASNSC(**{**fitted.get_params(), "fallback_log_density": -9.0})
-    on.__dict__.update({k: v for k, v in fitted.__dict__.items() if k.endswith("_")})
-    p = on.predict(far, corner)
+    p = fitted.predict(far, corner)  # coverage is on by default
     assert p.fallback and p.paths.shape == (1, 50, 2)
     assert np.allclose(p.paths[0, -1], [far[-1, 0] + 1.3 * 5.0, 500.0])
+    paper = TASNSC(**{**fitted.get_params(), "coverage": False})  # the method as published
+    paper.__dict__.update({k: v for k, v in fitted.__dict__.items() if k.endswith("_")})
+    assert not paper.predict(far, corner).fallback
+
+
+def test_standing_walker_gets_the_stay_path(fitted, scene60, events):
+    e = events[0]
+    still = np.repeat(e.obs[-1:], len(e.obs), axis=0) + np.random.default_rng(0).normal(0, 0.005, e.obs.shape)
+    p = fitted.predict(still, scene60.corner(e.corner_id))
+    assert p.fallback and np.linalg.norm(p.paths[0, -1] - still[-1]) < 0.5
 

@@ -1,0 +1,148 @@
+"""``CurbsideKNN``: the simple peer of TASNSC. Match the observed window, in the curbside frame of
+its corner, against training windows; return the neighbours' futures grouped into weighted paths.
+
+Training windows are cut every ``stride_s`` along every training track, each in the frame of the
+corner nearest its last point, kept where that point lies in the corner's region of interest.
+A window is described by its positions every ``sample_s`` over the last ``obs_s`` (curbside
+coordinates, m); futures are stored as displacements from the last observed point in the same
+frame, so they transfer to other corner angles like TASNSC's patterns do. Neighbours
+(scikit-learn ``NearestNeighbors``) are grouped greedily by where they end (``group_m``); each
+group's mean future is a path, weighted by its share of the neighbours.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from sklearn.neighbors import NearestNeighbors
+
+from .baselines import fallback_prediction
+from .predictor import MOVING_SPEED, Prediction, Predictor, as_scene_list, observed_speed
+from .protocol import nearest_corner
+from .training import default_roi
+
+
+class CurbsideKNN(Predictor):
+    """Nearest training windows in the curbside frame; their futures as weighted paths."""
+
+    name = "knn"
+    _params = ("n_neighbors", "obs_s", "sample_s", "stride_s", "group_m", "max_paths", "coverage",
+               "coverage_m", "max_windows", "horizon_s", "dt", "roi", "seed")
+
+    def __init__(self, n_neighbors: int = 10, obs_s: float = 2.5, sample_s: float = 0.5, stride_s: float = 0.5,
+                 group_m: float = 1.5, max_paths: int = 6, coverage: bool = True, coverage_m: float = 3.0,
+                 max_windows: int = 200_000, horizon_s: float = 5.0, dt: float = 0.1, roi=None, seed: int = 0):
+        self.n_neighbors, self.obs_s, self.sample_s, self.stride_s = n_neighbors, obs_s, sample_s, stride_s
+        self.group_m, self.max_paths, self.coverage, self.coverage_m = group_m, max_paths, coverage, coverage_m
+        self.max_windows, self.horizon_s, self.dt, self.roi, self.seed = max_windows, horizon_s, dt, roi, seed
+
+    def _offsets(self) -> np.ndarray:
+        """Sample offsets back from the last observed point, oldest first."""
+        step = max(1, int(round(self.sample_s / self.dt)))
+        n = int(round(self.obs_s / self.sample_s))
+        return np.arange(n, -1, -1) * step
+
+    def _describe(self, q: np.ndarray) -> np.ndarray:
+        """Feature rows ``(s, 2 * m)`` of windows ``q`` ``(s, n, 2)`` (shorter windows: first point repeated)."""
+        idx = np.maximum(q.shape[1] - 1 - self._offsets(), 0)
+        return q[:, idx].reshape(len(q), -1)
+
+    def fit(self, scenes) -> "CurbsideKNN":
+        scenes = as_scene_list(scenes)
+        roi = default_roi(scenes) if self.roi is None else (float(self.roi[0]), float(self.roi[1]))
+        H = int(round(self.horizon_s / self.dt))
+        back = int(self._offsets()[0])
+        stride = max(1, int(round(self.stride_s / self.dt)))
+        feats, futs = [], []
+        for sc in scenes:
+            sc = sc.resampled(self.dt)
+            for tr in sc.track_list:
+                ends = np.arange(back, len(tr.t) - H, stride)
+                if len(ends) == 0:
+                    continue
+                near = nearest_corner(tr.xy[ends], sc.corners)
+                for k in np.unique(near):
+                    e = ends[near == k]
+                    q = sc.corners[k].frame.to_curb(tr.xy)
+                    ok = ((q[e] >= roi[0]) & (q[e] <= roi[1])).all(axis=1)
+                    e = e[ok]
+                    if len(e) == 0:
+                        continue
+                    win = q[e[:, None] - back + np.arange(back + 1)[None, :]]  # (w, back + 1, 2)
+                    feats.append(self._describe(win))
+                    futs.append((q[e[:, None] + np.arange(1, H + 1)[None, :]] - q[e][:, None, :]).astype(np.float32))
+        if not feats or sum(len(f) for f in feats) < self.n_neighbors:
+            n = sum(len(f) for f in feats)
+            raise ValueError(f"fit: {n} training windows in {[s.name for s in scenes]}; CurbsideKNN needs at least "
+                             f"n_neighbors={self.n_neighbors} (tracks of at least {self.obs_s + self.horizon_s:g} s "
+                             "near a corner)")
+        X, F = np.concatenate(feats), np.concatenate(futs)
+        if len(X) > self.max_windows:
+            keep = np.sort(np.random.default_rng(self.seed).choice(len(X), self.max_windows, replace=False))
+            X, F = X[keep], F[keep]
+        self.roi_, self.X_, self.futures_ = roi, X, F
+        self._build()
+        self.fitted_ = True
+        return self
+
+    def _build(self):
+        self.nn_ = NearestNeighbors(n_neighbors=min(self.n_neighbors, len(self.X_))).fit(self.X_)
+
+    def predict_batch(self, obs_list, corners=None, signals=None) -> list[Prediction]:
+        self._check_fitted()
+        S = len(obs_list)
+        if S == 0:
+            return []
+        if corners is None or any(c is None for c in corners):
+            raise ValueError("CurbsideKNN.predict: a corner is required for every walker (curbside frames)")
+        frames = [c.frame for c in corners]
+        qs = [f.to_curb(np.asarray(o, float)) for f, o in zip(frames, obs_list)]
+        feats = np.concatenate([self._describe(q[None]) for q in qs])
+        dist, idx = self.nn_.kneighbors(feats)
+        n_pts = feats.shape[1] // 2
+        out = []
+        for s in range(S):
+            obs = np.asarray(obs_list[s], float)
+            last = qs[s][-1]
+            if self.coverage and (observed_speed(obs, self.dt) < MOVING_SPEED
+                                  or dist[s, 0] / np.sqrt(n_pts) > self.coverage_m
+                                  or ((last < self.roi_[0]) | (last > self.roi_[1])).any()):
+                out.append(fallback_prediction(obs, self.horizon_s, self.dt))
+                continue
+            fut = self.futures_[idx[s]].astype(float)  # (k, H, 2), nearest first
+            paths, weights = group_futures(fut, self.group_m, self.max_paths)
+            world = frames[s].to_world((paths + last).reshape(-1, 2)).reshape(paths.shape)
+            out.append(Prediction(world, weights))
+        return out
+
+    def _state(self):
+        return {"roi": list(self.roi_)}, {"X": self.X_, "futures": self.futures_}
+
+    def _set_state(self, meta, a):
+        self.roi_ = tuple(meta["roi"])
+        self.X_, self.futures_ = a["X"], a["futures"]
+        self._build()
+
+    def get_params(self, deep: bool = True) -> dict:
+        p = super().get_params(deep)
+        p["roi"] = None if p["roi"] is None else list(p["roi"])
+        return p
+
+
+def group_futures(fut: np.ndarray, radius: float, max_paths: int) -> tuple[np.ndarray, np.ndarray]:
+    """Greedy grouping of futures ``(k, H, 2)`` (nearest neighbour first) by their end points: each
+    ungrouped future opens a group that takes every other one ending within ``radius`` m. Paths are
+    the group means, weights the groups' shares (the ``max_paths`` largest, renormalised)."""
+    ends = fut[:, -1]
+    group = np.full(len(fut), -1)
+    g = 0
+    for i in range(len(fut)):
+        if group[i] >= 0:
+            continue
+        near = (group < 0) & (np.linalg.norm(ends - ends[i], axis=1) <= radius)
+        group[near] = g
+        g += 1
+    counts = np.bincount(group, minlength=g).astype(float)
+    order = np.argsort(-counts, kind="stable")[:max_paths]
+    paths = np.stack([fut[group == j].mean(axis=0) for j in order])
+    w = counts[order]
+    return paths, w / w.sum()

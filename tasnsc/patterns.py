@@ -1,0 +1,349 @@
+"""The pattern predictors: ``ASNSC`` (scene frame) and ``TASNSC`` (curbside frames).
+
+Fitting: training trajectories (:mod:`tasnsc.training`) -> ASNSC motion primitives
+(:mod:`tasnsc.asnsc`) -> one GP flow field per transition pattern (:mod:`tasnsc.gp`) and a
+position density per pattern. Prediction: pattern weights (:func:`tasnsc.scoring.pattern_log_weights`)
+-> paths (:func:`tasnsc.rollout.integrate`) -> world frame. Coverage [ours, on by default]: a
+walker who stands, or who is outside the region of interest or where no pattern has data,
+gets the constant-velocity path, marked ``fallback`` (``coverage=False``: the published method).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import asnsc
+from .baselines import fallback_prediction
+from .frame import IDENTITY, CurbsideFrame
+from .gp import FlowFieldStack, FlowGrid, fit_flow_field
+from .predictor import MOVING_SPEED, Prediction, Predictor, as_scene_list, observed_speed
+from .rollout import ExemplarBank, integrate
+from .scene import Corner, Scene
+from .scoring import PositionDensity, pattern_log_weights, window_points
+from .training import corner_visits, default_roi, exemplar_windows, transition_samples
+
+PATH_MODES = ("exemplar", "flow")
+EXEMPLAR_SAMPLE_S, EXEMPLAR_OBS_S, EXEMPLAR_STRIDE_S = 0.5, 2.5, 0.5  # window description of exemplar paths
+
+
+class _PatternPredictor(Predictor):
+    """ASNSC motion primitives + GP motion patterns, in a scene frame or in curbside frames."""
+
+    frame_mode = "scene"
+    _params = ("n_atoms", "lam", "cell", "roi", "blur", "min_support", "min_run_s", "max_points",
+               "gp_optimise", "likelihood_weight", "lik_stride_s", "max_paths", "min_weight",
+               "support_threshold", "density_bandwidth", "density_cell", "coverage", "coverage_log_density",
+               "keep_speed", "path_mode", "exemplar_k", "flow_grid_cell", "keep_stationary", "horizon_s", "dt", "use_signal",
+               "use_curb_distance", "max_iter", "seed")
+
+    def __init__(self, n_atoms: int = 12, lam: float = 0.05, cell: float = 1.0, roi=None,
+                 blur: float = 1.0, min_support: int = 3, min_run_s: float = 1.0, max_points: int = 60,
+                 gp_optimise: bool = True, likelihood_weight: float = 3.0, lik_stride_s: float = 0.2,
+                 max_paths: int = 6, min_weight: float = 0.01, support_threshold: float = 0.1,
+                 density_bandwidth: float = 0.3, density_cell: float = 0.2, coverage: bool = True,
+                 coverage_log_density: float = -9.0, keep_speed: bool = True, path_mode: str = "exemplar",
+                 exemplar_k: int = 8, flow_grid_cell: float = 0.25, keep_stationary: bool | None = None,
+                 horizon_s: float = 5.0, dt: float = 0.1, use_signal: bool = False,
+                 use_curb_distance: bool = False, max_iter: int = 30, seed: int = 0):
+        self.n_atoms, self.lam, self.cell, self.roi, self.blur = n_atoms, lam, cell, roi, blur
+        self.min_support, self.min_run_s, self.max_points = min_support, min_run_s, max_points
+        self.gp_optimise, self.likelihood_weight, self.lik_stride_s = gp_optimise, likelihood_weight, lik_stride_s
+        self.max_paths, self.min_weight, self.support_threshold = max_paths, min_weight, support_threshold
+        self.density_bandwidth, self.density_cell = density_bandwidth, density_cell
+        self.coverage, self.coverage_log_density, self.keep_speed = coverage, coverage_log_density, keep_speed
+        self.path_mode, self.exemplar_k = path_mode, exemplar_k
+        self.flow_grid_cell, self.keep_stationary = flow_grid_cell, keep_stationary
+        self.horizon_s, self.dt, self.use_signal = horizon_s, dt, use_signal
+        self.use_curb_distance, self.max_iter, self.seed = use_curb_distance, max_iter, seed
+
+    # -- features ------------------------------------------------------------------------------
+    def _frame(self, corner: Corner | None) -> CurbsideFrame:
+        if self.frame_mode == "scene":
+            return IDENTITY
+        if corner is None:
+            raise ValueError(f"{type(self).__name__}.predict: a corner is required (curbside frames)")
+        return corner.frame
+
+    def _features(self, q: np.ndarray, sin_a, signal: np.ndarray | None) -> np.ndarray:
+        """GP inputs ``(..., d)``: position, then walk signals (2), then curb distances (2).
+
+        ``sin_a`` (sine of the corner angle) and ``signal`` broadcast against ``q[..., :1]``."""
+        parts = [q]
+        if self.use_signal:
+            s = np.zeros(q.shape[:-1] + (2,)) if signal is None else np.broadcast_to(signal, q.shape[:-1] + (2,))
+            parts.append(s)
+        if self.use_curb_distance:
+            sa = np.asarray(sin_a, float)
+            sa = sa[..., None] if sa.ndim == q.ndim - 1 else sa
+            parts.append(np.abs(q[..., ::-1]) * sa)
+        return np.concatenate(parts, axis=-1)
+
+    def _roi(self, scenes: list[Scene]) -> tuple[float, float]:
+        if self.roi is not None:
+            return float(self.roi[0]), float(self.roi[1])
+        return default_roi(scenes)
+
+    def _trajectories(self, scenes: list[Scene], roi) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Training trajectories in the learning frame with their GP inputs: ``[(q, z), ...]``."""
+        out = []
+        min_len = max(3, int(round(2.0 / self.dt)))
+        for sc in scenes:
+            sc = sc.resampled(self.dt)
+            if self.frame_mode == "scene":
+                out += [(tr.xy, self._features(tr.xy, 1.0, None)) for tr in sc.track_list]
+                continue
+            for tr, corner, a, b, q in corner_visits(sc, roi, min_len):
+                sig = sc.walk_signal(corner, tr.t[a:b]) if self.use_signal else None
+                out.append((q[a:b], self._features(q[a:b], np.sin(corner.frame.alpha), sig)))
+        return out
+
+    # -- fitting -------------------------------------------------------------------------------
+    def _exemplar_offsets(self) -> np.ndarray:
+        step = max(1, int(round(EXEMPLAR_SAMPLE_S / self.dt)))
+        return np.arange(int(round(EXEMPLAR_OBS_S / EXEMPLAR_SAMPLE_S)), -1, -1) * step
+
+    def fit(self, scenes) -> "_PatternPredictor":
+        if self.path_mode not in PATH_MODES:
+            raise ValueError(f"{type(self).__name__}: path_mode {self.path_mode!r}; expected one of {PATH_MODES}")
+        scenes = as_scene_list(scenes)
+        roi = self._roi(scenes)
+        trajs = self._trajectories(scenes, roi)
+        if len(trajs) < 3:
+            raise ValueError(f"fit: found {len(trajs)} training trajectories in {[s.name for s in scenes]}; expected at least 3")
+        if self.frame_mode == "scene":
+            allq = np.concatenate([q for q, _ in trajs])
+            lo, hi = np.quantile(allq, 0.001, axis=0) - 2, np.quantile(allq, 0.999, axis=0) + 2
+            grid = asnsc.Grid.covering(lo, hi, self.cell)
+        else:
+            lo, hi = np.array((roi[0],) * 2), np.array((roi[1],) * 2)
+            grid = asnsc.Grid.covering(lo, hi, self.cell)
+        X = np.stack([asnsc.raster_vector(q, grid, self.dt, blur=self.blur) for q, _ in trajs])
+        used = np.linalg.norm(X, axis=1) > 0
+        trajs = [t for t, u in zip(trajs, used) if u]
+        X = X[used]
+        res = asnsc.learn_dictionary(X, self.n_atoms, self.lam, grid.n_cells, max_iter=self.max_iter, seed=self.seed)
+        K = len(res.atoms)
+        min_run = max(1, int(round(self.min_run_s / self.dt)))
+        labels = [asnsc.segment(q, res.codes[i], res.atoms, grid, self.dt, min_run=min_run) for i, (q, _) in enumerate(trajs)]
+        T = asnsc.transition_counts([asnsc.atom_sequence(lab) for lab in labels], K)
+        samples = transition_samples(trajs, labels, self.dt)
+        keys = sorted(k for k, lst in samples.items() if T[k] >= self.min_support)
+        if not keys:  # too little data for the support threshold: keep every transition
+            keys = sorted(samples)
+        if not keys:
+            raise ValueError(f"fit: no motion pattern in {[s.name for s in scenes]} ({len(trajs)} trajectories, "
+                             f"{K} atoms): too few moving walkers; add data or lower min_run_s / min_support")
+        d = trajs[0][1].shape[1]
+        bounds = [(0.5, 10.0)] * 2 + [(0.2, 20.0)] * (2 if self.use_signal else 0) + [(0.5, 10.0)] * (2 if self.use_curb_distance else 0)
+        init = [2.0, 2.0] + [1.0] * (2 if self.use_signal else 0) + [2.0] * (2 if self.use_curb_distance else 0)
+        fields, positions = [], []
+        keep_still = self.use_signal if self.keep_stationary is None else self.keep_stationary
+        for n, key in enumerate(keys):
+            Z = np.concatenate([s[0] for s in samples[key]])
+            V = np.concatenate([s[1] for s in samples[key]])
+            positions.append(Z[:, :2])
+            if not keep_still:  # [ours] without context the mean of "wait" and "go" is neither
+                moving = np.linalg.norm(V, axis=1) > MOVING_SPEED
+                if moving.sum() >= 5:
+                    Z, V = Z[moving], V[moving]
+            fields.append(fit_flow_field(Z, V, max_points=self.max_points, length_bounds=bounds[:d],
+                                         initial_length=init[:d], optimise=self.gp_optimise, seed=self.seed + n))
+        counts = np.array([T[k] for k in keys], float)
+        self.roi_ = roi
+        self.grid_ = grid
+        self.atoms_ = res.atoms
+        self.transitions_ = T
+        self.patterns_ = np.array(keys, dtype=int).reshape(-1, 2)
+        self.log_prior_ = np.log(counts / counts.sum())
+        self.fields_ = FlowFieldStack.from_fields(fields)
+        self.density_ = None
+        if self.density_bandwidth > 0:
+            cell = max(self.density_cell, float(np.max(hi - lo)) / 600.0)  # bounded memory on wide scenes
+            self.density_ = PositionDensity.fit(positions, lo, hi, bandwidth=self.density_bandwidth, cell=cell)
+        self.exemplars_ = None
+        if self.path_mode == "exemplar":
+            H = int(round(self.horizon_s / self.dt))
+            stride = max(1, int(round(EXEMPLAR_STRIDE_S / self.dt)))
+            ex = exemplar_windows(trajs, labels, {k: i for i, k in enumerate(keys)}, self._exemplar_offsets(), H, stride)
+            self.exemplars_ = ExemplarBank(*ex, self._exemplar_offsets(), len(keys), k=self.exemplar_k)
+        self.n_train_trajectories_ = len(trajs)
+        self.objective_ = res.objective
+        self._build_successors()
+        self._table = None
+        self._flow_table()
+        self.fitted_ = True
+        return self
+
+    def _build_successors(self):
+        """For each pattern (i -> j), the patterns (j -> k), k != j, and their probabilities."""
+        pats = self.patterns_
+        T = self.transitions_
+        self.successors_ = []
+        for i, j in pats:
+            nxt = [] if i == j else [b for b, (a, c) in enumerate(pats) if a == j and c != j]
+            w = np.array([T[pats[b][0], pats[b][1]] for b in nxt], float)
+            self.successors_.append((np.array(nxt, int), w / w.sum() if len(w) else w))
+
+    # -- prediction ----------------------------------------------------------------------------
+    def predict_batch(self, obs_list, corners=None, signals=None) -> list[Prediction]:
+        """Predict for many walkers at once. ``obs_list``: windows ``(n_obs, 2)`` at ``dt``."""
+        self._check_fitted()
+        S = len(obs_list)
+        if S == 0:
+            return []
+        corners = [None] * S if corners is None else list(corners)
+        frames = [self._frame(c) for c in corners]
+        sin_a = np.array([np.sin(f.alpha) for f in frames])
+        sig = None
+        if self.use_signal:
+            sig = np.array([np.zeros(2) if signals is None or signals[s] is None else np.asarray(signals[s], float)
+                            for s in range(S)])
+        stride = max(1, int(round(self.lik_stride_s / self.dt)))
+        zs, vs, counts, order = [], [], [], []
+        qwin = [None] * S
+        last_q = np.zeros((S, 2))
+        speed = np.zeros(S)  # in the learning frame, for the path's pace
+        standing = np.array([observed_speed(np.asarray(o, float), self.dt) < MOVING_SPEED for o in obs_list])
+        by_len: dict[int, list[int]] = {}
+        for s, obs in enumerate(obs_list):
+            by_len.setdefault(len(obs), []).append(s)
+        for members in by_len.values():  # walkers with equal windows are handled together
+            obs = np.stack([np.asarray(obs_list[s], float) for s in members])  # (s, n, 2)
+            q = np.stack([frames[s].to_curb(o) for s, o in zip(members, obs)])
+            last_q[members] = q[:, -1]
+            for s_, q_ in zip(members, q):
+                qwin[s_] = q_
+            speed[members] = [observed_speed(o, self.dt) for o in q]
+            pts, vel = window_points(q, stride, self.dt)
+            z = self._features(pts, sin_a[members][:, None], None if sig is None else sig[members][:, None, :])
+            zs.append(z.reshape(-1, z.shape[-1]))
+            vs.append(vel.reshape(-1, 2))
+            counts.append(np.full(len(members), pts.shape[1]))
+            order += members
+        order = np.array(order)
+        w = np.empty((S, len(self.log_prior_)))
+        last_density = np.empty(S)
+        w[order], last_density[order] = pattern_log_weights(self.fields_, self.density_, self.log_prior_,
+                                                            np.concatenate(zs), np.concatenate(vs),
+                                                            np.concatenate(counts), self.likelihood_weight)
+        fallback = np.zeros(S, bool)
+        if self.coverage:
+            fallback = standing | (last_density < self.coverage_log_density)
+            if self.frame_mode == "curbside":
+                fallback |= ((last_q < self.roi_[0]) | (last_q > self.roi_[1])).any(axis=1)
+        k = min(self.max_paths, w.shape[1])
+        top = np.argsort(-w, axis=1)[:, :k]  # (S, k)
+        wk = np.take_along_axis(w, top, axis=1)
+        keep = wk >= self.min_weight
+        keep[:, 0] = True
+        keep &= ~fallback[:, None]
+        wk = np.where(keep, wk, 0.0)
+        wk /= np.maximum(wk.sum(axis=1, keepdims=True), 1e-300)
+        owner_grid = np.broadcast_to(np.arange(S)[:, None], top.shape)
+        paths, weights, owner = self._paths(top[keep], wk[keep], owner_grid[keep], qwin, last_q, sin_a, sig, speed)
+        # back to the world frame, then per walker: the max_paths heaviest paths, renormalised
+        basis = np.stack([f.basis for f in frames])
+        origin = np.array([f.point for f in frames])
+        world = np.einsum("pij,phj->phi", basis[owner], paths) + origin[owner][:, None, :]
+        srt = np.lexsort((-weights, owner))
+        world, weights, owner = world[srt], weights[srt], owner[srt]
+        bounds = np.searchsorted(owner, np.arange(S + 1))
+        out = []
+        for s in range(S):
+            if fallback[s]:
+                out.append(fallback_prediction(np.asarray(obs_list[s], float), self.horizon_s, self.dt))
+                continue
+            lo, hi = bounds[s], min(bounds[s + 1], bounds[s] + self.max_paths)
+            w_s = weights[lo:hi]
+            out.append(Prediction(world[lo:hi], w_s / w_s.sum()))
+        return out
+
+    def _paths(self, pat, w, owner, qwin, last_q, sin_a, sig, speed):
+        """Paths in the learning frame for (pattern, weight, owner) triples: exemplar paths where the
+        pattern has exemplars, else (and with ``path_mode="flow"``) the integrated GP mean flow."""
+        bank = self.exemplars_
+        if bank is None or len(pat) == 0:
+            return integrate(self, pat, w, owner, last_q, sin_a, sig, speed if self.keep_speed else None)
+        feats = np.zeros((len(qwin), bank.X.shape[1]))
+        for s in np.unique(owner):
+            feats[s] = bank.describe(qwin[s])
+        got, missing = bank.paths(pat, w, owner, feats, last_q)
+        parts = [] if got is None else [got]
+        if len(missing):
+            parts.append(integrate(self, pat[missing], w[missing], owner[missing], last_q, sin_a, sig,
+                                   speed if self.keep_speed else None))
+        return tuple(np.concatenate(x) for x in zip(*parts))
+
+    def _flow_table(self):
+        """The tabulated mean flow (None when disabled or when inputs vary along a path)."""
+        if self.flow_grid_cell <= 0 or self.use_curb_distance:
+            return None
+        if getattr(self, "_table", None) is None or self._table.stack is not self.fields_:
+            self._table = FlowGrid(self.fields_, self.flow_grid_cell)
+            ctx = None
+            if self.use_signal:  # tabulate the steady signal states up front
+                combos = np.array([[a, b] for a in (0.0, 0.5, 1.0) for b in (0.0, 0.5, 1.0)])
+                pats = np.repeat(np.arange(len(self.fields_)), len(combos))
+                ctx = np.tile(combos, (len(self.fields_), 1))
+                self._table.ids(pats, ctx)
+            else:
+                self._table.ids(np.arange(len(self.fields_)), ctx)
+        return self._table
+
+    # -- persistence ---------------------------------------------------------------------------
+    def _state(self):
+        g = self.grid_
+        f = self.fields_
+        meta = {"grid": [g.x0, g.y0, g.cell, g.nx, g.ny], "n_train_trajectories": self.n_train_trajectories_,
+                "roi": list(self.roi_)}
+        arrays = {"atoms": self.atoms_, "transitions": self.transitions_, "patterns": self.patterns_,
+                  "log_prior": self.log_prior_, "f_X": f.X, "f_alpha": f.alpha, "f_Kinv": f.Kinv,
+                  "f_inv_ls": f.inv_ls, "f_sf2": f.sf2, "f_sn2": f.sn2, "f_mu": f.mu, "f_n_points": f.n_points}
+        if self.density_ is not None:
+            meta["density"], arrays["density"] = self.density_.state()
+        if self.exemplars_ is not None:
+            arrays.update(ex_X=self.exemplars_.X, ex_F=self.exemplars_.F, ex_pat=self.exemplars_.pat)
+        return meta, arrays
+
+    def _set_state(self, meta, a):
+        x0, y0, cell, nx, ny = meta["grid"]
+        self.grid_ = asnsc.Grid(x0, y0, cell, int(nx), int(ny))
+        self.n_train_trajectories_ = meta["n_train_trajectories"]
+        self.roi_ = tuple(meta["roi"])
+        self.atoms_, self.transitions_, self.patterns_ = a["atoms"], a["transitions"], a["patterns"]
+        self.log_prior_ = a["log_prior"]
+        self.fields_ = FlowFieldStack(a["f_X"], a["f_alpha"], a["f_Kinv"], a["f_inv_ls"], a["f_sf2"], a["f_sn2"],
+                                      a["f_mu"], a["f_n_points"])
+        self.density_ = PositionDensity.from_state(meta["density"], a["density"]) if "density" in meta else None
+        self.exemplars_ = None
+        if "ex_X" in a:
+            self.exemplars_ = ExemplarBank(a["ex_X"], a["ex_F"], a["ex_pat"], self._exemplar_offsets(),
+                                           len(self.patterns_), k=self.exemplar_k)
+        self._build_successors()
+        self._table = None
+        self._flow_table()
+
+    def get_params(self, deep: bool = True) -> dict:
+        p = super().get_params(deep)
+        p["roi"] = None if p["roi"] is None else list(p["roi"])
+        return p
+
+
+class ASNSC(_PatternPredictor):
+    """ASNSC baseline: primitives learned in the scene's own world frame, no curb knowledge."""
+
+    name = "asnsc"
+    frame_mode = "scene"
+
+    def __init__(self, n_atoms: int = 24, **kw):
+        for k in ("use_signal", "use_curb_distance"):
+            if kw.pop(k, False):
+                raise ValueError(f"ASNSC: {k}=True is not supported (the scene-frame baseline has no context)")
+        super().__init__(n_atoms=n_atoms, use_signal=False, use_curb_distance=False, **kw)
+
+
+class TASNSC(_PatternPredictor):
+    """TASNSC: primitives learned in curbside frames, all corners pooled; optional signal context."""
+
+    name = "tasnsc"
+    frame_mode = "curbside"

@@ -1,0 +1,153 @@
+"""The predictor interface, its result type, and the versioned model file format.
+
+Every predictor: parameters in ``__init__``, learned state in attributes ending in ``_``;
+``fit(scenes) -> self``; ``predict_batch(obs_list, corners, signals) -> list[Prediction]`` with
+world-frame paths ``(k, H, 2)`` and weights ``(k,)`` summing to 1; ``save(path)`` and
+:func:`load_model`. The classes register themselves by name for :func:`load_model`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from sklearn.exceptions import NotFittedError
+
+from .scene import Scene
+
+MODEL_FORMAT = "tasnsc-model"
+MODEL_VERSION = 2
+#: one speed (m/s) below which a walker counts as standing, everywhere in the library
+MOVING_SPEED = 0.3
+
+_CLASSES: dict[str, type] = {}
+
+
+@dataclass
+class Prediction:
+    """Predicted paths ``(k, H, 2)`` (world frame, m, at the model's dt) with weights ``(k,)``.
+
+    ``fallback`` is True when no learned pattern covers the walker (or it stands) and the model
+    extrapolated its velocity instead."""
+
+    paths: np.ndarray
+    weights: np.ndarray
+    fallback: bool = False
+
+    @property
+    def best(self) -> np.ndarray:
+        return self.paths[int(np.argmax(self.weights))]
+
+
+def as_scene_list(scenes) -> list[Scene]:
+    if isinstance(scenes, Scene):
+        return [scenes]
+    scenes = list(scenes)
+    if not scenes or not all(isinstance(s, Scene) for s in scenes):
+        raise ValueError("fit: expected a Scene or a non-empty list of Scene objects")
+    return scenes
+
+
+def observed_speed(obs: np.ndarray, dt: float, window_s: float = 1.0) -> float:
+    """Mean speed (m/s) over the last ``window_s`` of an observed window ``(n, 2)``."""
+    n = min(len(obs) - 1, max(1, int(round(window_s / dt))))
+    return float(np.hypot(*(obs[-1] - obs[-1 - n])) / (n * dt)) if n > 0 else 0.0
+
+
+class Predictor(ABC):
+    """Common shell: parameters in ``__init__`` (listed in ``_params``), learned state ending in ``_``."""
+
+    name = "predictor"
+    _params: tuple[str, ...] = ()
+
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        if not cls.__name__.startswith("_"):
+            _CLASSES[cls.__name__] = cls
+
+    def get_params(self, deep: bool = True) -> dict:
+        return {k: getattr(self, k) for k in self._params}
+
+    def set_params(self, **params) -> "Predictor":
+        bad = sorted(set(params) - set(self._params))
+        if bad:
+            raise ValueError(f"{type(self).__name__}: unknown parameter(s) {bad}; expected some of {sorted(self._params)}")
+        for k, v in params.items():
+            setattr(self, k, v)
+        return self
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({', '.join(f'{k}={v!r}' for k, v in self.get_params().items())})"
+
+    def _check_fitted(self):
+        if not getattr(self, "fitted_", False):
+            raise NotFittedError(f"this {type(self).__name__} is not fitted yet; call fit(scenes) first")
+
+    @abstractmethod
+    def fit(self, scenes) -> "Predictor":
+        """Learn from one scene or a list of scenes."""
+
+    def predict(self, obs, corner=None, signal=None) -> Prediction:
+        """Predict from one observed window ``obs`` ``(n_obs, 2)`` (world, m, at ``dt``)."""
+        return self.predict_batch([obs], [corner], None if signal is None else [signal])[0]
+
+    @abstractmethod
+    def predict_batch(self, obs_list, corners=None, signals=None) -> list[Prediction]:
+        """Predict for many walkers: windows ``(n_obs, 2)``, their corners and walk signals."""
+
+    # -- persistence ---------------------------------------------------------------------------
+    def _state(self) -> tuple[dict, dict]:
+        """Learned state for the model file: JSON metadata and named arrays."""
+        return {}, {}
+
+    def _set_state(self, meta: dict, arrays: dict) -> None:  # noqa: B027 (nothing to restore by default)
+        """Restore what :meth:`_state` wrote."""
+
+    def save(self, path) -> Path:
+        """Write the fitted model to ``path`` (``.npz``) atomically."""
+        self._check_fitted()
+        meta, arrays = self._state()
+        header = {"format": MODEL_FORMAT, "version": MODEL_VERSION, "class": type(self).__name__,
+                  "params": self.get_params(), "meta": meta}
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".npz", dir=path.parent)
+        os.close(fd)
+        try:
+            np.savez(tmp, __header__=np.array(json.dumps(header)), **arrays)
+            os.chmod(tmp, 0o644)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+
+def load_model(path) -> Predictor:
+    """Load a model written by :meth:`Predictor.save`; refuses other formats and versions."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such model file")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            header = json.loads(str(z["__header__"]))
+            arrays = {k: z[k] for k in z.files if k != "__header__"}
+    except (ValueError, KeyError, OSError) as e:
+        raise ValueError(f"{path}: not a {MODEL_FORMAT} file ({e})") from None
+    if header.get("format") != MODEL_FORMAT:
+        raise ValueError(f"{path}: format {header.get('format')!r}; expected {MODEL_FORMAT!r}")
+    if header.get("version") != MODEL_VERSION:
+        raise ValueError(f"{path}: model file version {header.get('version')}; this tasnsc reads version "
+                         f"{MODEL_VERSION}. Retrain the model with this version (tasnsc train ...)")
+    cls = _CLASSES.get(header.get("class"))
+    if cls is None:
+        raise ValueError(f"{path}: unknown model class {header.get('class')!r}; expected one of {sorted(_CLASSES)}")
+    model = cls(**header["params"])
+    model._set_state(header["meta"], arrays)
+    model.fitted_ = True
+    return model

@@ -1,0 +1,123 @@
+"""Path generation of the pattern predictors: Euler integration of each chosen pattern's GP mean
+flow, switching to successor patterns when a path leaves its pattern's support.
+
+With ``speed`` given [ours], each path's flow is scaled by one factor per path, the walker's
+observed speed over the pattern's speed where the walker is (clipped to ``speed_clip``): the
+path keeps the pattern's shape and its slowing down and speeding up, at the walker's own pace.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def integrate(model, pat, w, owner, last_q, sin_a, sig, speed=None, speed_clip=(0.5, 2.0)):
+    """Paths ``(m, H, 2)`` in the learning frame, their weights and owners (walker index)."""
+    H = int(round(model.horizon_s / model.dt))
+    m = len(pat)
+    q = last_q[owner].copy()
+    hist = np.zeros((m, H, 2))
+    sig = None if sig is None else sig[owner]
+    sa = sin_a[owner]
+    table = model._flow_table()
+    exact = table is None
+    contextual = model.use_signal or model.use_curb_distance
+
+    def flow(pat, q, sa, sig, state):
+        if exact:
+            if state is None:
+                state = model.fields_.gather(pat)
+            v, support = state.mean_and_support(model._features(q, sa, sig) if contextual else q)
+        else:
+            if state is None:
+                state = table.prepare(table.ids(pat, sig))
+            v, support = table.lookup(state, q)
+        return v, support, state
+
+    v, support, state = flow(pat, q, sa, sig, None)
+    scale = np.ones(m)
+    if speed is not None:
+        pace = np.linalg.norm(v, axis=1)
+        scale = np.clip(speed[owner] / np.maximum(pace, 1e-6), *speed_clip)
+    entered = np.zeros(m, bool)
+    switched = np.zeros(m, bool)
+    for h in range(H):
+        if h > 0:
+            v, support, _ = flow(pat, q, sa, sig, state)
+        inside = support >= model.support_threshold
+        leaving = entered & ~inside & ~switched
+        entered |= inside
+        if leaving.any():
+            new = branch(model.successors_, leaving, pat, w, owner)
+            switched |= leaving
+            if new is not None:
+                pat, w, owner, rows = new  # one switch per path: successors do not branch again
+                q, hist, sa, entered, switched, scale = q[rows], hist[rows], sa[rows], entered[rows], switched[rows], scale[rows]
+                sig = None if sig is None else sig[rows]
+                v, _, state = flow(pat, q, sa, sig, None)
+        q = q + v * (scale[:, None] * model.dt)
+        hist[:, h] = q
+    return hist, w, owner
+
+
+def branch(successors, leaving, pat, w, owner):
+    """Replace each leaving path that has successor patterns by one path per successor
+    (weights split by the transition counts; branches under 1e-3 are pruned)."""
+    n_succ = np.array([len(successors[p][0]) if l else 0 for p, l in zip(pat, leaving)])
+    if not n_succ.any():
+        return None
+    rows, new_pat, new_w = [], [], []
+    for r in range(len(pat)):
+        if n_succ[r] == 0:
+            rows.append(r), new_pat.append(pat[r]), new_w.append(w[r])
+            continue
+        succ, prob = successors[pat[r]]
+        ok = w[r] * prob >= 1e-3
+        if not ok.any():
+            ok = prob == prob.max()
+        for b, p in zip(succ[ok], prob[ok] / prob[ok].sum()):
+            rows.append(r), new_pat.append(b), new_w.append(w[r] * p)
+    rows = np.array(rows)
+    return np.array(new_pat), np.array(new_w), owner[rows], rows
+
+
+class ExemplarBank:
+    """Exemplar paths [ours]: for a walker and a chosen motion pattern, the futures of the nearest
+    training windows *of that pattern* (positions every ``offsets`` samples back, in the learning
+    frame), grouped by where they end. Keeps the walker's own offset, pace, stops and waits,
+    which the GP mean flow averages away; the pattern weights still come from the scoring."""
+
+    def __init__(self, X: np.ndarray, F: np.ndarray, pat: np.ndarray, offsets: np.ndarray, n_patterns: int,
+                 k: int = 8, group_m: float = 1.5, max_groups: int = 3):
+        from sklearn.neighbors import NearestNeighbors
+
+        self.X, self.F, self.pat, self.offsets = X, F, pat, np.asarray(offsets, int)
+        self.k, self.group_m, self.max_groups = k, group_m, max_groups
+        self.members = [np.flatnonzero(pat == p) for p in range(n_patterns)]
+        self.index = [NearestNeighbors(n_neighbors=min(k, len(m))).fit(X[m]) if len(m) else None for m in self.members]
+
+    def describe(self, q: np.ndarray) -> np.ndarray:
+        """Feature row of one window ``(n, 2)`` (shorter windows: first point repeated)."""
+        idx = np.maximum(len(q) - 1 - self.offsets, 0)
+        return q[idx].reshape(-1)
+
+    def paths(self, pat, w, owner, feats, last_q):
+        """Paths ``(m', H, 2)`` (learning frame), weights and owners for (pattern, weight, owner)
+        triples; a pattern without exemplars returns None in its slot of ``missing``."""
+        from .knn import group_futures
+
+        out_p, out_w, out_o, missing = [], [], [], []
+        for p in np.unique(pat):
+            rows = np.flatnonzero(pat == p)
+            if self.index[p] is None:
+                missing += rows.tolist()
+                continue
+            _, nb = self.index[p].kneighbors(feats[owner[rows]])
+            for r, nbr in zip(rows, nb):
+                paths, share = group_futures(self.F[self.members[p][nbr]].astype(float), self.group_m, self.max_groups)
+                out_p.append(paths + last_q[owner[r]])
+                out_w.append(w[r] * share)
+                out_o.append(np.full(len(share), owner[r]))
+        if not out_p:
+            return None, np.array(missing, int)
+        return (np.concatenate(out_p), np.concatenate(out_w), np.concatenate(out_o)), np.array(missing, int)

@@ -1,0 +1,93 @@
+"""Scoring motion patterns against an observed window: :func:`pattern_log_weights`.
+
+The score of pattern ``p`` for a walker is ``log prior(p) + w * mean_t [log N(v_t; GP_p(z_t))
++ log density_p(x_t)]`` over points of the observed window taken every ``stride`` samples. The
+position density [ours] is a kernel density over *all* the pattern's training positions,
+gridded (:class:`PositionDensity`): the GP velocity likelihood alone barely tells apart patterns
+that share a heading where the walker is, and the lateral offset on the sidewalk that separates
+routes is about a metre, so the bandwidth has to be well under that (chosen by validation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.ndimage import gaussian_filter, map_coordinates
+
+from .gp import FlowFieldStack
+
+#: density floor (per m^2) where a pattern has no training data: a finite, strong penalty
+DENSITY_FLOOR = 1e-6
+
+
+class PositionDensity:
+    """Per-pattern kernel densities of training positions on one regular grid (``(P, ny, nx)``,
+    log per m^2, float32): a histogram blurred with a Gaussian of ``bandwidth`` m."""
+
+    def __init__(self, origin, cell: float, log_density: np.ndarray, bandwidth: float):
+        self.origin = np.asarray(origin, float)
+        self.cell = float(cell)
+        self.log_density = log_density
+        self.bandwidth = float(bandwidth)
+
+    @classmethod
+    def fit(cls, positions: list[np.ndarray], lo, hi, *, bandwidth: float, cell: float) -> "PositionDensity":
+        """``positions``: one ``(n_p, 2)`` array per pattern; grid over ``lo..hi`` (m)."""
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        n = np.maximum(np.ceil((hi - lo) / cell).astype(int) + 1, 2)
+        out = np.empty((len(positions), n[1], n[0]), np.float32)
+        edges_x = lo[0] - cell / 2 + cell * np.arange(n[0] + 1)
+        edges_y = lo[1] - cell / 2 + cell * np.arange(n[1] + 1)
+        for p, pos in enumerate(positions):
+            h, _, _ = np.histogram2d(pos[:, 1], pos[:, 0], bins=(edges_y, edges_x))
+            h = gaussian_filter(h, bandwidth / cell, mode="constant", truncate=4.0)
+            dens = h / (max(len(pos), 1) * cell * cell)
+            out[p] = np.log(np.maximum(dens, DENSITY_FLOOR))
+        return cls(lo, cell, out, bandwidth)
+
+    def __call__(self, pos: np.ndarray) -> np.ndarray:
+        """Log density ``(P, m)`` of positions ``(m, 2)`` under each pattern (bilinear; floor outside)."""
+        f = (pos - self.origin) / self.cell
+        coords = np.stack([f[:, 1], f[:, 0]])
+        floor = np.float32(np.log(DENSITY_FLOOR))
+        return np.stack([map_coordinates(d, coords, order=1, mode="constant", cval=floor) for d in self.log_density])
+
+    def state(self) -> tuple[list, np.ndarray]:
+        return [float(self.origin[0]), float(self.origin[1]), self.cell, self.bandwidth], self.log_density
+
+    @classmethod
+    def from_state(cls, meta, arr) -> "PositionDensity":
+        return cls(meta[:2], meta[2], np.asarray(arr, np.float32), meta[3])
+
+
+def window_points(q: np.ndarray, stride: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Midpoints ``(s, m, 2)`` and velocities of a batch of windows ``q`` ``(s, n, 2)``, taken every
+    ``stride`` samples back from the last one."""
+    n = q.shape[1]
+    idx = np.arange(n - 1, -1, -stride)[::-1]
+    if len(idx) < 2:
+        idx = np.array([0, n - 1])
+    pts = 0.5 * (q[:, idx[1:]] + q[:, idx[:-1]])
+    vel = (q[:, idx[1:]] - q[:, idx[:-1]]) / (np.diff(idx)[None, :, None] * dt)
+    return pts, vel
+
+
+def pattern_log_weights(fields: FlowFieldStack, density: PositionDensity | None, log_prior: np.ndarray,
+                        z: np.ndarray, v: np.ndarray, counts: np.ndarray, likelihood_weight: float
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised pattern weights ``(S, P)`` of ``S`` walkers, and the largest log density at each
+    walker's last scored point ``(S,)``.
+
+    ``z`` ``(sum m, d)`` and ``v`` ``(sum m, 2)`` hold the scored points of the walkers one after
+    the other, ``counts`` ``(S,)`` how many each."""
+    ll = fields.loglik(z, v)  # (P, sum m)
+    starts = np.r_[0, np.cumsum(counts)[:-1]]
+    last_density = np.full(len(counts), np.inf)
+    if density is not None:
+        dens = density(z[:, :2])
+        ll = ll + dens
+        last_density = dens[:, starts + counts - 1].max(axis=0)
+    mean_ll = np.add.reduceat(ll, starts, axis=1) / counts
+    score = log_prior[None, :] + likelihood_weight * mean_ll.T  # (S, P)
+    score -= score.max(axis=1, keepdims=True)
+    w = np.exp(score)
+    return w / w.sum(axis=1, keepdims=True), last_density

@@ -1,0 +1,89 @@
+"""Training data of the pattern predictors: trajectories in the learning frame, and the samples
+of each transition pattern. Plain functions on scenes and arrays."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import asnsc
+from .scene import Scene
+
+
+def default_roi(scenes: list[Scene]) -> tuple[float, float]:
+    """Region of interest in curbside coordinates (m): from 12 m past the curbs (or the longest
+    crosswalk plus 2 m, up to 25 m) to 30 m along them [ours]."""
+    spans = [float(np.linalg.norm(np.subtract(x.centreline[-1], x.centreline[0]))) for sc in scenes for x in sc.crossings]
+    lo = min(25.0, max(12.0, max(spans, default=0.0) + 2.0))
+    return -lo, 30.0
+
+
+def corner_visits(scene: Scene, roi: tuple[float, float], min_len: int):
+    """Each visit of a track to a corner's region of interest: ``(track, corner, a, b, q)``, with
+    ``q`` the whole track in that corner's curbside frame and ``a:b`` the visit. Only visits that
+    come near the corner count, so other corners' walkers stay out [ours]."""
+    for tr in scene.track_list:
+        for corner in scene.corners:
+            q = corner.frame.to_curb(tr.xy)
+            inside = ((q >= roi[0]) & (q <= roi[1])).all(axis=1)
+            if not inside.any():
+                continue
+            edges = np.flatnonzero(np.diff(np.r_[0, inside.astype(int), 0]))
+            near = ((q > -1.0) & (q < corner.zone + 2.0)).all(axis=1)
+            for a, b in zip(edges[::2], edges[1::2]):
+                if b - a >= min_len and near[a:b].any():
+                    yield tr, corner, int(a), int(b), q
+
+
+def transition_samples(trajs, labels, dt: float) -> dict[tuple[int, int], list[tuple[np.ndarray, np.ndarray]]]:
+    """Inputs and velocities of each transition pattern (i -> j): the i run followed by the j run;
+    a trajectory with one run gives a self pattern (i -> i)."""
+    samples: dict[tuple[int, int], list[tuple[np.ndarray, np.ndarray]]] = {}
+    for (q, z), lab in zip(trajs, labels):
+        v = np.gradient(q, dt, axis=0)
+        runs = [r for r in asnsc._runs(lab) if r[0] >= 0]
+        if len(runs) == 1:
+            r = runs[0]
+            samples.setdefault((r[0], r[0]), []).append((z[r[1]:r[1] + r[2]], v[r[1]:r[1] + r[2]]))
+        for r1, r2 in zip(runs[:-1], runs[1:]):
+            sl = slice(r1[1], r2[1] + r2[2])
+            samples.setdefault((r1[0], r2[0]), []).append((z[sl], v[sl]))
+    return samples
+
+
+def window_pattern_labels(lab: np.ndarray, key_index: dict[tuple[int, int], int]) -> np.ndarray:
+    """The motion pattern each sample of a segmented trajectory is in: ``(a -> b)`` for a sample in
+    a run of atom ``a`` followed by a run of ``b``; in the last run, the transition into it; a
+    single run, ``(a -> a)``. -1 where that pattern was not kept."""
+    runs = [r for r in asnsc._runs(lab) if r[0] >= 0]
+    out = np.full(len(lab), -1)
+    for n, (a, start, length) in enumerate(runs):
+        if n + 1 < len(runs):
+            key = (a, runs[n + 1][0])
+        elif n > 0:
+            key = (runs[n - 1][0], a)
+        else:
+            key = (a, a)
+        out[start:start + length] = key_index.get(key, -1)
+    return out
+
+
+def exemplar_windows(trajs, labels, key_index, offsets: np.ndarray, H: int, stride: int):
+    """Training windows of the pattern predictors' exemplar paths: positions at ``offsets`` samples
+    back from each window end ``(w, m * 2)``, futures as displacements ``(w, H, 2)``, and the pattern
+    of each window end ``(w,)``; windows end every ``stride`` samples of each trajectory."""
+    back = int(offsets[0])
+    feats, futs, pats = [], [], []
+    for (q, _), lab in zip(trajs, labels):
+        ends = np.arange(back, len(q) - H, stride)
+        if len(ends) == 0:
+            continue
+        p = window_pattern_labels(lab, key_index)[ends]
+        ends, p = ends[p >= 0], p[p >= 0]
+        if len(ends) == 0:
+            continue
+        feats.append(q[ends[:, None] - offsets[None, :]].reshape(len(ends), -1))
+        futs.append((q[ends[:, None] + np.arange(1, H + 1)[None, :]] - q[ends][:, None, :]).astype(np.float32))
+        pats.append(p)
+    if not feats:
+        return np.zeros((0, 2 * len(offsets))), np.zeros((0, H, 2), np.float32), np.zeros(0, int)
+    return np.concatenate(feats), np.concatenate(futs), np.concatenate(pats)

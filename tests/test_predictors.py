@@ -1,0 +1,73 @@
+"""The contract every predictor keeps: shapes, weights, world frame, persistence, parameters."""
+
+import numpy as np
+import pytest
+from sklearn.base import clone
+from sklearn.exceptions import NotFittedError
+
+from experiments.models import MODELS, make_model
+from tasnsc import entry_events, load_model
+from tasnsc.evaluate import evaluate
+
+
+@pytest.fixture(scope="module")
+def events(scene60):
+    return entry_events(scene60)[0][:25]
+
+
+@pytest.fixture(scope="module", params=[m for m in MODELS if m != "tasnsc-signal"])
+def fitted(request, scene90):
+    return request.param, make_model(request.param, 0).fit(scene90)
+
+
+def test_shapes_weights_and_world_frame(fitted, scene60, events):
+    name, model = fitted
+    corners = [scene60.corner(e.corner_id) for e in events]
+    preds = model.predict_batch([e.obs for e in events], corners, [e.signal for e in events])
+    assert len(preds) == len(events)
+    for e, p in zip(events, preds):
+        assert p.paths.ndim == 3 and p.paths.shape[1:] == (50, 2), name
+        assert p.weights.shape == (len(p.paths),) and np.isclose(p.weights.sum(), 1.0) and (p.weights > 0).all()
+        assert np.isfinite(p.paths).all()
+        assert np.linalg.norm(p.paths[:, 0] - e.obs[-1], axis=1).max() < 1.0, name  # starts at the walker
+
+
+def test_save_load_round_trip(fitted, scene60, events, tmp_path):
+    name, model = fitted
+    path = model.save(tmp_path / f"{name}.npz")
+    again = load_model(path)
+    assert type(again) is type(model) and again.get_params() == model.get_params()
+    corners = [scene60.corner(e.corner_id) for e in events]
+    a = model.predict_batch([e.obs for e in events], corners)
+    b = again.predict_batch([e.obs for e in events], corners)
+    for x, y in zip(a, b):
+        assert np.allclose(x.paths, y.paths) and np.allclose(x.weights, y.weights) and x.fallback == y.fallback
+
+
+def test_clone_params_and_not_fitted(fitted, scene60, events):
+    name, model = fitted
+    c = clone(model)
+    assert c.get_params() == model.get_params() and not hasattr(c, "fitted_")
+    assert repr(c).startswith(type(model).__name__ + "(")
+    with pytest.raises(ValueError, match="unknown parameter"):
+        c.set_params(no_such_parameter=1)
+    if name != "cv":
+        with pytest.raises(NotFittedError):
+            c.predict(events[0].obs, scene60.corner(events[0].corner_id))
+
+
+def test_knn_is_a_real_peer(scene90, scene60):
+    """The nearest-neighbour peer learns: far above constant velocity on the synthetic corners."""
+    knn = evaluate(make_model("knn").fit(scene90), scene60, windows=False)
+    cv = evaluate(make_model("cv"), scene60, windows=False)
+    assert knn["accuracy"] > cv["accuracy"] + 10, (knn["accuracy"], cv["accuracy"])
+    assert knn["fde"] < cv["fde"]
+
+
+def test_make_model_params(tmp_path):
+    m = make_model("tasnsc", params={"density_bandwidth": 0.5})
+    assert m.density_bandwidth == 0.5
+    with pytest.raises(ValueError, match="unknown parameter"):
+        make_model("knn", params={"bandwidth": 1})
+    with pytest.raises(ValueError, match="path_mode"):
+        make_model("tasnsc", params={"path_mode": "teleport"}).fit([])
