@@ -10,7 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from experiments.models import MODELS, make_model, split_scene
+from experiments.models import MODELS, TUNABLE_MODELS, make_model, split_scene
 
 
 def parse_params(pairs, path=None) -> dict:
@@ -53,6 +53,10 @@ def cmd_train(args) -> int:
     extra = ""
     if hasattr(model, "patterns_"):
         extra = f", {len(model.atoms_)} atoms, {len(model.patterns_)} motion patterns from {model.n_train_trajectories_} trajectories"
+        r = getattr(model, "field_report_", {})
+        if r:
+            extra += (f" (GP fields at a bound: {r['flat']} flat, {r['length_at_lower']} / {r['length_at_upper']} with a "
+                      f"length scale at its lower / upper end, {r['noise_at_floor']} at the noise floor)")
     print(f"trained {args.model} in {time.perf_counter() - t0:.1f} s{extra} -> {args.out}")
     return 0
 
@@ -229,15 +233,30 @@ def cmd_import_csv(args) -> int:
 
 
 def cmd_tune(args) -> int:
+    import json
+
     from experiments.tune import tune
     from tasnsc import load_scene
 
+    grid = {}
+    for g in args.grid:
+        name, eq, values = g.partition("=")
+        if not eq or not values.strip():
+            raise ValueError(f"--grid {g!r}: expected NAME=V1,V2,...")
+        grid[name.strip()] = [json.loads(v) if v.strip()[:1] in "-0123456789.[{tfn" else v.strip()
+                              for v in values.split(",")]
+    if not grid:
+        grid = {"n_atoms": [int(v) for v in args.atoms.split(",")], "lam": [float(v) for v in args.lams.split(",")]}
     scenes = [split_scene(load_scene(d), "train", args.test_frac, args.split_seed)[0] for d in args.scene]
-    df = tune(scenes, model=args.model, atoms=[int(v) for v in args.atoms.split(",")],
-              lams=[float(v) for v in args.lams.split(",")], seed=args.seed, progress=not args.quiet)
+    df = tune(scenes, model=args.model, grid=grid, seed=args.seed, progress=not args.quiet)
     print(df.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
-    best = df.iloc[0]
-    print(f"best: n_atoms={int(best.n_atoms)}, lam={best.lam:g} (validation accuracy {best.val_accuracy:.1f}%)")
+    best = {k: (v.item() if hasattr(v, "item") else v) for k, v in ((k, df[k].iloc[0]) for k in grid)}
+    print(f"best (validation score {df.iloc[0].score:.1f}%): " + " ".join(f"--param {k}={v}" for k, v in best.items()))
+    if args.out:
+        from experiments.io import write_json_atomic
+
+        write_json_atomic(args.out, best)
+        print(f"wrote {args.out} (use: tasnsc train --params {args.out} ...)")
     return 0
 
 
@@ -417,9 +436,12 @@ def build_parser() -> argparse.ArgumentParser:
     tn = sub.add_parser("tune", help="choose K (atoms) and lambda by validation prediction accuracy",
                         formatter_class=fmt)
     tn.add_argument("--scene", action="append", required=True, metavar="DIR", help="scene folder (repeatable)")
-    tn.add_argument("--model", choices=("tasnsc", "tasnsc-signal", "asnsc"), default="tasnsc", help="which predictor")
-    tn.add_argument("--atoms", default="8,12,16", help="comma-separated K values")
-    tn.add_argument("--lams", default="0.02,0.05,0.1", help="comma-separated lambda values")
+    tn.add_argument("--model", choices=TUNABLE_MODELS, default="tasnsc", help="which predictor")
+    tn.add_argument("--atoms", default="8,12,16", help="comma-separated K values (when no --grid is given)")
+    tn.add_argument("--lams", default="0.02,0.05,0.1", help="comma-separated lambda values (when no --grid is given)")
+    tn.add_argument("--grid", action="append", default=[], metavar="NAME=V1,V2",
+                    help="a parameter and its values (repeatable; replaces --atoms/--lams), e.g. density_bandwidth=0.2,0.3,0.5")
+    tn.add_argument("--out", default=None, metavar="JSON", help="write the best parameters here (for train --params)")
     tn.add_argument("--seed", type=int, default=0, help="seed of the validation split and the models")
     tn.add_argument("--quiet", action="store_true", help="no progress bar")
     split_opts(tn, "train")

@@ -72,7 +72,8 @@ def sweep_plot(df, path: Path, train_angle: float) -> Path:
     plt = _mpl()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
     styles = {"tasnsc": ("TASNSC", "#d62728"), "asnsc": ("ASNSC", "#1f77b4"), "cv": ("constant velocity", "0.4"),
-              "tasnsc-signal": ("TASNSC + signal", "#ff7f0e")}
+              "tasnsc-signal": ("TASNSC + signal", "#ff7f0e"), "knn": ("curbside kNN", "#2ca02c"),
+              "tasnsc-paper": ("TASNSC as published", "#9467bd")}
     for model, g in df.groupby("model"):
         g = g.sort_values("test_angle")
         label, col = styles.get(model, (model, None))

@@ -5,6 +5,7 @@ from __future__ import annotations
 #: study models: TASNSC (with coverage fallback), with signal context, as published (no fallback,
 #: GP-flow paths at the pattern's pace), the ASNSC baseline, the curbside nearest-neighbour peer, constant velocity
 MODELS = ("tasnsc", "tasnsc-signal", "tasnsc-paper", "asnsc", "knn", "cv")
+TUNABLE_MODELS = tuple(m for m in MODELS if m != "cv")
 
 
 def make_model(name: str, seed: int = 0, params: dict | None = None):

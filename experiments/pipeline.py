@@ -24,10 +24,12 @@ from .models import MODELS
 from .runner import run_tasks
 from .tasks import Task
 
-LABELS = {"tasnsc": ("TASNSC", "N"), "tasnsc-signal": ("TASNSC", "Y"), "asnsc": ("ASNSC", "N"), "cv": ("CV", "N")}
+LABELS = {"tasnsc": ("TASNSC", "N"), "tasnsc-signal": ("TASNSC", "Y"), "tasnsc-paper": ("TASNSC-paper", "N"),
+          "asnsc": ("ASNSC", "N"), "knn": ("kNN", "N"), "cv": ("CV", "N")}
 TABLE_COLUMNS = ["algorithm", "accuracy", "mhd", "time_s", "train", "test", "tr", "ade", "fde", "min_ade",
                  "min_fde", "n_samples", "accuracy_ci_lo", "accuracy_ci_hi", "win_accuracy", "win_ade",
-                 "win_fde", "win_n", "fallback_share", "win_fallback_share"]
+                 "win_fde", "win_n", "fallback_share", "win_fallback_share", "top1", "nll_5s", "win_top1",
+                 "win_nll_5s", "fixed_heading", "win_fixed_heading"]
 
 
 def versions() -> dict:
@@ -81,24 +83,35 @@ def table_rows(rows: list[dict]) -> pd.DataFrame:
                     "accuracy_ci_lo": m["accuracy_ci95"][0], "accuracy_ci_hi": m["accuracy_ci95"][1],
                     "win_accuracy": w.get("accuracy"), "win_ade": w.get("ade"), "win_fde": w.get("fde"),
                     "win_n": w.get("n_samples"), "fallback_share": m.get("fallback_share", 0.0),
-                    "win_fallback_share": w.get("fallback_share", 0.0)})
+                    "win_fallback_share": w.get("fallback_share", 0.0), "top1": m.get("top1"),
+                    "nll_5s": m.get("nll_5s"), "win_top1": w.get("top1"), "win_nll_5s": w.get("nll_5s"),
+                    "fixed_heading": m.get("fixed_heading_accuracy"),
+                    "win_fixed_heading": w.get("fixed_heading_accuracy")})
     return pd.DataFrame(out, columns=TABLE_COLUMNS)
 
 
 def to_markdown(df: pd.DataFrame) -> str:
-    head = ("| algorithm | acc. % [95% CI] | MHD m | time ms | train | test | tr | ADE m | FDE m | "
-            "minADE m | minFDE m | n | windows: acc. % | ADE m | FDE m | n |")
-    lines = [head, "|" + "|".join(["---"] * 16) + "|"]
-    def f(v, fmt):
-        return "–" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, fmt)
+    """Table I layout plus our columns; per test scene a last row with the best fixed heading."""
+    head = ("| algorithm | train | test | tr | acc. % [95% CI] | top-1 % | MHD m | ADE m | FDE m | NLL 5 s | "
+            "fallback % | n | windows: acc. % | top-1 % | ADE m | FDE m | NLL 5 s | fallback % | n | time ms |")
+    lines = [head, "|" + "|".join(["---"] * 20) + "|"]
 
-    for _, r in df.iterrows():
+    def f(v, fmt, scale=1.0):
+        ok = v is not None and not (isinstance(v, float) and not np.isfinite(v))
+        return format(scale * v, fmt) if ok else "–"
+
+    for i, (_, r) in enumerate(df.iterrows()):
         ci = "" if not np.isfinite(r.accuracy) else f" [{f(r.accuracy_ci_lo, '.1f')}, {f(r.accuracy_ci_hi, '.1f')}]"
         lines.append(
-            f"| {r.algorithm} | {f(r.accuracy, '.1f')}{ci} | {f(r.mhd, '.3f')} | {f(1000 * r.time_s, '.2f')} | "
-            f"{r.train} | {r.test} | {r.tr} | {f(r.ade, '.2f')} | "
-            f"{f(r.fde, '.2f')} | {f(r.min_ade, '.2f')} | {f(r.min_fde, '.2f')} | {int(r.n_samples)} | "
-            f"{f(r.win_accuracy, '.1f')} | {f(r.win_ade, '.2f')} | {f(r.win_fde, '.2f')} | {int(r.win_n)} |")
+            f"| {r.algorithm} | {r.train} | {r.test} | {r.tr} | {f(r.accuracy, '.1f')}{ci} | {f(r.top1, '.1f')} | "
+            f"{f(r.mhd, '.2f')} | {f(r.ade, '.2f')} | {f(r.fde, '.2f')} | {f(r.nll_5s, '.2f')} | "
+            f"{f(r.fallback_share, '.0f', 100)} | {int(r.n_samples)} | {f(r.win_accuracy, '.1f')} | "
+            f"{f(r.win_top1, '.1f')} | {f(r.win_ade, '.2f')} | {f(r.win_fde, '.2f')} | {f(r.win_nll_5s, '.2f')} | "
+            f"{f(r.win_fallback_share, '.0f', 100)} | {int(r.win_n)} | {f(r.time_s, '.2f', 1000)} |")
+        if i + 1 == len(df) or df.iloc[i + 1].test != r.test:
+            lines.append(f"| *best fixed heading* | – | {r.test} | – | {f(r.fixed_heading, '.1f')} | – | – | – | – | – | "
+                         f"– | {int(r.n_samples)} | {f(r.win_fixed_heading, '.1f')} | – | – | – | – | – | "
+                         f"{int(r.win_n)} | – |")
     return "\n".join(lines) + "\n"
 
 
@@ -147,7 +160,7 @@ def _sumo_version() -> str | None:
 
 def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int = 3, quick: bool = False,
           duration_s: float | None = None, workers: int | None = None, ray_address: str | None = None,
-          progress: bool = True, models=("tasnsc", "asnsc", "cv")) -> pd.DataFrame:
+          progress: bool = True, models=("tasnsc", "asnsc", "knn", "cv")) -> pd.DataFrame:
     """Train at ``train_angle``, test at each of ``test_angles`` (deg), ``seeds`` repetitions."""
     for a in [train_angle, *test_angles]:
         if not 30 <= a <= 150:

@@ -35,8 +35,11 @@ class FlowField:
 def fit_flow_field(Z: np.ndarray, V: np.ndarray, *, max_points: int = 100, fit_points: int = 120,
                    length_bounds: list[tuple[float, float]] | None = None,
                    initial_length: list[float] | None = None, optimise: bool = True,
-                   seed: int = 0) -> FlowField:
-    """Fit one flow field to inputs ``Z`` ``(n, d)`` and velocities ``V`` ``(n, 2)`` (m/s)."""
+                   noise_floor: float = 1e-4, seed: int = 0) -> FlowField:
+    """Fit one flow field to inputs ``Z`` ``(n, d)`` and velocities ``V`` ``(n, 2)`` (m/s).
+
+    ``noise_floor`` (m^2/s^2) is the smallest velocity noise variance the fit may choose: it keeps
+    a pattern whose flow is nearly constant from claiming near-certainty about velocities."""
     rng = np.random.default_rng(seed)
     d = Z.shape[1]
     bounds = length_bounds or [(0.5, 10.0)] * d
@@ -44,11 +47,11 @@ def fit_flow_field(Z: np.ndarray, V: np.ndarray, *, max_points: int = 100, fit_p
     mu = V.mean(axis=0)
     Y = V - mu
     var0 = float(max(Y.var(axis=0).mean(), 1e-3))
-    ls, sf2, sn2 = ls0, var0, 0.1 * var0
+    ls, sf2, sn2 = ls0, var0, max(0.1 * var0, noise_floor)
     if optimise and len(Z) >= 5:
         sub = rng.choice(len(Z), size=min(fit_points, len(Z)), replace=False)
-        kernel = (ConstantKernel(var0, (1e-3, 1e2)) * RBF(ls0, bounds)
-                  + WhiteKernel(0.1 * var0, (1e-4, 1e1)))
+        kernel = (ConstantKernel(var0, SIGNAL_VARIANCE_BOUNDS) * RBF(ls0, bounds)
+                  + WhiteKernel(max(0.1 * var0, noise_floor), (noise_floor, 1e1)))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ConvergenceWarning)
             gpr = GaussianProcessRegressor(kernel, optimizer="fmin_l_bfgs_b", n_restarts_optimizer=0,
@@ -64,6 +67,22 @@ def fit_flow_field(Z: np.ndarray, V: np.ndarray, *, max_points: int = 100, fit_p
     alpha = cho_solve(cf, Yk)
     Kinv = cho_solve(cf, np.eye(len(X)))
     return FlowField(X, alpha, Kinv, ls, sf2, sn2, mu)
+
+
+SIGNAL_VARIANCE_BOUNDS = (1e-3, 1e2)
+
+
+def hyperparameter_report(stack: "FlowFieldStack", length_bounds, noise_floor: float, rtol: float = 0.01) -> dict:
+    """How many fitted fields sit at a hyperparameter bound: a flat field (signal variance at its
+    floor), a length scale at either end of its range (per input dimension), noise at its floor."""
+    ls = 1.0 / stack.inv_ls
+    lo = np.array([b[0] for b in length_bounds])[: ls.shape[1]]
+    hi = np.array([b[1] for b in length_bounds])[: ls.shape[1]]
+    return {"fields": len(stack),
+            "flat": int((stack.sf2 <= SIGNAL_VARIANCE_BOUNDS[0] * (1 + rtol)).sum()),
+            "length_at_lower": int((ls <= lo * (1 + rtol)).any(axis=1).sum()),
+            "length_at_upper": int((ls >= hi * (1 - rtol)).any(axis=1).sum()),
+            "noise_at_floor": int((stack.sn2 <= noise_floor * (1 + rtol)).sum())}
 
 
 def _kernel(A: np.ndarray, B: np.ndarray, inv_ls: np.ndarray, sf2: float) -> np.ndarray:

@@ -15,7 +15,7 @@ import numpy as np
 from . import asnsc
 from .baselines import fallback_prediction
 from .frame import IDENTITY, CurbsideFrame
-from .gp import FlowFieldStack, FlowGrid, fit_flow_field
+from .gp import FlowFieldStack, FlowGrid, fit_flow_field, hyperparameter_report
 from .predictor import MOVING_SPEED, Prediction, Predictor, as_scene_list, observed_speed
 from .rollout import ExemplarBank, integrate
 from .scene import Corner, Scene
@@ -23,6 +23,9 @@ from .scoring import PositionDensity, pattern_log_weights, window_points
 from .training import corner_visits, default_roi, exemplar_windows, transition_samples
 
 PATH_MODES = ("exemplar", "flow")
+#: GP length-scale range over position (m): up to the size of a corner's region, so that a flow
+#: that is constant along an arm is not held at an arbitrary bound
+POSITION_LENGTH_BOUNDS = (0.5, 30.0)
 EXEMPLAR_SAMPLE_S, EXEMPLAR_OBS_S, EXEMPLAR_STRIDE_S = 0.5, 2.5, 0.5  # window description of exemplar paths
 
 
@@ -31,22 +34,23 @@ class _PatternPredictor(Predictor):
 
     frame_mode = "scene"
     _params = ("n_atoms", "lam", "cell", "roi", "blur", "min_support", "min_run_s", "max_points",
-               "gp_optimise", "likelihood_weight", "lik_stride_s", "max_paths", "min_weight",
+               "gp_optimise", "gp_noise_floor", "likelihood_weight", "lik_stride_s", "max_paths", "min_weight",
                "support_threshold", "density_bandwidth", "density_cell", "coverage", "coverage_log_density",
                "keep_speed", "path_mode", "exemplar_k", "flow_grid_cell", "keep_stationary", "horizon_s", "dt", "use_signal",
                "use_curb_distance", "max_iter", "seed")
 
     def __init__(self, n_atoms: int = 12, lam: float = 0.05, cell: float = 1.0, roi=None,
                  blur: float = 1.0, min_support: int = 3, min_run_s: float = 1.0, max_points: int = 60,
-                 gp_optimise: bool = True, likelihood_weight: float = 3.0, lik_stride_s: float = 0.2,
+                 gp_optimise: bool = True, gp_noise_floor: float = 1e-4, likelihood_weight: float = 3.0, lik_stride_s: float = 0.2,
                  max_paths: int = 6, min_weight: float = 0.01, support_threshold: float = 0.1,
-                 density_bandwidth: float = 0.3, density_cell: float = 0.2, coverage: bool = True,
+                 density_bandwidth: float = 0.2, density_cell: float = 0.2, coverage: bool = True,
                  coverage_log_density: float = -9.0, keep_speed: bool = True, path_mode: str = "exemplar",
-                 exemplar_k: int = 8, flow_grid_cell: float = 0.25, keep_stationary: bool | None = None,
+                 exemplar_k: int = 12, flow_grid_cell: float = 0.25, keep_stationary: bool | None = None,
                  horizon_s: float = 5.0, dt: float = 0.1, use_signal: bool = False,
                  use_curb_distance: bool = False, max_iter: int = 30, seed: int = 0):
         self.n_atoms, self.lam, self.cell, self.roi, self.blur = n_atoms, lam, cell, roi, blur
         self.min_support, self.min_run_s, self.max_points = min_support, min_run_s, max_points
+        self.gp_noise_floor = gp_noise_floor
         self.gp_optimise, self.likelihood_weight, self.lik_stride_s = gp_optimise, likelihood_weight, lik_stride_s
         self.max_paths, self.min_weight, self.support_threshold = max_paths, min_weight, support_threshold
         self.density_bandwidth, self.density_cell = density_bandwidth, density_cell
@@ -134,7 +138,7 @@ class _PatternPredictor(Predictor):
             raise ValueError(f"fit: no motion pattern in {[s.name for s in scenes]} ({len(trajs)} trajectories, "
                              f"{K} atoms): too few moving walkers; add data or lower min_run_s / min_support")
         d = trajs[0][1].shape[1]
-        bounds = [(0.5, 10.0)] * 2 + [(0.2, 20.0)] * (2 if self.use_signal else 0) + [(0.5, 10.0)] * (2 if self.use_curb_distance else 0)
+        bounds = [POSITION_LENGTH_BOUNDS] * 2 + [(0.2, 20.0)] * (2 if self.use_signal else 0) + [(0.5, 10.0)] * (2 if self.use_curb_distance else 0)
         init = [2.0, 2.0] + [1.0] * (2 if self.use_signal else 0) + [2.0] * (2 if self.use_curb_distance else 0)
         fields, positions = [], []
         keep_still = self.use_signal if self.keep_stationary is None else self.keep_stationary
@@ -147,7 +151,8 @@ class _PatternPredictor(Predictor):
                 if moving.sum() >= 5:
                     Z, V = Z[moving], V[moving]
             fields.append(fit_flow_field(Z, V, max_points=self.max_points, length_bounds=bounds[:d],
-                                         initial_length=init[:d], optimise=self.gp_optimise, seed=self.seed + n))
+                                         initial_length=init[:d], optimise=self.gp_optimise,
+                                         noise_floor=self.gp_noise_floor, seed=self.seed + n))
         counts = np.array([T[k] for k in keys], float)
         self.roi_ = roi
         self.grid_ = grid
@@ -156,6 +161,7 @@ class _PatternPredictor(Predictor):
         self.patterns_ = np.array(keys, dtype=int).reshape(-1, 2)
         self.log_prior_ = np.log(counts / counts.sum())
         self.fields_ = FlowFieldStack.from_fields(fields)
+        self.field_report_ = hyperparameter_report(self.fields_, bounds[:d], self.gp_noise_floor) if self.gp_optimise else {}
         self.density_ = None
         if self.density_bandwidth > 0:
             cell = max(self.density_cell, float(np.max(hi - lo)) / 600.0)  # bounded memory on wide scenes

@@ -39,10 +39,23 @@ def test_help_shows_defaults():
 
 def test_tune_reports_a_grid(tmp_path, capsys):
     scene = tmp_path / "scene"
-    assert main(["synth", "--angle", "90", "--tracks", "150", "--out", str(scene)]) == 0
+    assert main(["synth", "--angle", "90", "--tracks", "100", "--out", str(scene)]) == 0
     assert main(["tune", "--scene", str(scene), "--atoms", "6,12", "--lams", "0.05", "--quiet"]) == 0
     out = capsys.readouterr().out
-    assert "best: n_atoms=" in out and out.count("0.05") >= 2
+    assert "--param n_atoms=" in out and "--param lam=0.05" in out
+    params = tmp_path / "best.json"
+    assert main(["tune", "--scene", str(scene), "--model", "knn", "--grid", "n_neighbors=5,20", "--quiet",
+                 "--out", str(params)]) == 0
+    import json
+
+    best = json.loads(params.read_text())
+    assert list(best) == ["n_neighbors"] and best["n_neighbors"] in (5, 20)
+    model = tmp_path / "m.npz"
+    assert main(["train", "--scene", str(scene), "--model", "knn", "--params", str(params), "--out", str(model)]) == 0
+    from tasnsc import load_model
+
+    assert load_model(model).n_neighbors == best["n_neighbors"]  # the chosen values go into the model file
+    assert main(["train", "--scene", str(scene), "--model", "knn", "--param", "bogus=1", "--out", str(model)]) == 2
     import pytest
 
     with pytest.raises(SystemExit) as e:  # argparse rejects it with its usage line
