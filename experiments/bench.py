@@ -22,7 +22,7 @@ def _timeit(fn, repeats: int) -> np.ndarray:
 
 def bench_predict(n_train: int = 400, n_test: int = 300, train_sizes=(1000,), seed: int = 0,
                   batch: int = 50) -> dict:
-    from tasnsc import ASNSC, TASNSC, ConstantVelocity, entry_events, sliding_windows
+    from tasnsc import ASNSC, TASNSC, ConstantVelocity, CurbsideKNN, entry_events, sliding_windows
     from tasnsc.synthetic import make_intersection
 
     train = make_intersection(90.0, n_train, seed=seed)
@@ -32,7 +32,7 @@ def bench_predict(n_train: int = 400, n_test: int = 300, train_sizes=(1000,), se
     results = {}
     print(f"training set: {n_train} trajectories; test: {len(events)} corner events, {len(windows)} windows")
     for name, model in (("tasnsc", TASNSC(seed=seed)), ("tasnsc-signal", TASNSC(use_signal=True, seed=seed)),
-                        ("asnsc", ASNSC(seed=seed)), ("cv", ConstantVelocity())):
+                        ("asnsc", ASNSC(seed=seed)), ("knn", CurbsideKNN(seed=seed)), ("cv", ConstantVelocity())):
         t0 = time.perf_counter()
         model.fit(train)
         fit_s = time.perf_counter() - t0

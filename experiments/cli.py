@@ -42,7 +42,13 @@ def cmd_train(args) -> int:
 
     from tasnsc import load_scene
 
+    from experiments.plugins import can_save
+
     model = make_model(args.model, args.seed, parse_params(args.param, args.params))
+    if not can_save(model):
+        raise ValueError(f"--model {args.model}: {type(model).__name__} is not a tasnsc.Predictor, so it cannot be "
+                         "written to a model file; evaluate it directly: tasnsc evaluate --model "
+                         f"{args.model} --scene DIR (it is trained there, on the scene's train split)")
     scenes = []
     for d in args.scene:
         sc, _ = split_scene(load_scene(d), args.split, args.test_frac, args.split_seed)
@@ -65,11 +71,22 @@ def cmd_evaluate(args) -> int:
     from tasnsc import ProtocolConfig, load_model, load_scene
     from tasnsc.evaluate import evaluate
 
-    model = load_model(args.model)
+    from experiments.plugins import describe
+
+    trained_here = not Path(args.model).is_file()
+    if trained_here:  # a model name or plugin: trained in this process, not cached
+        model = make_model(args.model, args.split_seed, parse_params(args.param, args.params))
+        src = args.train_scene or args.scene
+        model.fit([split_scene(load_scene(d), "train", args.test_frac, args.split_seed)[0] for d in [src]])
+        print(f"trained {args.model} in this process on the train split of {src} (not cached)")
+    else:
+        model = load_model(args.model)
     scene, split = split_scene(load_scene(args.scene), args.split, args.test_frac, args.split_seed)
     cfg = ProtocolConfig(obs_s=args.obs, fut_s=args.future, zone_m=args.zone, stride_s=args.stride)
     metrics = evaluate(model, scene, cfg, windows=not args.no_windows, seed=args.split_seed)
-    metrics["model"] = {"file": str(args.model), "class": type(model).__name__, "params": model.get_params()}
+    params = model.get_params() if hasattr(model, "get_params") else {}
+    metrics["model"] = {"file": None if trained_here else str(args.model), "spec": str(args.model),
+                        "trained_in_process": trained_here, **describe(model), "params": params}
     metrics["scene"] = {"folder": str(args.scene), "name": scene.name}
     metrics["protocol"] = cfg.to_dict()
     out = Path(args.out)
@@ -260,6 +277,28 @@ def cmd_tune(args) -> int:
     return 0
 
 
+def cmd_models(args) -> int:
+    from experiments.plugins import available_models
+
+    for m in available_models():
+        print(f"{m['name']:16s} {m['kind']:12s} {m['target']}")
+    print("also: any module.path:ClassName following the predictor protocol (tasnsc.Predictor)")
+    return 0
+
+
+def cmd_check_predictor(args) -> int:
+    from experiments.plugins import check_predictor
+
+    fails = check_predictor(args.spec, parse_params(args.param, args.params), seed=args.seed)
+    for f in fails:
+        print(f"FAIL {args.spec}: {f}")
+    if fails:
+        print(f"{args.spec}: {len(fails)} rule(s) broken")
+        return 1
+    print(f"{args.spec}: keeps the predictor contract (shapes, weights, world frame, horizon, determinism, save/load)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     fmt = argparse.ArgumentDefaultsHelpFormatter
     p = argparse.ArgumentParser(
@@ -271,7 +310,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     def param_opts(sp):
-        sp.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+        sp.add_argument("--param", "--model-param", dest="param", action="append", default=[], metavar="NAME=VALUE",
                         help="model parameter (repeatable), e.g. density_bandwidth=0.3 as printed by 'tasnsc tune'")
         sp.add_argument("--params", default=None, metavar="JSON", help="file of model parameters {name: value}")
 
@@ -287,7 +326,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     t = sub.add_parser("train", help="fit a predictor on one or more scene folders", formatter_class=fmt)
     t.add_argument("--scene", action="append", required=True, metavar="DIR", help="scene folder (repeatable)")
-    t.add_argument("--model", choices=MODELS, default="tasnsc", help="which predictor")
+    t.add_argument("--model", default="tasnsc", metavar="NAME",
+                   help=f"which predictor: {', '.join(MODELS)}, module.path:ClassName, or an entry point of "
+                        "'tasnsc.predictors' (see 'tasnsc models')")
     t.add_argument("--out", required=True, metavar="FILE", help="model file to write (.npz)")
     t.add_argument("--seed", type=int, default=0, help="model seed")
     param_opts(t)
@@ -296,7 +337,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("evaluate", help="evaluate a model file on a scene; writes metrics.json",
                        formatter_class=fmt)
-    e.add_argument("--model", required=True, metavar="FILE", help="model file written by 'tasnsc train'")
+    e.add_argument("--model", required=True, metavar="FILE|NAME",
+                   help="model file written by 'tasnsc train', or a model name / module:Class / entry point, "
+                        "trained here on the train split of --train-scene (not cached)")
+    e.add_argument("--train-scene", default=None, metavar="DIR", help="training scene for --model NAME (default: --scene)")
+    param_opts(e)
     e.add_argument("--scene", required=True, metavar="DIR", help="scene folder to test on")
     e.add_argument("--out", required=True, metavar="DIR", help="output folder")
     e.add_argument("--obs", type=float, default=2.5, help="observed window, s")
@@ -446,6 +491,16 @@ def build_parser() -> argparse.ArgumentParser:
     tn.add_argument("--quiet", action="store_true", help="no progress bar")
     split_opts(tn, "train")
     tn.set_defaults(func=cmd_tune)
+
+    mo = sub.add_parser("models", help="list the predictors: built-in and plugged in (entry points)", formatter_class=fmt)
+    mo.set_defaults(func=cmd_models)
+
+    cp = sub.add_parser("check-predictor", help="fit a predictor on a tiny built-in scene and check its contract",
+                        formatter_class=fmt)
+    cp.add_argument("spec", metavar="NAME|module:Class", help="a model name, module.path:ClassName or entry point")
+    cp.add_argument("--seed", type=int, default=0, help="seed for the fits (determinism check)")
+    param_opts(cp)
+    cp.set_defaults(func=cmd_check_predictor)
 
     s = sub.add_parser("synth", help="write a synthetic test intersection as a scene folder", formatter_class=fmt)
     s.add_argument("--angle", type=float, default=90.0, help="angle at which the roads cross, deg")

@@ -9,7 +9,8 @@ TUNABLE_MODELS = tuple(m for m in MODELS if m != "cv")
 
 
 def make_model(name: str, seed: int = 0, params: dict | None = None):
-    """A fresh model by study name, with ``params`` (``--param name=value``) set on it."""
+    """A fresh model by study name, plugin path (``module:Class``) or entry point name, with
+    ``params`` (``--model-param name=value``) set on it."""
     from tasnsc import ASNSC, TASNSC, ConstantVelocity, CurbsideKNN
 
     makers = {"tasnsc": lambda: TASNSC(seed=seed),
@@ -19,7 +20,9 @@ def make_model(name: str, seed: int = 0, params: dict | None = None):
               "knn": lambda: CurbsideKNN(seed=seed),
               "cv": lambda: ConstantVelocity()}
     if name not in makers:
-        raise ValueError(f"--model: unknown model {name!r}; expected one of {', '.join(MODELS)}")
+        from experiments.plugins import make_plugin
+
+        return make_plugin(name, seed, params)  # module.path:ClassName or an entry point
     model = makers[name]()
     return model.set_params(**params) if params else model
 

@@ -67,7 +67,7 @@ class Predictor(ABC):
 
     def __init_subclass__(cls, **kw):
         super().__init_subclass__(**kw)
-        if not cls.__name__.startswith("_"):
+        if not cls.__name__.startswith("_") and cls.__module__.startswith("tasnsc."):
             _CLASSES[cls.__name__] = cls
 
     def get_params(self, deep: bool = True) -> dict:
@@ -112,8 +112,9 @@ class Predictor(ABC):
         """Write the fitted model to ``path`` (``.npz``) atomically."""
         self._check_fitted()
         meta, arrays = self._state()
-        header = {"format": MODEL_FORMAT, "version": MODEL_VERSION, "class": type(self).__name__,
-                  "params": self.get_params(), "meta": meta}
+        cls = type(self)
+        header = {"format": MODEL_FORMAT, "version": MODEL_VERSION, "class": cls.__name__,
+                  "class_path": f"{cls.__module__}:{cls.__qualname__}", "params": self.get_params(), "meta": meta}
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".npz", dir=path.parent)
@@ -126,6 +127,30 @@ class Predictor(ABC):
             Path(tmp).unlink(missing_ok=True)
             raise
         return path
+
+
+def _model_class(header: dict, path: Path) -> type:
+    """The class a model file names: a built-in by name, or a plugin by its ``module:Class`` path
+    (imported; a model file never holds code)."""
+    name, class_path = header.get("class"), str(header.get("class_path") or "")
+    if class_path and not class_path.startswith("tasnsc."):
+        import importlib
+
+        mod, _, qual = class_path.partition(":")
+        try:
+            cls = importlib.import_module(mod)
+            for part in qual.split("."):
+                cls = getattr(cls, part)
+        except (ImportError, AttributeError) as e:
+            raise ValueError(f"{path}: model class {class_path!r} cannot be imported ({e}); install the package "
+                             "that provides it") from None
+        if not (isinstance(cls, type) and issubclass(cls, Predictor)):
+            raise ValueError(f"{path}: {class_path!r} is not a tasnsc.Predictor subclass")
+        return cls
+    if name not in _CLASSES or not _CLASSES[name].__module__.startswith("tasnsc."):
+        builtin = sorted(k for k, c in _CLASSES.items() if c.__module__.startswith("tasnsc."))
+        raise ValueError(f"{path}: unknown model class {name!r}; expected one of {builtin}")
+    return _CLASSES[name]
 
 
 def load_model(path) -> Predictor:
@@ -144,9 +169,7 @@ def load_model(path) -> Predictor:
     if header.get("version") != MODEL_VERSION:
         raise ValueError(f"{path}: model file version {header.get('version')}; this tasnsc reads version "
                          f"{MODEL_VERSION}. Retrain the model with this version (tasnsc train ...)")
-    cls = _CLASSES.get(header.get("class"))
-    if cls is None:
-        raise ValueError(f"{path}: unknown model class {header.get('class')!r}; expected one of {sorted(_CLASSES)}")
+    cls = _model_class(header, path)
     model = cls(**header["params"])
     model._set_state(header["meta"], arrays)
     model.fitted_ = True

@@ -89,12 +89,21 @@ class ExemplarBank:
 
     def __init__(self, X: np.ndarray, F: np.ndarray, pat: np.ndarray, offsets: np.ndarray, n_patterns: int,
                  k: int = 8, group_m: float = 1.5, max_groups: int = 3):
-        from sklearn.neighbors import NearestNeighbors
-
         self.X, self.F, self.pat, self.offsets = X, F, pat, np.asarray(offsets, int)
         self.k, self.group_m, self.max_groups = k, group_m, max_groups
         self.members = [np.flatnonzero(pat == p) for p in range(n_patterns)]
-        self.index = [NearestNeighbors(n_neighbors=min(k, len(m))).fit(X[m]) if len(m) else None for m in self.members]
+        # brute-force search per pattern (a few thousand windows each): no per-call library overhead
+        self._Xp = [X[m] for m in self.members]
+        self._Xp2 = [(x * x).sum(1) for x in self._Xp]
+
+    def nearest(self, p: int, feats: np.ndarray) -> np.ndarray:
+        """Indices (into the pattern's members) of the ``k`` nearest exemplars of each feature row."""
+        X, X2 = self._Xp[p], self._Xp2[p]
+        k = min(self.k, len(X))
+        d2 = X2[None, :] - 2.0 * feats @ X.T
+        nb = np.argpartition(d2, k - 1, axis=1)[:, :k] if k < len(X) else np.broadcast_to(np.arange(len(X)), (len(feats), len(X)))
+        order = np.argsort(np.take_along_axis(d2, nb, axis=1), axis=1)
+        return np.take_along_axis(nb, order, axis=1)
 
     def describe(self, q: np.ndarray) -> np.ndarray:
         """Feature row of one window ``(n, 2)`` (shorter windows: first point repeated)."""
@@ -109,10 +118,10 @@ class ExemplarBank:
         out_p, out_w, out_o, missing = [], [], [], []
         for p in np.unique(pat):
             rows = np.flatnonzero(pat == p)
-            if self.index[p] is None:
+            if len(self.members[p]) == 0:
                 missing += rows.tolist()
                 continue
-            _, nb = self.index[p].kneighbors(feats[owner[rows]])
+            nb = self.nearest(p, feats[owner[rows]])
             for r, nbr in zip(rows, nb):
                 paths, share = group_futures(self.F[self.members[p][nbr]].astype(float), self.group_m, self.max_groups)
                 out_p.append(paths + last_q[owner[r]])

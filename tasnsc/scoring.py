@@ -11,7 +11,7 @@ routes is about a metre, so the bandwidth has to be well under that (chosen by v
 from __future__ import annotations
 
 import numpy as np
-from scipy.ndimage import gaussian_filter, map_coordinates
+from scipy.ndimage import gaussian_filter
 
 from .gp import FlowFieldStack
 
@@ -46,10 +46,19 @@ class PositionDensity:
 
     def __call__(self, pos: np.ndarray) -> np.ndarray:
         """Log density ``(P, m)`` of positions ``(m, 2)`` under each pattern (bilinear; floor outside)."""
-        f = (pos - self.origin) / self.cell
-        coords = np.stack([f[:, 1], f[:, 0]])
-        floor = np.float32(np.log(DENSITY_FLOOR))
-        return np.stack([map_coordinates(d, coords, order=1, mode="constant", cval=floor) for d in self.log_density])
+        P, ny, nx = self.log_density.shape
+        f = (np.asarray(pos, float) - self.origin) / self.cell
+        inside = (f[:, 0] >= 0) & (f[:, 0] <= nx - 1) & (f[:, 1] >= 0) & (f[:, 1] <= ny - 1)
+        f = np.clip(f, 0.0, [nx - 1.000001, ny - 1.000001])
+        i = f.astype(int)
+        r = f - i
+        flat = self.log_density.reshape(P, -1)
+        base = i[:, 1] * nx + i[:, 0]
+        g00, g01, g10, g11 = flat[:, base], flat[:, base + 1], flat[:, base + nx], flat[:, base + nx + 1]
+        x, y = r[:, 0], r[:, 1]
+        top = g00 + x * (g01 - g00)
+        out = top + y * (g10 + x * (g11 - g10) - top)
+        return np.where(inside[None, :], out, np.float32(np.log(DENSITY_FLOOR))).astype(float)
 
     def state(self) -> tuple[list, np.ndarray]:
         return [float(self.origin[0]), float(self.origin[1]), self.cell, self.bandwidth], self.log_density
