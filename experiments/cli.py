@@ -40,9 +40,8 @@ def parse_params(pairs, path=None) -> dict:
 def cmd_train(args) -> int:
     import time
 
-    from tasnsc import load_scene
-
     from experiments.plugins import can_save
+    from tasnsc import load_scene
 
     model = make_model(args.model, args.seed, parse_params(args.param, args.params))
     if not can_save(model):
@@ -68,10 +67,9 @@ def cmd_train(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
+    from experiments.plugins import describe
     from tasnsc import ProtocolConfig, load_model, load_scene
     from tasnsc.evaluate import evaluate
-
-    from experiments.plugins import describe
 
     trained_here = not Path(args.model).is_file()
     if trained_here:  # a model name or plugin: trained in this process, not cached
