@@ -78,6 +78,47 @@ def raster_vector(q: np.ndarray, grid: Grid, dt: float, *, min_speed: float = 0.
     return x / n if n > 0 else x
 
 
+def used_cells(trajs, grid: Grid, dt: float, *, min_speed: float = 0.2, blur: float = 1.0) -> np.ndarray:
+    """Flat indices of the cells any trajectory's raster vector can be non-zero in: the cells of
+    moving samples, grown by the blur kernel's reach (``gaussian_filter``'s 4 sigma)."""
+    mask = np.zeros(grid.n_cells, bool)
+    for q in trajs:
+        _, moving = headings(q, dt, min_speed)
+        idx = grid.cell_index(q)
+        mask[idx[moving & (idx >= 0)]] = True
+    if blur > 0:
+        from scipy.ndimage import binary_dilation
+
+        r = int(4.0 * blur + 0.5)
+        mask = binary_dilation(mask.reshape(grid.ny, grid.nx), np.ones((2 * r + 1, 2 * r + 1), bool)).ravel()
+    return np.flatnonzero(mask)
+
+
+def raster_matrix(trajs, grid: Grid, dt: float, *, min_speed: float = 0.2, blur: float = 1.0
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Raster vectors of all trajectories, restricted to the cells any of them uses [ours]:
+    ``(n, 3 * m)`` with the channels ``[hx; hy; m]`` of the ``m`` used cells, and those cells.
+
+    The dropped cells are zero in every data vector, so atoms stay zero there and learning on
+    the compressed matrix is exact; it needs a fraction of the memory (most of a corner's
+    region is road no walker uses). Filled row by row: one matrix, no list of full vectors."""
+    cells = used_cells(trajs, grid, dt, min_speed=min_speed, blur=blur)
+    cols = np.concatenate([cells, grid.n_cells + cells, 2 * grid.n_cells + cells])
+    X = np.zeros((len(trajs), len(cols)))
+    for i, q in enumerate(trajs):
+        X[i] = raster_vector(q, grid, dt, min_speed=min_speed, blur=blur)[cols]
+    return X, cells
+
+
+def expand_atoms(D: np.ndarray, cells: np.ndarray, n_cells: int) -> np.ndarray:
+    """Atoms learned on :func:`raster_matrix`'s compressed layout, back on the whole grid."""
+    m = len(cells)
+    out = np.zeros((len(D), 3 * n_cells))
+    for c in range(3):
+        out[:, c * n_cells + cells] = D[:, c * m:(c + 1) * m]
+    return out
+
+
 def project_cone(D: np.ndarray, n_cells: int) -> np.ndarray:
     """Project each atom (row of ``D``) onto ``{|(dx, dy)| <= dm per cell, |d| <= 1}``."""
     D = D.copy()
@@ -101,6 +142,13 @@ def encode(X: np.ndarray, D: np.ndarray, lam: float) -> np.ndarray:
     with warnings.catch_warnings():  # coordinate descent's duality-gap notes are not actionable here
         warnings.simplefilter("ignore", ConvergenceWarning)
         return sparse_encode(X, D, algorithm="lasso_cd", alpha=lam, positive=True, max_iter=2000)
+
+
+def _row_residuals(X: np.ndarray, A: np.ndarray, D: np.ndarray, *, squared: bool = False) -> np.ndarray:
+    """``|x_i - a_i D|`` per row, as ``|x|^2 - 2 a.(x D^T) + a (D D^T) a^T``: no ``(n, P)`` temporary."""
+    r2 = np.einsum("ij,ij->i", X, X) - 2.0 * np.einsum("ik,ik->i", A, X @ D.T) + np.einsum("ik,kl,il->i", A, D @ D.T, A)
+    r2 = np.maximum(r2, 0.0)
+    return r2 if squared else np.sqrt(r2)
 
 
 @dataclass
@@ -138,11 +186,11 @@ def learn_dictionary(X: np.ndarray, n_atoms: int, lam: float, n_cells: int, *, m
         if it <= max_iter // 2:
             dead = np.flatnonzero(users < min_users)
             if len(dead):
-                resid = np.linalg.norm(X - A @ D, axis=1)
+                resid = _row_residuals(X, A, D)
                 worst = np.argsort(-resid)[:len(dead)]
                 D[dead] = project_cone(X[worst], n_cells)
                 A = encode(X, D, lam)
-        obj = 0.5 * float(np.sum((X - A @ D) ** 2)) + lam * float(A.sum())
+        obj = 0.5 * float(_row_residuals(X, A, D, squared=True).sum()) + lam * float(A.sum())
         objective.append(obj)
         if len(objective) > 1 and abs(objective[-2] - obj) <= tol * max(abs(objective[-2]), 1e-12):
             break

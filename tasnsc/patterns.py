@@ -121,11 +121,17 @@ class _PatternPredictor(Predictor):
         else:
             lo, hi = np.array((roi[0],) * 2), np.array((roi[1],) * 2)
             grid = asnsc.Grid.covering(lo, hi, self.cell)
-        X = np.stack([asnsc.raster_vector(q, grid, self.dt, blur=self.blur) for q, _ in trajs])
+        X, cells = asnsc.raster_matrix([q for q, _ in trajs], grid, self.dt, blur=self.blur)
         used = np.linalg.norm(X, axis=1) > 0
         trajs = [t for t, u in zip(trajs, used) if u]
         X = X[used]
-        res = asnsc.learn_dictionary(X, self.n_atoms, self.lam, grid.n_cells, max_iter=self.max_iter, seed=self.seed)
+        self.n_skipped_stationary_ = int((~used).sum())
+        if len(trajs) < 3:
+            raise ValueError(f"fit: {len(trajs)} moving training trajectories in {[s.name for s in scenes]} "
+                             f"({self.n_skipped_stationary_} stationary ones skipped); expected at least 3")
+        res = asnsc.learn_dictionary(X, self.n_atoms, self.lam, len(cells), max_iter=self.max_iter, seed=self.seed)
+        del X
+        res.atoms = asnsc.expand_atoms(res.atoms, cells, grid.n_cells)
         K = len(res.atoms)
         min_run = max(1, int(round(self.min_run_s / self.dt)))
         labels = [asnsc.segment(q, res.codes[i], res.atoms, grid, self.dt, min_run=min_run) for i, (q, _) in enumerate(trajs)]
