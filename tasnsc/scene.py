@@ -340,11 +340,12 @@ def _polygon_centreline(pts: np.ndarray) -> np.ndarray:
     return np.array([c + proj.min() * d, c + proj.max() * d])
 
 
-def assign_crossings(corners: list[Corner], crossings: list[Crossing], max_dist: float = 40.0) -> list[Corner]:
+def assign_crossings(corners: list[Corner], crossings: list[Crossing], max_dist: float = 40.0,
+                     near_m: float = 5.0) -> list[Corner]:
     """Fill in each corner's ``crossing1`` / ``crossing2`` from the crossings' geometry.
 
-    ``crossing1`` is the crossing with an end near the curb-1 line (within 5 m of it, on the
-    block side ``x' > -1``) and the other end across it (``y' < -1``), nearest the corner;
+    ``crossing1`` is the crossing with an end near the curb-1 line (within ``near_m`` m of it, on
+    the block side ``x' > -1``) and the other end across it (``y' < -1``), nearest the corner;
     ``crossing2`` likewise for curb 2. Ends farther
     than ``max_dist`` m from the corner point do not count.
     """
@@ -360,10 +361,10 @@ def assign_crossings(corners: list[Corner], crossings: list[Crossing], max_dist:
             for qe, pe, qo in zip(q, ends, q[::-1]):  # qo: the crossing's other end
                 if np.linalg.norm(pe - np.asarray(c.point)) > max_dist:
                     continue
-                if (abs(qe[1]) * sin_a < 5.0 and qe[0] > -1 and qo[1] < -1 and span[1] > span[0]
+                if (abs(qe[1]) * sin_a < near_m and qe[0] > -1 and qo[1] < -1 and span[1] > span[0]
                         and qe[0] < best[1][0]):
                     best[1] = (qe[0], x.id)
-                if (abs(qe[0]) * sin_a < 5.0 and qe[1] > -1 and qo[0] < -1 and span[0] > span[1]
+                if (abs(qe[0]) * sin_a < near_m and qe[1] > -1 and qo[0] < -1 and span[0] > span[1]
                         and qe[1] < best[2][0]):
                     best[2] = (qe[1], x.id)
         out.append(Corner(c.id, c.point, c.curb1, c.curb2, c.zone,

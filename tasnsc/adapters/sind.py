@@ -3,10 +3,14 @@ of one SinD intersection -> a scene in the common format.
 
 Geometry. The map is OSM XML with lat/lon near (0, 0); it is projected with UTM zone 31 (WGS84,
 EPSG:32631) relative to the projection of (0, 0), where the tracks line up with it. Ways tagged
-``type=curbstone`` are joined into chains at shared nodes; each chain with two long straight
-runs is one corner: a line is fitted (least squares) to each of the two longest ways, the corner
-point is where the lines meet, and the curbs point from it along the runs. The zone reaches to
-where the fillet meets the straight runs (real fillets are wide).
+``type=curbstone`` are joined into chains (at shared nodes, or ends within 0.5 m); the straight
+runs of each chain are found by curvature (heading change per metre), the curbs are lines fitted
+to the straight runs only, and two consecutive runs turning by 30-150 degrees make a corner,
+its point where the lines meet (:mod:`tasnsc.adapters.kerbs`). Each corner is checked against
+the map: curbs within 3 degrees of the lane markings beside them (warning; beyond 10 degrees
+refused), the corner point no further from the kerb than a fillet between the runs allows, the
+angle in 45-135 degrees (warning); the measures go to ``scene.json`` (``corner_checks``). The
+zone reaches 2 m past the kerb's nearest point to the corner point [ours].
 
 Crosswalks. Ways tagged ``type=zebra`` are paired into crosswalks (the two borders of one
 crosswalk are parallel and close); without zebras (Changchun), a crosswalk is derived between
@@ -27,6 +31,7 @@ least 0.6; the chosen mapping and the shares are written to ``scene.json`` (``si
 
 from __future__ import annotations
 
+import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -34,6 +39,7 @@ import numpy as np
 import pandas as pd
 
 from ..scene import Corner, Crossing, Scene, SceneError, assign_crossings, validate_tracks
+from . import kerbs
 
 LIGHT_STATES = {0: "red", 1: "green", 3: "yellow"}
 RAW_FPS = 29.97
@@ -99,59 +105,84 @@ def _chains(ways: list[dict]) -> list[list[dict]]:
 
 
 def _fit_line(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    c = pts.mean(axis=0)
-    _, _, vt = np.linalg.svd(pts - c)
-    return c, vt[0]
+    return kerbs.fit_line(pts)
 
 
-def corners_from_curbs(nodes: dict, ways: list[dict], where: str, min_run_m: float = 8.0) -> list[Corner]:
+def kerb_polylines(nodes: dict, curbs: list[dict], join_m: float = 0.5) -> list[tuple[list[str], np.ndarray]]:
+    """Curb ways joined into chains, at shared nodes and then at ends closer than ``join_m``:
+    ``[(way ids, points (n, 2)), ...]``."""
+    lines = []
+    for chain in _chains(curbs):
+        ids = [n for k, w in enumerate(chain) for n in (w["nodes"] if k == 0 else w["nodes"][1:])]
+        pts = np.array([nodes[n] for n in ids])
+        keep = np.r_[True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-6]
+        lines.append(([w["id"] for w in chain], pts[keep]))
+    joined = True
+    while joined:  # ways split without a shared node
+        joined = False
+        for i in range(len(lines)):
+            for j in range(i + 1, len(lines)):
+                (wi, a), (wj, b) = lines[i], lines[j]
+                for pa, pb in ((a, b), (a, b[::-1]), (a[::-1], b), (a[::-1], b[::-1])):
+                    if np.linalg.norm(pa[-1] - pb[0]) < join_m:
+                        lines[i] = (wi + wj, np.vstack([pa, pb[1:]]))
+                        del lines[j]
+                        joined = True
+                        break
+                if joined:
+                    break
+            if joined:
+                break
+    return [(w, p) for w, p in lines if len(p) >= 2]
+
+
+class CornerWarning(UserWarning):
+    """A corner extracted from the map failed a soft check (it is kept; see scene.json corner_checks)."""
+
+
+LANE_LINE_TYPES = ("line_thin", "line_thick", "virtual")
+
+
+def corners_from_curbs(nodes: dict, ways: list[dict], where: str, min_run_m: float = 8.0,
+                       **kw) -> tuple[list[Corner], dict]:
+    """Corners from the ``type=curbstone`` ways of a lanelet2 map (see :mod:`tasnsc.adapters.kerbs`):
+    the corners, ids counter-clockwise around their centroid from east, and per corner the
+    checks' measures and warnings. A corner that fails a hard check is refused (SceneError
+    naming it); soft failures warn (:class:`CornerWarning`)."""
     curbs = [w for w in ways if w["tags"].get("type") == "curbstone"]
     if not curbs:
         raise SceneError(f"{where}: no ways tagged type=curbstone; expected the curbs of the intersection")
-    corners = []
-    for chain in _chains(curbs):
-        runs = []
-        for w in chain:
-            pts = np.array([nodes[n] for n in w["nodes"]])
-            length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
-            chord = float(np.linalg.norm(pts[-1] - pts[0]))
-            if length >= min_run_m and chord >= 0.9 * length:  # a straight run
-                runs.append((length, pts))
-        if len(runs) < 2:
-            continue
-        runs.sort(key=lambda r: -r[0])
-        (_, p1), (_, p2) = runs[:2]
-        c1, d1 = _fit_line(p1)
-        c2, d2 = _fit_line(p2)
-        A = np.column_stack([d1, -d2])
-        if abs(np.linalg.det(A)) < 1e-3:
-            continue  # parallel runs: not a corner
-        s = np.linalg.solve(A, c2 - c1)
-        pt = c1 + s[0] * d1
-        # curbs point from the corner along the runs, towards their far ends
-        far1 = p1[np.argmax(np.linalg.norm(p1 - pt, axis=1))]
-        far2 = p2[np.argmax(np.linalg.norm(p2 - pt, axis=1))]
-        u1 = d1 if (far1 - pt) @ d1 > 0 else -d1
-        u2 = d2 if (far2 - pt) @ d2 > 0 else -d2
-        near1 = float(np.linalg.norm(p1 - pt, axis=1).min())
-        near2 = float(np.linalg.norm(p2 - pt, axis=1).min())
-        zone = float(max(4.0, np.ceil(2 * (max(near1, near2) + 1.0)) / 2))
-        corners.append((pt, ((u1, near1), (u2, near2)), zone))
-    if not corners:
+    lines = [np.array([nodes[n] for n in w["nodes"]]) for w in ways
+             if w["tags"].get("type") in LANE_LINE_TYPES and len(w["nodes"]) >= 2]
+    found = []
+    for way_ids, pts in kerb_polylines(nodes, curbs):
+        for kc in kerbs.corners_of_chain(pts, min_run_m=min_run_m, **kw):
+            found.append((kc, way_ids, pts))
+    if not found:
         raise SceneError(f"{where}: the curbstone ways form no corner (two straight runs of at least "
-                         f"{min_run_m:g} m meeting at an angle)")
+                         f"{min_run_m:g} m, by curvature, meeting at 30-150 degrees)")
     # stable ids: counter-clockwise around the centroid, starting east
-    cen = np.mean([c[0] for c in corners], axis=0)
-    corners.sort(key=lambda c: np.arctan2(*(c[0] - cen)[::-1]) % (2 * np.pi))
-    out = []
-    for k, (pt, runs, zone) in enumerate(corners):
-        corner = Corner.from_curbs(f"c{k}", pt, runs[0][0], runs[1][0], zone=zone)
-        # where each (relabelled) curb's fillet ends: along curb1, then along curb2
-        near = {True: runs[0][1], False: runs[1][1]}
-        first_is_1 = bool(np.allclose(corner.curb1, runs[0][0]))
-        ends = (pt + np.asarray(corner.curb1) * near[first_is_1], pt + np.asarray(corner.curb2) * near[not first_is_1])
-        out.append((corner, ends))
-    return out
+    cen = np.mean([kc.point for kc, _, _ in found], axis=0)
+    found.sort(key=lambda f: np.arctan2(*(f[0].point - cen)[::-1]) % (2 * np.pi))
+    corners, report, refused = [], {}, []
+    for k, (kc, way_ids, pts) in enumerate(found):
+        cid = f"c{k}"
+        meas, warns, refuse = kerbs.check_corner(kc, pts, lines)
+        meas["ways"] = way_ids
+        name = f"{where}: corner {cid} at ({kc.point[0]:.1f}, {kc.point[1]:.1f}) from curbstone ways {', '.join(way_ids)}"
+        refused += [f"{name}: {m}" for m in refuse]
+        for m in warns:
+            warnings.warn(f"{name}: {m}", CornerWarning, stacklevel=2)
+        meas["warnings"] = warns
+        report[cid] = meas
+        # [ours] the zone reaches 2 m past the kerb's nearest point (the middle of the fillet) onto
+        # the sidewalk; reaching to the fillet's ends (14-24 m out on the samples) covers the
+        # crosswalks too and leaves no entries to detect
+        zone = float(max(4.0, np.ceil(2 * (meas["distance_from_kerb_m"] + 2.0)) / 2))
+        corners.append(Corner.from_curbs(cid, kc.point, kc.curbs[0], kc.curbs[1], zone=zone))
+    if refused:
+        raise SceneError("; ".join(refused) + ". The corner was not written: check those curbstone ways in the map")
+    return corners, report
 
 
 def crossings_from_zebras(nodes: dict, ways: list[dict]) -> list[Crossing]:
@@ -302,8 +333,7 @@ def import_sind(src, name: str | None = None, clock: str = "auto") -> Scene:
     tracks = validate_tracks(pd.DataFrame({"track_id": raw["track_id"], "t": raw["timestamp_ms"] / 1000.0,
                                            "x": raw["x"], "y": raw["y"]}).reset_index(drop=True), str(tpath))
     nodes, ways = read_map(mpath)
-    corner_ends = corners_from_curbs(nodes, ways, str(mpath))
-    corners = [c for c, _ in corner_ends]
+    corners, corner_checks = corners_from_curbs(nodes, ways, str(mpath))
     crossings = crossings_from_zebras(nodes, ways) or crossings_between_corners(corners)
     scene = Scene(name or src.name, tracks, corners, crossings, None, 0.1, "sind",
                   {"source_folder": src.name, "projection": "EPSG:32631 relative to (0, 0)"})
@@ -320,8 +350,10 @@ def import_sind(src, name: str | None = None, clock: str = "auto") -> Scene:
     _, crossings, mapping, signals = fits[chosen]
     scene.meta["light_clock"] = {"chosen": chosen, "mean_green_share": {k: round(v[0], 3) for k, v in fits.items()}}
     scene.crossings = crossings
-    scene.corners = assign_crossings(corners, crossings)
+    # crosswalks start behind wide fillets, up to several metres off the straight kerb lines
+    scene.corners = assign_crossings(corners, crossings, near_m=10.0)
     scene.meta["signal_mapping"] = mapping
+    scene.meta["corner_checks"] = corner_checks
     scene.meta["outline"] = [[tuple(np.asarray(nodes[n]).round(3)) for n in w["nodes"]]
                              for w in ways if w["tags"].get("type") == "curbstone"]
     used = {x.signal for x in crossings if x.signal}
