@@ -10,7 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from experiments.models import MODELS, make_model, split_scene
+from experiments.models import MODELS, fit_model, make_model, split_scene
 
 
 def cmd_train(args) -> int:
@@ -24,11 +24,13 @@ def cmd_train(args) -> int:
         sc, _ = split_scene(load_scene(d), args.split, args.test_frac, args.split_seed)
         scenes.append(sc)
     t0 = time.perf_counter()
-    model.fit(scenes)
+    _, counts = fit_model(model, scenes)
     model.save(args.out)
     extra = ""
     if hasattr(model, "patterns_"):
         extra = f", {len(model.atoms_)} atoms, {len(model.patterns_)} motion patterns from {model.n_train_trajectories_} trajectories"
+    if counts and counts["stationary_skipped"]:
+        extra += f" ({counts['stationary_skipped']} stationary trajectories skipped)"
     print(f"trained {args.model} in {time.perf_counter() - t0:.1f} s{extra} -> {args.out}")
     return 0
 

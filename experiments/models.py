@@ -28,3 +28,38 @@ def split_scene(scene, which: str, test_frac: float, seed: int):
         return scene, {"train": train, "test": test, "used": "all"}
     ids = train if which == "train" else test
     return scene.subset(ids), {"train": train, "test": test, "used": which}
+
+
+def training_counts(model, scenes) -> dict | None:
+    """Tracks and training trajectories a pattern model would see, and how many of the
+    trajectories never move (stationary: no sample faster than 0.2 m/s; they give no motion
+    and are skipped by the dictionary). None for models that learn nothing."""
+    if not hasattr(model, "_trajectories"):
+        return None
+    from tasnsc.asnsc import headings
+
+    trajs = model._trajectories(scenes, model._roi(scenes))
+    still = sum(1 for q, _ in trajs if len(q) < 2 or not headings(q, model.dt)[1].any())
+    return {"scenes": [s.name for s in scenes], "tracks": int(sum(s.tracks["track_id"].nunique() for s in scenes)),
+            "trajectories": len(trajs), "stationary_skipped": still, "moving": len(trajs) - still}
+
+
+def fit_model(model, scenes):
+    """``model.fit(scenes)`` with thin data explained: too few moving trajectories, or no motion
+    pattern reaching support, end in a ValueError naming the scenes, the counts and the parameter
+    to lower. Returns ``(model, counts)`` (counts from :func:`training_counts`)."""
+    from tasnsc.gp import NoPatternError
+
+    counts = training_counts(model, scenes)
+    if counts is not None and counts["moving"] < 3:
+        raise ValueError(f"train on {', '.join(counts['scenes'])}: {counts['tracks']} tracks give {counts['trajectories']} "
+                         f"training trajectories, {counts['stationary_skipped']} of them stationary (skipped), "
+                         f"{counts['moving']} moving; expected at least 3 moving ones (train on more tracks, e.g. --split all)")
+    try:
+        model.fit(scenes)
+    except NoPatternError:
+        raise ValueError(f"train on {', '.join(counts['scenes'])}: no motion pattern reaches support: "
+                         f"{counts['moving']} moving training trajectories ({counts['stationary_skipped']} stationary skipped) "
+                         f"leave no dictionary atom used by 2 or more of them (n_atoms={model.n_atoms}, "
+                         f"min_support={model.min_support}); lower n_atoms (e.g. 4), or train on more tracks") from None
+    return model, counts

@@ -42,12 +42,12 @@ def run_task(task: dict) -> dict:
 
         simulate(ScenarioSpec.from_dict(a["spec"]), out, progress=False)
     elif kind == "train":
-        from experiments.models import make_model, split_scene
+        from experiments.models import fit_model, make_model, split_scene
         from tasnsc import load_scene
 
         scenes = [split_scene(load_scene(d), a.get("split", "train"), a.get("test_frac", 0.15), a.get("split_seed", 0))[0]
                   for d in a["scenes"]]
-        make_model(a["model"], a.get("seed", 0)).fit(scenes).save(out)
+        fit_model(make_model(a["model"], a.get("seed", 0)), scenes)[0].save(out)
     elif kind == "evaluate":
         from experiments.models import make_model, split_scene
         from tasnsc import ProtocolConfig, load_model, load_scene

@@ -58,14 +58,17 @@ def raster_vector(q: np.ndarray, grid: Grid, dt: float, *, min_speed: float = 0.
 
     Per visited cell the mean unit heading (signed) and its magnitude (non-negative) [ours];
     each channel blurred with a Gaussian of ``blur`` cells so that offset walkers share support.
+    A trajectory that never moves faster than ``min_speed`` inside the grid gives the zero
+    vector (callers skip those, see :func:`moving_samples`).
     """
     h, moving = headings(q, dt, min_speed)
     idx = grid.cell_index(q)
     ok = moving & (idx >= 0)
     g = grid.n_cells
     cnt = np.bincount(idx[ok], minlength=g).astype(float)
-    hx = np.bincount(idx[ok], weights=h[ok, 0], minlength=g)
-    hy = np.bincount(idx[ok], weights=h[ok, 1], minlength=g)
+    # float weights: bincount of no samples is int64 whatever the weights' dtype
+    hx = np.bincount(idx[ok], weights=h[ok, 0], minlength=g).astype(float)
+    hy = np.bincount(idx[ok], weights=h[ok, 1], minlength=g).astype(float)
     seen = cnt > 0
     hx[seen] /= cnt[seen]
     hy[seen] /= cnt[seen]
@@ -76,6 +79,15 @@ def raster_vector(q: np.ndarray, grid: Grid, dt: float, *, min_speed: float = 0.
     x = np.concatenate(chans)
     n = np.linalg.norm(x)
     return x / n if n > 0 else x
+
+
+def moving_samples(q: np.ndarray, grid: Grid, dt: float, min_speed: float = 0.2) -> int:
+    """How many samples of ``q`` move faster than ``min_speed`` inside ``grid`` (0: a stationary or
+    out-of-grid trajectory, which contributes nothing to the dictionary)."""
+    if len(q) < 2:
+        return 0
+    _, moving = headings(q, dt, min_speed)
+    return int((moving & (grid.cell_index(q) >= 0)).sum())
 
 
 def project_cone(D: np.ndarray, n_cells: int) -> np.ndarray:

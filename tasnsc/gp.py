@@ -71,6 +71,10 @@ def _kernel(A: np.ndarray, B: np.ndarray, inv_ls: np.ndarray, sf2: float) -> np.
     return sf2 * np.exp(-0.5 * np.einsum("ijk,ijk->ij", d, d))
 
 
+class NoPatternError(ValueError):
+    """No motion pattern to build flow fields for (too little data for the model's thresholds)."""
+
+
 @dataclass
 class FlowFieldStack:
     """``P`` flow fields padded to a common ``n`` for vectorised evaluation."""
@@ -86,6 +90,9 @@ class FlowFieldStack:
 
     @classmethod
     def from_fields(cls, fields: list[FlowField]) -> "FlowFieldStack":
+        if not fields:
+            raise NoPatternError("no motion pattern to build a flow field for: no transition pattern has samples "
+                                 "(every dictionary atom was used by too few trajectories)")
         P, d = len(fields), fields[0].X.shape[1]
         n = max(len(f.X) for f in fields)
         X = np.full((P, n, d), _FAR)
