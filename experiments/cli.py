@@ -172,12 +172,30 @@ def cmd_bench_env(args) -> int:
     return 0
 
 
-def cmd_import_sind(args) -> int:
-    from tasnsc import entry_events, save_scene
-    from tasnsc.adapters.sind import import_sind
+def _report_import(sc) -> None:
+    """Dropped source rows and corner warnings of an import, on stderr."""
+    from tasnsc.adapters import dropped_summary
 
-    sc = import_sind(args.src, name=args.name, clock=args.clock)
-    save_scene(sc, args.out, force=args.force)
+    summary = dropped_summary(sc.meta.get("dropped_rows", {}))
+    if summary:
+        print(f"{sc.name}: dropped source rows: {summary}", file=sys.stderr)
+    for cid, chk in sc.meta.get("corner_checks", {}).items():
+        for w in chk.get("warnings", []):
+            print(f"{sc.name}: warning: corner {cid}: {w}", file=sys.stderr)
+
+
+def cmd_import_sind(args) -> int:
+    import warnings
+
+    from tasnsc import entry_events
+    from tasnsc.adapters import save_imported
+    from tasnsc.adapters.sind import CornerWarning, import_sind
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CornerWarning)  # reported below, once
+        sc = import_sind(args.src, name=args.name, clock=args.clock)
+    sc = save_imported(sc, args.out, force=args.force)
+    _report_import(sc)
     ev, _ = entry_events(sc)
     print(f"{sc.name}: {sc.tracks['track_id'].nunique()} tracks, corners "
           + ", ".join(f"{c.id} {c.frame.angle_deg:.1f} deg ({sum(e.corner_id == c.id for e in ev)} entry events)" for c in sc.corners)
@@ -187,12 +205,13 @@ def cmd_import_sind(args) -> int:
 
 
 def cmd_import_csv(args) -> int:
-    from tasnsc import save_scene
+    from tasnsc.adapters import save_imported
     from tasnsc.adapters.csv import import_csv
 
     sc = import_csv(args.tracks, args.corners, track_col=args.track_col, t_col=args.t_col, x_col=args.x_col,
                     y_col=args.y_col, time_scale=args.time_scale, name=args.name)
-    save_scene(sc, args.out, force=args.force)
+    sc = save_imported(sc, args.out, force=args.force)
+    _report_import(sc)
     print(f"{sc.name}: {sc.tracks['track_id'].nunique()} tracks, {len(sc.corners)} corners -> {args.out}")
     return 0
 

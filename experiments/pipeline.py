@@ -231,8 +231,10 @@ def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: i
                    ray_address: str | None = None, seed: int = 0, progress: bool = True,
                    scale: float | None = None) -> pd.DataFrame:
     """Same-scene and transfer between real intersections, and sim-to-real from SUMO scene A."""
-    from tasnsc import save_scene
-    from tasnsc.adapters.sind import import_sind
+    import warnings
+
+    from tasnsc.adapters import save_imported
+    from tasnsc.adapters.sind import CornerWarning, import_sind
 
     out = Path(out)
     (out / "scenes").mkdir(parents=True, exist_ok=True)
@@ -240,7 +242,9 @@ def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: i
     for name, src in find_sind(real_dir).items():
         dest = out / "scenes" / name
         if not dest.exists():
-            save_scene(import_sind(src, name=name), dest)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", CornerWarning)  # kept in scene.json (corner_checks)
+                save_imported(import_sind(src, name=name), dest)
         real[name] = str(dest)
     factor = scale if scale is not None else (0.35 if quick else 1.0)
     spec = load_spec("paper_a")

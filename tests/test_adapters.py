@@ -113,7 +113,7 @@ def test_light_clocks(tmp_path):
     assert np.allclose(fr["t"], [0.0, 90 / 29.97])
     assert ts["state"].tolist() == ["red", "green"]
     (d / "Traffic_Lights.csv").write_text("RawFrameID,timestamp(ms),Vehicle Traffic light 1\n0,0,7\n")
-    with pytest.raises(SceneError, match=r"row 0: column 'Vehicle Traffic light 1' has state 7"):
+    with pytest.raises(SceneError, match=r"row 0 \(line 2\): column 'Vehicle Traffic light 1' has state 7;"):
         read_lights(d / "Traffic_Lights.csv")
 
 
@@ -140,3 +140,66 @@ def test_import_csv_errors(tmp_path):
     (tmp_path / "c.json").write_text(json.dumps([{"id": "sw", "point": [0, 0], "curb1": [0, 1], "curb2": [0, 2]}]))
     with pytest.raises(SceneError, match=r"corner 'sw': curbs are parallel"):
         import_csv(tmp_path / "t.csv", tmp_path / "c.json")
+
+
+def test_sind_bad_source_rows_are_dropped_and_counted(tmp_path, capsys):
+    d = write_fixture(tmp_path)
+    # the light log's first row has an empty timestamp (the scene used to get a NaN time), one an
+    # empty state; the tracks have a non-numeric time, an empty x and a repeated time
+    (d / "Traffic_Lights.csv").write_text("RawFrameID,timestamp(ms),Vehicle Traffic light 1\n"
+                                          "0,,0\n30,500.0,\n90,2500.0,1\n120,3500.0,0\n")
+    tr = pd.read_csv(d / "Ped_smoothed_tracks.csv")
+    tr["timestamp_ms"] = tr["timestamp_ms"].astype(object)
+    tr.loc[5, "timestamp_ms"] = "n/a"
+    tr["x"] = tr["x"].astype(object)
+    tr.loc[7, "x"] = None
+    tr.loc[9, "timestamp_ms"] = tr.loc[8, "timestamp_ms"]
+    tr.to_csv(d / "Ped_smoothed_tracks.csv", index=False)
+    out = tmp_path / "scene"
+    assert main(["import-sind", "--src", str(d), "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    sc = load_scene(out)
+    drops = sc.meta["dropped_rows"]
+    assert drops["Ped_smoothed_tracks.csv"] == {"empty or non-numeric t": {"rows": 1, "first": "line 7"},
+                                                "empty or non-numeric x": {"rows": 1, "first": "line 9"},
+                                                "repeated time within a track": {"rows": 1, "first": "line 11"}}
+    assert drops["Traffic_Lights.csv"]["empty or non-numeric timestamp(ms)"] == {"rows": 1, "first": "line 2"}
+    assert drops["Traffic_Lights.csv"]["empty light state"] == {"rows": 1, "first": "line 3"}
+    assert "dropped source rows" in err and "1 empty or non-numeric timestamp(ms) (line 2)" in err
+    assert len(sc.tracks) == 80 - 3
+
+
+def test_unknown_light_state_is_refused_with_the_row(tmp_path, capsys):
+    d = write_fixture(tmp_path)
+    (d / "Traffic_Lights.csv").write_text("RawFrameID,timestamp(ms),Vehicle Traffic light 1\n0,0,1\n30,900,green\n")
+    out = tmp_path / "scene"
+    assert main(["import-sind", "--src", str(d), "--out", str(out)]) == 2
+    assert "row 1 (line 3): column 'Vehicle Traffic light 1' has state green" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_importer_never_writes_a_scene_it_cannot_load(tmp_path, monkeypatch):
+    import tasnsc.adapters as adapters
+
+    d = write_fixture(tmp_path)
+    sc = import_sind(d)
+    sc.signals = pd.DataFrame({"t": [np.nan], "signal": ["veh1"], "state": ["green"]})  # what the old importer wrote
+    out = tmp_path / "scene"
+    with pytest.raises(SceneError, match=r"does not load, so .*scene was not written: .*scene/signals.csv: row 0: field 't'"):
+        adapters.save_imported(sc, out)
+    assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["sind"]  # no temporary folder left
+
+
+def test_import_csv_drops_bad_rows(tmp_path, capsys):
+    (tmp_path / "t.csv").write_text("track_id,t,x,y\na,0,0,0\na,0.1,1,0\na,,2,0\nb,0,5,x\nb,0.1,5,1\nc,0,1,1\nc,0.1,1,2\n")
+    (tmp_path / "c.json").write_text(json.dumps([{"id": "sw", "point": [0, 0], "curb1": [0, 1], "curb2": [1, 0]}]))
+    out = tmp_path / "scene"
+    assert main(["import-csv", "--tracks", str(tmp_path / "t.csv"), "--corners", str(tmp_path / "c.json"),
+                 "--out", str(out)]) == 0
+    sc = load_scene(out)
+    assert sorted(sc.tracks["track_id"].unique()) == ["a", "c"]
+    d = sc.meta["dropped_rows"]["t.csv"]
+    assert d["empty or non-numeric t"] == {"rows": 1, "first": "line 4"}
+    assert d["empty or non-numeric y"] == {"rows": 1, "first": "line 5"}
+    assert d["track with a single sample"] == {"rows": 1, "first": "line 6"}
+    assert "t.csv: 1 empty or non-numeric t (line 4)" in capsys.readouterr().err

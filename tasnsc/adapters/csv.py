@@ -3,8 +3,9 @@
 Tracks: one row per sample with a track id, a time (s) and a position (m); the column names
 are configurable. Corners JSON: either a list of corners or an object with ``corners`` (and
 optionally ``crossings``, ``name``, ``dt``), each corner ``{id, point, curb1, curb2[, zone]}``.
-Rows are sorted by track and time on the way in; everything else is validated exactly as a
-scene folder is.
+Rows are sorted by track and time on the way in; rows with an empty or non-numeric time or
+position, repeated times and single-sample tracks are dropped and counted (``meta["dropped_rows"]``,
+first file lines named); everything else is validated exactly as a scene folder is.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from pathlib import Path
 import pandas as pd
 
 from ..scene import Scene, SceneError, assign_crossings, parse_corners, parse_crossings, validate_tracks
+from . import clean_tracks
 
 
 def import_csv(tracks_csv, corners_json, *, track_col: str = "track_id", t_col: str = "t", x_col: str = "x",
@@ -34,9 +36,9 @@ def import_csv(tracks_csv, corners_json, *, track_col: str = "track_id", t_col: 
         if col not in raw.columns:
             raise SceneError(f"{tracks_csv}: missing {role} column {col!r} (found {list(raw.columns)}); "
                              f"name the column with {opt}")
-    df = pd.DataFrame({"track_id": raw[track_col].astype(str), "t": pd.to_numeric(raw[t_col], errors="coerce") * time_scale,
+    df = pd.DataFrame({"track_id": raw[track_col], "t": pd.to_numeric(raw[t_col], errors="coerce") * time_scale,
                        "x": raw[x_col], "y": raw[y_col]})
-    df = df.sort_values(["track_id", "t"], kind="stable").reset_index(drop=True)
+    df, dropped = clean_tracks(df, str(tracks_csv))
     tracks = validate_tracks(df, str(tracks_csv))
     try:
         meta = json.loads(corners_json.read_text())
@@ -50,4 +52,4 @@ def import_csv(tracks_csv, corners_json, *, track_col: str = "track_id", t_col: 
     crossings = parse_crossings(meta.get("crossings"), str(corners_json))
     dt = float(meta.get("dt", 0.1))
     return Scene(name or meta.get("name", tracks_csv.stem), tracks, assign_crossings(corners, crossings), crossings,
-                 None, dt, "csv", {"tracks_file": tracks_csv.name})
+                 None, dt, "csv", {"tracks_file": tracks_csv.name, "dropped_rows": {tracks_csv.name: dropped}})

@@ -39,7 +39,7 @@ import numpy as np
 import pandas as pd
 
 from ..scene import Corner, Crossing, Scene, SceneError, assign_crossings, validate_tracks
-from . import kerbs
+from . import clean_tracks, kerbs
 
 LIGHT_STATES = {0: "red", 1: "green", 3: "yellow"}
 RAW_FPS = 29.97
@@ -243,9 +243,15 @@ def crossings_between_corners(corners: list[Corner], offset: float = 3.0, half_w
     return out
 
 
-def read_lights(path: Path, clock: str = "timestamp") -> pd.DataFrame:
+def read_lights(path: Path, clock: str = "timestamp", dropped: dict | None = None) -> pd.DataFrame:
     """``Traffic_Lights.csv`` -> rows (t, signal, state); ``clock`` ``timestamp`` takes t from the
-    ``timestamp(ms)`` column, ``frames`` from ``RawFrameID / 29.97``."""
+    ``timestamp(ms)`` column, ``frames`` from ``RawFrameID / 29.97``.
+
+    Rows whose time is empty or not a number are dropped, and empty state cells skipped; both are
+    counted in ``dropped`` (reason -> rows and first file lines) when given. A state other than
+    0, 1 or 3 is refused with its row named."""
+    from . import note_dropped
+
     if clock not in ("timestamp", "frames"):
         raise ValueError(f"clock: expected 'timestamp' or 'frames', got {clock!r}")
     try:
@@ -256,23 +262,36 @@ def read_lights(path: Path, clock: str = "timestamp") -> pd.DataFrame:
     for col in ("RawFrameID", "timestamp(ms)"):
         if col not in df.columns:
             raise SceneError(f"{path}: missing column {col!r}; expected RawFrameID, timestamp(ms), <lights...>")
-    times = (df["timestamp(ms)"] / 1000.0) if clock == "timestamp" else (df["RawFrameID"] / RAW_FPS)
     lights = [c for c in df.columns if c not in ("RawFrameID", "timestamp(ms)")]
     if not lights:
         raise SceneError(f"{path}: no light columns after RawFrameID and timestamp(ms)")
     if len(df) == 0:
         raise SceneError(f"{path}: no rows; expected one row per state change")
+    tcol = "timestamp(ms)" if clock == "timestamp" else "RawFrameID"
+    raw_t = pd.to_numeric(df[tcol], errors="coerce").to_numpy(float)
+    times = raw_t / 1000.0 if clock == "timestamp" else raw_t / RAW_FPS
+    line = np.arange(len(df)) + 2
+    ok_t = np.isfinite(times)
+    dropped = {} if dropped is None else dropped
+    note_dropped(dropped, f"empty or non-numeric {tcol}", ~ok_t, line)
     rows = []
     for col in lights:
         sid = col.strip().lower().replace("vehicle traffic light ", "veh").replace("pedestrian traffic light ", "ped")
+        vals = df[col]
+        empty = vals.isna().to_numpy() | (vals.astype(str).str.strip() == "").to_numpy()
+        note_dropped(dropped, "empty light state", empty & ok_t, line)
         prev = None
-        for i, (tt, v) in enumerate(zip(times, df[col])):
+        for i in np.flatnonzero(ok_t & ~empty):
+            v = pd.to_numeric(vals.iloc[i], errors="coerce")
             if v not in LIGHT_STATES:
-                raise SceneError(f"{path}: row {i}: column {col!r} has state {v!r}; expected 0 (red), 1 (green) or 3 (yellow)")
+                raise SceneError(f"{path}: row {i} (line {i + 2}): column {col!r} has state {vals.iloc[i]!s}; "
+                                 f"expected 0 (red), 1 (green) or 3 (yellow)")
             st = LIGHT_STATES[int(v)]
             if st != prev:
-                rows.append((round(float(tt), 3), sid, st))
+                rows.append((round(float(times[i]), 3), sid, st))
                 prev = st
+    if not rows:
+        raise SceneError(f"{path}: no row with a numeric {tcol} and a light state")
     return pd.DataFrame(rows, columns=["t", "signal", "state"]).sort_values(["t", "signal"], kind="stable").reset_index(drop=True)
 
 
@@ -324,14 +343,20 @@ def import_sind(src, name: str | None = None, clock: str = "auto") -> Scene:
     for p in (tpath, lpath, mpath):
         if not p.exists():
             raise SceneError(f"{p}: missing; a SinD folder holds Ped_smoothed_tracks.csv, Traffic_Lights.csv and map.osm")
-    raw = pd.read_csv(tpath)
+    try:
+        raw = pd.read_csv(tpath)
+    except pd.errors.EmptyDataError:
+        raise SceneError(f"{tpath}: empty file; expected a header track_id, frame_id, timestamp_ms, agent_type, x, y, ...") from None
     for col in ("track_id", "timestamp_ms", "x", "y"):
         if col not in raw.columns:
             raise SceneError(f"{tpath}: missing column {col!r}; expected track_id, frame_id, timestamp_ms, agent_type, x, y, ...")
     if "agent_type" in raw.columns:
         raw = raw[raw["agent_type"].astype(str).str.lower() == "pedestrian"]
-    tracks = validate_tracks(pd.DataFrame({"track_id": raw["track_id"], "t": raw["timestamp_ms"] / 1000.0,
-                                           "x": raw["x"], "y": raw["y"]}).reset_index(drop=True), str(tpath))
+    dropped = {tpath.name: {}, lpath.name: {}}
+    tracks, dropped[tpath.name] = clean_tracks(
+        pd.DataFrame({"track_id": raw["track_id"], "t": pd.to_numeric(raw["timestamp_ms"], errors="coerce") / 1000.0,
+                      "x": raw["x"], "y": raw["y"]}), str(tpath), line_no=raw.index.to_numpy() + 2)
+    tracks = validate_tracks(tracks, str(tpath))
     nodes, ways = read_map(mpath)
     corners, corner_checks = corners_from_curbs(nodes, ways, str(mpath))
     crossings = crossings_from_zebras(nodes, ways) or crossings_between_corners(corners)
@@ -339,8 +364,10 @@ def import_sind(src, name: str | None = None, clock: str = "auto") -> Scene:
                   {"source_folder": src.name, "projection": "EPSG:32631 relative to (0, 0)"})
     clocks = ("timestamp", "frames") if clock == "auto" else (clock,)
     fits = {}
+    light_drops = {}
     for ck in clocks:
-        scene.signals = read_lights(lpath, ck)
+        light_drops[ck] = {}
+        scene.signals = read_lights(lpath, ck, light_drops[ck])
         scene.__dict__.pop("_signal_index", None)
         crossings, mapping = map_signals(scene)
         n = sum(m["entries"] for m in mapping.values() if m["green_share"])
@@ -348,6 +375,8 @@ def import_sind(src, name: str | None = None, clock: str = "auto") -> Scene:
         fits[ck] = (score / n if n else 0.0, crossings, mapping, scene.signals)
     chosen = max(fits, key=lambda k: fits[k][0])
     _, crossings, mapping, signals = fits[chosen]
+    dropped[lpath.name] = light_drops[chosen]
+    scene.meta["dropped_rows"] = dropped
     scene.meta["light_clock"] = {"chosen": chosen, "mean_green_share": {k: round(v[0], 3) for k, v in fits.items()}}
     scene.crossings = crossings
     # crosswalks start behind wide fillets, up to several metres off the straight kerb lines
