@@ -125,7 +125,8 @@ def cmd_reproduce(args) -> int:
         from experiments.pipeline import reproduce_real
 
         df = reproduce_real(Path(args.out), Path(args.real), quick=args.quick, workers=args.workers,
-                            ray_address=args.ray, seed=args.seed, progress=not args.quiet, scale=args.scale)
+                            ray_address=args.ray, seed=args.seed, progress=not args.quiet, scale=args.scale,
+                            folds=args.folds)
     else:
         df = reproduce(Path(args.out), quick=args.quick, workers=args.workers, ray_address=args.ray, seed=args.seed,
                        progress=not args.quiet, scale=args.scale)
@@ -345,7 +346,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--scale", type=float, default=None, help="scale the simulated durations by this factor")
     rp.add_argument("--seed", type=int, default=0, help="study seed (scenario and model seeds are offset by it)")
     rp.add_argument("--real", default=None, metavar="DIR",
-                    help="run the real-data study instead: SinD folders in DIR (same-scene, transfer, sim-to-real)")
+                    help="run the real-data study instead: SinD folders in DIR (same-site k-fold by track, transfer, "
+                         "sim-to-real), scored on sliding windows with intervals by track")
+    rp.add_argument("--folds", type=int, default=5, help="real-data study: folds of the same-site cross-validation by track")
     exec_opts(rp)
     rp.set_defaults(func=cmd_reproduce)
 

@@ -23,19 +23,35 @@ def _examples(scene, events, k: int = 2):
     return picked
 
 
-def draw_prediction(ax, scene, event, pred, title: str) -> None:
+PATH_COLOURS = ("#d62728", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#17becf")
+
+
+def draw_prediction(ax, scene, event, pred, title: str, *, min_half_m: float = 8.0, max_half_m: float = 60.0) -> None:
+    """One prediction over the scene: observed path, ground truth, and the predicted paths (heaviest
+    first, one colour each, width by weight, weights in the legend); the panel is a square that
+    holds all of them (at least ``2 * min_half_m`` m wide), axes in metres."""
     draw_scene_background(ax, scene, frames=False)
-    for path, w in sorted(zip(pred.paths, pred.weights), key=lambda t: t[1]):
-        ax.plot(path[:, 0], path[:, 1], color="#d62728", lw=0.8 + 3 * w, alpha=0.25 + 0.75 * w, zorder=5)
-        ax.text(path[-1, 0], path[-1, 1], f"{w:.2f}", fontsize=6, color="#d62728", zorder=6)
+    order = np.argsort(-np.asarray(pred.weights))
+    tag = " (no pattern: constant velocity)" if getattr(pred, "fallback", False) else ""
+    for rank, i in enumerate(order):
+        path, w, col = pred.paths[i], float(pred.weights[i]), PATH_COLOURS[rank % len(PATH_COLOURS)]
+        ax.plot(path[:, 0], path[:, 1], color=col, lw=1.0 + 2.5 * w, alpha=0.9, zorder=5,
+                label=f"predicted {rank + 1}, weight {w:.2f}{tag if rank == 0 else ''}")
+        ax.plot(path[-1, 0], path[-1, 1], "o", ms=3, color=col, zorder=5)
     ax.plot(event.obs[:, 0], event.obs[:, 1], color="#e377c2", lw=2.5, zorder=6, label="observed")
     ax.plot(event.future[:, 0], event.future[:, 1], color="#1f77b4", lw=2, ls=":", zorder=6, label="ground truth")
-    c = np.asarray(scene.corner(event.corner_id).point)
-    ax.set_xlim(c[0] - 16, c[0] + 16)
-    ax.set_ylim(c[1] - 16, c[1] + 16)
+    ax.plot(*event.obs[-1], "k.", ms=5, zorder=7)
+    pts = np.vstack([event.obs, event.future] + [np.asarray(p) for p in pred.paths])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    mid, half = (lo + hi) / 2, float(np.clip((hi - lo).max() / 2 + 2.0, min_half_m, max_half_m))
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[1] - half, mid[1] + half)
     ax.set_aspect("equal")
     ax.set_title(title, fontsize=8)
+    ax.set_xlabel("x (m)", fontsize=7)
+    ax.set_ylabel("y (m)", fontsize=7)
     ax.tick_params(labelsize=6)
+    ax.legend(fontsize=5.5, loc="best", framealpha=0.85)
 
 
 def prediction_figures(out: Path, scenes: dict[str, str], seed: int = 0) -> list[Path]:
@@ -61,8 +77,8 @@ def prediction_figures(out: Path, scenes: dict[str, str], seed: int = 0) -> list
             corner = scene.corner(e.corner_id)
             for j, (m, tr, title) in enumerate(cols):
                 pred = models[(m, tr)].predict(e.obs, corner, e.signal)
-                draw_prediction(axes[i, j], scene, e, pred, f"{title}; test {test} ({e.label}, corner {e.corner_id})")
-        axes[0, 0].legend(fontsize=6, loc="lower left")
+                draw_prediction(axes[i, j], scene, e, pred, f"{title}\ntest {test}: {e.label} at corner {e.corner_id}, track {e.track_id}")
+        fig.tight_layout()
         written.append(save_figure(fig, Path(out) / f"predictions-{test}.png"))
         plt.close(fig)
     return written
@@ -101,44 +117,64 @@ def corner_frame_figures(out: Path, scenes: dict[str, str]) -> list[Path]:
     return [plot_scene(load_scene(p), Path(out) / f"frames-{name}.png") for name, p in scenes.items()]
 
 
-def prediction_figures_real(out: Path, scenes: dict[str, str], seed: int = 0) -> list[Path]:
-    """Prediction examples on each real scene: TASNSC same-scene, TASNSC transfer, sim-to-real.
+def prediction_figures_real(out: Path, scenes: dict[str, str], seed: int = 0, folds: int = 5) -> list[Path]:
+    """Prediction examples on each real scene: TASNSC on its own site (the cross-validation model
+    that did not see the example's track), trained on another site, trained on SUMO-A, and
+    constant velocity.
 
     Real recordings have few corner entry events, so the examples are sliding windows near a
     corner in which the walker turns."""
-    from experiments.models import split_scene
-    from tasnsc import load_model, load_scene, sliding_windows
+    from tasnsc import ConstantVelocity, load_model, load_scene, sliding_windows
     from tasnsc.metrics import angle_between
+    from tasnsc.protocol import kfold_tracks
 
     plt = _mpl()
     written = []
     names = list(scenes)
+    cache = {}
+
+    def model(path):
+        if path not in cache:
+            cache[path] = load_model(path) if Path(path).exists() else None
+        return cache[path]
+
     for test in names:
-        other = [n for n in names if n != test]
-        scene, _ = split_scene(load_scene(scenes[test]), "test", 0.15, 0)
+        scene = load_scene(scenes[test])
         wins = sliding_windows(scene)
         turn = [w for w in wins if np.linalg.norm(w.future[-1] - w.obs[-1]) > 2.0
                 and angle_between(w.obs[-1] - w.obs[-10], w.future[-1] - w.obs[-1]) > 30]
-        ex = (turn or wins)[:2]
+        ex, seen = [], set()
+        for w in turn or wins:  # two walkers, not two windows of one
+            if w.track_id not in seen:
+                ex.append(w)
+                seen.add(w.track_id)
+            if len(ex) == 2:
+                break
         if not ex:
             continue
-        cols = [("tasnsc", test, f"TASNSC trained on {test}")]
-        cols += [("tasnsc", o, f"TASNSC trained on {o}") for o in other[:1]]
-        cols += [("tasnsc", "SUMO-A", "TASNSC trained on SUMO-A"), ("cv", None, "constant velocity")]
-        models = {}
-        for m, tr, _ in cols:
-            if m == "cv":
-                from tasnsc import ConstantVelocity
-
-                models[(m, tr)] = ConstantVelocity()
-            else:
-                models[(m, tr)] = load_model(Path(out) / "models" / f"{m}-{tr}-s{seed}.npz")
-        fig, axes = plt.subplots(len(ex), len(cols), figsize=(3.7 * len(cols), 3.7 * len(ex)), squeeze=False)
+        fold_of = {t: f for f, (_, te) in enumerate(kfold_tracks(scene.tracks["track_id"].unique(), folds, 0)) for t in te}
+        others = [o for o in names if o != test][:1] + ["SUMO-A"]
+        cols = [("own", f"TASNSC trained on {test}\n({folds}-fold, track held out)")]
+        cols += [(o, f"TASNSC trained on {o}") for o in others]
+        cols.append(("cv", "constant velocity"))
+        fig, axes = plt.subplots(len(ex), len(cols), figsize=(3.9 * len(cols), 3.9 * len(ex)), squeeze=False)
         for i, e in enumerate(ex):
             corner = scene.corner(e.corner_id)
-            for j, (m, tr, title) in enumerate(cols):
-                pred = models[(m, tr)].predict(e.obs, corner, e.signal)
-                draw_prediction(axes[i, j], scene, e, pred, f"{title}; test {test}")
+            for j, (src, title) in enumerate(cols):
+                if src == "cv":
+                    m = ConstantVelocity()
+                elif src == "own":
+                    m = model(Path(out) / "models" / f"tasnsc-{test}-fold{fold_of[e.track_id]}of{folds}-s{seed}.npz")
+                else:
+                    m = model(Path(out) / "models" / f"tasnsc-{src}-all-s{seed}.npz")
+                ax = axes[i, j]
+                if m is None:
+                    ax.set_axis_off()
+                    ax.set_title(f"{title}: no model", fontsize=8)
+                    continue
+                pred = m.predict(e.obs, corner, e.signal)
+                draw_prediction(ax, scene, e, pred, f"{title}\ntest {test}, track {e.track_id}, t = {e.t0:.1f} s")
+        fig.tight_layout()
         written.append(save_figure(fig, Path(out) / f"predictions-{test}.png"))
         plt.close(fig)
     return written

@@ -19,15 +19,29 @@ def make_model(name: str, seed: int = 0):
     raise ValueError(f"--model: unknown model {name!r}; expected one of {', '.join(MODELS)}")
 
 
-def split_scene(scene, which: str, test_frac: float, seed: int):
-    """The ``train``, ``test`` or ``all`` tracks of a scene, with the split's track ids."""
-    from tasnsc import split_tracks
+#: the test split has at least this many tracks (at most half the scene's): real sites are small
+MIN_TEST_TRACKS = 10
 
-    train, test = split_tracks(scene.tracks["track_id"].unique(), test_frac, seed)
+
+def split_scene(scene, which: str, test_frac: float, seed: int, *, folds: int | None = None,
+                fold: int | None = None, min_test: int = MIN_TEST_TRACKS):
+    """The ``train``, ``test`` or ``all`` tracks of a scene, with the split's track ids.
+
+    By default a seeded split with ``test_frac`` of the tracks (at least ``min_test``) in test;
+    with ``folds`` and ``fold``, fold ``fold`` of a seeded k-fold split by track is the test part."""
+    from tasnsc.protocol import kfold_tracks, split_tracks
+
+    ids = scene.tracks["track_id"].unique()
+    if folds:
+        train, test = kfold_tracks(ids, folds, seed)[fold]
+    else:
+        train, test = split_tracks(ids, test_frac, seed, min_test=min_test)
+    info = {"train": train, "test": test, "used": which}
+    if folds:
+        info.update({"folds": folds, "fold": fold})
     if which == "all":
-        return scene, {"train": train, "test": test, "used": "all"}
-    ids = train if which == "train" else test
-    return scene.subset(ids), {"train": train, "test": test, "used": which}
+        return scene, info
+    return scene.subset(train if which == "train" else test), info
 
 
 def training_counts(model, scenes) -> dict | None:

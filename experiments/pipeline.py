@@ -227,10 +227,104 @@ def find_sind(real_dir: Path) -> dict[str, Path]:
     return found
 
 
+REAL_COLUMNS = ["algorithm", "tr", "train", "test", "protocol", "n_tracks", "n_windows", "win_accuracy",
+                "win_accuracy_ci_lo", "win_accuracy_ci_hi", "win_ade", "win_fde", "win_fde_ci_lo", "win_fde_ci_hi",
+                "win_mhd", "win_fallback_share", "n_events", "n_event_tracks", "accuracy", "fde"]
+
+
+def real_study_tasks(real: dict[str, str], sources: dict[str, str], out: Path, models=MODELS, seed: int = 0,
+                     folds: int = 5, split_seed: int = 0) -> tuple[list[Task], list[Task], list[dict]]:
+    """The real-data study's tasks and table groups.
+
+    Same site: ``folds``-fold cross-validation by track (each track tested once, by a model that
+    never saw it). Across sites and from simulation: trained on every track of the source, tested
+    on every track of the target. So every row of one test site scores the same tracks."""
+    train, evals, groups = [], [], []
+
+    def ev(res, mfile, scene, **split):
+        evals.append(Task("evaluate", res, {"model_file": mfile, "scene": scene, "split_seed": split_seed, **split},
+                          (scene,) + ((mfile,) if mfile else ())))
+        return res
+
+    for m in models:
+        if m == "cv":
+            for b, p in real.items():
+                res = ev(str(out / "results" / f"cv-{b}-s{seed}.json"), None, p, split="all")
+                groups.append({"model": m, "train": "-", "test": b, "protocol": "all tracks", "results": [res]})
+            continue
+        for a, p in real.items():  # same site, k-fold by track
+            results = []
+            for f in range(folds):
+                mfile = str(out / "models" / f"{m}-{a}-fold{f}of{folds}-s{seed}.npz")
+                train.append(Task("train", mfile, {"model": m, "scenes": [p], "seed": seed, "split": "train",
+                                                   "folds": folds, "fold": f, "split_seed": split_seed}, (p,)))
+                results.append(ev(str(out / "results" / f"{m}-{a}-to-{a}-fold{f}of{folds}-s{seed}.json"), mfile, p,
+                                  split="test", folds=folds, fold=f))
+            groups.append({"model": m, "train": a, "test": a, "protocol": f"{folds}-fold by track", "results": results})
+        for a, p in sources.items():  # other sites and simulation: all tracks -> all tracks
+            mfile = str(out / "models" / f"{m}-{a}-all-s{seed}.npz")
+            targets = [b for b in real if b != a]
+            if not targets:
+                continue
+            train.append(Task("train", mfile, {"model": m, "scenes": [p], "seed": seed, "split": "all"}, (p,)))
+            for b in targets:
+                res = ev(str(out / "results" / f"{m}-{a}-to-{b}-all-s{seed}.json"), mfile, real[b], split="all")
+                groups.append({"model": m, "train": a, "test": b, "protocol": "all tracks", "results": [res]})
+    return train, evals, groups
+
+
+def pooled_row(group: dict, seed: int = 0) -> dict:
+    """One table row from a group's result files: samples pooled over folds; intervals by track."""
+    from tasnsc.intervals import bootstrap_by_track
+
+    win = {k: [] for k in ("accuracy", "ade", "fde", "mhd", "track", "fallback")}
+    evs = {k: [] for k in ("accuracy", "fde", "track")}
+    for path in group["results"]:
+        m = json.loads(Path(path).read_text())
+        ws = m.get("windows", {}).get("samples", {})
+        for k in win:
+            win[k] += ws.get(k, [])
+        for k in evs:
+            evs[k] += m.get("samples", {}).get(k, [])
+    alg, tr = LABELS[group["model"]]
+
+    def mean(v):
+        return float(np.mean(v)) if len(v) else float("nan")
+
+    lo, hi = bootstrap_by_track(win["accuracy"], win["track"], seed=seed)
+    flo, fhi = bootstrap_by_track(win["fde"], win["track"], seed=seed)
+    return {"algorithm": alg, "tr": tr, "train": group["train"], "test": group["test"], "protocol": group["protocol"],
+            "n_tracks": len(set(win["track"])), "n_windows": len(win["accuracy"]),
+            "win_accuracy": mean(win["accuracy"]), "win_accuracy_ci_lo": lo, "win_accuracy_ci_hi": hi,
+            "win_ade": mean(win["ade"]), "win_fde": mean(win["fde"]), "win_fde_ci_lo": flo, "win_fde_ci_hi": fhi,
+            "win_mhd": mean(win["mhd"]), "win_fallback_share": mean(win["fallback"]) if win["fallback"] else 0.0,
+            "n_events": len(evs["accuracy"]), "n_event_tracks": len(set(evs["track"])),
+            "accuracy": mean(evs["accuracy"]), "fde": mean(evs["fde"])}
+
+
+def real_markdown(df: pd.DataFrame) -> str:
+    head = ("| algorithm | tr | train | test | protocol | tracks | windows | acc. % [95% CI by track] | ADE m | "
+            "FDE m [95% CI by track] | fallback % | corner events (tracks) | events acc. % | events FDE m |")
+    lines = [head, "|" + "|".join(["---"] * 14) + "|"]
+
+    def f(v, fmt):
+        return "–" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, fmt)
+
+    for _, r in df.iterrows():
+        lines.append(
+            f"| {r.algorithm} | {r.tr} | {r.train} | {r.test} | {r.protocol} | {int(r.n_tracks)} | {int(r.n_windows)} | "
+            f"{f(r.win_accuracy, '.1f')} [{f(r.win_accuracy_ci_lo, '.1f')}, {f(r.win_accuracy_ci_hi, '.1f')}] | "
+            f"{f(r.win_ade, '.2f')} | {f(r.win_fde, '.2f')} [{f(r.win_fde_ci_lo, '.2f')}, {f(r.win_fde_ci_hi, '.2f')}] | "
+            f"{f(100 * r.win_fallback_share, '.0f')} | {int(r.n_events)} ({int(r.n_event_tracks)}) | "
+            f"{f(r.accuracy, '.1f')} | {f(r.fde, '.2f')} |")
+    return "\n".join(lines) + "\n"
+
+
 def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: int | None = None,
                    ray_address: str | None = None, seed: int = 0, progress: bool = True,
-                   scale: float | None = None) -> pd.DataFrame:
-    """Same-scene and transfer between real intersections, and sim-to-real from SUMO scene A."""
+                   scale: float | None = None, folds: int = 5, models=MODELS) -> pd.DataFrame:
+    """Same-site (k-fold by track), transfer between real intersections, and sim-to-real from SUMO
+    scene A, scored on sliding windows (every test track; corner events beside them where any)."""
     import warnings
 
     from tasnsc.adapters import save_imported
@@ -250,21 +344,23 @@ def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: i
     spec = load_spec("paper_a")
     spec = replace(quick_spec(spec, factor) if factor != 1.0 else spec, seed=spec.seed + seed)
     sumo = str(out / "scenes" / "SUMO-A")
-    scenes = {**real, "SUMO-A": sumo}
-    pairs = [(a, b) for a in real for b in real] + [("SUMO-A", b) for b in real]
-    train, evals, rows = study_tasks(scenes, out, seed=seed, pairs=pairs)
+    train, evals, groups = real_study_tasks(real, {**real, "SUMO-A": sumo}, out, models=models, seed=seed, folds=folds)
     sim = [Task("simulate", sumo, {"spec": spec.to_dict()})]
     run_tasks(sim + train + evals, workers=workers, ray_address=ray_address, progress=progress, desc="real study")
-    df = table_rows(rows)
+    df = pd.DataFrame([pooled_row(g, seed) for g in groups], columns=REAL_COLUMNS)
     df = df.sort_values(["test", "algorithm", "train", "tr"], kind="stable").reset_index(drop=True)
     _atomic_text(out / "table.csv", df.to_csv(index=False))
-    _atomic_text(out / "table.md", to_markdown(df))
+    _atomic_text(out / "table.md", real_markdown(df))
     from .figures import corner_frame_figures, prediction_figures_real
 
     corner_frame_figures(out, real)
-    prediction_figures_real(out, real, seed=seed)
+    prediction_figures_real(out, real, seed=seed, folds=folds)
     _write_json(out / "config.json", {"command": "reproduce --real", "real": {k: str(v) for k, v in find_sind(real_dir).items()},
                                       "quick": quick, "scale": factor, "seed": seed, "sumo_scenario": spec.to_dict(),
-                                      "split": {"test_frac": 0.15, "seed": 0}, "models": list(MODELS),
-                                      "versions": versions(), "sumo": _sumo_version()})
+                                      "protocol": {"same_site": f"{folds}-fold cross-validation by track (seed 0)",
+                                                   "other_sites_and_sumo": "trained on all tracks of the source, "
+                                                                           "tested on all tracks of the target",
+                                                   "samples": "sliding windows (headline) and corner entry events",
+                                                   "intervals": "95% percentile bootstrap over tracks"},
+                                      "models": list(models), "versions": versions(), "sumo": _sumo_version()})
     return df

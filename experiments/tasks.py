@@ -45,8 +45,8 @@ def run_task(task: dict) -> dict:
         from experiments.models import fit_model, make_model, split_scene
         from tasnsc import load_scene
 
-        scenes = [split_scene(load_scene(d), a.get("split", "train"), a.get("test_frac", 0.15), a.get("split_seed", 0))[0]
-                  for d in a["scenes"]]
+        scenes = [split_scene(load_scene(d), a.get("split", "train"), a.get("test_frac", 0.15), a.get("split_seed", 0),
+                              folds=a.get("folds"), fold=a.get("fold"))[0] for d in a["scenes"]]
         fit_model(make_model(a["model"], a.get("seed", 0)), scenes)[0].save(out)
     elif kind == "evaluate":
         from experiments.models import make_model, split_scene
@@ -55,11 +55,14 @@ def run_task(task: dict) -> dict:
 
         model = load_model(a["model_file"]) if a.get("model_file") else make_model("cv")
         scene, split = split_scene(load_scene(a["scene"]), a.get("split", "test"), a.get("test_frac", 0.15),
-                                   a.get("split_seed", 0))
+                                   a.get("split_seed", 0), folds=a.get("folds"), fold=a.get("fold"))
         metrics = evaluate(model, scene, ProtocolConfig(**a.get("protocol", {})), seed=a.get("split_seed", 0),
                            keep_samples=True)
         metrics["task"] = task
-        metrics["split"] = {"used": split["used"], "n_test_tracks": len(split["test"])}
+        metrics["split"] = {"used": split["used"], "n_test_tracks": len(split["test"]),
+                            "n_tracks": int(scene.tracks["track_id"].nunique())}
+        if a.get("folds"):
+            metrics["split"].update({"folds": a["folds"], "fold": a["fold"]})
         write_json_atomic(out, metrics)
     else:
         raise ValueError(f"task kind: expected simulate, train or evaluate, got {kind!r}")

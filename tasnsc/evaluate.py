@@ -48,7 +48,8 @@ def evaluate(model: Predictor, scene: Scene, cfg: ProtocolConfig | None = None, 
     if keep_samples:  # per-event rows, for pooled intervals across seeds
         out["samples"] = {"accuracy": [r["accuracy"] for r in rows], "mhd": [r["mhd"] for r in rows],
                           "ade": [r["ade"] for r in rows], "fde": [r["fde"] for r in rows],
-                          "label": [s.label for s in events], "corner": [s.corner_id for s in events]}
+                          "label": [s.label for s in events], "corner": [s.corner_id for s in events],
+                          "track": [s.track_id for s in events]}
     if windows:
         win = sliding_windows(scene, cfg)
         if max_windows is not None and len(win) > max_windows:
@@ -57,4 +58,9 @@ def evaluate(model: Predictor, scene: Scene, cfg: ProtocolConfig | None = None, 
         wrows, _, wpreds = score_samples(model, scene, win)
         out["windows"] = aggregate(wrows, [s.label for s in win])
         out["windows"]["fallback_share"] = float(np.mean([p.fallback for p in wpreds])) if wpreds else 0.0
+        out["windows"]["n_tracks"] = len({s.track_id for s in win})
+        if keep_samples:  # per-window rows with their tracks, for intervals by track (tasnsc.intervals)
+            out["windows"]["samples"] = {k: [r[k] for r in wrows] for k in ("accuracy", "mhd", "ade", "fde")}
+            out["windows"]["samples"].update({"track": [s.track_id for s in win], "label": [s.label for s in win],
+                                              "fallback": [bool(p.fallback) for p in wpreds]})
     return out

@@ -133,14 +133,28 @@ def sliding_windows(scene: Scene, cfg: ProtocolConfig = ProtocolConfig()) -> lis
     return out
 
 
-def split_tracks(track_ids, test_frac: float = 0.15, seed: int = 0) -> tuple[list[str], list[str]]:
-    """Seeded split by track: ``(train_ids, test_ids)``, sorted."""
+def split_tracks(track_ids, test_frac: float = 0.15, seed: int = 0, min_test: int = 1) -> tuple[list[str], list[str]]:
+    """Seeded split by track: ``(train_ids, test_ids)``, sorted. The test split has
+    ``test_frac`` of the tracks but at least ``min_test`` (and at most half of them)."""
     if not 0.0 < test_frac < 1.0:
         raise ValueError(f"test_frac: expected a value in (0, 1), got {test_frac}")
     ids = np.array(sorted(set(map(str, track_ids))))
     rng = np.random.default_rng(seed)
     perm = rng.permutation(len(ids))
     n_test = max(1, int(round(test_frac * len(ids))))
+    if n_test < min_test:
+        n_test = max(n_test, min(min_test, len(ids) // 2))
     test = sorted(ids[perm[:n_test]].tolist())
     train = sorted(ids[perm[n_test:]].tolist())
     return train, test
+
+
+def kfold_tracks(track_ids, k: int = 5, seed: int = 0) -> list[tuple[list[str], list[str]]]:
+    """Seeded k-fold split by track: ``k`` pairs ``(train_ids, test_ids)``; every track is in
+    exactly one test fold (fold sizes differ by at most one)."""
+    ids = np.array(sorted(set(map(str, track_ids))))
+    if not 2 <= k <= len(ids):
+        raise ValueError(f"folds: expected 2 to {len(ids)} (the number of tracks), got {k}")
+    perm = np.random.default_rng(seed).permutation(len(ids))
+    folds = np.array_split(perm, k)
+    return [(sorted(np.delete(ids, f).tolist()), sorted(ids[f].tolist())) for f in folds]

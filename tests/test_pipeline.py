@@ -65,11 +65,21 @@ def test_miniature_real_study(tmp_path):
     from experiments.pipeline import reproduce_real
 
     out = tmp_path / "real"
-    df = reproduce_real(out, SIND, scale=0.1, progress=False, workers=2)
+    df = reproduce_real(out, SIND, scale=0.1, progress=False, workers=2, folds=2, models=("tasnsc", "cv"))
     tests = set(df["test"])
     assert tests == {"changchun", "chongqing"}
     trains = set(df["train"])
     assert {"changchun", "chongqing", "SUMO-A", "-"} <= trains  # same-scene, transfer, sim-to-real, CV
-    assert (df["win_n"] > 50).all()
-    for name in ("table.csv", "table.md", "config.json", "frames-changchun.png", "frames-chongqing.png"):
+    assert (df["n_windows"] > 200).all()
+    # every row of a site scores all of its tracks (k-fold on the same site, all tracks elsewhere)
+    for _site, g in df.groupby("test"):
+        assert g["n_tracks"].nunique() == 1 and g["n_tracks"].iloc[0] >= 40, g
+        assert g["n_windows"].nunique() == 1
+    assert ((df["win_accuracy_ci_lo"] <= df["win_accuracy"]) & (df["win_accuracy"] <= df["win_accuracy_ci_hi"])).all()
+    same = df[(df["train"] == df["test"])]
+    assert set(same["protocol"]) == {"2-fold by track"}
+    md = (out / "table.md").read_text()
+    assert "tracks | windows" in md and "CI by track" in md
+    for name in ("table.csv", "table.md", "config.json", "frames-changchun.png", "frames-chongqing.png",
+                 "predictions-changchun.png", "predictions-chongqing.png"):
         assert (out / name).exists(), name
