@@ -51,6 +51,16 @@ def cmd_evaluate(args) -> int:
 
     write_json_atomic(out / "split.json", {"seed": args.split_seed, "test_frac": args.test_frac, **split})
     write_json_atomic(out / "metrics.json", metrics)
+    n_tracks = scene.tracks["track_id"].nunique()
+    w = metrics.get("windows")
+    if w is not None:
+        print(f"{scene.name}: {w['n_samples']} sliding windows of {w.get('n_tracks', n_tracks)} tracks, accuracy "
+              f"{w['accuracy']:.1f}%, ADE/FDE {w['ade']:.2f}/{w['fde']:.2f} m")
+    if metrics["n_samples"] == 0:
+        print(f"{scene.name}: no corner entry events in the {split['used']} split ({n_tracks} tracks); only the sliding "
+              "windows measure this scene (real recordings start at the kerb: use --split all or a larger --test-frac "
+              f"for events) -> {out / 'metrics.json'}")
+        return 0
     print(f"{scene.name}: {metrics['n_samples']} corner events, accuracy {metrics['accuracy']:.1f}%, "
           f"MHD {metrics['mhd']:.2f} m, ADE/FDE {metrics['ade']:.2f}/{metrics['fde']:.2f} m, "
           f"median {1000 * metrics['median_predict_s']:.2f} ms/prediction -> {out / 'metrics.json'}")
