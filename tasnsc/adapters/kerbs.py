@@ -189,26 +189,31 @@ def axial_diff(a_deg: float, b_deg: float) -> float:
 
 
 def check_corner(kc: KerbCorner, chain: np.ndarray, lines: list[np.ndarray], *, max_arm_deg: float = 3.0,
-                 refuse_arm_deg: float = 10.0, gap_tol_m: float = 2.0, plausible=(45.0, 135.0)) -> tuple[dict, list[str], list[str]]:
+                 refuse_arm_deg: float = 10.0, gap_tol_m: float = 2.0, plausible=(45.0, 135.0),
+                 labels=(1, 2)) -> tuple[dict, list[str], list[str]]:
     """Checks of one corner: ``(measures, warnings, refusals)`` (messages without the corner's name).
 
     - the corner angle is in ``plausible`` deg (warning otherwise);
     - the corner point is no further from the kerb than a fillet between the runs' ends allows,
       plus ``gap_tol_m`` (refused otherwise: the straight runs do not meet where the kerb turns);
     - each curb is within ``max_arm_deg`` of the lane markings of the road beside it (warning),
-      refused beyond ``refuse_arm_deg`` (a fillet taken for a curb)."""
+      refused beyond ``refuse_arm_deg`` (a fillet taken for a curb).
+
+    ``labels``: the curb number of each run in the corner as saved (curbs are relabelled by the
+    handedness rule); the per-curb measures are listed in that order."""
     dist = float(LineString(chain).distance(Point(kc.point)))
     gap = fillet_gap(kc.near, kc.angle_deg)
+    order = sorted(range(2), key=lambda i: labels[i])
     meas = {"angle_deg": round(kc.angle_deg, 2), "distance_from_kerb_m": round(dist, 2),
-            "fillet_gap_m": round(gap, 2), "run_lengths_m": [round(r.length, 1) for r in kc.runs],
-            "fillet_ends_m": [round(v, 1) for v in kc.near], "arm_deg": [], "curb_vs_arm_deg": []}
+            "fillet_gap_m": round(gap, 2), "run_lengths_m": [round(kc.runs[i].length, 1) for i in order],
+            "fillet_ends_m": [round(kc.near[i], 1) for i in order], "arm_deg": [], "curb_vs_arm_deg": []}
     warns, refuse = [], []
     if not plausible[0] <= kc.angle_deg <= plausible[1]:
         warns.append(f"angle {kc.angle_deg:.1f} deg is outside the plausible {plausible[0]:g}-{plausible[1]:g} deg")
     if dist > gap + gap_tol_m:
         refuse.append(f"corner point ({kc.point[0]:.1f}, {kc.point[1]:.1f}) is {dist:.1f} m from the kerb; a fillet "
                       f"between the straight runs allows {gap:.1f} m (+{gap_tol_m:g} m)")
-    for k, run in enumerate(kc.runs, start=1):
+    for k, run in ((labels[i], kc.runs[i]) for i in order):
         arm, _ = arm_direction(run, lines)
         th = np.degrees(np.arctan2(run.direction[1], run.direction[0])) % 180.0
         if arm is None:

@@ -167,7 +167,9 @@ def corners_from_curbs(nodes: dict, ways: list[dict], where: str, min_run_m: flo
     corners, report, refused = [], {}, []
     for k, (kc, way_ids, pts) in enumerate(found):
         cid = f"c{k}"
-        meas, warns, refuse = kerbs.check_corner(kc, pts, lines)
+        corner0 = Corner.from_curbs(cid, kc.point, kc.curbs[0], kc.curbs[1])
+        labels = (1, 2) if np.allclose(corner0.curb1, kc.curbs[0]) else (2, 1)
+        meas, warns, refuse = kerbs.check_corner(kc, pts, lines, labels=labels)
         meas["ways"] = way_ids
         name = f"{where}: corner {cid} at ({kc.point[0]:.1f}, {kc.point[1]:.1f}) from curbstone ways {', '.join(way_ids)}"
         refused += [f"{name}: {m}" for m in refuse]
