@@ -64,7 +64,7 @@ def prediction_figures(out: Path, scenes: dict[str, str], seed: int = 0) -> list
     names = list(scenes)
     for test in names:
         other = [n for n in names if n != test][0]
-        scene, _ = split_scene(load_scene(scenes[test]), "test", 0.15, 0)
+        scene, _ = split_scene(load_scene(scenes[test]), "test", 0.15, 0, min_test=1)  # as study_tasks
         events, _ = entry_events(scene)
         ex = _examples(scene, events)
         if not ex:

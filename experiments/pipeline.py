@@ -49,7 +49,10 @@ def quick_spec(spec: ScenarioSpec, factor: float) -> ScenarioSpec:
 
 def study_tasks(scenes: dict[str, str], out: Path, models=MODELS, seed: int = 0, split_seed: int = 0,
                 pairs=None) -> tuple[list[Task], list[Task], list[dict]]:
-    """Train every model on every scene's train split; evaluate on every scene's test split."""
+    """Train every model on every scene's train split; evaluate on every scene's test split.
+
+    The SUMO studies keep the plain 15% test split (no minimum test size): their scenes are large,
+    and the tables stay comparable with earlier runs."""
     train, evals, rows = [], [], []
     pairs = pairs or [(a, b) for a in scenes for b in scenes]
     for m in models:
@@ -57,14 +60,15 @@ def study_tasks(scenes: dict[str, str], out: Path, models=MODELS, seed: int = 0,
             mfile = str(out / "models" / f"{m}-{a}-s{seed}.npz")
             if m != "cv":
                 train.append(Task("train", mfile, {"model": m, "scenes": [scenes[a]], "seed": seed,
-                                                   "split_seed": split_seed}, (scenes[a],)))
+                                                   "split_seed": split_seed, "min_test": 1}, (scenes[a],)))
         for a, b in pairs:
             if m == "cv" and a != b:
                 continue  # nothing to transfer
             mfile = None if m == "cv" else str(out / "models" / f"{m}-{a}-s{seed}.npz")
             res = str(out / "results" / f"{m}-{a}-to-{b}-s{seed}.json")
             evals.append(Task("evaluate", res, {"model_file": mfile, "scene": scenes[b], "split": "test",
-                                                "split_seed": split_seed}, (scenes[b],) + ((mfile,) if mfile else ())))
+                                                "split_seed": split_seed, "min_test": 1},
+                              (scenes[b],) + ((mfile,) if mfile else ())))
             rows.append({"model": m, "train": a if m != "cv" else "-", "test": b, "result": res})
     return train, evals, rows
 

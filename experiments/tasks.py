@@ -42,20 +42,22 @@ def run_task(task: dict) -> dict:
 
         simulate(ScenarioSpec.from_dict(a["spec"]), out, progress=False)
     elif kind == "train":
-        from experiments.models import fit_model, make_model, split_scene
+        from experiments.models import MIN_TEST_TRACKS, fit_model, make_model, split_scene
         from tasnsc import load_scene
 
         scenes = [split_scene(load_scene(d), a.get("split", "train"), a.get("test_frac", 0.15), a.get("split_seed", 0),
-                              folds=a.get("folds"), fold=a.get("fold"))[0] for d in a["scenes"]]
+                              folds=a.get("folds"), fold=a.get("fold"), min_test=a.get("min_test", MIN_TEST_TRACKS))[0]
+                  for d in a["scenes"]]
         fit_model(make_model(a["model"], a.get("seed", 0)), scenes)[0].save(out)
     elif kind == "evaluate":
-        from experiments.models import make_model, split_scene
+        from experiments.models import MIN_TEST_TRACKS, make_model, split_scene
         from tasnsc import ProtocolConfig, load_model, load_scene
         from tasnsc.evaluate import evaluate
 
         model = load_model(a["model_file"]) if a.get("model_file") else make_model("cv")
         scene, split = split_scene(load_scene(a["scene"]), a.get("split", "test"), a.get("test_frac", 0.15),
-                                   a.get("split_seed", 0), folds=a.get("folds"), fold=a.get("fold"))
+                                   a.get("split_seed", 0), folds=a.get("folds"), fold=a.get("fold"),
+                                   min_test=a.get("min_test", MIN_TEST_TRACKS))
         metrics = evaluate(model, scene, ProtocolConfig(**a.get("protocol", {})), seed=a.get("split_seed", 0),
                            keep_samples=True)
         metrics["task"] = task
