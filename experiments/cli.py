@@ -10,7 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from experiments.models import MODELS, TUNABLE_MODELS, make_model, split_scene
+from experiments.models import MODELS, TUNABLE_MODELS, fit_model, make_model, split_scene
 
 
 def parse_params(pairs, path=None) -> dict:
@@ -53,7 +53,7 @@ def cmd_train(args) -> int:
         sc, _ = split_scene(load_scene(d), args.split, args.test_frac, args.split_seed)
         scenes.append(sc)
     t0 = time.perf_counter()
-    model.fit(scenes)
+    _, counts = fit_model(model, scenes)
     model.save(args.out)
     extra = ""
     if hasattr(model, "patterns_"):
@@ -62,6 +62,8 @@ def cmd_train(args) -> int:
         if r:
             extra += (f" (GP fields at a bound: {r['flat']} flat, {r['length_at_lower']} / {r['length_at_upper']} with a "
                       f"length scale at its lower / upper end, {r['noise_at_floor']} at the noise floor)")
+    if counts and counts["stationary_skipped"]:
+        extra += f" ({counts['stationary_skipped']} stationary trajectories skipped)"
     print(f"trained {args.model} in {time.perf_counter() - t0:.1f} s{extra} -> {args.out}")
     return 0
 
@@ -92,6 +94,16 @@ def cmd_evaluate(args) -> int:
 
     write_json_atomic(out / "split.json", {"seed": args.split_seed, "test_frac": args.test_frac, **split})
     write_json_atomic(out / "metrics.json", metrics)
+    n_tracks = scene.tracks["track_id"].nunique()
+    w = metrics.get("windows")
+    if w is not None:
+        print(f"{scene.name}: {w['n_samples']} sliding windows of {w.get('n_tracks', n_tracks)} tracks, accuracy "
+              f"{w['accuracy']:.1f}%, ADE/FDE {w['ade']:.2f}/{w['fde']:.2f} m")
+    if metrics["n_samples"] == 0:
+        print(f"{scene.name}: no corner entry events in the {split['used']} split ({n_tracks} tracks); only the sliding "
+              "windows measure this scene (real recordings start at the kerb: use --split all or a larger --test-frac "
+              f"for events) -> {out / 'metrics.json'}")
+        return 0
     print(f"{scene.name}: {metrics['n_samples']} corner events, accuracy {metrics['accuracy']:.1f}%, "
           f"MHD {metrics['mhd']:.2f} m, ADE/FDE {metrics['ade']:.2f}/{metrics['fde']:.2f} m, "
           f"median {1000 * metrics['median_predict_s']:.2f} ms/prediction -> {out / 'metrics.json'}")
@@ -166,7 +178,8 @@ def cmd_reproduce(args) -> int:
         from experiments.pipeline import reproduce_real
 
         df = reproduce_real(Path(args.out), Path(args.real), quick=args.quick, workers=args.workers,
-                            ray_address=args.ray, seed=args.seed, progress=not args.quiet, scale=args.scale)
+                            ray_address=args.ray, seed=args.seed, progress=not args.quiet, scale=args.scale,
+                            folds=args.folds)
     else:
         df = reproduce(Path(args.out), quick=args.quick, workers=args.workers, ray_address=args.ray, seed=args.seed,
                        progress=not args.quiet, scale=args.scale)
@@ -222,12 +235,30 @@ def cmd_bench_env(args) -> int:
     return 0
 
 
-def cmd_import_sind(args) -> int:
-    from tasnsc import entry_events, save_scene
-    from tasnsc.adapters.sind import import_sind
+def _report_import(sc) -> None:
+    """Dropped source rows and corner warnings of an import, on stderr."""
+    from tasnsc.adapters import dropped_summary
 
-    sc = import_sind(args.src, name=args.name, clock=args.clock)
-    save_scene(sc, args.out, force=args.force)
+    summary = dropped_summary(sc.meta.get("dropped_rows", {}))
+    if summary:
+        print(f"{sc.name}: dropped source rows: {summary}", file=sys.stderr)
+    for cid, chk in sc.meta.get("corner_checks", {}).items():
+        for w in chk.get("warnings", []):
+            print(f"{sc.name}: warning: corner {cid}: {w}", file=sys.stderr)
+
+
+def cmd_import_sind(args) -> int:
+    import warnings
+
+    from tasnsc import entry_events
+    from tasnsc.adapters import save_imported
+    from tasnsc.adapters.sind import CornerWarning, import_sind
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CornerWarning)  # reported below, once
+        sc = import_sind(args.src, name=args.name, clock=args.clock)
+    sc = save_imported(sc, args.out, force=args.force)
+    _report_import(sc)
     ev, _ = entry_events(sc)
     print(f"{sc.name}: {sc.tracks['track_id'].nunique()} tracks, corners "
           + ", ".join(f"{c.id} {c.frame.angle_deg:.1f} deg ({sum(e.corner_id == c.id for e in ev)} entry events)" for c in sc.corners)
@@ -237,12 +268,13 @@ def cmd_import_sind(args) -> int:
 
 
 def cmd_import_csv(args) -> int:
-    from tasnsc import save_scene
+    from tasnsc.adapters import save_imported
     from tasnsc.adapters.csv import import_csv
 
     sc = import_csv(args.tracks, args.corners, track_col=args.track_col, t_col=args.t_col, x_col=args.x_col,
                     y_col=args.y_col, time_scale=args.time_scale, name=args.name)
-    save_scene(sc, args.out, force=args.force)
+    sc = save_imported(sc, args.out, force=args.force)
+    _report_import(sc)
     print(f"{sc.name}: {sc.tracks['track_id'].nunique()} tracks, {len(sc.corners)} corners -> {args.out}")
     return 0
 
@@ -437,7 +469,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--scale", type=float, default=None, help="scale the simulated durations by this factor")
     rp.add_argument("--seed", type=int, default=0, help="study seed (scenario and model seeds are offset by it)")
     rp.add_argument("--real", default=None, metavar="DIR",
-                    help="run the real-data study instead: SinD folders in DIR (same-scene, transfer, sim-to-real)")
+                    help="run the real-data study instead: SinD folders in DIR (same-site k-fold by track, transfer, "
+                         "sim-to-real), scored on sliding windows with intervals by track")
+    rp.add_argument("--folds", type=int, default=5, help="real-data study: folds of the same-site cross-validation by track")
     exec_opts(rp)
     rp.set_defaults(func=cmd_reproduce)
 

@@ -51,7 +51,10 @@ def quick_spec(spec: ScenarioSpec, factor: float) -> ScenarioSpec:
 
 def study_tasks(scenes: dict[str, str], out: Path, models=MODELS, seed: int = 0, split_seed: int = 0,
                 pairs=None) -> tuple[list[Task], list[Task], list[dict]]:
-    """Train every model on every scene's train split; evaluate on every scene's test split."""
+    """Train every model on every scene's train split; evaluate on every scene's test split.
+
+    The SUMO studies keep the plain 15% test split (no minimum test size): their scenes are large,
+    and the tables stay comparable with earlier runs."""
     train, evals, rows = [], [], []
     pairs = pairs or [(a, b) for a in scenes for b in scenes]
     for m in models:
@@ -59,14 +62,15 @@ def study_tasks(scenes: dict[str, str], out: Path, models=MODELS, seed: int = 0,
             mfile = str(out / "models" / f"{m}-{a}-s{seed}.npz")
             if m != "cv":
                 train.append(Task("train", mfile, {"model": m, "scenes": [scenes[a]], "seed": seed,
-                                                   "split_seed": split_seed}, (scenes[a],)))
+                                                   "split_seed": split_seed, "min_test": 1}, (scenes[a],)))
         for a, b in pairs:
             if m == "cv" and a != b:
                 continue  # nothing to transfer
             mfile = None if m == "cv" else str(out / "models" / f"{m}-{a}-s{seed}.npz")
             res = str(out / "results" / f"{m}-{a}-to-{b}-s{seed}.json")
             evals.append(Task("evaluate", res, {"model_file": mfile, "scene": scenes[b], "split": "test",
-                                                "split_seed": split_seed}, (scenes[b],) + ((mfile,) if mfile else ())))
+                                                "split_seed": split_seed, "min_test": 1},
+                              (scenes[b],) + ((mfile,) if mfile else ())))
             rows.append({"model": m, "train": a if m != "cv" else "-", "test": b, "result": res})
     return train, evals, rows
 
@@ -240,12 +244,111 @@ def find_sind(real_dir: Path) -> dict[str, Path]:
     return found
 
 
+REAL_COLUMNS = ["algorithm", "tr", "train", "test", "protocol", "n_tracks", "n_windows", "win_accuracy",
+                "win_accuracy_ci_lo", "win_accuracy_ci_hi", "win_ade", "win_fde", "win_fde_ci_lo", "win_fde_ci_hi",
+                "win_mhd", "win_top1", "win_nll_5s", "win_fallback_share", "n_events", "n_event_tracks", "accuracy",
+                "fde"]
+
+
+def real_study_tasks(real: dict[str, str], sources: dict[str, str], out: Path, models=MODELS, seed: int = 0,
+                     folds: int = 5, split_seed: int = 0) -> tuple[list[Task], list[Task], list[dict]]:
+    """The real-data study's tasks and table groups.
+
+    Same site: ``folds``-fold cross-validation by track (each track tested once, by a model that
+    never saw it). Across sites and from simulation: trained on every track of the source, tested
+    on every track of the target. So every row of one test site scores the same tracks."""
+    train, evals, groups = [], [], []
+
+    def ev(res, mfile, scene, **split):
+        evals.append(Task("evaluate", res, {"model_file": mfile, "scene": scene, "split_seed": split_seed, **split},
+                          (scene,) + ((mfile,) if mfile else ())))
+        return res
+
+    for m in models:
+        if m == "cv":
+            for b, p in real.items():
+                res = ev(str(out / "results" / f"cv-{b}-s{seed}.json"), None, p, split="all")
+                groups.append({"model": m, "train": "-", "test": b, "protocol": "all tracks", "results": [res]})
+            continue
+        for a, p in real.items():  # same site, k-fold by track
+            results = []
+            for f in range(folds):
+                mfile = str(out / "models" / f"{m}-{a}-fold{f}of{folds}-s{seed}.npz")
+                train.append(Task("train", mfile, {"model": m, "scenes": [p], "seed": seed, "split": "train",
+                                                   "folds": folds, "fold": f, "split_seed": split_seed}, (p,)))
+                results.append(ev(str(out / "results" / f"{m}-{a}-to-{a}-fold{f}of{folds}-s{seed}.json"), mfile, p,
+                                  split="test", folds=folds, fold=f))
+            groups.append({"model": m, "train": a, "test": a, "protocol": f"{folds}-fold by track", "results": results})
+        for a, p in sources.items():  # other sites and simulation: all tracks -> all tracks
+            mfile = str(out / "models" / f"{m}-{a}-all-s{seed}.npz")
+            targets = [b for b in real if b != a]
+            if not targets:
+                continue
+            train.append(Task("train", mfile, {"model": m, "scenes": [p], "seed": seed, "split": "all"}, (p,)))
+            for b in targets:
+                res = ev(str(out / "results" / f"{m}-{a}-to-{b}-all-s{seed}.json"), mfile, real[b], split="all")
+                groups.append({"model": m, "train": a, "test": b, "protocol": "all tracks", "results": [res]})
+    return train, evals, groups
+
+
+def pooled_row(group: dict, seed: int = 0) -> dict:
+    """One table row from a group's result files: samples pooled over folds; intervals by track."""
+    from tasnsc.intervals import bootstrap_by_track
+
+    win = {k: [] for k in ("accuracy", "top1", "ade", "fde", "mhd", "nll_5s", "track", "fallback")}
+    evs = {k: [] for k in ("accuracy", "fde", "track")}
+    for path in group["results"]:
+        m = json.loads(Path(path).read_text())
+        ws = m.get("windows", {}).get("samples", {})
+        for k in win:
+            win[k] += ws.get(k, [])
+        for k in evs:
+            evs[k] += m.get("samples", {}).get(k, [])
+    alg, tr = LABELS[group["model"]]
+
+    def mean(v):
+        return float(np.mean(v)) if len(v) else float("nan")
+
+    lo, hi = bootstrap_by_track(win["accuracy"], win["track"], seed=seed)
+    flo, fhi = bootstrap_by_track(win["fde"], win["track"], seed=seed)
+    return {"algorithm": alg, "tr": tr, "train": group["train"], "test": group["test"], "protocol": group["protocol"],
+            "n_tracks": len(set(win["track"])), "n_windows": len(win["accuracy"]),
+            "win_accuracy": mean(win["accuracy"]), "win_accuracy_ci_lo": lo, "win_accuracy_ci_hi": hi,
+            "win_ade": mean(win["ade"]), "win_fde": mean(win["fde"]), "win_fde_ci_lo": flo, "win_fde_ci_hi": fhi,
+            "win_mhd": mean(win["mhd"]), "win_top1": mean(win["top1"]), "win_nll_5s": mean(win["nll_5s"]),
+            "win_fallback_share": mean(win["fallback"]) if win["fallback"] else 0.0,
+            "n_events": len(evs["accuracy"]), "n_event_tracks": len(set(evs["track"])),
+            "accuracy": mean(evs["accuracy"]), "fde": mean(evs["fde"])}
+
+
+def real_markdown(df: pd.DataFrame) -> str:
+    head = ("| algorithm | tr | train | test | protocol | tracks | windows | acc. % [95% CI by track] | top-1 % | ADE m | "
+            "FDE m [95% CI by track] | NLL 5 s | fallback % | corner events (tracks) | events acc. % | events FDE m |")
+    lines = [head, "|" + "|".join(["---"] * 16) + "|"]
+
+    def f(v, fmt):
+        return "–" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, fmt)
+
+    for _, r in df.iterrows():
+        lines.append(
+            f"| {r.algorithm} | {r.tr} | {r.train} | {r.test} | {r.protocol} | {int(r.n_tracks)} | {int(r.n_windows)} | "
+            f"{f(r.win_accuracy, '.1f')} [{f(r.win_accuracy_ci_lo, '.1f')}, {f(r.win_accuracy_ci_hi, '.1f')}] | "
+            f"{f(r.win_top1, '.1f')} | {f(r.win_ade, '.2f')} | "
+            f"{f(r.win_fde, '.2f')} [{f(r.win_fde_ci_lo, '.2f')}, {f(r.win_fde_ci_hi, '.2f')}] | {f(r.win_nll_5s, '.2f')} | "
+            f"{f(100 * r.win_fallback_share, '.0f')} | {int(r.n_events)} ({int(r.n_event_tracks)}) | "
+            f"{f(r.accuracy, '.1f')} | {f(r.fde, '.2f')} |")
+    return "\n".join(lines) + "\n"
+
+
 def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: int | None = None,
                    ray_address: str | None = None, seed: int = 0, progress: bool = True,
-                   scale: float | None = None) -> pd.DataFrame:
-    """Same-scene and transfer between real intersections, and sim-to-real from SUMO scene A."""
-    from tasnsc import save_scene
-    from tasnsc.adapters.sind import import_sind
+                   scale: float | None = None, folds: int = 5, models=MODELS) -> pd.DataFrame:
+    """Same-site (k-fold by track), transfer between real intersections, and sim-to-real from SUMO
+    scene A, scored on sliding windows (every test track; corner events beside them where any)."""
+    import warnings
+
+    from tasnsc.adapters import save_imported
+    from tasnsc.adapters.sind import CornerWarning, import_sind
 
     out = Path(out)
     (out / "scenes").mkdir(parents=True, exist_ok=True)
@@ -253,27 +356,31 @@ def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: i
     for name, src in find_sind(real_dir).items():
         dest = out / "scenes" / name
         if not dest.exists():
-            save_scene(import_sind(src, name=name), dest)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", CornerWarning)  # kept in scene.json (corner_checks)
+                save_imported(import_sind(src, name=name), dest)
         real[name] = str(dest)
     factor = scale if scale is not None else (0.35 if quick else 1.0)
     spec = load_spec("paper_a")
     spec = replace(quick_spec(spec, factor) if factor != 1.0 else spec, seed=spec.seed + seed)
     sumo = str(out / "scenes" / "SUMO-A")
-    scenes = {**real, "SUMO-A": sumo}
-    pairs = [(a, b) for a in real for b in real] + [("SUMO-A", b) for b in real]
-    train, evals, rows = study_tasks(scenes, out, seed=seed, pairs=pairs)
+    train, evals, groups = real_study_tasks(real, {**real, "SUMO-A": sumo}, out, models=models, seed=seed, folds=folds)
     sim = [Task("simulate", sumo, {"spec": spec.to_dict()})]
     run_tasks(sim + train + evals, workers=workers, ray_address=ray_address, progress=progress, desc="real study")
-    df = table_rows(rows)
+    df = pd.DataFrame([pooled_row(g, seed) for g in groups], columns=REAL_COLUMNS)
     df = df.sort_values(["test", "algorithm", "train", "tr"], kind="stable").reset_index(drop=True)
     _atomic_text(out / "table.csv", df.to_csv(index=False))
-    _atomic_text(out / "table.md", to_markdown(df))
+    _atomic_text(out / "table.md", real_markdown(df))
     from .figures import corner_frame_figures, prediction_figures_real
 
     corner_frame_figures(out, real)
-    prediction_figures_real(out, real, seed=seed)
+    prediction_figures_real(out, real, seed=seed, folds=folds)
     _write_json(out / "config.json", {"command": "reproduce --real", "real": {k: str(v) for k, v in find_sind(real_dir).items()},
                                       "quick": quick, "scale": factor, "seed": seed, "sumo_scenario": spec.to_dict(),
-                                      "split": {"test_frac": 0.15, "seed": 0}, "models": list(MODELS),
-                                      "versions": versions(), "sumo": _sumo_version()})
+                                      "protocol": {"same_site": f"{folds}-fold cross-validation by track (seed 0)",
+                                                   "other_sites_and_sumo": "trained on all tracks of the source, "
+                                                                           "tested on all tracks of the target",
+                                                   "samples": "sliding windows (headline) and corner entry events",
+                                                   "intervals": "95% percentile bootstrap over tracks"},
+                                      "models": list(models), "versions": versions(), "sumo": _sumo_version()})
     return df
