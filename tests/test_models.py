@@ -95,24 +95,36 @@ def test_signal_context_changes_predictions(scene90, scene60, events):
     assert max(diffs) > 0.5
 
 
-def test_transfer_target():
-    """TASNSC trained at 90 deg and tested at 60 deg is within 5 accuracy points of TASNSC trained
-    and tested at 60 deg; ASNSC trained at 90 deg is clearly worse at 60 deg (synthetic corners whose
-    behaviour is fixed in curbside coordinates, the paper's assumption; 3 training seeds)."""
+def _transfer(seeds, n_train=250):
     test60 = make_intersection(60.0, 200, seed=100, geometry="curbside")
     acc = {"T90": [], "T60": [], "A90": []}
-    for s in range(3):
-        tr90 = make_intersection(90.0, 250, seed=10 + s, geometry="curbside")
-        tr60 = make_intersection(60.0, 250, seed=20 + s, geometry="curbside")
+    for s in range(seeds):
+        tr90 = make_intersection(90.0, n_train, seed=10 + s, geometry="curbside")
+        tr60 = make_intersection(60.0, n_train, seed=20 + s, geometry="curbside")
         acc["T90"].append(evaluate(TASNSC(seed=s).fit(tr90), test60, windows=False)["accuracy"])
         acc["T60"].append(evaluate(TASNSC(seed=s).fit(tr60), test60, windows=False)["accuracy"])
         if s == 0:
             acc["A90"].append(evaluate(ASNSC(seed=s).fit(tr90), test60, windows=False)["accuracy"])
-    t90, t60, a90 = (float(np.mean(v)) for v in acc.values())
-    assert abs(t90 - t60) <= 5.0, acc
-    assert a90 < t90 - 15.0, acc
     cv = evaluate(ConstantVelocity(), test60, windows=False)["accuracy"]
-    assert t90 > cv, (acc, cv)
+    return (*(float(np.mean(v)) for v in acc.values()), cv, acc)
+
+
+def test_transfer_target():
+    """TASNSC trained at 90 deg and tested at 60 deg is within 2.5 points of TASNSC trained and
+    tested at 60 deg; ASNSC trained at 90 deg is clearly worse at 60 deg (synthetic corners whose
+    behaviour is fixed in curbside coordinates, the paper's assumption). One training draw; the
+    three-draw version is ``-m slow`` (measured 83.8% vs 82.4%, draws within 0.6 points)."""
+    t90, t60, a90, cv, acc = _transfer(seeds=1)
+    assert abs(t90 - t60) <= 2.5, acc
+    assert a90 < t90 - 15.0, acc
+    assert t90 > cv + 10.0, (acc, cv)
+
+
+@pytest.mark.slow
+def test_transfer_target_three_draws():
+    t90, t60, a90, cv, acc = _transfer(seeds=3)
+    assert abs(t90 - t60) <= 2.0, acc
+    assert a90 < t90 - 15.0, acc
 
 
 def test_tabulated_flow_matches_the_exact_gp(fitted, scene60, events):

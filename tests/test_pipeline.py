@@ -21,7 +21,8 @@ def test_miniature_reproduce(tmp_path):
     keys = {(r.algorithm, r.train, r.test, r.tr) for r in table.itertuples()}
     for row in [("ASNSC", "A", "A", "N"), ("TASNSC", "A", "A", "N"), ("TASNSC", "B", "A", "N"),
                 ("TASNSC", "B", "A", "Y"), ("ASNSC", "B", "B", "N"), ("TASNSC", "B", "B", "N"),
-                ("TASNSC", "A", "B", "N"), ("TASNSC", "A", "B", "Y"), ("CV", "-", "A", "N"), ("CV", "-", "B", "N")]:
+                ("TASNSC", "A", "B", "N"), ("TASNSC", "A", "B", "Y"), ("CV", "-", "A", "N"), ("CV", "-", "B", "N"),
+                ("kNN", "A", "A", "N"), ("kNN", "A", "B", "N"), ("TASNSC-paper", "A", "A", "N")]:
         assert row in keys, row
     assert (table["n_samples"] > 0).all()
     assert ((table["accuracy"] >= 0) & (table["accuracy"] <= 100)).all()
@@ -30,7 +31,9 @@ def test_miniature_reproduce(tmp_path):
     assert cfg["versions"]["eclipse-sumo"] and cfg["sumo"].startswith("SUMO")
     assert set(cfg["scenarios"]) == {"A", "B"}
     md = (out / "table.md").read_text()
-    assert md.startswith("| algorithm |") and md.count("\n") == len(table) + 2
+    # one row per result, then per test scene the best fixed heading
+    assert md.startswith("| algorithm |") and md.count("\n") == len(table) + 2 + table["test"].nunique()
+    assert md.count("*best fixed heading*") == 2
 
 
 def test_sweep_resumes_without_redoing_finished_tasks(tmp_path):
