@@ -147,6 +147,12 @@ class FlowFieldStack:
         e -= 0.5 * Xs2[:, None, :]
         return np.minimum(e, 0.0, out=e)
 
+    def _kinv32(self) -> np.ndarray:
+        cache = self.__dict__.setdefault("_cache", {})
+        if "kinv32" not in cache:
+            cache["kinv32"] = self.Kinv.astype(np.float32)
+        return cache["kinv32"]
+
     def kernel_rows(self, z: np.ndarray) -> np.ndarray:
         """Kernel of points ``z`` ``(m, d)`` against every pattern's data: ``(P, m, n)``."""
         k = np.exp(self._log_kernel(z, self.inv_ls))
@@ -157,7 +163,9 @@ class FlowFieldStack:
         """Gaussian log-likelihood of velocities ``v`` ``(m, 2)`` at inputs ``z`` ``(m, d)`` per pattern: ``(P, m)``."""
         k = self.kernel_rows(z)
         mean = np.matmul(k, self.alpha) + self.mu[:, None, :]
-        quad = (np.matmul(k, self.Kinv) * k).sum(-1)
+        # the variance term is the costly one: single precision is plenty for a likelihood
+        k32 = k.astype(np.float32)
+        quad = (np.matmul(k32, self._kinv32()) * k32).sum(-1, dtype=np.float64)
         var = np.maximum(self.sf2[:, None] - quad, 0.0) + self.sn2[:, None]
         r2 = np.sum((v[None] - mean) ** 2, axis=-1)
         return -0.5 * r2 / var - np.log(2 * np.pi * var)

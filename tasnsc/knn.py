@@ -128,6 +128,31 @@ class CurbsideKNN(Predictor):
         return p
 
 
+def group_futures_batch(fut: np.ndarray, radius: float, max_paths: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`group_futures` for ``R`` sets at once: futures ``(R, k, H, 2)`` (nearest first) ->
+    paths ``(R, G, H, 2)`` and weights ``(R, G)`` (``G = min(k, max_paths)``; unused slots weigh 0)."""
+    R, k = fut.shape[:2]
+    ends = fut[:, :, -1]  # (R, k, 2)
+    near = np.linalg.norm(ends[:, :, None] - ends[:, None, :], axis=-1) <= radius  # (R, k, k)
+    group = np.full((R, k), -1)
+    n_groups = np.zeros(R, int)
+    rows = np.arange(R)
+    for i in range(k):  # the same greedy pass as group_futures, for all sets together
+        opens = group[:, i] < 0
+        take = opens[:, None] & (group < 0) & near[:, i]
+        group = np.where(take, n_groups[:, None], group)
+        n_groups += opens
+    onehot = group[:, :, None] == np.arange(k)[None, None, :]  # (R, k, g)
+    counts = onehot.sum(axis=1).astype(float)  # (R, g)
+    sums = np.matmul(onehot.transpose(0, 2, 1).astype(fut.dtype), fut.reshape(R, k, -1))  # (R, g, H * 2)
+    means = sums.reshape(R, k, *fut.shape[2:]) / np.maximum(counts, 1)[:, :, None, None]
+    G = min(k, max_paths)
+    order = np.argsort(-counts, axis=1, kind="stable")[:, :G]
+    w = np.take_along_axis(counts, order, axis=1)
+    paths = means[rows[:, None], order]
+    return paths, w / w.sum(axis=1, keepdims=True)
+
+
 def group_futures(fut: np.ndarray, radius: float, max_paths: int) -> tuple[np.ndarray, np.ndarray]:
     """Greedy grouping of futures ``(k, H, 2)`` (nearest neighbour first) by their end points: each
     ungrouped future opens a group that takes every other one ending within ``radius`` m. Paths are

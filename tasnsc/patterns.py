@@ -34,14 +34,15 @@ class _PatternPredictor(Predictor):
 
     frame_mode = "scene"
     _params = ("n_atoms", "lam", "cell", "roi", "blur", "min_support", "min_run_s", "max_points",
-               "gp_optimise", "gp_noise_floor", "likelihood_weight", "lik_stride_s", "max_paths", "min_weight",
+               "gp_optimise", "gp_noise_floor", "likelihood_weight", "lik_stride_s", "density_stride_s", "max_paths", "min_weight",
                "support_threshold", "density_bandwidth", "density_cell", "coverage", "coverage_log_density",
                "keep_speed", "path_mode", "exemplar_k", "flow_grid_cell", "keep_stationary", "horizon_s", "dt", "use_signal",
                "use_curb_distance", "max_iter", "seed")
 
     def __init__(self, n_atoms: int = 12, lam: float = 0.05, cell: float = 1.0, roi=None,
                  blur: float = 1.0, min_support: int = 3, min_run_s: float = 1.0, max_points: int = 60,
-                 gp_optimise: bool = True, gp_noise_floor: float = 1e-4, likelihood_weight: float = 3.0, lik_stride_s: float = 0.2,
+                 gp_optimise: bool = True, gp_noise_floor: float = 1e-4, likelihood_weight: float = 3.0, lik_stride_s: float = 0.6,
+                 density_stride_s: float = 0.2,
                  max_paths: int = 6, min_weight: float = 0.01, support_threshold: float = 0.1,
                  density_bandwidth: float = 0.2, density_cell: float = 0.2, coverage: bool = True,
                  coverage_log_density: float = -9.0, keep_speed: bool = True, path_mode: str = "exemplar",
@@ -52,6 +53,7 @@ class _PatternPredictor(Predictor):
         self.min_support, self.min_run_s, self.max_points = min_support, min_run_s, max_points
         self.gp_noise_floor = gp_noise_floor
         self.gp_optimise, self.likelihood_weight, self.lik_stride_s = gp_optimise, likelihood_weight, lik_stride_s
+        self.density_stride_s = density_stride_s
         self.max_paths, self.min_weight, self.support_threshold = max_paths, min_weight, support_threshold
         self.density_bandwidth, self.density_cell = density_bandwidth, density_cell
         self.coverage, self.coverage_log_density, self.keep_speed = coverage, coverage_log_density, keep_speed
@@ -211,6 +213,8 @@ class _PatternPredictor(Predictor):
             sig = np.array([np.zeros(2) if signals is None or signals[s] is None else np.asarray(signals[s], float)
                             for s in range(S)])
         stride = max(1, int(round(self.lik_stride_s / self.dt)))
+        dstride = max(1, int(round(self.density_stride_s / self.dt)))
+        ps, pcounts = [], []
         zs, vs, counts, order = [], [], [], []
         qwin = [None] * S
         last_q = np.zeros((S, 2))
@@ -231,13 +235,17 @@ class _PatternPredictor(Predictor):
             zs.append(z.reshape(-1, z.shape[-1]))
             vs.append(vel.reshape(-1, 2))
             counts.append(np.full(len(members), pts.shape[1]))
+            didx = np.arange(q.shape[1] - 1, -1, -dstride)[::-1]
+            ps.append(q[:, didx].reshape(-1, 2))
+            pcounts.append(np.full(len(members), len(didx)))
             order += members
         order = np.array(order)
         w = np.empty((S, len(self.log_prior_)))
         last_density = np.empty(S)
         w[order], last_density[order] = pattern_log_weights(self.fields_, self.density_, self.log_prior_,
                                                             np.concatenate(zs), np.concatenate(vs),
-                                                            np.concatenate(counts), self.likelihood_weight)
+                                                            np.concatenate(counts), self.likelihood_weight,
+                                                            np.concatenate(ps), np.concatenate(pcounts))
         fallback = np.zeros(S, bool)
         if self.coverage:
             fallback = standing | (last_density < self.coverage_log_density)

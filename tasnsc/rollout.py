@@ -113,7 +113,7 @@ class ExemplarBank:
     def paths(self, pat, w, owner, feats, last_q):
         """Paths ``(m', H, 2)`` (learning frame), weights and owners for (pattern, weight, owner)
         triples; a pattern without exemplars returns None in its slot of ``missing``."""
-        from .knn import group_futures
+        from .knn import group_futures_batch
 
         out_p, out_w, out_o, missing = [], [], [], []
         for p in np.unique(pat):
@@ -121,12 +121,13 @@ class ExemplarBank:
             if len(self.members[p]) == 0:
                 missing += rows.tolist()
                 continue
-            nb = self.nearest(p, feats[owner[rows]])
-            for r, nbr in zip(rows, nb):
-                paths, share = group_futures(self.F[self.members[p][nbr]].astype(float), self.group_m, self.max_groups)
-                out_p.append(paths + last_q[owner[r]])
-                out_w.append(w[r] * share)
-                out_o.append(np.full(len(share), owner[r]))
+            nb = self.nearest(p, feats[owner[rows]])  # (r, k)
+            paths, share = group_futures_batch(self.F[self.members[p][nb]].astype(float), self.group_m, self.max_groups)
+            keep = share > 0
+            r_idx = np.broadcast_to(np.arange(len(rows))[:, None], share.shape)[keep]
+            out_p.append(paths[keep] + last_q[owner[rows[r_idx]]][:, None, :])
+            out_w.append((w[rows][:, None] * share)[keep])
+            out_o.append(owner[rows[r_idx]])
         if not out_p:
             return None, np.array(missing, int)
         return (np.concatenate(out_p), np.concatenate(out_w), np.concatenate(out_o)), np.array(missing, int)

@@ -81,21 +81,27 @@ def window_points(q: np.ndarray, stride: int, dt: float) -> tuple[np.ndarray, np
 
 
 def pattern_log_weights(fields: FlowFieldStack, density: PositionDensity | None, log_prior: np.ndarray,
-                        z: np.ndarray, v: np.ndarray, counts: np.ndarray, likelihood_weight: float
+                        z: np.ndarray, v: np.ndarray, counts: np.ndarray, likelihood_weight: float,
+                        pos: np.ndarray | None = None, pos_counts: np.ndarray | None = None
                         ) -> tuple[np.ndarray, np.ndarray]:
     """Normalised pattern weights ``(S, P)`` of ``S`` walkers, and the largest log density at each
-    walker's last scored point ``(S,)``.
+    walker's last observed position ``(S,)``.
 
-    ``z`` ``(sum m, d)`` and ``v`` ``(sum m, 2)`` hold the scored points of the walkers one after
-    the other, ``counts`` ``(S,)`` how many each."""
+    ``z`` ``(sum m, d)`` and ``v`` ``(sum m, 2)`` hold the GP-scored points of the walkers one
+    after the other, ``counts`` ``(S,)`` how many each; ``pos`` ``(sum m', 2)`` and ``pos_counts``
+    the positions scored by the density (finer than the GP points: a lookup costs little, a GP
+    variance a lot). The score is the mean GP log-likelihood plus the mean log density."""
     ll = fields.loglik(z, v)  # (P, sum m)
     starts = np.r_[0, np.cumsum(counts)[:-1]]
+    mean_ll = np.add.reduceat(ll, starts, axis=1) / counts
     last_density = np.full(len(counts), np.inf)
     if density is not None:
-        dens = density(z[:, :2])
-        ll = ll + dens
-        last_density = dens[:, starts + counts - 1].max(axis=0)
-    mean_ll = np.add.reduceat(ll, starts, axis=1) / counts
+        if pos is None:
+            pos, pos_counts = z[:, :2], counts
+        dstarts = np.r_[0, np.cumsum(pos_counts)[:-1]]
+        dens = density(pos)
+        mean_ll = mean_ll + np.add.reduceat(dens, dstarts, axis=1) / pos_counts
+        last_density = dens[:, dstarts + pos_counts - 1].max(axis=0)
     score = log_prior[None, :] + likelihood_weight * mean_ll.T  # (S, P)
     score -= score.max(axis=1, keepdims=True)
     w = np.exp(score)

@@ -71,3 +71,15 @@ def test_make_model_params(tmp_path):
         make_model("knn", params={"bandwidth": 1})
     with pytest.raises(ValueError, match="path_mode"):
         make_model("tasnsc", params={"path_mode": "teleport"}).fit([])
+
+
+def test_batched_grouping_matches_the_single_one():
+    from tasnsc.knn import group_futures, group_futures_batch
+
+    rng = np.random.default_rng(3)
+    fut = np.cumsum(rng.normal(0, 0.3, (20, 12, 50, 2)), axis=2)
+    bp, bw = group_futures_batch(fut, 1.5, 4)
+    for r in range(len(fut)):
+        p, w = group_futures(fut[r], 1.5, 4)
+        assert np.allclose(bw[r, :len(w)], w) and np.allclose(bw[r, len(w):], 0)
+        assert np.allclose(bp[r, :len(w)], p)
