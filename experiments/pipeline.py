@@ -75,10 +75,14 @@ def table_rows(rows: list[dict]) -> pd.DataFrame:
         m = json.loads(Path(r["result"]).read_text())
         alg, tr = LABELS[r["model"]]
         w = m.get("windows", {})
+        m = {k: (np.nan if v is None else v) for k, v in m.items()}  # null: an empty sample set
+        w = {k: (np.nan if v is None else v) for k, v in w.items()}
+        ci = m["accuracy_ci95"] if isinstance(m["accuracy_ci95"], list) else [np.nan, np.nan]
+        ci = [np.nan if v is None else v for v in ci]
         out.append({"algorithm": alg, "accuracy": m["accuracy"], "mhd": m["mhd"], "time_s": m["median_predict_s"],
                     "train": r["train"], "test": r["test"], "tr": tr, "ade": m["ade"], "fde": m["fde"],
                     "min_ade": m["min_ade"], "min_fde": m["min_fde"], "n_samples": m["n_samples"],
-                    "accuracy_ci_lo": m["accuracy_ci95"][0], "accuracy_ci_hi": m["accuracy_ci95"][1],
+                    "accuracy_ci_lo": ci[0], "accuracy_ci_hi": ci[1],
                     "win_accuracy": w.get("accuracy"), "win_ade": w.get("ade"), "win_fde": w.get("fde"),
                     "win_n": w.get("n_samples"), "fallback_share": m.get("fallback_share", 0.0),
                     "win_fallback_share": w.get("fallback_share", 0.0)})
@@ -115,7 +119,7 @@ def reproduce(out: Path, *, quick: bool = False, workers: int | None = None, ray
     scenes = {k: str(out / "scenes" / k) for k in specs}
     sim = [Task("simulate", scenes[k], {"spec": specs[k].to_dict()}) for k in specs]
     train, evals, rows = study_tasks(scenes, out, seed=seed)
-    run_tasks(sim + train + evals, workers=workers, ray_address=ray_address, progress=progress, desc="reproduce")
+    ran = run_tasks(sim + train + evals, workers=workers, ray_address=ray_address, progress=progress, desc="reproduce")
     df = table_rows(rows)
     order = {"A": 0, "B": 1}
     df = df.sort_values(["test", "algorithm", "train", "tr"], key=lambda c: c.map(order) if c.name == "test" else c,
@@ -127,9 +131,20 @@ def reproduce(out: Path, *, quick: bool = False, workers: int | None = None, ray
     prediction_figures(out, scenes, seed=seed)
     _write_json(out / "config.json", {"command": "reproduce", "quick": quick, "scale": factor, "seed": seed,
                                       "split": {"test_frac": 0.15, "seed": 0},
-                                      "scenarios": {k: v.to_dict() for k, v in specs.items()},
-                                      "models": list(MODELS), "versions": versions(), "sumo": _sumo_version()})
+                                      "scenarios": {k: ran_spec(scenes[k]) for k in specs},
+                                      "models": list(MODELS), "tasks": task_summary(ran),
+                                      "versions": versions(), "sumo": _sumo_version()})
     return df
+
+
+def ran_spec(scene_dir) -> dict:
+    """The scenario a scene folder was simulated from, as its ``scene.json`` records it."""
+    return json.loads((Path(scene_dir) / "scene.json").read_text()).get("spec")
+
+
+def task_summary(ran: list[dict]) -> list[dict]:
+    """Each task's result, key and whether this run reused it (``reused``) or computed it."""
+    return [{"out": r["out"], "key": r.get("key"), "reused": bool(r.get("skipped"))} for r in ran]
 
 
 def _sumo_version() -> str | None:
@@ -179,7 +194,7 @@ def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int
                 tasks.append(Task("evaluate", res, {"model_file": mfile, "scene": p, "split": "all"},
                                   (p,) + ((mfile,) if mfile else ())))
                 rows.append({"model": m, "angle": a, "seed": s, "result": res})
-    run_tasks(tasks, workers=workers, ray_address=ray_address, progress=progress, desc="sweep")
+    ran = run_tasks(tasks, workers=workers, ray_address=ray_address, progress=progress, desc="sweep")
     per_seed, pooled = [], {}
     for r in rows:
         m = json.loads(Path(r["result"]).read_text())
@@ -208,7 +223,8 @@ def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int
     sweep_plot(df, out / "sweep.png", train_angle)
     _write_json(out / "config.json", {"command": "sweep", "train_angle": train_angle, "test_angles": test_angles,
                                       "seeds": seeds, "duration_s": dur, "models": list(models),
-                                      "scenario": base.to_dict(), "versions": versions(), "sumo": _sumo_version()})
+                                      "scenario": base.to_dict(), "tasks": task_summary(ran),
+                                      "versions": versions(), "sumo": _sumo_version()})
     return df
 
 
@@ -250,7 +266,7 @@ def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: i
     pairs = [(a, b) for a in real for b in real] + [("SUMO-A", b) for b in real]
     train, evals, rows = study_tasks(scenes, out, seed=seed, pairs=pairs)
     sim = [Task("simulate", sumo, {"spec": spec.to_dict()})]
-    run_tasks(sim + train + evals, workers=workers, ray_address=ray_address, progress=progress, desc="real study")
+    ran = run_tasks(sim + train + evals, workers=workers, ray_address=ray_address, progress=progress, desc="real study")
     df = table_rows(rows)
     df = df.sort_values(["test", "algorithm", "train", "tr"], kind="stable").reset_index(drop=True)
     _atomic_text(out / "table.csv", df.to_csv(index=False))
@@ -260,7 +276,8 @@ def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: i
     corner_frame_figures(out, real)
     prediction_figures_real(out, real, seed=seed)
     _write_json(out / "config.json", {"command": "reproduce --real", "real": {k: str(v) for k, v in find_sind(real_dir).items()},
-                                      "quick": quick, "scale": factor, "seed": seed, "sumo_scenario": spec.to_dict(),
+                                      "quick": quick, "scale": factor, "seed": seed, "sumo_scenario": ran_spec(sumo),
                                       "split": {"test_frac": 0.15, "seed": 0}, "models": list(MODELS),
+                                      "tasks": task_summary(ran),
                                       "versions": versions(), "sumo": _sumo_version()})
     return df

@@ -1,27 +1,43 @@
 """Running a study's tasks: a local process pool by default, a Ray cluster when asked.
 
-Tasks run in dependency order; a task whose result exists is skipped, so a rerun resumes.
-One SUMO per process: the pool's workers are separate processes (spawned, not forked).
+Tasks run in dependency order; a task whose result carries its key (see
+:mod:`experiments.tasks`) is skipped, so a rerun resumes and a rerun with other parameters
+redoes what they change. One SUMO per process: the pool's workers are separate processes
+(spawned, not forked).
+
+Interruption: Ctrl-C (SIGINT) or SIGTERM in the main process cancels the tasks not started and
+terminates the workers at once (each removes its temporary folders on the way out); a worker
+whose parent dies, even by SIGKILL, exits within a second.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import signal
+import threading
+import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-from .tasks import Task, run_task
+from .tasks import Task, run_task, task_keys
+
+#: seconds a terminated worker has to clean up before it is killed
+TERMINATE_GRACE_S = 3.0
 
 
-def _ready(task: Task, finished: set[str]) -> bool:
-    return all(d in finished or os.path.exists(d) for d in task.deps)
+def _ready(task: Task, finished: set[str], todo_outs: set[str]) -> bool:
+    """Every dependency is finished in this run, or was already done before it."""
+    return all(d in finished or (d not in todo_outs and os.path.exists(d)) for d in task.deps)
 
 
 def run_tasks(tasks: list[Task], *, workers: int | None = None, ray_address: str | None = None,
               progress: bool = True, desc: str = "tasks") -> list[dict]:
-    """Run ``tasks``; returns their summaries in the order given."""
+    """Run ``tasks``; returns their summaries in the order given (``skipped``: the result was reused)."""
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers: expected an integer >= 1, got {workers}")
+    tasks = task_keys(tasks)
     todo = [t for t in tasks if not t.done]
-    results = {t.out: {"out": t.out, "skipped": True} for t in tasks if t.done}
+    results = {t.out: {"out": t.out, "skipped": True, "key": t.key} for t in tasks if t.out not in {x.out for x in todo}}
     bar = None
     if progress and todo:
         from tqdm import tqdm
@@ -38,6 +54,45 @@ def run_tasks(tasks: list[Task], *, workers: int | None = None, ray_address: str
     return [results[t.out] for t in tasks]
 
 
+def _sigterm_as_exit(signum, frame):  # noqa: ARG001 - signal handler signature
+    raise SystemExit(128 + signum)
+
+
+def _watch_parent(parent: int) -> None:
+    while True:
+        time.sleep(0.5)
+        if os.getppid() != parent:  # re-parented: the parent died (even by SIGKILL)
+            os._exit(1)
+
+
+def _worker_init(parent: int) -> None:
+    """In each worker: Ctrl-C is the parent's to handle; SIGTERM unwinds (``finally`` blocks remove
+    temporary folders); the worker exits when its parent dies."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _sigterm_as_exit)
+    try:  # Linux: the kernel sends SIGTERM when the parent dies
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel what has not started, SIGTERM the workers, SIGKILL those still alive after the grace."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    deadline = time.monotonic() + TERMINATE_GRACE_S
+    for p in procs:
+        p.join(max(0.0, deadline - time.monotonic()))
+        if p.is_alive():
+            p.kill()
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
 def _run_pool(todo: list[Task], workers: int, results: dict, bar) -> None:
     if workers <= 1:
         for t in _order(todo):
@@ -45,11 +100,18 @@ def _run_pool(todo: list[Task], workers: int, results: dict, bar) -> None:
             bar and bar.update(1)
         return
     finished: set[str] = set()
+    todo_outs = {t.out for t in todo}
     pending = list(todo)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                               initializer=_worker_init, initargs=(os.getpid(),))
+    old_term = signal.getsignal(signal.SIGTERM)
+    main_thread = threading.current_thread() is threading.main_thread()
+    if main_thread:
+        signal.signal(signal.SIGTERM, _sigterm_as_exit)
+    try:
         running = {}
         while pending or running:
-            for t in [t for t in pending if _ready(t, finished)]:
+            for t in [t for t in pending if _ready(t, finished, todo_outs)]:
                 running[pool.submit(run_task, t.to_dict())] = t
                 pending.remove(t)
             if not running:
@@ -61,12 +123,21 @@ def _run_pool(todo: list[Task], workers: int, results: dict, bar) -> None:
                 results[t.out] = fut.result()
                 finished.add(t.out)
                 bar and bar.update(1)
+    except BaseException:
+        _stop_pool(pool)
+        raise
+    else:
+        pool.shutdown(wait=True)
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, old_term)
 
 
 def _order(todo: list[Task]) -> list[Task]:
     out, finished, pending = [], set(), list(todo)
+    todo_outs = {t.out for t in todo}
     while pending:
-        ready = [t for t in pending if _ready(t, finished)]
+        ready = [t for t in pending if _ready(t, finished, todo_outs)]
         if not ready:
             raise RuntimeError("tasks have unmet or circular dependencies")
         for t in ready:
@@ -86,17 +157,23 @@ def _run_ray(todo: list[Task], address: str, results: dict, bar) -> None:
                  log_to_driver=False, include_dashboard=False)
     remote = ray.remote(run_task)
     finished: set[str] = set()
+    todo_outs = {t.out for t in todo}
     pending = list(todo)
     running = {}
-    while pending or running:
-        for t in [t for t in pending if _ready(t, finished)]:
-            running[remote.remote(t.to_dict())] = t
-            pending.remove(t)
-        if not running:
-            raise RuntimeError("tasks have unmet or circular dependencies")
-        done, _ = ray.wait(list(running), num_returns=1)
-        for ref in done:
-            t = running.pop(ref)
-            results[t.out] = ray.get(ref)
-            finished.add(t.out)
-            bar and bar.update(1)
+    try:
+        while pending or running:
+            for t in [t for t in pending if _ready(t, finished, todo_outs)]:
+                running[remote.remote(t.to_dict())] = t
+                pending.remove(t)
+            if not running:
+                raise RuntimeError("tasks have unmet or circular dependencies")
+            done, _ = ray.wait(list(running), num_returns=1)
+            for ref in done:
+                t = running.pop(ref)
+                results[t.out] = ray.get(ref)
+                finished.add(t.out)
+                bar and bar.update(1)
+    except BaseException:
+        for ref in running:
+            ray.cancel(ref, force=True)
+        raise

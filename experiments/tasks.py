@@ -1,17 +1,29 @@
 """Independent tasks of a study: simulate, train, evaluate.
 
-Each task is a plain function of a JSON-able dict, writes its result atomically to the path
-the dict names, and is skipped when that result already exists, so an interrupted study
-resumes where it stopped. The same functions run on the local process pool and on Ray.
+Each task is a plain function of a JSON-able dict and writes its result atomically to the path
+the dict names. A task has a *key*: a hash of everything that determines its result (its kind
+and arguments, the keys or contents of what it reads, and the versions of the code and
+libraries that compute it). The key is stored with the result (``task_key`` in an evaluation's
+JSON and in a scene's ``scene.json``; a ``.task.json`` file beside a model file), and a task is
+skipped only when the stored key equals its own, so a rerun with other parameters redoes what
+they change and an interrupted study resumes where it stopped. The same functions run on the
+local process pool and on Ray.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import time
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 from .io import write_json_atomic
+
+#: bump when a task's code changes what it writes, so old results are redone
+TASK_FORMAT = 1
+_CODE_PACKAGES = ("tasnsc", "numpy", "scipy", "scikit-learn", "pandas", "eclipse-sumo", "libsumo")
 
 
 @dataclass(frozen=True)
@@ -20,47 +32,137 @@ class Task:
     out: str  # the result this task writes (a folder or a file)
     args: dict = field(default_factory=dict)
     deps: tuple = ()  # outputs of other tasks this one reads
+    key: str | None = None  # see task_keys(); None: computed from kind and args alone
 
     @property
     def done(self) -> bool:
-        return Path(self.out).exists()
+        """The result exists and was written by a task with this task's key."""
+        return stored_key(self.out) == (self.key or own_key(self))
 
     def to_dict(self) -> dict:
-        return {"kind": self.kind, "out": self.out, "args": self.args, "deps": list(self.deps)}
+        return {"kind": self.kind, "out": self.out, "args": self.args, "deps": list(self.deps),
+                "key": self.key or own_key(self)}
+
+
+@lru_cache(maxsize=1)
+def _code_versions() -> tuple:
+    import importlib.metadata as md
+
+    out = {"task_format": TASK_FORMAT}
+    for pkg in _CODE_PACKAGES:
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            out[pkg] = None
+    return tuple(out.items())
+
+
+def code_versions() -> dict:
+    """Versions of the code and libraries that compute a task's result (part of its key)."""
+    return dict(_code_versions())
+
+
+def _hash(obj) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:32]
+
+
+def own_key(task: Task, dep_keys: list | None = None) -> str:
+    return _hash({"kind": task.kind, "args": task.args, "deps": dep_keys or [], "code": code_versions()})
+
+
+def fingerprint(path) -> str:
+    """Hash of a file's or folder's contents (for inputs no task of the study produces)."""
+    p = Path(path)
+    if not p.exists():
+        return "missing"
+    h = hashlib.sha256()
+    files = [p] if p.is_file() else sorted(f for f in p.rglob("*") if f.is_file())
+    for f in files:
+        h.update(str(f.relative_to(p) if f != p else f.name).encode())
+        with open(f, "rb") as fh:
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                h.update(chunk)
+    return h.hexdigest()[:32]
+
+
+def task_keys(tasks: list[Task]) -> list[Task]:
+    """The tasks with their keys: a task's key covers the keys of the tasks whose results it
+    reads, and the contents of inputs no task produces, so a redone dependency redoes it too."""
+    by_out = {t.out: t for t in tasks}
+    keys: dict[str, str] = {}
+
+    def key(t: Task, stack=()) -> str:
+        if t.out in keys:
+            return keys[t.out]
+        if t.out in stack:
+            raise RuntimeError(f"tasks have circular dependencies through {t.out}")
+        deps = [key(by_out[d], stack + (t.out,)) if d in by_out else fingerprint(d) for d in t.deps]
+        keys[t.out] = own_key(t, deps)
+        return keys[t.out]
+
+    return [Task(t.kind, t.out, t.args, t.deps, key(t)) for t in tasks]
+
+
+def _record_path(out: Path) -> Path:
+    return out.with_name(out.name + ".task.json")
+
+
+def stored_key(out) -> str | None:
+    """The key stored with a result, or None (no result, or one written without a key)."""
+    out = Path(out)
+    try:
+        if out.is_dir():
+            return json.loads((out / "scene.json").read_text()).get("task_key")
+        if out.suffix == ".json" and out.is_file():
+            return json.loads(out.read_text()).get("task_key")
+        if out.is_file():
+            return json.loads(_record_path(out).read_text()).get("task_key")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return None
 
 
 def run_task(task: dict) -> dict:
-    """Run one task (a ``Task.to_dict()``); returns a small summary. Skips finished tasks."""
+    """Run one task (a ``Task.to_dict()``); returns a small summary. Skips a task whose result
+    carries its key; any other result at its path is replaced."""
     out = Path(task["out"])
-    if out.exists():
-        return {"out": str(out), "skipped": True}
+    key = task.get("key") or own_key(Task(task["kind"], task["out"], task["args"], tuple(task.get("deps", ()))))
+    if stored_key(out) == key:
+        return {"out": str(out), "skipped": True, "key": key}
     t0 = time.perf_counter()
     kind, a = task["kind"], task["args"]
     if kind == "simulate":
         from scenarios.spec import ScenarioSpec
         from sim.simulate import simulate
 
-        simulate(ScenarioSpec.from_dict(a["spec"]), out, progress=False)
+        simulate(ScenarioSpec.from_dict(a["spec"]), out, progress=False, meta={"task_key": key})
     elif kind == "train":
         from experiments.models import make_model, split_scene
         from tasnsc import load_scene
 
+        _record_path(out).unlink(missing_ok=True)  # the record of an older model is void from now
         scenes = [split_scene(load_scene(d), a.get("split", "train"), a.get("test_frac", 0.15), a.get("split_seed", 0))[0]
                   for d in a["scenes"]]
         make_model(a["model"], a.get("seed", 0)).fit(scenes).save(out)
+        write_json_atomic(_record_path(out), {"task_key": key, "task": task})
     elif kind == "evaluate":
         from experiments.models import make_model, split_scene
-        from tasnsc import ProtocolConfig, load_model, load_scene
+        from tasnsc import ProtocolConfig, load_scene
         from tasnsc.evaluate import evaluate
+        from tasnsc.modelfile import read_model
 
-        model = load_model(a["model_file"]) if a.get("model_file") else make_model("cv")
+        from .results import mark_empty
+
+        model = read_model(a["model_file"]) if a.get("model_file") else make_model("cv")
         scene, split = split_scene(load_scene(a["scene"]), a.get("split", "test"), a.get("test_frac", 0.15),
                                    a.get("split_seed", 0))
         metrics = evaluate(model, scene, ProtocolConfig(**a.get("protocol", {})), seed=a.get("split_seed", 0),
                            keep_samples=True)
+        metrics = mark_empty(metrics)
         metrics["task"] = task
+        metrics["task_key"] = key
         metrics["split"] = {"used": split["used"], "n_test_tracks": len(split["test"])}
         write_json_atomic(out, metrics)
     else:
         raise ValueError(f"task kind: expected simulate, train or evaluate, got {kind!r}")
-    return {"out": str(out), "skipped": False, "seconds": time.perf_counter() - t0}
+    return {"out": str(out), "skipped": False, "seconds": time.perf_counter() - t0, "key": key}

@@ -20,7 +20,7 @@ import pandas as pd
 from scipy.ndimage import uniform_filter1d
 
 from scenarios.spec import ScenarioSpec
-from tasnsc.scene import Scene, atomic_replace_dir, check_output_dir, save_scene
+from tasnsc.scene import Scene, atomic_replace_dir, check_output_dir, save_scene, staging_prefix, sweep_stale
 
 from . import sumo as S
 from .network import Network, build
@@ -328,18 +328,25 @@ def _tracking_noise(tracks: pd.DataFrame, spec: ScenarioSpec, rng) -> pd.DataFra
     return out
 
 
-def simulate(spec: ScenarioSpec, out: Path, *, progress: bool = True, force: bool = False) -> Path:
+def simulate(spec: ScenarioSpec, out: Path, *, progress: bool = True, force: bool = False,
+             meta: dict | None = None) -> Path:
     """Simulate ``spec`` and write the scene folder ``out`` atomically (nothing half-written).
 
-    An existing ``out`` is replaced only if tasnsc wrote it, or with ``force``."""
+    An existing ``out`` is replaced only if tasnsc wrote it, or with ``force``. ``meta`` is added
+    to ``scene.json``. A run that records no walker is an error (nothing is written)."""
     spec.validate()
     S.binary("sumo"), S.binary("netconvert")  # fail early, with the install hint
     out = check_output_dir(Path(out), force=force)  # before the simulation, not after it
     out.parent.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=f".{out.name}.work.", dir=out.parent))
+    sweep_stale(out)  # work folders of killed runs
+    work = Path(tempfile.mkdtemp(prefix=staging_prefix(out, "work"), dir=out.parent))
     try:
         net, tracks, signals, walkers = run(spec, work, progress=progress)
-        meta = {"spec": spec.to_dict(), "seed": spec.seed, "sumo_version": S.version(),
+        if len(tracks) == 0:
+            raise ValueError(f"scenario {spec.name!r}: no walker was recorded in {spec.duration_s:g} s "
+                             f"({len(walkers)} planned at demand.peds_per_hour = {spec.demand.peds_per_hour:g}); "
+                             f"raise the demand or the duration (nothing was written to {out})")
+        meta = {**(meta or {}), "spec": spec.to_dict(), "seed": spec.seed, "sumo_version": S.version(),
                 "n_walkers_planned": len(walkers), "outline": net.outline, "net_file": "net.net.xml"}
         scene = Scene(spec.name, tracks, net.corners, net.crossings, signals, DT, "sumo", meta)
         staged = work / "scene"

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import tempfile
 from dataclasses import dataclass, field
@@ -455,7 +456,8 @@ def save_scene(scene: Scene, folder, *, fmt: str = "parquet", force: bool = Fals
         raise ValueError(f"fmt: expected 'parquet' or 'csv', got {fmt!r}")
     folder = check_output_dir(folder, force=force)
     folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    sweep_stale(folder)
+    tmp = Path(tempfile.mkdtemp(prefix=staging_prefix(folder, "tmp"), dir=folder.parent))
     try:
         write_scene_files(scene, tmp, fmt=fmt)
         atomic_replace_dir(tmp, folder, force=force)
@@ -488,10 +490,46 @@ def atomic_replace_dir(tmp: Path, dest: Path, *, force: bool = False) -> None:
     dest = Path(dest)
     check_output_dir(dest, force=force)
     if dest.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{dest.name}.old-", dir=dest.parent))
+        old = Path(tempfile.mkdtemp(prefix=staging_prefix(dest, "old"), dir=dest.parent))
         old.rmdir()
         os.replace(dest, old)
         os.replace(tmp, dest)
         shutil.rmtree(old, ignore_errors=True)
     else:
         os.replace(tmp, dest)
+
+
+def staging_prefix(dest, kind: str) -> str:
+    """Name prefix of a hidden sibling of ``dest`` used while writing it: ``.NAME.KIND-PID-``.
+
+    The process id lets a later run tell a folder left by a killed run from one still in use."""
+    return f".{Path(dest).name}.{kind}-{os.getpid()}-"
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # e.g. another user's process
+        return True
+    return True
+
+
+def sweep_stale(dest) -> list[Path]:
+    """Remove the hidden staging siblings of ``dest`` (see :func:`staging_prefix`) whose process is
+    gone, i.e. left by a run that was killed; returns what was removed. Nothing else is touched."""
+    dest = Path(dest)
+    parent = dest.parent
+    if not parent.is_dir():
+        return []
+    pat = re.compile(rf"^\.{re.escape(dest.name)}\.(work|tmp|old)-(\d+)-[^/]+$")
+    removed = []
+    for p in parent.iterdir():
+        m = pat.match(p.name)
+        if m and p.is_dir() and not p.is_symlink() and not _pid_alive(int(m.group(2))):
+            shutil.rmtree(p, ignore_errors=True)
+            removed.append(p)
+    return removed
