@@ -12,12 +12,97 @@ from pathlib import Path
 
 from experiments.models import MODELS, make_model, split_scene
 
+#: ceilings of the command line's numbers: beyond them a run would take hours or mean nothing
+MAX_WINDOW_S = 60.0
+MAX_TRACKS = 100_000
+MAX_PEDS_PER_HOUR = 36_000.0  # the scenario spec's ceiling (scenarios.spec)
+MAX_DURATION_S = 86_400.0
+
+
+def number(lo=None, hi=None, *, integer: bool = False, lo_open: bool = False, hi_open: bool = False,
+           unit: str = ""):
+    """An argparse type: a finite int or float in the stated range; the error names the range."""
+    lb = "(" if lo_open else "["
+    rb = ")" if hi_open else "]"
+    if lo is not None and hi is not None:
+        rng = f"in {lb}{lo:g}, {hi:g}{rb}"
+    elif lo is not None:
+        rng = f"{'>' if lo_open else '>='} {lo:g}"
+    else:
+        rng = f"{'<' if hi_open else '<='} {hi:g}"
+    what = f"{'an integer' if integer else 'a number'} {rng}{' ' + unit if unit else ''}"
+
+    def parse(text: str):
+        import math
+
+        try:
+            v = int(text) if integer else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        ok = math.isfinite(v)
+        if ok and lo is not None:
+            ok = v > lo if lo_open else v >= lo
+        if ok and hi is not None:
+            ok = v < hi if hi_open else v <= hi
+        if not ok:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text}")
+        return v
+
+    parse.__name__ = "int" if integer else "float"  # argparse names the type in some messages
+    return parse
+
+
+def number_list(lo=None, hi=None, *, integer: bool = False, lo_open: bool = False, unit: str = ""):
+    """An argparse type: comma-separated numbers, each checked like :func:`number`."""
+    one = number(lo, hi, integer=integer, lo_open=lo_open, unit=unit)
+
+    def parse(text: str):
+        vals = [one(v.strip()) for v in text.split(",") if v.strip()]
+        if not vals:
+            raise argparse.ArgumentTypeError(f"expected comma-separated values, got {text!r}")
+        return vals
+
+    return parse
+
+
+SEED = number(0, 2**31 - 1, integer=True)
+COUNT = number(1, integer=True)
+
+
+def check_out_folder(path, what: str = "--out") -> Path:
+    """An output folder we may write files into: not a file, and writable (checked before any work)."""
+    import os
+
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{what} {path}: is a file, not a folder; choose another output folder (nothing was written)")
+    probe = path
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
+        raise ValueError(f"{what} {path}: cannot write in {probe} (permission denied); choose another output folder")
+    return path
+
+
+def check_out_file(path, what: str = "--out", suffixes=None) -> Path:
+    """An output file: not a folder, with one of ``suffixes`` (if given), in a writable folder."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{what} {path}: is a folder; expected a file name"
+                         + (f" ending in {' or '.join(suffixes)}" if suffixes else ""))
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise ValueError(f"{what} {path}: expected a file name ending in {' or '.join(suffixes)}, "
+                         f"got {path.suffix or 'no extension'}")
+    check_out_folder(path.parent, what=f"{what} {path}: folder")
+    return path
+
 
 def cmd_train(args) -> int:
     import time
 
     from tasnsc import load_scene
 
+    check_out_file(args.out)
     model = make_model(args.model, args.seed)
     scenes = []
     for d in args.scene:
@@ -34,25 +119,58 @@ def cmd_train(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
-    from tasnsc import ProtocolConfig, load_model, load_scene
+    from experiments.results import mark_empty
+    from tasnsc import ProtocolConfig, load_scene
     from tasnsc.evaluate import evaluate
+    from tasnsc.modelfile import read_model
 
-    model = load_model(args.model)
+    out = check_out_folder(args.out)
+    model = read_model(args.model)
+    check_windows(model, args)
     scene, split = split_scene(load_scene(args.scene), args.split, args.test_frac, args.split_seed)
     cfg = ProtocolConfig(obs_s=args.obs, fut_s=args.future, zone_m=args.zone, stride_s=args.stride)
-    metrics = evaluate(model, scene, cfg, windows=not args.no_windows, seed=args.split_seed)
+    metrics = mark_empty(evaluate(model, scene, cfg, windows=not args.no_windows, seed=args.split_seed))
+    win_n = metrics.get("windows", {}).get("n_samples", 0)
+    if metrics["n_samples"] == 0 and win_n == 0:
+        sk = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in metrics["skipped"].items())
+        raise ValueError(f"{args.scene}: nothing to score with --obs {args.obs:g} s and --future {args.future:g} s: "
+                         f"0 corner entry events (skipped: {sk}) and 0 sliding windows in the {split['used']} split "
+                         f"({len(scene.track_list)} tracks); shorten the windows or use another scene (nothing was written)")
     metrics["model"] = {"file": str(args.model), "class": type(model).__name__, "params": model.get_params()}
     metrics["scene"] = {"folder": str(args.scene), "name": scene.name}
     metrics["protocol"] = cfg.to_dict()
-    out = Path(args.out)
     from experiments.io import write_json_atomic
 
     write_json_atomic(out / "split.json", {"seed": args.split_seed, "test_frac": args.test_frac, **split})
     write_json_atomic(out / "metrics.json", metrics)
+    if metrics["n_samples"] == 0:
+        print(f"{scene.name}: EMPTY: {metrics['empty']}; sliding windows: {win_n}, accuracy "
+              f"{metrics['windows']['accuracy']:.1f}% -> {out / 'metrics.json'}")
+        return 0
     print(f"{scene.name}: {metrics['n_samples']} corner events, accuracy {metrics['accuracy']:.1f}%, "
           f"MHD {metrics['mhd']:.2f} m, ADE/FDE {metrics['ade']:.2f}/{metrics['fde']:.2f} m, "
           f"median {1000 * metrics['median_predict_s']:.2f} ms/prediction -> {out / 'metrics.json'}")
     return 0
+
+
+def check_windows(model, args) -> None:
+    """Refuse windows the model cannot predict: a future past its horizon, an observation shorter
+    than two of its steps, a stride shorter than one step."""
+    horizon = getattr(model, "horizon_s", None)
+    dt = getattr(model, "dt", 0.1)
+    name = f"{type(model).__name__} model {args.model}"
+    if horizon is not None and args.future > horizon + 1e-9:
+        raise ValueError(f"--future {args.future:g} s: the {name} predicts {horizon:g} s ahead; "
+                         f"expected --future in (0, {horizon:g}] s")
+    if args.future < dt - 1e-9:
+        raise ValueError(f"--future {args.future:g} s: shorter than one step of the {name} ({dt:g} s); "
+                         f"expected --future >= {dt:g} s")
+    if args.obs < dt - 1e-9:
+        raise ValueError(f"--obs {args.obs:g} s: the {name} needs at least two observed positions; "
+                         f"expected --obs >= {dt:g} s (one step)")
+    if args.stride < dt - 1e-9:
+        raise ValueError(f"--stride {args.stride:g} s: shorter than one step of the {name} ({dt:g} s); "
+                         f"expected --stride >= {dt:g} s")
 
 
 def cmd_bench(args) -> int:
@@ -96,11 +214,14 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
+
+
 def cmd_plot_scene(args) -> int:
     from experiments.plots import plot_scene
     from tasnsc import load_scene
 
-    out = Path(args.out) if args.out else Path(args.scene) / "scene.png"
+    out = check_out_file(Path(args.out) if args.out else Path(args.scene) / "scene.png", suffixes=PLOT_SUFFIXES)
     plot_scene(load_scene(args.scene), out, max_tracks=args.max_tracks)
     print(f"wrote {out}")
     return 0
@@ -118,6 +239,7 @@ def cmd_reproduce(args) -> int:
 
     from experiments.pipeline import reproduce
 
+    check_out_folder(args.out)
     t0 = time.perf_counter()
     if args.real:
         from experiments.pipeline import reproduce_real
@@ -137,8 +259,9 @@ def cmd_sweep(args) -> int:
 
     from experiments.pipeline import sweep
 
+    check_out_folder(args.out)
     t0 = time.perf_counter()
-    angles = [float(a) for a in args.test_angles.split(",") if a.strip()]
+    angles = args.test_angles
     df = sweep(Path(args.out), args.train_angle, angles, seeds=args.seeds, quick=args.quick,
                duration_s=args.duration, workers=args.workers, ray_address=args.ray, progress=not args.quiet)
     cols = ["model", "test_angle", "accuracy", "accuracy_ci_lo", "accuracy_ci_hi", "mhd", "n_samples"]
@@ -150,6 +273,7 @@ def cmd_sweep(args) -> int:
 def cmd_planner_study(args) -> int:
     from experiments.planners import planner_study
 
+    check_out_folder(args.out)
     planner_study(Path(args.out), episodes=args.episodes, model=args.model, scenario=args.scenario,
                             time_limit_s=args.time_limit, progress=not args.quiet)
     print((Path(args.out) / "planners.md").read_text())
@@ -200,8 +324,7 @@ def cmd_tune(args) -> int:
     from tasnsc import load_scene
 
     scenes = [split_scene(load_scene(d), "train", args.test_frac, args.split_seed)[0] for d in args.scene]
-    df = tune(scenes, model=args.model, atoms=[int(v) for v in args.atoms.split(",")],
-              lams=[float(v) for v in args.lams.split(",")], seed=args.seed, progress=not args.quiet)
+    df = tune(scenes, model=args.model, atoms=args.atoms, lams=args.lams, seed=args.seed, progress=not args.quiet)
     print(df.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     best = df.iloc[0]
     print(f"best: n_atoms={int(best.n_atoms)}, lam={best.lam:g} (validation accuracy {best.val_accuracy:.1f}%)")
@@ -225,14 +348,14 @@ def build_parser() -> argparse.ArgumentParser:
     def split_opts(sp, default):
         sp.add_argument("--split", choices=("train", "test", "all"), default=default,
                         help="which tracks of each scene to use (seeded split by track)")
-        sp.add_argument("--test-frac", type=float, default=0.15, help="share of tracks in the test split")
-        sp.add_argument("--split-seed", type=int, default=0, help="seed of the track split")
+        sp.add_argument("--test-frac", type=number(0, 1, lo_open=True, hi_open=True), default=0.15, help="share of tracks in the test split")
+        sp.add_argument("--split-seed", type=SEED, default=0, help="seed of the track split")
 
     t = sub.add_parser("train", help="fit a predictor on one or more scene folders", formatter_class=fmt)
     t.add_argument("--scene", action="append", required=True, metavar="DIR", help="scene folder (repeatable)")
     t.add_argument("--model", choices=MODELS, default="tasnsc", help="which predictor")
     t.add_argument("--out", required=True, metavar="FILE", help="model file to write (.npz)")
-    t.add_argument("--seed", type=int, default=0, help="model seed")
+    t.add_argument("--seed", type=SEED, default=0, help="model seed")
     split_opts(t, "train")
     t.set_defaults(func=cmd_train)
 
@@ -241,10 +364,10 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--model", required=True, metavar="FILE", help="model file written by 'tasnsc train'")
     e.add_argument("--scene", required=True, metavar="DIR", help="scene folder to test on")
     e.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    e.add_argument("--obs", type=float, default=2.5, help="observed window, s")
-    e.add_argument("--future", type=float, default=5.0, help="predicted horizon, s")
-    e.add_argument("--zone", type=float, default=None, help="corner zone size, m (default: each corner's own)")
-    e.add_argument("--stride", type=float, default=1.0, help="sliding-window stride, s")
+    e.add_argument("--obs", type=number(0, MAX_WINDOW_S, lo_open=True, unit="s"), default=2.5, help="observed window, s")
+    e.add_argument("--future", type=number(0, MAX_WINDOW_S, lo_open=True, unit="s"), default=5.0, help="predicted horizon, s")
+    e.add_argument("--zone", type=number(0, 100, lo_open=True, unit="m"), default=None, help="corner zone size, m (default: each corner's own)")
+    e.add_argument("--stride", type=number(0, 3600, lo_open=True, unit="s"), default=1.0, help="sliding-window stride, s")
     e.add_argument("--no-windows", action="store_true", help="skip the sliding-window sample set")
     split_opts(e, "test")
     e.set_defaults(func=cmd_evaluate)
@@ -253,34 +376,34 @@ def build_parser() -> argparse.ArgumentParser:
     bsub = b.add_subparsers(dest="what", required=True)
     bp = bsub.add_parser("predict", help="prediction latency (single and batched) and training time",
                          formatter_class=fmt)
-    bp.add_argument("--n-train", type=int, default=400, help="training trajectories for the latency model")
-    bp.add_argument("--n-test", type=int, default=300, help="test walkers")
-    bp.add_argument("--batch", type=int, default=50, help="walkers per batched call")
-    bp.add_argument("--train-sizes", type=int, nargs="*", default=[1000], help="training-set sizes to time")
-    bp.add_argument("--seed", type=int, default=0)
+    bp.add_argument("--n-train", type=number(3, MAX_TRACKS, integer=True), default=400, help="training trajectories for the latency model")
+    bp.add_argument("--n-test", type=number(1, MAX_TRACKS, integer=True), default=300, help="test walkers")
+    bp.add_argument("--batch", type=number(1, MAX_TRACKS, integer=True), default=50, help="walkers per batched call")
+    bp.add_argument("--train-sizes", type=number(3, MAX_TRACKS, integer=True), nargs="*", default=[1000], help="training-set sizes to time")
+    bp.add_argument("--seed", type=SEED, default=0)
     bp.set_defaults(func=cmd_bench)
 
     bs = bsub.add_parser("sim", help="SUMO recording speed: simulated s per wall s, trajectories per s",
                          formatter_class=fmt)
-    bs.add_argument("--peds-per-hour", type=float, default=6500.0, help="walker demand (about 200 present at once)")
-    bs.add_argument("--duration", type=float, default=600.0, help="simulated seconds per run")
-    bs.add_argument("--repeats", type=int, default=3, help="runs (the median is printed)")
+    bs.add_argument("--peds-per-hour", type=number(0, MAX_PEDS_PER_HOUR, lo_open=True), default=6500.0, help="walker demand (about 200 present at once)")
+    bs.add_argument("--duration", type=number(1, MAX_DURATION_S, unit="s"), default=600.0, help="simulated seconds per run")
+    bs.add_argument("--repeats", type=number(1, 100, integer=True), default=3, help="runs (the median is printed)")
     bs.set_defaults(func=cmd_bench_sim)
 
     be = bsub.add_parser("env", help="gymnasium environment steps per second with TASNSC predictions",
                          formatter_class=fmt)
     be.add_argument("--model", default=None, metavar="FILE", help="TASNSC model file (default: train one on a SUMO run)")
-    be.add_argument("--peds", type=int, default=20, help="pedestrian slots predicted per step")
-    be.add_argument("--steps", type=int, default=300, help="steps to time")
+    be.add_argument("--peds", type=number(1, 200, integer=True), default=20, help="pedestrian slots predicted per step")
+    be.add_argument("--steps", type=number(1, 1_000_000, integer=True), default=300, help="steps to time")
     be.set_defaults(func=cmd_bench_env)
 
     pl = sub.add_parser("planner-study", help="scripted planners with and without predictions in the gymnasium env",
                         formatter_class=fmt)
     pl.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    pl.add_argument("--episodes", type=int, default=30, help="seeded episodes per planner")
+    pl.add_argument("--episodes", type=number(1, 10_000, integer=True), default=30, help="seeded episodes per planner")
     pl.add_argument("--model", default=None, metavar="FILE", help="TASNSC model file (default: train one on a SUMO run)")
     pl.add_argument("--scenario", default="orthogonal", help="scenario preset or TOML file")
-    pl.add_argument("--time-limit", type=float, default=40.0, help="episode time limit, s")
+    pl.add_argument("--time-limit", type=number(0, 3600, lo_open=True, unit="s"), default=40.0, help="episode time limit, s")
     pl.add_argument("--quiet", action="store_true", help="no progress bars")
     pl.set_defaults(func=cmd_planner_study)
 
@@ -288,7 +411,7 @@ def build_parser() -> argparse.ArgumentParser:
                          formatter_class=fmt)
     bt.add_argument("--geometry", choices=("curbside", "physical"), default="curbside",
                     help="walker geometry of the synthetic corners (see tasnsc.synthetic)")
-    bt.add_argument("--seeds", type=int, default=3, help="training draws")
+    bt.add_argument("--seeds", type=number(1, 100, integer=True), default=3, help="training draws")
     bt.set_defaults(func=cmd_bench_transfer)
 
     sc = sub.add_parser("scenarios", help="list the built-in scenario presets", formatter_class=fmt)
@@ -299,8 +422,8 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--scenario", required=True, metavar="NAME|FILE", help="preset name (see 'tasnsc scenarios') or TOML file")
     sm.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
     force_opt(sm)
-    sm.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
-    sm.add_argument("--duration", type=float, default=None, help="override the simulated duration, s")
+    sm.add_argument("--seed", type=SEED, default=None, help="override the scenario's seed")
+    sm.add_argument("--duration", type=number(1, MAX_DURATION_S, unit="s"), default=None, help="override the simulated duration, s")
     sm.add_argument("--quiet", action="store_true", help="no progress bar")
     sm.set_defaults(func=cmd_simulate)
 
@@ -308,11 +431,11 @@ def build_parser() -> argparse.ArgumentParser:
                         formatter_class=fmt)
     ps.add_argument("scene", metavar="DIR", help="scene folder")
     ps.add_argument("--out", default=None, metavar="PNG", help="output file (default: DIR/scene.png)")
-    ps.add_argument("--max-tracks", type=int, default=400, help="draw at most this many tracks")
+    ps.add_argument("--max-tracks", type=number(1, MAX_TRACKS, integer=True), default=400, help="draw at most this many tracks")
     ps.set_defaults(func=cmd_plot_scene)
 
     def exec_opts(sp):
-        sp.add_argument("--workers", type=int, default=None, help="local worker processes (default: 2)")
+        sp.add_argument("--workers", type=number(1, 256, integer=True), default=None, help="local worker processes (default: 2)")
         sp.add_argument("--ray", default=None, metavar="ADDRESS",
                         help="run the tasks on a Ray cluster at ADDRESS ('local' starts one here); needs the ray extra")
         sp.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -321,8 +444,8 @@ def build_parser() -> argparse.ArgumentParser:
                         formatter_class=fmt)
     rp.add_argument("--out", required=True, metavar="DIR", help="study folder (rerun to resume)")
     rp.add_argument("--quick", action="store_true", help="shorter simulations (about a third of the data)")
-    rp.add_argument("--scale", type=float, default=None, help="scale the simulated durations by this factor")
-    rp.add_argument("--seed", type=int, default=0, help="study seed (scenario and model seeds are offset by it)")
+    rp.add_argument("--scale", type=number(0, 10, lo_open=True), default=None, help="scale the simulated durations by this factor")
+    rp.add_argument("--seed", type=SEED, default=0, help="study seed (scenario and model seeds are offset by it)")
     rp.add_argument("--real", default=None, metavar="DIR",
                     help="run the real-data study instead: SinD folders in DIR (same-scene, transfer, sim-to-real)")
     exec_opts(rp)
@@ -330,11 +453,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     sw = sub.add_parser("sweep", help="curb-angle stress test: train at one angle, test at others",
                         formatter_class=fmt)
-    sw.add_argument("--train-angle", type=float, default=90.0, help="crossing angle of the training scene, deg")
-    sw.add_argument("--test-angles", default="45,60,75,90,105,120,135", help="comma-separated test angles, deg (30..150)")
-    sw.add_argument("--seeds", type=int, default=3, help="repetitions (scenes and models re-drawn)")
+    sw.add_argument("--train-angle", type=number(30, 150, unit="deg"), default=90.0, help="crossing angle of the training scene, deg")
+    sw.add_argument("--test-angles", type=number_list(30, 150, unit="deg"), default="45,60,75,90,105,120,135", help="comma-separated test angles, deg (30..150)")
+    sw.add_argument("--seeds", type=number(1, 100, integer=True), default=3, help="repetitions (scenes and models re-drawn)")
     sw.add_argument("--quick", action="store_true", help="short simulations (240 s per scene)")
-    sw.add_argument("--duration", type=float, default=None, help="simulated seconds per scene (default 900, quick 240)")
+    sw.add_argument("--duration", type=number(1, MAX_DURATION_S, unit="s"), default=None, help="simulated seconds per scene (default 900, quick 240)")
     sw.add_argument("--out", required=True, metavar="DIR", help="sweep folder (rerun to resume)")
     exec_opts(sw)
     sw.set_defaults(func=cmd_sweep)
@@ -359,7 +482,7 @@ def build_parser() -> argparse.ArgumentParser:
     icv.add_argument("--t-col", default="t", help="time column")
     icv.add_argument("--x-col", default="x", help="x column (m)")
     icv.add_argument("--y-col", default="y", help="y column (m)")
-    icv.add_argument("--time-scale", type=float, default=1.0, help="multiply the time column by this to get s (0.001 for ms)")
+    icv.add_argument("--time-scale", type=number(0, 1e6, lo_open=True), default=1.0, help="multiply the time column by this to get s (0.001 for ms)")
     icv.add_argument("--name", default=None, help="scene name")
     icv.set_defaults(func=cmd_import_csv)
 
@@ -367,20 +490,20 @@ def build_parser() -> argparse.ArgumentParser:
                         formatter_class=fmt)
     tn.add_argument("--scene", action="append", required=True, metavar="DIR", help="scene folder (repeatable)")
     tn.add_argument("--model", choices=("tasnsc", "tasnsc-signal", "asnsc"), default="tasnsc", help="which predictor")
-    tn.add_argument("--atoms", default="8,12,16", help="comma-separated K values")
-    tn.add_argument("--lams", default="0.02,0.05,0.1", help="comma-separated lambda values")
-    tn.add_argument("--seed", type=int, default=0, help="seed of the validation split and the models")
+    tn.add_argument("--atoms", type=number_list(1, 1000, integer=True), default="8,12,16", help="comma-separated K values")
+    tn.add_argument("--lams", type=number_list(0, 100, lo_open=True), default="0.02,0.05,0.1", help="comma-separated lambda values")
+    tn.add_argument("--seed", type=SEED, default=0, help="seed of the validation split and the models")
     tn.add_argument("--quiet", action="store_true", help="no progress bar")
     split_opts(tn, "train")
     tn.set_defaults(func=cmd_tune)
 
     s = sub.add_parser("synth", help="write a synthetic test intersection as a scene folder", formatter_class=fmt)
-    s.add_argument("--angle", type=float, default=90.0, help="angle at which the roads cross, deg")
-    s.add_argument("--tracks", type=int, default=300, help="number of walkers")
+    s.add_argument("--angle", type=number(30, 150, unit="deg"), default=90.0, help="angle at which the roads cross, deg")
+    s.add_argument("--tracks", type=number(3, MAX_TRACKS, integer=True), default=300, help="number of walkers")
     s.add_argument("--geometry", choices=("physical", "curbside"), default="physical",
                    help="walker geometry (see tasnsc.synthetic)")
-    s.add_argument("--cue", type=float, default=0.8, help="how visible the route choice is before the corner, 0..1")
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--cue", type=number(0, 1), default=0.8, help="how visible the route choice is before the corner, 0..1")
+    s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
     force_opt(s)
     s.set_defaults(func=cmd_synth)
@@ -388,18 +511,40 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that ``finally`` blocks remove temporary folders."""
+
+
+def _on_sigterm(signum, frame):  # noqa: ARG001 - signal handler signature
+    raise Terminated()
+
+
 def main(argv=None) -> int:
+    import signal
+    import threading
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    old = None
+    if threading.current_thread() is threading.main_thread():
+        old = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError, KeyError, RuntimeError) as e:
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e
         print(f"tasnsc {args.command}: error: {msg}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"tasnsc {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except OSError as e:  # unwritable output, full disk, ...: the system's message names the path
+        print(f"tasnsc {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt as e:
+        what = "terminated" if isinstance(e, Terminated) else "interrupted"
+        print(f"tasnsc {args.command}: {what}; finished results are kept, temporary files removed "
+              f"(rerun the same command to resume)", file=sys.stderr)
+        return 143 if isinstance(e, Terminated) else 130
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGTERM, old)
 
 
 if __name__ == "__main__":
