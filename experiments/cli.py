@@ -106,7 +106,7 @@ def cmd_train(args) -> int:
     model = make_model(args.model, args.seed)
     scenes = []
     for d in args.scene:
-        sc, _ = split_scene(load_scene(d), args.split, args.test_frac, args.split_seed)
+        sc, _ = split_scene(load_scene(d, bad_tracks=args.bad_tracks), args.split, args.test_frac, args.split_seed)
         scenes.append(sc)
     t0 = time.perf_counter()
     model.fit(scenes)
@@ -127,7 +127,7 @@ def cmd_evaluate(args) -> int:
     out = check_out_folder(args.out)
     model = read_model(args.model)
     check_windows(model, args)
-    scene, split = split_scene(load_scene(args.scene), args.split, args.test_frac, args.split_seed)
+    scene, split = split_scene(load_scene(args.scene, bad_tracks=args.bad_tracks), args.split, args.test_frac, args.split_seed)
     cfg = ProtocolConfig(obs_s=args.obs, fut_s=args.future, zone_m=args.zone, stride_s=args.stride)
     metrics = mark_empty(evaluate(model, scene, cfg, windows=not args.no_windows, seed=args.split_seed))
     win_n = metrics.get("windows", {}).get("n_samples", 0)
@@ -222,7 +222,7 @@ def cmd_plot_scene(args) -> int:
     from tasnsc import load_scene
 
     out = check_out_file(Path(args.out) if args.out else Path(args.scene) / "scene.png", suffixes=PLOT_SUFFIXES)
-    plot_scene(load_scene(args.scene), out, max_tracks=args.max_tracks)
+    plot_scene(load_scene(args.scene, bad_tracks=args.bad_tracks), out, max_tracks=args.max_tracks)
     print(f"wrote {out}")
     return 0
 
@@ -313,7 +313,7 @@ def cmd_import_csv(args) -> int:
     from tasnsc.adapters.csv import import_csv
 
     sc = import_csv(args.tracks, args.corners, track_col=args.track_col, t_col=args.t_col, x_col=args.x_col,
-                    y_col=args.y_col, time_scale=args.time_scale, name=args.name)
+                    y_col=args.y_col, time_scale=args.time_scale, name=args.name, bad_tracks=args.bad_tracks)
     save_scene(sc, args.out, force=args.force)
     print(f"{sc.name}: {sc.tracks['track_id'].nunique()} tracks, {len(sc.corners)} corners -> {args.out}")
     return 0
@@ -323,7 +323,7 @@ def cmd_tune(args) -> int:
     from experiments.tune import tune
     from tasnsc import load_scene
 
-    scenes = [split_scene(load_scene(d), "train", args.test_frac, args.split_seed)[0] for d in args.scene]
+    scenes = [split_scene(load_scene(d, bad_tracks=args.bad_tracks), "train", args.test_frac, args.split_seed)[0] for d in args.scene]
     df = tune(scenes, model=args.model, atoms=args.atoms, lams=args.lams, seed=args.seed, progress=not args.quiet)
     print(df.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     best = df.iloc[0]
@@ -350,6 +350,12 @@ def build_parser() -> argparse.ArgumentParser:
                         help="which tracks of each scene to use (seeded split by track)")
         sp.add_argument("--test-frac", type=number(0, 1, lo_open=True, hi_open=True), default=0.15, help="share of tracks in the test split")
         sp.add_argument("--split-seed", type=SEED, default=0, help="seed of the track split")
+        bad_tracks_opt(sp)
+
+    def bad_tracks_opt(sp):
+        sp.add_argument("--bad-tracks", choices=("refuse", "split"), default="refuse",
+                        help="tracks with a step faster than 10 m/s, a gap longer than 5 dt, or far from every "
+                             "corner: refuse the scene (naming them), or cut them there and drop the far ones")
 
     t = sub.add_parser("train", help="fit a predictor on one or more scene folders", formatter_class=fmt)
     t.add_argument("--scene", action="append", required=True, metavar="DIR", help="scene folder (repeatable)")
@@ -431,6 +437,7 @@ def build_parser() -> argparse.ArgumentParser:
                         formatter_class=fmt)
     ps.add_argument("scene", metavar="DIR", help="scene folder")
     ps.add_argument("--out", default=None, metavar="PNG", help="output file (default: DIR/scene.png)")
+    bad_tracks_opt(ps)
     ps.add_argument("--max-tracks", type=number(1, MAX_TRACKS, integer=True), default=400, help="draw at most this many tracks")
     ps.set_defaults(func=cmd_plot_scene)
 
@@ -484,6 +491,7 @@ def build_parser() -> argparse.ArgumentParser:
     icv.add_argument("--y-col", default="y", help="y column (m)")
     icv.add_argument("--time-scale", type=number(0, 1e6, lo_open=True), default=1.0, help="multiply the time column by this to get s (0.001 for ms)")
     icv.add_argument("--name", default=None, help="scene name")
+    bad_tracks_opt(icv)
     icv.set_defaults(func=cmd_import_csv)
 
     tn = sub.add_parser("tune", help="choose K (atoms) and lambda by validation prediction accuracy",

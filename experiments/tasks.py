@@ -141,7 +141,7 @@ def run_task(task: dict) -> dict:
         from tasnsc import load_scene
 
         _record_path(out).unlink(missing_ok=True)  # the record of an older model is void from now
-        scenes = [split_scene(load_scene(d), a.get("split", "train"), a.get("test_frac", 0.15), a.get("split_seed", 0))[0]
+        scenes = [split_scene(load_scene(d, bad_tracks=a.get("bad_tracks", "refuse")), a.get("split", "train"), a.get("test_frac", 0.15), a.get("split_seed", 0))[0]
                   for d in a["scenes"]]
         make_model(a["model"], a.get("seed", 0)).fit(scenes).save(out)
         write_json_atomic(_record_path(out), {"task_key": key, "task": task})
@@ -154,7 +154,7 @@ def run_task(task: dict) -> dict:
         from .results import mark_empty
 
         model = read_model(a["model_file"]) if a.get("model_file") else make_model("cv")
-        scene, split = split_scene(load_scene(a["scene"]), a.get("split", "test"), a.get("test_frac", 0.15),
+        scene, split = split_scene(load_scene(a["scene"], bad_tracks=a.get("bad_tracks", "refuse")), a.get("split", "test"), a.get("test_frac", 0.15),
                                    a.get("split_seed", 0))
         metrics = evaluate(model, scene, ProtocolConfig(**a.get("protocol", {})), seed=a.get("split_seed", 0),
                            keep_samples=True)

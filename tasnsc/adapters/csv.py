@@ -12,14 +12,18 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
-from ..scene import Scene, SceneError, assign_crossings, parse_corners, parse_crossings, validate_tracks
+from ..scene import Scene, SceneError, assign_crossings, check_tracks, parse_corners, parse_crossings, validate_tracks
 
 
 def import_csv(tracks_csv, corners_json, *, track_col: str = "track_id", t_col: str = "t", x_col: str = "x",
-               y_col: str = "y", time_scale: float = 1.0, name: str | None = None) -> Scene:
-    """Read ``tracks_csv`` and ``corners_json``; ``time_scale`` converts the time column to s (0.001 for ms)."""
+               y_col: str = "y", time_scale: float = 1.0, name: str | None = None,
+               bad_tracks: str = "refuse") -> Scene:
+    """Read ``tracks_csv`` and ``corners_json``; ``time_scale`` converts the time column to s (0.001 for ms).
+
+    The tracks are checked as a scene folder's are (:func:`tasnsc.scene.check_tracks`, ``bad_tracks``)."""
     tracks_csv, corners_json = Path(tracks_csv), Path(corners_json)
     if not tracks_csv.exists():
         raise SceneError(f"{tracks_csv}: no such tracks file")
@@ -34,6 +38,11 @@ def import_csv(tracks_csv, corners_json, *, track_col: str = "track_id", t_col: 
         if col not in raw.columns:
             raise SceneError(f"{tracks_csv}: missing {role} column {col!r} (found {list(raw.columns)}); "
                              f"name the column with {opt}")
+    missing_id = raw[track_col].isna().to_numpy() | (raw[track_col].astype(str).str.strip() == "").to_numpy()
+    if missing_id.any():
+        i = int(missing_id.argmax())
+        raise SceneError(f"{tracks_csv}: line {i + 2} (data row {i}): column {track_col!r} is empty or NaN "
+                         f"({int(missing_id.sum())} such rows); expected a track id on every row")
     df = pd.DataFrame({"track_id": raw[track_col].astype(str), "t": pd.to_numeric(raw[t_col], errors="coerce") * time_scale,
                        "x": raw[x_col], "y": raw[y_col]})
     df = df.sort_values(["track_id", "t"], kind="stable").reset_index(drop=True)
@@ -48,6 +57,14 @@ def import_csv(tracks_csv, corners_json, *, track_col: str = "track_id", t_col: 
         raise SceneError(f"{corners_json}: expected a list of corners or an object with 'corners'")
     corners = parse_corners(meta.get("corners"), str(corners_json))
     crossings = parse_crossings(meta.get("crossings"), str(corners_json))
-    dt = float(meta.get("dt", 0.1))
+    try:
+        dt = float(meta.get("dt", 0.1))
+    except (TypeError, ValueError):
+        raise SceneError(f"{corners_json}: field 'dt' is {meta.get('dt')!r}; expected a number of seconds") from None
+    if not (dt > 0 and np.isfinite(dt)):
+        raise SceneError(f"{corners_json}: field 'dt' is {dt}; expected > 0 s")
+    where = f"{tracks_csv} (time x {time_scale:g}, dt {dt:g} s from {corners_json.name})"
+    tracks, report = check_tracks(tracks, dt, corners, where, bad_tracks=bad_tracks)
+    extra = {"track_checks": report} if report else {}
     return Scene(name or meta.get("name", tracks_csv.stem), tracks, assign_crossings(corners, crossings), crossings,
-                 None, dt, "csv", {"tracks_file": tracks_csv.name})
+                 None, dt, "csv", {"tracks_file": tracks_csv.name, **extra})
