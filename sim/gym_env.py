@@ -33,13 +33,24 @@ ended), ``n_pedestrians``, ``sim_time_s``.
 
 SUMO's own junction logic would make the ego yield to walkers: the ego's speed mode is 0, so
 what happens is down to the planner, and collisions are measured geometrically.
+
+Guarantees: an action that is not one finite number (shape ``(1,)``) raises
+:class:`InvalidAction` and leaves the episode as it was; libsumo runs one simulation per
+process, so a second environment's ``reset`` in the same process raises
+:class:`sim.simulate.SumoBusyError` while the first is open (run many as
+``gymnasium.vector.AsyncVectorEnv``, one subprocess each); ``step`` before ``reset`` or after
+``close`` raises ``gymnasium.error.ResetNeeded``; the temporary network folder is removed on
+``close``, on a failed ``reset``, when the environment is garbage-collected, and (if the process
+was killed) by the next environment's first ``reset``.
 """
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 import time
+import weakref
 from collections import deque
 from dataclasses import replace
 from pathlib import Path
@@ -57,6 +68,22 @@ from .network import build
 EGO_LENGTH, EGO_WIDTH, PED_RADIUS = 4.5, 1.8, 0.3
 MOVING_MS = 0.5  # an ego slower than this does not hit anyone: walkers walked into it
 ROUTES = {"right": ("in0", "out1"), "straight": ("in0", "out2"), "left": ("in0", "out3")}
+WORK_PREFIX = "tasnsc-env-"
+
+
+class InvalidAction(gym.error.InvalidAction, ValueError):
+    """An action that is not one finite acceleration."""
+
+
+def _sweep_env_folders() -> None:
+    """Remove ``tasnsc-env-PID-*`` temporary folders whose process is gone (a killed run's)."""
+    from tasnsc.scene import _pid_alive
+
+    tmp = Path(tempfile.gettempdir())
+    for p in tmp.glob(f"{WORK_PREFIX}*-*"):
+        pid = p.name[len(WORK_PREFIX):].split("-", 1)[0]
+        if pid.isdigit() and p.is_dir() and not p.is_symlink() and not _pid_alive(int(pid)):
+            shutil.rmtree(p, ignore_errors=True)
 
 
 class PedestrianCrossingEnv(gym.Env):
@@ -84,6 +111,7 @@ class PedestrianCrossingEnv(gym.Env):
         self._work = None
         self._net = None
         self._ls = None
+        self._cleanup = None
 
     # -- setup ---------------------------------------------------------------------------------
     def _load_predictor(self):
@@ -95,20 +123,31 @@ class PedestrianCrossingEnv(gym.Env):
 
             return ConstantVelocity()
         if isinstance(p, (str, Path)):
-            from tasnsc import load_model
+            from tasnsc.modelfile import read_model
 
-            return load_model(p)
+            return read_model(p)
         return p  # a fitted predictor object
 
     def _ensure_network(self):
         if self._net is None:
-            self._work = Path(tempfile.mkdtemp(prefix="tasnsc-env-"))
+            if self._work is None:
+                _sweep_env_folders()
+                self._work = Path(tempfile.mkdtemp(prefix=f"{WORK_PREFIX}{os.getpid()}-"))
+                self._cleanup = weakref.finalize(self, shutil.rmtree, str(self._work), ignore_errors=True)
             self._net = build(self.scenario, self._work / "net")
             self._predictor = self._load_predictor()
 
     # -- gymnasium API -------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        simmod.claim_sumo(self)  # one simulation per process: refuse before touching another env's run
+        try:
+            return self._reset()
+        except BaseException:
+            self.close()  # a failed reset leaves no simulation and no temporary folder
+            raise
+
+    def _reset(self):
         self._ensure_network()
         sumo_seed = int(self.np_random.integers(0, 2**31 - 1))
         rng = np.random.default_rng(sumo_seed)
@@ -116,7 +155,7 @@ class PedestrianCrossingEnv(gym.Env):
         walkers = simmod.draw_walkers(spec, rng)
         routes = self._work / "routes.rou.xml"
         simmod.write_routes(spec, walkers, routes, rng)
-        self._ls = ls = simmod.start_sumo(simmod.sumo_args(self._net.net_file, routes, sumo_seed % 100000))
+        self._ls = ls = simmod.start_sumo(simmod.sumo_args(self._net.net_file, routes, sumo_seed % 100000), owner=self)
         self._ctrl = simmod.SignalController(spec, ls, self._net)
         self._t = 0.0
         self._hist: dict[str, deque] = {}
@@ -139,8 +178,25 @@ class PedestrianCrossingEnv(gym.Env):
         obs, info = self._observe(0.0)
         return obs, info
 
+    def _check_action(self, action) -> float:
+        if action is None:
+            raise InvalidAction("action None: expected one acceleration in m/s^2, an array of shape (1,)")
+        try:
+            arr = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InvalidAction(f"action {action!r}: expected one acceleration in m/s^2, an array of shape (1,) "
+                                f"within [-6, 3] (values outside are clipped)") from None
+        if arr.shape not in ((1,), ()):
+            raise InvalidAction(f"action of shape {arr.shape}: expected shape (1,), one acceleration in m/s^2")
+        if not np.isfinite(arr).all():
+            raise InvalidAction(f"action {arr.tolist()}: expected a finite acceleration in m/s^2 "
+                                "(NaN or infinite given); the episode is unchanged")
+        return float(np.clip(arr.reshape(-1)[0], -6.0, 3.0))
+
     def step(self, action):
-        a = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -6.0, 3.0))
+        if self._ls is None:
+            raise gym.error.ResetNeeded("step() called before reset() or after close(); call reset() first")
+        a = self._check_action(action)
         ls = self._ls
         v0 = self._speed
         self._speed = float(np.clip(v0 + a * simmod.DT, 0.0, 20.0))
@@ -169,8 +225,11 @@ class PedestrianCrossingEnv(gym.Env):
         if self._ls is not None:
             simmod.close_sumo()
             self._ls = None
+        simmod.release_sumo(self)
         if self._work is not None:
             shutil.rmtree(self._work, ignore_errors=True)
+            if self._cleanup is not None:
+                self._cleanup.detach()
             self._work = None
             self._net = None
 

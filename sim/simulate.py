@@ -29,11 +29,42 @@ DT = 0.1
 CUE_DISTANCE_M = 15.0  # walkers show their intent over the last metres before the junction
 
 _running = False  # libsumo holds one simulation per process
+_owner = None  # weak reference to the environment holding it, if one does
 
 
-def start_sumo(args: list[str]):
-    """Start (or restart with ``load``) the process's libsumo simulation."""
+class SumoBusyError(RuntimeError):
+    """libsumo's one simulation of this process is held by an environment that is still open."""
+
+
+def claim_sumo(owner) -> None:
+    """Reserve the process's simulation for ``owner`` (an environment) until :func:`release_sumo`.
+
+    A second owner is refused while the first is alive and has not released it."""
+    import weakref
+
+    global _owner
+    held = _owner() if _owner is not None else None
+    if held is not None and held is not owner:
+        raise SumoBusyError(
+            f"libsumo runs one simulation per process and another {type(held).__name__} in this process holds it "
+            "(reset, not closed); close that one first, or run several environments each in its own process: "
+            "gymnasium.vector.AsyncVectorEnv([lambda: gymnasium.make('tasnsc/PedestrianCrossing-v0'), ...])")
+    _owner = weakref.ref(owner)
+
+
+def release_sumo(owner) -> None:
+    global _owner
+    if _owner is not None and _owner() in (owner, None):
+        _owner = None
+
+
+def start_sumo(args: list[str], owner=None):
+    """Start (or restart with ``load``) the process's libsumo simulation; refused while an environment
+    other than ``owner`` holds it (see :func:`claim_sumo`)."""
     global _running
+    held = _owner() if _owner is not None else None
+    if held is not None and held is not owner:
+        claim_sumo(owner)  # raises SumoBusyError with the explanation
     ls = S.libsumo()
     if _running:
         try:

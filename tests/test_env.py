@@ -100,3 +100,78 @@ def test_scripted_planner_episode_finishes():
     assert res["steps"] <= 250
     assert res["cleared"] or res["steps"] == 250 or res["collision"]
     assert np.isfinite(res["min_distance_m"])
+
+
+# -- reliability (issue 15) -------------------------------------------------------------------
+
+FAST = dict(time_limit_s=5.0, warmup_s=3.0, max_peds=4, predictor="cv")
+
+
+def _env_folders():
+    import glob
+    import tempfile
+
+    return set(glob.glob(f"{tempfile.gettempdir()}/tasnsc-env-*"))
+
+
+@pytest.mark.parametrize("action", [np.array([np.nan], np.float32), None, np.array([np.inf]), np.zeros(2), "fast",
+                                    [[1.0]]])
+def test_invalid_action_is_refused_and_the_episode_unchanged(action):
+    env = make(**FAST)
+    try:
+        env.reset(seed=3)
+        speed = env.unwrapped._speed
+        with pytest.raises(gym.error.InvalidAction, match="action"):
+            env.step(action)
+        assert env.unwrapped._speed == speed  # nothing was applied
+        obs, r, *_ = env.step(np.array([-6.0], np.float32))
+        assert env.unwrapped._speed < speed and np.isfinite(r) and np.all(np.isfinite(obs))
+    finally:
+        env.close()
+
+
+def test_second_env_in_one_process_is_refused_and_step_after_close_raises():
+    # e2 without gymnasium's passive checker: it fails on the first step after a refused first reset
+    e1, e2 = make(**FAST), make(**FAST, disable_env_checker=True)
+    try:
+        e1.reset(seed=1)
+        with pytest.raises(simmod.SumoBusyError, match="AsyncVectorEnv"):
+            e2.reset(seed=2)
+        e1.step(np.zeros(1, np.float32))  # e1 still drives its own run
+        e1.close()
+        with pytest.raises(gym.error.ResetNeeded):
+            e1.step(np.zeros(1, np.float32))
+        e2.reset(seed=2)  # free once e1 is closed
+        e2.step(np.zeros(1, np.float32))
+    finally:
+        e1.close()
+        e2.close()
+
+
+def test_failed_reset_leaves_no_temporary_folder(tmp_path):
+    before = _env_folders()
+    bad = tmp_path / "model.npz"
+    bad.write_bytes(b"not a model")
+    env = make(**{**FAST, "predictor": str(bad)})
+    with pytest.raises(ValueError, match="not an .npz archive"):
+        env.reset(seed=1)
+    assert _env_folders() == before
+    assert not simmod._owner or simmod._owner() is None
+    env.close()
+
+
+def test_folder_of_a_killed_env_is_swept(tmp_path):
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    p = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    dead = Path(tempfile.gettempdir()) / f"tasnsc-env-{p.stdout.strip()}-left"
+    (dead / "net").mkdir(parents=True)
+    env = make(**FAST)
+    try:
+        env.reset(seed=1)
+        assert not dead.exists()
+    finally:
+        env.close()
