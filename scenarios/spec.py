@@ -19,6 +19,21 @@ class SpecError(ValueError):
     """A scenario spec field is missing, of the wrong type or out of range."""
 
 
+#: ceilings that bound a run's memory and time (36000 walkers per hour: 10 a second, over 5x the
+#: crowd of 'tasnsc bench sim'; a day of simulated time)
+MAX_PEDS_PER_HOUR = 36_000.0
+MAX_VEHICLES_PER_HOUR = 20_000.0
+MAX_DURATION_S = 86_400.0
+#: sidewalk each arm needs beyond its crosswalk, m (less, and walkers never reach a corner zone)
+MIN_ARM_SIDEWALK_M = 5.0
+
+
+def _num(v) -> bool:
+    import math
+
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
 def _check(cond: bool, name: str, expected: str, value) -> None:
     if not cond:
         raise SpecError(f"{name}: expected {expected}, got {value!r}")
@@ -68,8 +83,11 @@ class Demand:
             _check(isinstance(v, (int, float)) and v >= 0, f"{p}.route_mix.{k}", "a share >= 0", v)
         total = sum(self.route_mix.values())
         _check(abs(total - 1.0) < 1e-6, f"{p}.route_mix", "shares that sum to 1", round(total, 6))
-        _check(self.peds_per_hour > 0, f"{p}.peds_per_hour", "> 0", self.peds_per_hour)
-        _check(self.vehicles_per_hour >= 0, f"{p}.vehicles_per_hour", ">= 0", self.vehicles_per_hour)
+        _check(_num(self.peds_per_hour) and 0 < self.peds_per_hour <= MAX_PEDS_PER_HOUR, f"{p}.peds_per_hour",
+               f"a number in (0, {MAX_PEDS_PER_HOUR:g}] walkers per hour", self.peds_per_hour)
+        _check(_num(self.vehicles_per_hour) and 0 <= self.vehicles_per_hour <= MAX_VEHICLES_PER_HOUR,
+               f"{p}.vehicles_per_hour", f"a number in [0, {MAX_VEHICLES_PER_HOUR:g}] vehicles per hour",
+               self.vehicles_per_hour)
         _check(0 < self.speed_min <= self.speed_mean <= self.speed_max <= 3.0, f"{p}.speed_mean",
                "0 < speed_min <= speed_mean <= speed_max <= 3 m/s",
                (self.speed_min, self.speed_mean, self.speed_max))
@@ -146,14 +164,39 @@ class ScenarioSpec:
                    list(v) if isinstance(v, tuple) else v)
         for name, lo, hi in (("sidewalk_width", 1.0, 8.0), ("curb_radius", 0.0, 20.0),
                              ("crossing_width", 1.0, 10.0), ("arm_length", 30.0, 500.0), ("speed_limit", 1.0, 40.0),
-                             ("duration_s", 1.0, 86400.0)):
+                             ("duration_s", 1.0, MAX_DURATION_S)):
             v = getattr(self, name)
             _check(isinstance(v, (int, float)) and lo <= v <= hi, name, f"a number in {lo:g}..{hi:g}", v)
         _check(isinstance(self.seed, int) and self.seed >= 0, "seed", "an integer >= 0", self.seed)
+        self._check_arms_fit()
         self.signal.validate()
         self.demand.validate()
         self.noise.validate()
         return self
+
+    def junction_reach(self) -> float:
+        """Distance (m) from the centre to the far side of the farthest crosswalk, estimated from the
+        geometry: the farthest corner point (where two curb lines meet), plus the curb radius, plus
+        half a crosswalk."""
+        import math
+
+        h = self.headings()
+        reach = 0.0
+        for k in range(4):
+            j = (k + 1) % 4
+            theta = math.radians((h[j] - h[k]) % 360.0)
+            a = self.arm_lanes(k) * self.arm_lane_width(k)
+            b = self.arm_lanes(j) * self.arm_lane_width(j)
+            corner = math.sqrt(max(a * a + b * b + 2 * a * b * math.cos(theta), 0.0)) / max(math.sin(theta), 1e-6)
+            reach = max(reach, corner)
+        return reach + self.curb_radius + self.crossing_width / 2
+
+    def _check_arms_fit(self) -> None:
+        reach = self.junction_reach()
+        _check(self.arm_length >= reach + MIN_ARM_SIDEWALK_M, "arm_length",
+               f">= {reach + MIN_ARM_SIDEWALK_M:.1f} m: the corners and crosswalks reach {reach:.1f} m from the "
+               f"centre (curb_radius {self.curb_radius:g} m) and each arm needs {MIN_ARM_SIDEWALK_M:g} m of "
+               "sidewalk beyond them; lengthen the arms or reduce curb_radius", self.arm_length)
 
     def to_dict(self) -> dict:
         d = asdict(self)

@@ -43,6 +43,11 @@ def test_presets_are_listed_and_valid():
     ({"demand": {"route_mix": {"continue": 0.5, "cross_one": 0.2}}}, "demand.route_mix"),
     ({"demand": {"route_mix": {"fly": 1.0}}}, "demand.route_mix"),
     ({"colour": "red"}, "unknown field"),
+    ({"demand": {"peds_per_hour": float("inf")}}, r"demand.peds_per_hour: expected a number in \(0, 36000\]"),
+    ({"demand": {"peds_per_hour": 1e6}}, "demand.peds_per_hour"),
+    ({"demand": {"vehicles_per_hour": float("nan")}}, "demand.vehicles_per_hour"),
+    ({"duration_s": 1e7}, "duration_s"),
+    ({"arm_length": 30.0, "curb_radius": 20.0}, "arm_length: expected >= 36.1 m: the corners and crosswalks reach"),
 ])
 def test_invalid_specs_name_the_field(change, field):
     d = load_spec("orthogonal").to_dict()
