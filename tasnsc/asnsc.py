@@ -43,6 +43,46 @@ class Grid:
         return np.where(ok, iy * self.nx + ix, -1)
 
 
+#: a raster larger than this is refused: 3 channels x cells x atoms floats must fit in memory
+MAX_GRID_CELLS = 250_000
+
+
+def robust_bounds(points: np.ndarray, max_gap: float = 50.0) -> tuple[np.ndarray, np.ndarray]:
+    """Per-axis extent of ``points`` ``(n, d)`` that outliers cannot stretch [ours]: from the median
+    outwards, the sorted coordinates up to the first empty stretch wider than ``max_gap`` m.
+
+    Walking data has no such stretch (its points are centimetres to metres apart), so on it the
+    extent is the plain min and max; a row shifted by 1e4 m (or 1e12 m) is beyond a gap and
+    no longer sizes the raster."""
+    p = np.asarray(points, float)
+    p = p[np.isfinite(p).all(axis=1)]
+    if len(p) == 0:
+        raise ValueError("robust_bounds: no finite points")
+    lo, hi = np.empty(p.shape[1]), np.empty(p.shape[1])
+    for k in range(p.shape[1]):
+        v = np.sort(p[:, k])
+        mid = len(v) // 2
+        wide = np.flatnonzero(np.diff(v) > max_gap)  # gap i lies between v[i] and v[i + 1]
+        left, right = wide[wide < mid], wide[wide >= mid]
+        lo[k] = v[left[-1] + 1] if len(left) else v[0]
+        hi[k] = v[right[0]] if len(right) else v[-1]
+    return lo, hi
+
+
+def robust_grid(points: np.ndarray, cell: float, pad: float = 2.0, max_cells: int = MAX_GRID_CELLS) -> "Grid":
+    """A raster over :func:`robust_bounds` of ``points`` plus ``pad`` m; refused above ``max_cells``.
+
+    (What :class:`tasnsc.models.ASNSC` needs for its scene-frame raster: points outside it are
+    left out of the raster vectors, as the ones outside a region of interest are.)"""
+    lo, hi = robust_bounds(points)
+    grid = Grid.covering(lo - pad, hi + pad, cell)
+    if grid.n_cells > max_cells:
+        raise ValueError(f"the tracks span {hi[0] - lo[0]:.4g} x {hi[1] - lo[1]:.4g} m; a raster of {cell:g} m cells "
+                         f"would have {grid.n_cells:.4g} cells; expected at most {max_cells} (use a larger cell, "
+                         "or check the coordinates' units)")
+    return grid
+
+
 def headings(q: np.ndarray, dt: float, min_speed: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
     """Unit headings ``(n, 2)`` by central differences, and a mask of samples faster than ``min_speed``."""
     v = np.gradient(q, dt, axis=0) if len(q) > 1 else np.zeros_like(q)

@@ -18,6 +18,8 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
+from .asnsc import robust_bounds
+
 _FAR = 1e6  # padding points sit this far away, so their kernel value is exactly 0
 
 
@@ -193,6 +195,10 @@ class GatheredFields:
         return mean, support
 
 
+#: cells of one flow table at most (3 floats each)
+MAX_TABLE_CELLS = 1_000_000
+
+
 class FlowGrid:
     """Mean flow and support of each pattern tabulated on a regular grid, for fast integration [ours].
 
@@ -219,8 +225,9 @@ class FlowGrid:
         ls = 1.0 / st.inv_ls[p]
         cell = float(np.clip(ls[:2].min() / 4.0, self.cell, 4 * self.cell))  # ~4 cells per length scale
         pad = self.margin * ls[:2]
-        lo = X[:, :2].min(axis=0) - pad
-        hi = X[:, :2].max(axis=0) + pad
+        lo, hi = robust_bounds(X[:, :2])  # one outlier point must not size the table [ours]
+        lo, hi = lo - pad, hi + pad
+        cell = max(cell, float(np.sqrt(np.prod(hi - lo) / MAX_TABLE_CELLS)))  # coarser, never bigger
         nx, ny = (np.ceil((hi - lo) / cell).astype(int) + 1)
         gx = lo[0] + cell * np.arange(nx)
         gy = lo[1] + cell * np.arange(ny)

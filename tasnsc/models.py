@@ -245,7 +245,7 @@ class _PatternPredictor(Predictor):
             raise ValueError(f"fit: found {len(trajs)} training trajectories in {[s.name for s in scenes]}; expected at least 3")
         if self.frame_mode == "scene":
             allq = np.concatenate([q for q, _ in trajs])
-            grid = asnsc.Grid.covering(allq.min(axis=0) - 2, allq.max(axis=0) + 2, self.cell)
+            grid = asnsc.robust_grid(allq, self.cell, pad=2.0)  # one outlier row must not size it
         else:
             grid = asnsc.Grid.covering((roi[0],) * 2, (roi[1],) * 2, self.cell)
         X = np.stack([asnsc.raster_vector(q, grid, self.dt, blur=self.blur) for q, _ in trajs])
