@@ -55,6 +55,10 @@ def check_model_file(path) -> dict:
     if path.stat().st_size == 0:
         raise ModelFileError(f"{path}: empty file (0 bytes); expected a model file written by 'tasnsc train'")
     if not zipfile.is_zipfile(path):
+        with open(path, "rb") as f:
+            if f.read(4) == b"PK\x03\x04":  # starts as an archive: its end (the directory) is missing
+                raise ModelFileError(f"{path}: truncated or damaged .npz archive ({path.stat().st_size} bytes, no "
+                                     "end of archive); the copy or the write was cut short; retrain with 'tasnsc train'")
         raise ModelFileError(f"{path}: not a {MODEL_FORMAT} file: not an .npz archive (random bytes, another "
                              f"format, or the start of the file is damaged); retrain with 'tasnsc train'")
     try:

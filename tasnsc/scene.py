@@ -309,7 +309,8 @@ def check_tracks(tracks: pd.DataFrame, dt: float, corners: list[Corner], where: 
     # distance of each row to its nearest corner, in chunks (a million rows x a few corners is fine)
     near = np.min(np.linalg.norm(xy[:, None, :] - pts[None], axis=-1), axis=1)
     starts = np.flatnonzero(np.r_[True, ~same])
-    far_track = np.minimum.reduceat(near, starts) > limit
+    track_near = np.minimum.reduceat(near, starts)  # each track's closest approach to a corner
+    far_track = track_near > limit
     if far_track.all():
         raise SceneError(f"{where}: every track is farther than {limit:g} m from every corner (nearest "
                          f"{near.min():.3g} m); expected tracks and corners in the same coordinates and units")
@@ -322,7 +323,8 @@ def check_tracks(tracks: pd.DataFrame, dt: float, corners: list[Corner], where: 
     row_track = np.cumsum(np.r_[True, ~same]) - 1  # track index of each row
     bad = {}
     for k in np.flatnonzero(far_track):
-        bad.setdefault(str(tid[starts[k]]), []).append(f"all {near[starts[k]]:.3g}+ m from every corner")
+        bad.setdefault(str(tid[starts[k]]), []).append(f"never nearer than {track_near[k]:.3g} m to a corner "
+                                                         f"(limit {limit:g} m)")
     for kind, mask in (("jump", jump), ("gap", gap)):
         for i in np.flatnonzero(mask):
             k = row_track[i]
