@@ -204,3 +204,35 @@ def test_per_arm_lanes_and_round_trip(tmp_path):
     bad = dict(d, lanes=[1, 2])
     with pytest.raises(SpecError, match="lanes: expected an integer in 1..4, or a list of 4"):
         ScenarioSpec.from_dict(bad)
+
+
+@pytest.mark.parametrize("sig,code", [("SIGTERM", 143), ("SIGINT", 130)])
+def test_signal_during_simulate_removes_the_work_folder(tmp_path, sig, code):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "scene"
+    proc = subprocess.Popen([sys.executable, "-m", "experiments.cli", "simulate", "--scenario", "orthogonal",
+                             "--duration", "3000", "--quiet", "--out", str(out)], stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not list(tmp_path.glob(".scene.work-*/routes.rou.xml")):
+        time.sleep(0.1)
+    assert list(tmp_path.glob(".scene.work-*")), "the simulation did not start"
+    time.sleep(1.0)
+    proc.send_signal(getattr(signal, sig))
+    assert proc.wait(timeout=20) == code
+    assert "finished results are kept, temporary files removed" in proc.stderr.read()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_zero_walkers_is_an_error_and_writes_nothing(tmp_path, capsys):
+    from experiments.cli import main
+
+    spec = tmp_path / "empty.toml"
+    spec.write_text('name = "empty"\nduration_s = 5.0\n[demand]\npeds_per_hour = 1.0\n')
+    assert main(["simulate", "--scenario", str(spec), "--quiet", "--out", str(tmp_path / "s")]) == 2
+    err = capsys.readouterr().err
+    assert "no walker was recorded in 5 s" in err and "nothing was written" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty.toml"]
