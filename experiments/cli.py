@@ -24,12 +24,13 @@ def number(lo=None, hi=None, *, integer: bool = False, lo_open: bool = False, hi
     """An argparse type: a finite int or float in the stated range; the error names the range."""
     lb = "(" if lo_open else "["
     rb = ")" if hi_open else "]"
+    f = (lambda v: str(int(v))) if integer else (lambda v: f"{v:g}")
     if lo is not None and hi is not None:
-        rng = f"in {lb}{lo:g}, {hi:g}{rb}"
+        rng = f"in {lb}{f(lo)}, {f(hi)}{rb}"
     elif lo is not None:
-        rng = f"{'>' if lo_open else '>='} {lo:g}"
+        rng = f"{'>' if lo_open else '>='} {f(lo)}"
     else:
-        rng = f"{'<' if hi_open else '<='} {hi:g}"
+        rng = f"{'<' if hi_open else '<='} {f(hi)}"
     what = f"{'an integer' if integer else 'a number'} {rng}{' ' + unit if unit else ''}"
 
     def parse(text: str):
@@ -49,6 +50,7 @@ def number(lo=None, hi=None, *, integer: bool = False, lo_open: bool = False, hi
         return v
 
     parse.__name__ = "int" if integer else "float"  # argparse names the type in some messages
+    parse.expected = what
     return parse
 
 
@@ -62,7 +64,18 @@ def number_list(lo=None, hi=None, *, integer: bool = False, lo_open: bool = Fals
             raise argparse.ArgumentTypeError(f"expected comma-separated values, got {text!r}")
         return vals
 
+    parse.expected = f"each {one.expected.removeprefix('a ').removeprefix('an ')}"
     return parse
+
+
+def _help_ranges(parser: argparse.ArgumentParser) -> None:
+    """Append each numeric option's accepted range to its help text."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sp in action.choices.values():
+                _help_ranges(sp)
+        elif getattr(action.type, "expected", None) and action.help:
+            action.help = f"{action.help}; {action.type.expected}"
 
 
 SEED = number(0, 2**31 - 1, integer=True)
@@ -371,7 +384,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--scene", required=True, metavar="DIR", help="scene folder to test on")
     e.add_argument("--out", required=True, metavar="DIR", help="output folder")
     e.add_argument("--obs", type=number(0, MAX_WINDOW_S, lo_open=True, unit="s"), default=2.5, help="observed window, s")
-    e.add_argument("--future", type=number(0, MAX_WINDOW_S, lo_open=True, unit="s"), default=5.0, help="predicted horizon, s")
+    e.add_argument("--future", type=number(0, MAX_WINDOW_S, lo_open=True, unit="s"), default=5.0, help="predicted horizon, s (at most the model's own horizon)")
     e.add_argument("--zone", type=number(0, 100, lo_open=True, unit="m"), default=None, help="corner zone size, m (default: each corner's own)")
     e.add_argument("--stride", type=number(0, 3600, lo_open=True, unit="s"), default=1.0, help="sliding-window stride, s")
     e.add_argument("--no-windows", action="store_true", help="skip the sliding-window sample set")
@@ -516,6 +529,7 @@ def build_parser() -> argparse.ArgumentParser:
     force_opt(s)
     s.set_defaults(func=cmd_synth)
 
+    _help_ranges(p)
     return p
 
 

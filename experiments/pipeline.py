@@ -253,10 +253,19 @@ def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: i
     out = Path(out)
     (out / "scenes").mkdir(parents=True, exist_ok=True)
     real = {}
+    from .tasks import fingerprint
+
     for name, src in find_sind(real_dir).items():
         dest = out / "scenes" / name
-        if not dest.exists():
-            save_scene(import_sind(src, name=name), dest)
+        fp = fingerprint(src)  # re-import when the recording differs from the one imported before
+        try:
+            have = json.loads((dest / "scene.json").read_text()).get("source_fingerprint")
+        except (OSError, ValueError):
+            have = None
+        if have != fp:
+            sc = import_sind(src, name=name)
+            sc.meta["source_fingerprint"] = fp
+            save_scene(sc, dest)
         real[name] = str(dest)
     factor = scale if scale is not None else (0.35 if quick else 1.0)
     spec = load_spec("paper_a")

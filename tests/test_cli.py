@@ -34,7 +34,8 @@ def test_bad_input_exits_with_a_reason(tmp_path, capsys):
 def test_help_shows_defaults():
     out = subprocess.run([sys.executable, "-m", "experiments.cli", "evaluate", "--help"],
                          capture_output=True, text=True, check=True).stdout
-    assert "(default: 2.5)" in out
+    out = " ".join(out.split())  # help lines wrap at the terminal width
+    assert "(default: 2.5)" in out and "--obs OBS observed window, s; a number in (0, 60] s" in out
 
 
 def test_tune_reports_a_grid(tmp_path, capsys):
