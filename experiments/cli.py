@@ -92,7 +92,9 @@ def check_out_folder(path, what: str = "--out") -> Path:
     probe = path
     while not probe.exists():
         probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
+    if not probe.is_dir():
+        raise ValueError(f"{what} {path}: {probe} is a file, so no folder can be made there; choose another output folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
         raise ValueError(f"{what} {path}: cannot write in {probe} (permission denied); choose another output folder")
     return path
 

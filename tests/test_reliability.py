@@ -135,6 +135,7 @@ def test_out_that_is_a_file_or_unwritable(small, tmp_path, capsys):
     base = ["--model", small / "cv.npz", "--scene", small / "scene"]
     fails(["evaluate", *base, "--out", f], capsys, tmp_path, "is a file, not a folder")
     fails(["reproduce", "--out", f], capsys, tmp_path, "is a file, not a folder")
+    fails(["evaluate", *base, "--out", f / "sub"], capsys, tmp_path, "is a file, so no folder can be made there")
     fails(["train", "--scene", small / "scene", "--model", "cv", "--out", tmp_path], capsys, tmp_path, "is a folder")
     locked = tmp_path / "locked"
     locked.mkdir()
