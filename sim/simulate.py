@@ -20,7 +20,7 @@ import pandas as pd
 from scipy.ndimage import uniform_filter1d
 
 from scenarios.spec import ScenarioSpec
-from tasnsc.scene import Scene, atomic_replace_dir, check_output_dir, save_scene
+from tasnsc.scene import Scene, atomic_replace_dir, check_output_dir, save_scene, staging_prefix, sweep_stale
 
 from . import sumo as S
 from .network import Network, build
@@ -29,11 +29,42 @@ DT = 0.1
 CUE_DISTANCE_M = 15.0  # walkers show their intent over the last metres before the junction
 
 _running = False  # libsumo holds one simulation per process
+_owner = None  # weak reference to the environment holding it, if one does
 
 
-def start_sumo(args: list[str]):
-    """Start (or restart with ``load``) the process's libsumo simulation."""
+class SumoBusyError(RuntimeError):
+    """libsumo's one simulation of this process is held by an environment that is still open."""
+
+
+def claim_sumo(owner) -> None:
+    """Reserve the process's simulation for ``owner`` (an environment) until :func:`release_sumo`.
+
+    A second owner is refused while the first is alive and has not released it."""
+    import weakref
+
+    global _owner
+    held = _owner() if _owner is not None else None
+    if held is not None and held is not owner:
+        raise SumoBusyError(
+            f"libsumo runs one simulation per process and another {type(held).__name__} in this process holds it "
+            "(reset, not closed); close that one first, or run several environments each in its own process: "
+            "gymnasium.vector.AsyncVectorEnv([lambda: gymnasium.make('tasnsc/PedestrianCrossing-v0'), ...])")
+    _owner = weakref.ref(owner)
+
+
+def release_sumo(owner) -> None:
+    global _owner
+    if _owner is not None and _owner() in (owner, None):
+        _owner = None
+
+
+def start_sumo(args: list[str], owner=None):
+    """Start (or restart with ``load``) the process's libsumo simulation; refused while an environment
+    other than ``owner`` holds it (see :func:`claim_sumo`)."""
     global _running
+    held = _owner() if _owner is not None else None
+    if held is not None and held is not owner:
+        claim_sumo(owner)  # raises SumoBusyError with the explanation
     ls = S.libsumo()
     if _running:
         try:
@@ -328,18 +359,25 @@ def _tracking_noise(tracks: pd.DataFrame, spec: ScenarioSpec, rng) -> pd.DataFra
     return out
 
 
-def simulate(spec: ScenarioSpec, out: Path, *, progress: bool = True, force: bool = False) -> Path:
+def simulate(spec: ScenarioSpec, out: Path, *, progress: bool = True, force: bool = False,
+             meta: dict | None = None) -> Path:
     """Simulate ``spec`` and write the scene folder ``out`` atomically (nothing half-written).
 
-    An existing ``out`` is replaced only if tasnsc wrote it, or with ``force``."""
+    An existing ``out`` is replaced only if tasnsc wrote it, or with ``force``. ``meta`` is added
+    to ``scene.json``. A run that records no walker is an error (nothing is written)."""
     spec.validate()
     S.binary("sumo"), S.binary("netconvert")  # fail early, with the install hint
     out = check_output_dir(Path(out), force=force)  # before the simulation, not after it
     out.parent.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=f".{out.name}.work.", dir=out.parent))
+    sweep_stale(out)  # work folders of killed runs
+    work = Path(tempfile.mkdtemp(prefix=staging_prefix(out, "work"), dir=out.parent))
     try:
         net, tracks, signals, walkers = run(spec, work, progress=progress)
-        meta = {"spec": spec.to_dict(), "seed": spec.seed, "sumo_version": S.version(),
+        if len(tracks) == 0:
+            raise ValueError(f"scenario {spec.name!r}: no walker was recorded in {spec.duration_s:g} s "
+                             f"({len(walkers)} planned at demand.peds_per_hour = {spec.demand.peds_per_hour:g}); "
+                             f"raise the demand or the duration (nothing was written to {out})")
+        meta = {**(meta or {}), "spec": spec.to_dict(), "seed": spec.seed, "sumo_version": S.version(),
                 "n_walkers_planned": len(walkers), "outline": net.outline, "net_file": "net.net.xml"}
         scene = Scene(spec.name, tracks, net.corners, net.crossings, signals, DT, "sumo", meta)
         staged = work / "scene"

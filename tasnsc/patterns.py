@@ -118,8 +118,8 @@ class _PatternPredictor(Predictor):
             raise ValueError(f"fit: found {len(trajs)} training trajectories in {[s.name for s in scenes]}; expected at least 3")
         if self.frame_mode == "scene":
             allq = np.concatenate([q for q, _ in trajs])
-            lo, hi = np.quantile(allq, 0.001, axis=0) - 2, np.quantile(allq, 0.999, axis=0) + 2
-            grid = asnsc.Grid.covering(lo, hi, self.cell)
+            grid = asnsc.robust_grid(allq, self.cell, pad=2.0)  # one outlier cannot stretch the raster
+            lo, hi = np.array([grid.x0, grid.y0]), np.array([grid.x0 + grid.nx * grid.cell, grid.y0 + grid.ny * grid.cell])
         else:
             lo, hi = np.array((roi[0],) * 2), np.array((roi[1],) * 2)
             grid = asnsc.Grid.covering(lo, hi, self.cell)
