@@ -12,7 +12,13 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 PRESET_DIR = Path(__file__).resolve().parent
-ROUTES = ("continue", "cross_one", "cross_both", "turn_back")
+# What a walker does at the corner it approaches, named as the protocol labels the first move:
+# ``walk_on`` (stays on the block: label "none"), ``cross1`` / ``cross2`` (over the road beside
+# curb 1 / curb 2 of that corner), ``cross_both`` (over one road, then the other: to the opposite
+# corner), ``turn_back`` (up to the corner, then back the way it came).
+ROUTES = ("walk_on", "cross1", "cross2", "cross_both", "turn_back")
+PEDESTRIAN_MODELS = ("jupedsim", "striping")
+JUPEDSIM_MODELS = ("CollisionFreeSpeed", "CollisionFreeSpeedV2", "GeneralizedCentrifugalForce", "SocialForce")
 
 
 class SpecError(ValueError):
@@ -50,32 +56,88 @@ class SignalPlan:
 @dataclass(frozen=True)
 class Demand:
     peds_per_hour: float = 1200.0
-    route_mix: dict = field(default_factory=lambda: {"continue": 0.35, "cross_one": 0.45,
+    route_mix: dict = field(default_factory=lambda: {"walk_on": 0.35, "cross1": 0.22, "cross2": 0.23,
                                                      "cross_both": 0.15, "turn_back": 0.05})
+    curb2_share: float = 0.5  # share of walkers who approach their corner along curb 2 (the rest: curb 1)
     speed_mean: float = 1.3  # m/s
     speed_sd: float = 0.2
     speed_min: float = 0.7
     speed_max: float = 2.0
     violators: float = 0.03  # share of walkers who cross against the signal
     vehicles_per_hour: float = 600.0
-    intent_cue: float = 0.5  # 0: route cannot be guessed before the corner; 1: strongly visible
+    intent_cue: float = 0.5  # share of walkers whose route shows before the corner zone (0: nobody's, 1: all)
+    decision_m: tuple = (3.0, 15.0)  # where a walker who shows its intent starts to head for its crosswalk, m before the zone
 
     def validate(self, p: str = "demand") -> None:
         _check(isinstance(self.route_mix, dict), f"{p}.route_mix", f"a table with keys {', '.join(ROUTES)}", self.route_mix)
         unknown = set(self.route_mix) - set(ROUTES)
         _check(not unknown, f"{p}.route_mix", f"keys among {', '.join(ROUTES)}", sorted(unknown))
         for k, v in self.route_mix.items():
-            _check(isinstance(v, (int, float)) and v >= 0, f"{p}.route_mix.{k}", "a share >= 0", v)
+            _check(isinstance(v, (int, float)) and 0 <= v <= 1, f"{p}.route_mix.{k}", "a probability in 0..1", v)
         total = sum(self.route_mix.values())
-        _check(abs(total - 1.0) < 1e-6, f"{p}.route_mix", "shares that sum to 1", round(total, 6))
+        _check(abs(total - 1.0) < 1e-6, f"{p}.route_mix", "probabilities that sum to 1", round(total, 6))
+        _check(isinstance(self.curb2_share, (int, float)) and 0 <= self.curb2_share <= 1, f"{p}.curb2_share",
+               "a probability in 0..1 (share of walkers approaching along curb 2)", self.curb2_share)
         _check(self.peds_per_hour > 0, f"{p}.peds_per_hour", "> 0", self.peds_per_hour)
         _check(self.vehicles_per_hour >= 0, f"{p}.vehicles_per_hour", ">= 0", self.vehicles_per_hour)
         _check(0 < self.speed_min <= self.speed_mean <= self.speed_max <= 3.0, f"{p}.speed_mean",
                "0 < speed_min <= speed_mean <= speed_max <= 3 m/s",
                (self.speed_min, self.speed_mean, self.speed_max))
         _check(self.speed_sd >= 0, f"{p}.speed_sd", ">= 0 m/s", self.speed_sd)
-        _check(0 <= self.violators <= 1, f"{p}.violators", "a share in 0..1", self.violators)
-        _check(0 <= self.intent_cue <= 1, f"{p}.intent_cue", "a value in 0..1", self.intent_cue)
+        _check(isinstance(self.violators, (int, float)) and 0 <= self.violators <= 1, f"{p}.violators",
+               "a probability in 0..1", self.violators)
+        _check(isinstance(self.intent_cue, (int, float)) and 0 <= self.intent_cue <= 1, f"{p}.intent_cue",
+               "a value in 0..1", self.intent_cue)
+        d = self.decision_m
+        _check(isinstance(d, tuple) and len(d) == 2 and all(isinstance(x, (int, float)) for x in d)
+               and 0 <= d[0] <= d[1] <= 40, f"{p}.decision_m", "[low, high] with 0 <= low <= high <= 40 m",
+               list(d) if isinstance(d, tuple) else d)
+
+
+@dataclass(frozen=True)
+class Pedestrians:
+    """SUMO's pedestrian model and its options.
+
+    ``jupedsim`` (default): walkers move in the 2-D walkable area toward waypoints, take direct
+    paths toward their crosswalk and wait in a waiting set at its kerb while the signal shows
+    don't-walk. ``striping``: SUMO's fast default; walkers keep to fixed stripes and cut the corner
+    on a few fixed diagonals, so they reveal no intent (see the README)."""
+
+    model: str = "jupedsim"
+    jupedsim_model: str = "CollisionFreeSpeed"  # JuPedSim's operational model
+    step_s: float = 0.1  # JuPedSim update interval, s; divides the 0.1 s SUMO step (SUMO's default: 0.01)
+    exit_tolerance_m: float = 1.0  # distance at which a JuPedSim walker has reached its target
+    waypoint_radius_m: tuple = (0.3, 1.0)  # per-walker radius of its decision waypoint (JuPedSim)
+    stripe_width_m: float = 0.35  # striping only
+    dawdling: float = 0.2  # striping only: random slow-downs, 0..1
+
+    def validate(self, p: str = "pedestrians") -> None:
+        _check(self.model in PEDESTRIAN_MODELS, f"{p}.model", f"one of {', '.join(map(repr, PEDESTRIAN_MODELS))}",
+               self.model)
+        _check(self.jupedsim_model in JUPEDSIM_MODELS, f"{p}.jupedsim_model",
+               f"one of {', '.join(JUPEDSIM_MODELS)}", self.jupedsim_model)
+        ok = isinstance(self.step_s, (int, float)) and 0.001 <= self.step_s <= 0.1
+        _check(ok and abs(0.1 / self.step_s - round(0.1 / self.step_s)) < 1e-6, f"{p}.step_s",
+               "a step in 0.001..0.1 s that divides 0.1 s (0.1, 0.05, 0.02, 0.01, ...)", self.step_s)
+        _check(isinstance(self.exit_tolerance_m, (int, float)) and 0.1 <= self.exit_tolerance_m <= 5,
+               f"{p}.exit_tolerance_m", "a distance in 0.1..5 m", self.exit_tolerance_m)
+        r = self.waypoint_radius_m
+        _check(isinstance(r, tuple) and len(r) == 2 and all(isinstance(x, (int, float)) for x in r)
+               and 0.1 <= r[0] <= r[1] <= 5, f"{p}.waypoint_radius_m", "[low, high] with 0.1 <= low <= high <= 5 m",
+               list(r) if isinstance(r, tuple) else r)
+        _check(isinstance(self.stripe_width_m, (int, float)) and 0.2 <= self.stripe_width_m <= 2,
+               f"{p}.stripe_width_m", "a width in 0.2..2 m", self.stripe_width_m)
+        _check(isinstance(self.dawdling, (int, float)) and 0 <= self.dawdling <= 1, f"{p}.dawdling",
+               "a value in 0..1", self.dawdling)
+
+    def sumo_options(self) -> list[str]:
+        """Command-line options for ``sumo``."""
+        if self.model == "striping":
+            return ["--pedestrian.model", "striping", "--pedestrian.striping.stripe-width", f"{self.stripe_width_m:g}",
+                    "--pedestrian.striping.dawdling", f"{self.dawdling:g}"]
+        return ["--pedestrian.model", "jupedsim", "--pedestrian.jupedsim.model", self.jupedsim_model,
+                "--pedestrian.jupedsim.step-length", f"{self.step_s:g}",
+                "--pedestrian.jupedsim.exit-tolerance", f"{self.exit_tolerance_m:g}"]
 
 
 @dataclass(frozen=True)
@@ -108,6 +170,7 @@ class ScenarioSpec:
     speed_limit: float = 13.89  # m/s
     signal: SignalPlan = field(default_factory=SignalPlan)
     demand: Demand = field(default_factory=Demand)
+    pedestrians: Pedestrians = field(default_factory=Pedestrians)
     noise: Noise = field(default_factory=Noise)
     duration_s: float = 900.0
     seed: int = 0
@@ -152,6 +215,7 @@ class ScenarioSpec:
         _check(isinstance(self.seed, int) and self.seed >= 0, "seed", "an integer >= 0", self.seed)
         self.signal.validate()
         self.demand.validate()
+        self.pedestrians.validate()
         self.noise.validate()
         return self
 
@@ -160,6 +224,8 @@ class ScenarioSpec:
         for key in ("arm_headings_deg", "lanes", "lane_width"):
             if isinstance(d[key], tuple):
                 d[key] = list(d[key])
+        for sec, key in _PAIRS:
+            d[sec][key] = list(d[sec][key])
         return d
 
     @classmethod
@@ -169,7 +235,7 @@ class ScenarioSpec:
         unknown = set(d) - known
         if unknown:
             raise SpecError(f"{where}: unknown field(s) {sorted(unknown)}; expected some of {sorted(known)}")
-        sub = {"signal": SignalPlan, "demand": Demand, "noise": Noise}
+        sub = {"signal": SignalPlan, "demand": Demand, "pedestrians": Pedestrians, "noise": Noise}
         for key, typ in sub.items():
             if key in d:
                 v = d[key]
@@ -179,6 +245,7 @@ class ScenarioSpec:
                 bad = set(v) - names
                 if bad:
                     raise SpecError(f"{where}: {key}: unknown field(s) {sorted(bad)}; expected some of {sorted(names)}")
+                v = {k: (tuple(x) if (key, k) in _PAIRS and isinstance(x, list) else x) for k, x in v.items()}
                 d[key] = typ(**v)
         for key in ("arm_headings_deg", "lanes", "lane_width"):
             if isinstance(d.get(key), list):
@@ -194,6 +261,9 @@ class ScenarioSpec:
 
     def with_overrides(self, **kw) -> "ScenarioSpec":
         return replace(self, **{k: v for k, v in kw.items() if v is not None}).validate()
+
+
+_PAIRS = (("demand", "decision_m"), ("pedestrians", "waypoint_radius_m"))  # [low, high] in TOML
 
 
 def presets() -> dict[str, Path]:

@@ -113,10 +113,11 @@ class PedestrianCrossingEnv(gym.Env):
         sumo_seed = int(self.np_random.integers(0, 2**31 - 1))
         rng = np.random.default_rng(sumo_seed)
         spec = self.scenario.with_overrides(seed=sumo_seed % 100000)
-        walkers = simmod.draw_walkers(spec, rng)
+        walkers = simmod.draw_walkers(spec, rng, self._net)
         routes = self._work / "routes.rou.xml"
-        simmod.write_routes(spec, walkers, routes, rng)
-        self._ls = ls = simmod.start_sumo(simmod.sumo_args(self._net.net_file, routes, sumo_seed % 100000))
+        simmod.write_routes(spec, walkers, routes, rng, self._net)
+        self._ls = ls = simmod.start_sumo(simmod.sumo_args(self._net.net_file, routes, sumo_seed % 100000,
+                                                           pedestrians=spec.pedestrians))
         self._ctrl = simmod.SignalController(spec, ls, self._net)
         self._t = 0.0
         self._hist: dict[str, deque] = {}

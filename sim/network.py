@@ -38,6 +38,11 @@ class Network:
     crossings: list[Crossing]
     crossing_arm: dict[str, int]  # crossing lane id -> arm it crosses
     outline: list[list[tuple[float, float]]]  # road-side curb polylines, for plots
+    lanes: dict | None = None  # lane id -> (shape (n, 2), width m), as netconvert built them
+
+    def lane_length(self, lane_id: str) -> float:
+        shape = self.lanes[lane_id][0]
+        return float(np.linalg.norm(np.diff(shape, axis=0), axis=1).sum())
 
 
 def _edge_xml(spec: ScenarioSpec, k: int, frm: str, to: str, eid: str) -> ET.Element:
@@ -149,7 +154,7 @@ def measure(spec: ScenarioSpec, net_file: Path) -> Network:
         crossings.append(Crossing(lane_id, tuple(map(tuple, shape.tolist())), f"ped_{lane_id}",
                                   tuple(tuple(p) for p in np.round(poly, 4).tolist())))
     corners = [_with_zone(c, crossings, reach[k], spec.crossing_width) for k, c in enumerate(assign_crossings(corners, crossings))]
-    return Network(net_file, corners, crossings, crossing_arm, outline)
+    return Network(net_file, corners, crossings, crossing_arm, outline, lanes)
 
 
 def _with_zone(c: Corner, crossings: list[Crossing], reach: float, width: float) -> Corner:

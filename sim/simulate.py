@@ -19,14 +19,14 @@ import numpy as np
 import pandas as pd
 from scipy.ndimage import uniform_filter1d
 
-from scenarios.spec import ScenarioSpec
+from scenarios.spec import Pedestrians, ScenarioSpec
 from tasnsc.scene import Scene, atomic_replace_dir, check_output_dir, save_scene
 
 from . import sumo as S
 from .network import Network, build
 
 DT = 0.1
-CUE_DISTANCE_M = 15.0  # walkers show their intent over the last metres before the junction
+HIDDEN_WAYPOINT_RADIUS_M = 0.1  # a walker who hides its route reaches its decision waypoint this closely
 
 _running = False  # libsumo holds one simulation per process
 
@@ -61,67 +61,139 @@ def close_sumo():
 
 @dataclass
 class Walker:
+    """One walker's plan, drawn from the spec's seed. Corner ``corner`` is approached along
+    ``approach`` ("curb1": the sidewalk of ``in{k}``, "curb2": that of ``out{k+1}``)."""
+
     id: str
     depart: float
-    arm: int
-    route: str
-    speed: float
-    lateral: float
+    corner: int
+    approach: str
+    route: str  # one of scenarios.spec.ROUTES
+    first: str  # the protocol label of its first move at the corner: cross1, cross2 or none
+    speed: float  # m/s
+    lateral: float  # departPosLat, m from the sidewalk's centre line
     violator: bool
-    depart_pos: float
-    first: str  # first manoeuvre at the corner: "turn" (over arm k), "straight" (over arm k+1), "stay"
+    depart_pos: float  # m along the approach sidewalk from its far end
+    reveals: bool  # heads for its crosswalk before the corner zone (drawn with probability intent_cue)
+    decision_pos: float  # lane position (m) of the waypoint after which it heads for its crosswalk
+    waypoint_radius: float  # m, JuPedSim: how close to that waypoint counts as reached
+    then: tuple  # the two choices that finish the route (continuations after each crossing)
 
 
-def draw_walkers(spec: ScenarioSpec, rng: np.random.Generator) -> list[Walker]:
+def _sidewalk(k: int, side: int) -> str:
+    """Sidewalk lane of corner ``k`` (mod 4) along curb ``side`` (1: ``in{k}``, 2: ``out{k+1}``)."""
+    return f"in{k % 4}_0" if side == 1 else f"out{(k + 1) % 4}_0"
+
+
+def _decision_positions(spec: ScenarioSpec, net: Network, k: int, side: int) -> tuple[float, float, float]:
+    """(lane length, lane position of the corner-zone entry, sign of the walking direction) for a
+    walker approaching corner ``k`` along curb ``side``; lane positions of ``out`` edges run away
+    from the junction, so those walkers walk toward decreasing positions."""
+    lane = _sidewalk(k, side)
+    shape, _ = net.lanes[lane]
+    length = net.lane_length(lane)
+    c = net.corners[k]
+    u = c.frame.to_curb(shape[[0, -1]])[:, side - 1]  # coordinate along the approach curb
+    pos_entry = (c.zone - u[0]) / (u[1] - u[0]) * length
+    return length, float(pos_entry), (1.0 if side == 1 else -1.0)
+
+
+def draw_walkers(spec: ScenarioSpec, rng: np.random.Generator, net: Network) -> list[Walker]:
+    """Poisson arrivals; each walker picks a corner, an approach sidewalk (``curb2_share``), a route
+    (``route_mix``), a speed, a lateral offset, and whether it shows its route before the corner zone
+    (``intent_cue``): one who does heads for its crosswalk from a personal point ``decision_m`` before
+    the zone; one who does not keeps to the sidewalk's centre until inside the zone."""
     d = spec.demand
     rate = d.peds_per_hour / 3600.0
     names = list(d.route_mix)
     probs = np.array([d.route_mix[k] for k in names], float)
     half = max(0.0, spec.sidewalk_width / 2 - 0.35)
-    # intent cue, lateral: those who will turn onto the crossing of their own road keep to the
-    # kerb, those who go straight over the next road walk in the middle, those who walk on keep to
-    # the buildings. (SUMO 1.28's striping model ignores departPosLat, measured: every walker
-    # takes the same stripe, so on SUMO the cue that shows is the speed one, see _cue_schedule.)
-    bias = {"turn": 0.8, "straight": 0.0, "stay": -0.8}
-    out, t, k = [], 0.0, 0
+    geo = {(k, side): _decision_positions(spec, net, k, side) for k in range(4) for side in (1, 2)}
+    r_lo, r_hi = spec.pedestrians.waypoint_radius_m
+    out, t, n = [], 0.0, 0
     while True:
         t += rng.exponential(1.0 / rate)
         if t >= spec.duration_s:
             return out
+        k = int(rng.integers(4))
+        side = 2 if rng.random() < d.curb2_share else 1
         route = names[rng.choice(len(names), p=probs / probs.sum())]
-        if route == "cross_one":
-            first = "turn" if rng.random() < 0.5 else "straight"
-        else:
-            first = {"cross_both": "straight"}.get(route, "stay")
+        first = {"walk_on": "none", "turn_back": "none", "cross1": "cross1", "cross2": "cross2"}.get(route)
+        if first is None:  # cross_both: either road first
+            first = "cross1" if rng.random() < 0.5 else "cross2"
         speed = float(np.clip(rng.normal(d.speed_mean, d.speed_sd), d.speed_min, d.speed_max))
-        lat = d.intent_cue * bias[first] * half + (1 - d.intent_cue) * rng.uniform(-half, half)
-        out.append(Walker(f"p{k:05d}", round(t, 1), int(rng.integers(4)), route, round(speed, 3),
-                          round(float(np.clip(lat, -half, half)), 3), bool(rng.random() < d.violators),
-                          round(float(rng.uniform(1.0, 8.0)), 2), first))
-        k += 1
+        lateral = float(rng.uniform(-half, half))
+        violator = bool(rng.random() < d.violators)
+        depart_pos = float(rng.uniform(1.0, 8.0))
+        reveals = bool(rng.random() < d.intent_cue)
+        length, pos_entry, sgn = geo[(k, side)]
+        if reveals:
+            pos = pos_entry - sgn * rng.uniform(*d.decision_m)
+            radius = rng.uniform(r_lo, r_hi)
+        else:  # inside the zone: the lane's end at the junction (or the zone entry, if further in),
+            # reached closely (JuPedSim switches targets within radius + half a step's walk of it)
+            inside = pos_entry + sgn * 0.5
+            pos = min(length - 0.05, inside) if sgn > 0 else max(0.05, inside)
+            radius = HIDDEN_WAYPOINT_RADIUS_M
+        start = depart_pos + 2.0 if sgn > 0 else length - depart_pos - 2.0
+        pos = max(pos, start) if sgn > 0 else min(pos, start)
+        then = (int(rng.integers(2)), int(rng.integers(2)))
+        out.append(Walker(f"p{n:05d}", round(t, 1), k, f"curb{side}", route, first, round(speed, 3),
+                          round(lateral, 3), violator, round(depart_pos, 2), reveals, round(float(pos), 2),
+                          round(float(radius), 2), then))
+        n += 1
 
 
-def _walk_stages(w: Walker, spec: ScenarioSpec) -> list[dict]:
-    """Walking stages (edges, arrivalPos) for a walker arriving at corner ``arm`` along ``in{arm}``."""
-    k, L = w.arm, spec.arm_length - 5.0
-    far = f"{L - 5.0:.1f}"
-    if w.route == "continue":
-        return [{"edges": f"in{k} out{(k + 1) % 4}", "arrivalPos": far}]
-    if w.route == "cross_one":
-        if w.first == "straight":  # over arm k+1, then along arm k+2
-            return [{"edges": f"in{k} out{(k + 2) % 4}", "arrivalPos": far}]
-        return [{"edges": f"in{k} in{(k - 1) % 4}", "arrivalPos": "5.0"}]  # over arm k, away along arm k-1
-    if w.route == "cross_both":  # over arm k+1, then over arm k+2, then along arm k+3
-        return [{"edges": f"in{k} out{(k + 2) % 4}", "arrivalPos": "1.0"},
-                {"edges": f"out{(k + 2) % 4} out{(k + 3) % 4}", "arrivalPos": far}]
-    # turn back: up to the corner, then back along the same sidewalk
-    return [{"edges": f"in{k}", "arrivalPos": f"{L - 2.0:.1f}"}, {"edges": f"in{k}", "arrivalPos": "6.0"}]
+def _far(edge: str, length: float) -> str:
+    """arrivalPos near the far end of an arm's sidewalk (``in`` edges start there, ``out`` edges end there)."""
+    return "5.0" if edge.startswith("in") else f"{length - 5.0:.1f}"
 
 
-def write_routes(spec: ScenarioSpec, walkers: list[Walker], path: Path, rng: np.random.Generator) -> None:
+def _near(edge: str, length: float) -> str:
+    """arrivalPos at the junction end of an arm's sidewalk."""
+    return f"{length - 1.0:.1f}" if edge.startswith("in") else "1.0"
+
+
+def _walk_stages(w: Walker, spec: ScenarioSpec, net: Network) -> list[dict]:
+    """Walking stages (edges, arrivalPos) of a walker. Corner ``m``'s sidewalks are ``in{m}`` (curb 1,
+    along arm m) and ``out{m+1}`` (curb 2, along arm m+1); the crosswalk over arm ``a`` joins corner
+    ``a`` to corner ``a - 1``. The first stage ends at the walker's decision waypoint."""
+    k, side = w.corner, 1 if w.approach == "curb1" else 2
+    here = _sidewalk(k, side)[:-2]
+    other = _sidewalk(k, 3 - side)[:-2]
+    L = {e: net.lane_length(f"{e}_0") for e in {f"in{m}" for m in range(4)} | {f"out{m}" for m in range(4)}}
+    stages = [{"edges": here, "arrivalPos": f"{w.decision_pos:.2f}", "_radius": w.waypoint_radius}]
+
+    def beyond(corner: int, came_over_curb: int, choice: int) -> str:
+        """A sidewalk leading away from ``corner``, reached over its curb ``came_over_curb``."""
+        cands = [_sidewalk(corner, came_over_curb)[:-2], _sidewalk(corner, 3 - came_over_curb)[:-2]]
+        return cands[choice]
+
+    if w.route == "walk_on":
+        stages.append({"edges": f"{here} {other}", "arrivalPos": _far(other, L[other])})
+    elif w.route == "turn_back":
+        stages.append({"edges": here, "arrivalPos": _far(here, L[here])})
+    else:
+        # over arm k (cross1) lands at corner k-1 on its curb 2; over arm k+1 (cross2) at corner k+1 on its curb 1
+        c1, land1 = (k - 1, 2) if w.first == "cross1" else (k + 1, 1)
+        if w.route != "cross_both":
+            dest = beyond(c1, land1, w.then[0])
+            stages.append({"edges": f"{here} {dest}", "arrivalPos": _far(dest, L[dest])})
+        else:
+            mid = _sidewalk(c1, 3 - land1)[:-2]  # the corner's other sidewalk, beside the second road
+            stages.append({"edges": f"{here} {mid}", "arrivalPos": _near(mid, L[mid])})
+            c2, land2 = (c1 - 1, 2) if land1 == 1 else (c1 + 1, 1)
+            dest = beyond(c2, land2, w.then[1])
+            stages.append({"edges": f"{mid} {dest}", "arrivalPos": _far(dest, L[dest])})
+    return stages
+
+
+def write_routes(spec: ScenarioSpec, walkers: list[Walker], path: Path, rng: np.random.Generator,
+                 net: Network) -> None:
     root = ET.Element("routes")
-    ET.SubElement(root, "vType", id="ped", vClass="pedestrian")
-    ET.SubElement(root, "vType", id="ped_violator", vClass="pedestrian", jmDriveAfterRedTime="600")
+    ET.SubElement(root, "vType", id="ped", vClass="pedestrian", maxSpeed=f"{spec.demand.speed_max:.3f}")
+    ET.SubElement(root, "vType", id="ped_violator", vClass="pedestrian", jmDriveAfterRedTime="600",
+                  maxSpeed=f"{spec.demand.speed_max:.3f}")
     ET.SubElement(root, "vType", id="car", vClass="passenger", sigma="0.5")
     # vehicles: Poisson flows from every arm, 60% straight, 20% left, 20% right
     vph = spec.demand.vehicles_per_hour
@@ -134,11 +206,18 @@ def write_routes(spec: ScenarioSpec, walkers: list[Walker], path: Path, rng: np.
                               attrib={"from": f"in{k}", "to": f"out{(k + turn) % 4}",
                                       "departLane": "best", "departSpeed": "max"})
     for w in walkers:
+        side = 1 if w.approach == "curb1" else 2
+        edge = _sidewalk(w.corner, side)
+        pos = w.depart_pos if side == 1 else net.lane_length(edge) - w.depart_pos
+        # speedFactor: JuPedSim takes the walker's speed from its type's maxSpeed times this factor
         p = ET.SubElement(root, "person", id=w.id, depart=f"{w.depart:.1f}",
-                          type="ped_violator" if w.violator else "ped",
-                          departPos=f"{w.depart_pos:.2f}", departPosLat=f"{w.lateral:.3f}")
-        for st in _walk_stages(w, spec):
-            ET.SubElement(p, "walk", speed=f"{w.speed:.3f}", **st)
+                          type="ped_violator" if w.violator else "ped", departPos=f"{pos:.2f}",
+                          departPosLat=f"{w.lateral:.3f}", speedFactor=f"{w.speed / spec.demand.speed_max:.4f}")
+        for st in _walk_stages(w, spec, net):
+            radius = st.pop("_radius", None)
+            el = ET.SubElement(p, "walk", speed=f"{w.speed:.3f}", **st)
+            if radius is not None:
+                ET.SubElement(el, "param", key="jupedsim.waypoint.radius", value=f"{radius:.2f}")
     # SUMO needs flows and persons sorted by departure
     items = sorted(list(root), key=lambda e: (e.tag != "vType", float(e.get("depart", e.get("begin", 0)))))
     root[:] = items
@@ -213,10 +292,10 @@ class SignalController:
 # the run
 
 
-def sumo_args(net_file: Path, routes: Path, seed: int, extra=()) -> list[str]:
+def sumo_args(net_file: Path, routes: Path, seed: int, extra=(), pedestrians: Pedestrians | None = None) -> list[str]:
+    peds = pedestrians if pedestrians is not None else Pedestrians()
     return [S.binary("sumo"), "-n", str(net_file), "-r", str(routes), "--step-length", f"{DT}",
-            "--seed", str(seed), "--no-step-log", "true", "--no-warnings", "true",
-            "--pedestrian.striping.stripe-width", "0.35", "--pedestrian.striping.dawdling", "0.2",
+            "--seed", str(seed), "--no-step-log", "true", "--no-warnings", "true", *peds.sumo_options(),
             "--collision.check-junctions", "true", "--collision.action", "warn",
             "--time-to-teleport", "-1", "--ignore-route-errors", "true", *extra]
 
@@ -228,10 +307,10 @@ def run(spec: ScenarioSpec, folder: Path, *, progress: bool = True):
     t_start = time.perf_counter()
     rng = np.random.default_rng(spec.seed)
     net = build(spec, folder / "net")
-    walkers = draw_walkers(spec, rng)
+    walkers = draw_walkers(spec, rng, net)
     routes = folder / "routes.rou.xml"
-    write_routes(spec, walkers, routes, rng)
-    ls = start_sumo(sumo_args(net.net_file, routes, spec.seed))
+    write_routes(spec, walkers, routes, rng, net)
+    ls = start_sumo(sumo_args(net.net_file, routes, spec.seed, pedestrians=spec.pedestrians))
     try:
         ctrl = SignalController(spec, ls, net)
         n_steps = int(round(spec.duration_s / DT))
@@ -239,7 +318,6 @@ def run(spec: ScenarioSpec, folder: Path, *, progress: bool = True):
         rec_ids, rec_pos, rec_t = [], [], []
         get_ids, get_pos = ls.person.getIDList, ls.person.getPosition
         sig_rows = []
-        cue_at = _cue_schedule(spec, walkers, ls)
         bar = None
         if progress:
             from tqdm import tqdm
@@ -252,12 +330,6 @@ def run(spec: ScenarioSpec, folder: Path, *, progress: bool = True):
                 sig_rows += [(t, sid, st) for sid, st in sorted(changed.items())]
             ls.simulationStep()
             t_now = round((step + 1) * DT, 1)
-            while cue_at and cue_at[-1][0] <= t_now:  # intent cue: slow down before the junction
-                _, pid, speed = cue_at.pop()
-                try:
-                    ls.person.setSpeed(pid, speed)
-                except Exception:  # noqa: BLE001 - already arrived
-                    pass
             ids = get_ids()
             rec_ids.append(ids)
             rec_pos.append([get_pos(p) for p in ids])
@@ -289,25 +361,6 @@ def _to_tracks(rec_ids, rec_pos, rec_t) -> pd.DataFrame:
     names, code = np.unique(ids, return_inverse=True)
     order = np.lexsort((t, code))
     return pd.DataFrame({"track_id": names[code[order]], "t": t[order], "x": xy[order, 0], "y": xy[order, 1]})
-
-
-def _cue_schedule(spec: ScenarioSpec, walkers: list[Walker], ls) -> list[tuple[float, str, float]]:
-    """When each walker starts to slow down (``CUE_DISTANCE_M`` before the junction) and to what
-    speed, by its first move at the corner: turning onto its own road's crossing slows most,
-    going straight over the next road less, walking on not at all, turning back a lot; scaled by
-    ``intent_cue``. Sorted for popping from the end."""
-    cue = spec.demand.intent_cue
-    if cue <= 0:
-        return []
-    length = {k: ls.lane.getLength(f"in{k}_0") for k in range(4)}
-    out = []
-    for w in walkers:
-        slow = 0.45 if w.route == "turn_back" else {"turn": 0.35, "straight": 0.15, "stay": 0.0}[w.first]
-        if slow == 0.0:
-            continue
-        when = w.depart + max(0.0, length[w.arm] - CUE_DISTANCE_M - w.depart_pos) / w.speed
-        out.append((round(when, 1), w.id, w.speed * (1 - slow * cue)))
-    return sorted(out, reverse=True)
 
 
 def _tracking_noise(tracks: pd.DataFrame, spec: ScenarioSpec, rng) -> pd.DataFrame:
