@@ -65,8 +65,10 @@ def bench_predict(n_train: int = 400, n_test: int = 300, train_sizes=(1000,), se
     return results
 
 
-def bench_simulation(peds_per_hour: float = 6500.0, duration_s: float = 600.0, repeats: int = 3) -> dict:
-    """Recording speed through libsumo at 0.1 s with many walkers present: median of ``repeats`` runs."""
+def bench_simulation(peds_per_hour: float = 6500.0, duration_s: float = 600.0, repeats: int = 3,
+                     model: str = "jupedsim", step_s: float | None = None) -> dict:
+    """Recording speed through libsumo at 0.1 s with many walkers present: median of ``repeats`` runs
+    with pedestrian ``model`` (JuPedSim at update interval ``step_s``, default the preset's)."""
     import tempfile
     from dataclasses import replace
     from pathlib import Path
@@ -77,7 +79,8 @@ def bench_simulation(peds_per_hour: float = 6500.0, duration_s: float = 600.0, r
     from sim import simulate as simmod
 
     base = load_spec("orthogonal")
-    spec = base.with_overrides(duration_s=duration_s, sidewalk_width=5.0,
+    peds = replace(base.pedestrians, model=model, **({"step_s": step_s} if step_s is not None else {}))
+    spec = base.with_overrides(duration_s=duration_s, sidewalk_width=5.0, pedestrians=peds,
                                demand=replace(base.demand, peds_per_hour=peds_per_hour))
     walls, loops, present, trajs = [], [], [], []
     for r in range(repeats):
@@ -90,10 +93,12 @@ def bench_simulation(peds_per_hour: float = 6500.0, duration_s: float = 600.0, r
         present.append(float(per_t[per_t.index > duration_s / 2].median()))
         trajs.append(tracks["track_id"].nunique())
     wall, loop = float(np.median(walls)), float(np.median(loops))
-    out = {"loop_sim_s_per_wall_s": duration_s / loop, "end_to_end_sim_s_per_wall_s": duration_s / wall,
+    out = {"model": model, "jupedsim_step_s": peds.step_s if model == "jupedsim" else None,
+           "loop_sim_s_per_wall_s": duration_s / loop, "end_to_end_sim_s_per_wall_s": duration_s / wall,
            "trajectories_per_wall_s": float(np.median(trajs)) / wall,
            "pedestrians_present_median": float(np.median(present)), "wall_s_median": wall, "loop_s_median": loop}
-    print(f"{duration_s:g} simulated s at 0.1 s with a median {out['pedestrians_present_median']:.0f} pedestrians present "
+    what = f"{model}" + (f" (JuPedSim step {peds.step_s:g} s)" if model == "jupedsim" else "")
+    print(f"{what}: {duration_s:g} simulated s at 0.1 s with a median {out['pedestrians_present_median']:.0f} pedestrians present "
           f"(second half), median of {repeats} runs:\n"
           f"  step + record loop: {loop:.2f} s -> {out['loop_sim_s_per_wall_s']:.0f}x real time\n"
           f"  end to end (netconvert, demand, loop, tables): {wall:.2f} s -> "

@@ -92,7 +92,21 @@ def cmd_simulate(args) -> int:
     spec = load_spec(args.scenario).with_overrides(seed=args.seed, duration_s=args.duration)
     out = simulate(spec, Path(args.out), progress=not args.quiet, force=args.force)
     s = scene_summary(out)
-    print(f"{spec.name}: {s['tracks']} walkers, corner entry events {s['entry_events']} -> {out}")
+    print(f"{spec.name} ({spec.pedestrians.model}): {s['tracks']} walkers, corner entry events {s['entry_events']} -> {out}")
+    return 0
+
+
+def cmd_learnability(args) -> int:
+    from experiments.io import write_json_atomic
+    from experiments.learnability import format_learnability, learnability
+    from tasnsc import ProtocolConfig, load_scene
+
+    cfg = ProtocolConfig(obs_s=args.obs, fut_s=args.future, zone_m=args.zone)
+    for d in args.scene:
+        r = learnability(load_scene(d), cfg, folds=args.folds, seed=args.seed)
+        print(format_learnability(r))
+        if args.json:
+            write_json_atomic(Path(args.json) if len(args.scene) == 1 else Path(args.json) / f"{Path(d).name}.json", r)
     return 0
 
 
@@ -109,7 +123,9 @@ def cmd_plot_scene(args) -> int:
 def cmd_bench_sim(args) -> int:
     from experiments.bench import bench_simulation
 
-    bench_simulation(peds_per_hour=args.peds_per_hour, duration_s=args.duration, repeats=args.repeats)
+    for model in args.model:
+        bench_simulation(peds_per_hour=args.peds_per_hour, duration_s=args.duration, repeats=args.repeats,
+                         model=model, step_s=args.jupedsim_step)
     return 0
 
 
@@ -265,6 +281,10 @@ def build_parser() -> argparse.ArgumentParser:
     bs.add_argument("--peds-per-hour", type=float, default=6500.0, help="walker demand (about 200 present at once)")
     bs.add_argument("--duration", type=float, default=600.0, help="simulated seconds per run")
     bs.add_argument("--repeats", type=int, default=3, help="runs (the median is printed)")
+    bs.add_argument("--model", nargs="+", choices=("jupedsim", "striping"), default=["jupedsim", "striping"],
+                    help="pedestrian model(s) to time")
+    bs.add_argument("--jupedsim-step", type=float, default=None,
+                    help="JuPedSim update interval, s (default: the preset's pedestrians.step_s)")
     bs.set_defaults(func=cmd_bench_sim)
 
     be = bsub.add_parser("env", help="gymnasium environment steps per second with TASNSC predictions",
@@ -303,6 +323,18 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--duration", type=float, default=None, help="override the simulated duration, s")
     sm.add_argument("--quiet", action="store_true", help="no progress bar")
     sm.set_defaults(func=cmd_simulate)
+
+    lb = sub.add_parser("learnability", help="how hard a scene is: approach curbs, manoeuvre mix, CV, best fixed "
+                        "heading and a classifier's cross-validated accuracy on its corner entry events",
+                        formatter_class=fmt)
+    lb.add_argument("scene", nargs="+", metavar="SCENE", help="scene folder(s)")
+    lb.add_argument("--obs", type=float, default=2.5, help="observed window, s")
+    lb.add_argument("--future", type=float, default=5.0, help="predicted horizon, s")
+    lb.add_argument("--zone", type=float, default=None, help="corner zone size, m (default: each corner's own)")
+    lb.add_argument("--folds", type=int, default=5, help="cross-validation folds of the classifier")
+    lb.add_argument("--seed", type=int, default=0, help="seed of the folds")
+    lb.add_argument("--json", default=None, metavar="PATH", help="also write the numbers as JSON (a folder for several scenes)")
+    lb.set_defaults(func=cmd_learnability)
 
     ps = sub.add_parser("plot-scene", help="draw a scene's tracks over its outline and crosswalks (PNG)",
                         formatter_class=fmt)

@@ -179,9 +179,17 @@ def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int
                 tasks.append(Task("evaluate", res, {"model_file": mfile, "scene": p, "split": "all"},
                                   (p,) + ((mfile,) if mfile else ())))
                 rows.append({"model": m, "angle": a, "seed": s, "result": res})
-    run_tasks(tasks, workers=workers, ray_address=ray_address, progress=progress, desc="sweep")
+    summaries = run_tasks(tasks, workers=workers, ray_address=ray_address, progress=progress, desc="sweep",
+                          keep_going=True)
+    errors = {s["out"]: s["error"] for s in summaries if "error" in s}
+    failures = [{"task": out, "error": err} for out, err in sorted(errors.items())
+                if not err.startswith("needs ")]  # the root causes; dependents are listed in sweep_per_seed
     per_seed, pooled = [], {}
     for r in rows:
+        if not Path(r["result"]).exists():
+            per_seed.append({"model": r["model"], "test_angle": r["angle"], "seed": r["seed"],
+                             "error": errors.get(r["result"], "no result")})
+            continue
         m = json.loads(Path(r["result"]).read_text())
         per_seed.append({"model": r["model"], "test_angle": r["angle"], "seed": r["seed"], "accuracy": m["accuracy"],
                          "mhd": m["mhd"], "ade": m["ade"], "fde": m["fde"], "n_samples": m["n_samples"],
@@ -200,7 +208,12 @@ def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int
                         "accuracy": float(np.mean(acc)) if acc else np.nan, "accuracy_ci_lo": lo, "accuracy_ci_hi": hi,
                         "mhd": float(np.mean(mhd)) if mhd else np.nan, "mhd_ci_lo": mlo, "mhd_ci_hi": mhi,
                         "n_samples": len(acc)})
-    df = pd.DataFrame(summary)
+    df = pd.DataFrame(summary, columns=["model", "train_angle", "test_angle", "seeds", "accuracy", "accuracy_ci_lo",
+                                        "accuracy_ci_hi", "mhd", "mhd_ci_lo", "mhd_ci_hi", "n_samples"])
+    _write_json(out / "failures.json", failures)
+    if failures:
+        print(f"sweep: {len(failures)} task(s) failed (recorded in {out / 'failures.json'}):\n  "
+              + "\n  ".join(f"{f['task']}: {f['error'].splitlines()[0]}" for f in failures))
     _atomic_text(out / "sweep_per_seed.csv", pd.DataFrame(per_seed).to_csv(index=False))
     _atomic_text(out / "sweep.csv", df.to_csv(index=False))
     from .figures import sweep_plot

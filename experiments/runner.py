@@ -18,8 +18,11 @@ def _ready(task: Task, finished: set[str]) -> bool:
 
 
 def run_tasks(tasks: list[Task], *, workers: int | None = None, ray_address: str | None = None,
-              progress: bool = True, desc: str = "tasks") -> list[dict]:
-    """Run ``tasks``; returns their summaries in the order given."""
+              progress: bool = True, desc: str = "tasks", keep_going: bool = False) -> list[dict]:
+    """Run ``tasks``; returns their summaries in the order given.
+
+    With ``keep_going``, a task that raises is recorded (its summary has ``error``) and the tasks
+    that need its result are skipped with an ``error`` naming it; otherwise the first failure raises."""
     todo = [t for t in tasks if not t.done]
     results = {t.out: {"out": t.out, "skipped": True} for t in tasks if t.done}
     bar = None
@@ -31,17 +34,37 @@ def run_tasks(tasks: list[Task], *, workers: int | None = None, ray_address: str
         if ray_address:
             _run_ray(todo, ray_address, results, bar)
         else:
-            _run_pool(todo, workers or min(2, os.cpu_count() or 1), results, bar)
+            _run_pool(todo, workers or min(2, os.cpu_count() or 1), results, bar, keep_going)
     finally:
         if bar is not None:
             bar.close()
     return [results[t.out] for t in tasks]
 
 
-def _run_pool(todo: list[Task], workers: int, results: dict, bar) -> None:
+def _failed_dep(task: Task, results: dict) -> str | None:
+    for d in task.deps:
+        if "error" in results.get(d, {}):
+            return d
+    return None
+
+
+def _attempt(fn, task: Task, results: dict, keep_going: bool) -> None:
+    try:
+        results[task.out] = fn()
+    except Exception as e:  # noqa: BLE001 - recorded per task when keep_going
+        if not keep_going:
+            raise
+        results[task.out] = {"out": task.out, "skipped": False, "error": f"{type(e).__name__}: {e}"}
+
+
+def _run_pool(todo: list[Task], workers: int, results: dict, bar, keep_going: bool = False) -> None:
     if workers <= 1:
         for t in _order(todo):
-            results[t.out] = run_task(t.to_dict())
+            dep = _failed_dep(t, results)
+            if dep is not None:
+                results[t.out] = {"out": t.out, "skipped": True, "error": f"needs {dep}, which failed"}
+            else:
+                _attempt(lambda t=t: run_task(t.to_dict()), t, results, keep_going)
             bar and bar.update(1)
         return
     finished: set[str] = set()
@@ -50,15 +73,25 @@ def _run_pool(todo: list[Task], workers: int, results: dict, bar) -> None:
         running = {}
         while pending or running:
             for t in [t for t in pending if _ready(t, finished)]:
-                running[pool.submit(run_task, t.to_dict())] = t
                 pending.remove(t)
+                dep = _failed_dep(t, results)
+                if dep is not None:
+                    results[t.out] = {"out": t.out, "skipped": True, "error": f"needs {dep}, which failed"}
+                    finished.add(t.out)
+                    bar and bar.update(1)
+                    continue
+                running[pool.submit(run_task, t.to_dict())] = t
+            if not running and pending and all(_ready(t, finished) for t in pending):
+                continue
+            if not running and not pending:
+                break
             if not running:
                 missing = sorted({d for t in pending for d in t.deps if not os.path.exists(d)})
                 raise RuntimeError(f"tasks wait for results nothing produces: {missing[:3]}")
             done, _ = wait(list(running), return_when=FIRST_COMPLETED)
             for fut in done:
                 t = running.pop(fut)
-                results[t.out] = fut.result()
+                _attempt(fut.result, t, results, keep_going)
                 finished.add(t.out)
                 bar and bar.update(1)
 

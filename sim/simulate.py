@@ -31,6 +31,15 @@ HIDDEN_WAYPOINT_RADIUS_M = 0.1  # a walker who hides its route reaches its decis
 _running = False  # libsumo holds one simulation per process
 
 
+class SimulationError(RuntimeError):
+    """SUMO (or its pedestrian model) failed on a scenario; the message names the model and geometry."""
+
+
+def _where(spec: ScenarioSpec) -> str:
+    h = ", ".join(f"{x:g}" for x in spec.headings())
+    return f"scenario {spec.name!r} (arms at {h} deg) with pedestrians.model = {spec.pedestrians.model!r}"
+
+
 def start_sumo(args: list[str]):
     """Start (or restart with ``load``) the process's libsumo simulation."""
     global _running
@@ -300,7 +309,7 @@ def sumo_args(net_file: Path, routes: Path, seed: int, extra=(), pedestrians: Pe
             "--time-to-teleport", "-1", "--ignore-route-errors", "true", *extra]
 
 
-def run(spec: ScenarioSpec, folder: Path, *, progress: bool = True):
+def run(spec: ScenarioSpec, folder: Path, *, progress: bool = True, max_wall_s: float | None = None):
     """Simulate ``spec`` with its network and routes in ``folder``; returns (Network, tracks, signals)."""
     import time
 
@@ -310,7 +319,11 @@ def run(spec: ScenarioSpec, folder: Path, *, progress: bool = True):
     walkers = draw_walkers(spec, rng, net)
     routes = folder / "routes.rou.xml"
     write_routes(spec, walkers, routes, rng, net)
-    ls = start_sumo(sumo_args(net.net_file, routes, spec.seed, pedestrians=spec.pedestrians))
+    try:
+        ls = start_sumo(sumo_args(net.net_file, routes, spec.seed, pedestrians=spec.pedestrians))
+    except Exception as e:  # noqa: BLE001 - libsumo raises its own types; say which model and geometry
+        close_sumo()
+        raise SimulationError(f"SUMO could not start {_where(spec)}: {e}") from None
     try:
         ctrl = SignalController(spec, ls, net)
         n_steps = int(round(spec.duration_s / DT))
@@ -323,12 +336,19 @@ def run(spec: ScenarioSpec, folder: Path, *, progress: bool = True):
             from tqdm import tqdm
 
             bar = tqdm(total=int(spec.duration_s), unit="sim s", desc=f"simulate {spec.name}", leave=False)
+        wall_limit = max_wall_s if max_wall_s is not None else max(120.0, 2.0 * spec.duration_s)
         for step in range(n_steps):
             t = round(step * DT, 1)
             changed = ctrl.apply(t)
             if changed:
                 sig_rows += [(t, sid, st) for sid, st in sorted(changed.items())]
-            ls.simulationStep()
+            try:
+                ls.simulationStep()
+            except Exception as e:  # noqa: BLE001
+                raise SimulationError(f"SUMO failed at t = {t:g} s on {_where(spec)}: {e}") from None
+            if step % 100 == 99 and time.perf_counter() - t_loop > wall_limit:
+                raise SimulationError(f"{_where(spec)}: {t:g} of {spec.duration_s:g} simulated s took more than "
+                                      f"{wall_limit:g} wall s; stopped (a pedestrian model that stalls?)")
             t_now = round((step + 1) * DT, 1)
             ids = get_ids()
             rec_ids.append(ids)
@@ -342,12 +362,27 @@ def run(spec: ScenarioSpec, folder: Path, *, progress: bool = True):
     finally:
         close_sumo()
     tracks = _to_tracks(rec_ids, rec_pos, rec_t)
+    _check_walkers_moved(spec, walkers, tracks)
     tracks = _tracking_noise(tracks, spec, np.random.default_rng(spec.seed + 1))
     counts = tracks.groupby("track_id")["t"].transform("size")
     tracks = tracks[counts >= 2].reset_index(drop=True)
     signals = pd.DataFrame(sig_rows, columns=["t", "signal", "state"])
     run.last_timing = {"loop_s": t_loop, "total_s": time.perf_counter() - t_start}
     return net, tracks, signals, walkers
+
+
+def _check_walkers_moved(spec: ScenarioSpec, walkers: list[Walker], tracks: pd.DataFrame) -> None:
+    """A pedestrian model that could not place or move the walkers (JuPedSim on a geometry it cannot
+    mesh, say) leaves them absent or frozen: say so instead of recording an empty scene."""
+    due = [w for w in walkers if w.depart < spec.duration_s - 60.0]
+    if len(due) < 5:
+        return
+    seen = tracks.groupby("track_id").agg(x0=("x", "first"), y0=("y", "first"), x1=("x", "last"), y1=("y", "last"))
+    moved = int((np.hypot(seen.x1 - seen.x0, seen.y1 - seen.y0) > 5.0).sum())
+    if moved < 0.5 * len(due):
+        raise SimulationError(f"{_where(spec)}: only {moved} of the {len(due)} walkers due in the first "
+                              f"{spec.duration_s - 60:g} s were recorded walking more than 5 m; the pedestrian "
+                              f"model failed on this geometry (try pedestrians.model = 'striping')")
 
 
 def _to_tracks(rec_ids, rec_pos, rec_t) -> pd.DataFrame:
@@ -393,6 +428,7 @@ def simulate(spec: ScenarioSpec, out: Path, *, progress: bool = True, force: boo
     try:
         net, tracks, signals, walkers = run(spec, work, progress=progress)
         meta = {"spec": spec.to_dict(), "seed": spec.seed, "sumo_version": S.version(),
+                "pedestrian_model": {"model": spec.pedestrians.model, "options": spec.pedestrians.sumo_options()},
                 "n_walkers_planned": len(walkers), "outline": net.outline, "net_file": "net.net.xml"}
         scene = Scene(spec.name, tracks, net.corners, net.crossings, signals, DT, "sumo", meta)
         staged = work / "scene"
