@@ -37,7 +37,9 @@ class SimulationError(RuntimeError):
 
 def _where(spec: ScenarioSpec) -> str:
     h = ", ".join(f"{x:g}" for x in spec.headings())
-    return f"scenario {spec.name!r} (arms at {h} deg) with pedestrians.model = {spec.pedestrians.model!r}"
+    p = spec.pedestrians
+    sub = f" ({p.jupedsim_model}, step {p.step_s:g} s)" if p.model == "jupedsim" else ""
+    return f"scenario {spec.name!r} (arms at {h} deg) with pedestrians.model = {p.model!r}{sub}"
 
 
 def start_sumo(args: list[str]):
@@ -319,8 +321,10 @@ def run(spec: ScenarioSpec, folder: Path, *, progress: bool = True, max_wall_s: 
     walkers = draw_walkers(spec, rng, net)
     routes = folder / "routes.rou.xml"
     write_routes(spec, walkers, routes, rng, net)
+    error_log = folder / "sumo-errors.log"
     try:
-        ls = start_sumo(sumo_args(net.net_file, routes, spec.seed, pedestrians=spec.pedestrians))
+        ls = start_sumo(sumo_args(net.net_file, routes, spec.seed, pedestrians=spec.pedestrians,
+                                  extra=("--error-log", str(error_log))))
     except Exception as e:  # noqa: BLE001 - libsumo raises its own types; say which model and geometry
         close_sumo()
         raise SimulationError(f"SUMO could not start {_where(spec)}: {e}") from None
@@ -361,6 +365,7 @@ def run(spec: ScenarioSpec, folder: Path, *, progress: bool = True, max_wall_s: 
             bar.close()
     finally:
         close_sumo()
+    _check_error_log(spec, error_log)
     tracks = _to_tracks(rec_ids, rec_pos, rec_t)
     _check_walkers_moved(spec, walkers, tracks)
     tracks = _tracking_noise(tracks, spec, np.random.default_rng(spec.seed + 1))
@@ -369,6 +374,17 @@ def run(spec: ScenarioSpec, folder: Path, *, progress: bool = True, max_wall_s: 
     signals = pd.DataFrame(sig_rows, columns=["t", "signal", "state"])
     run.last_timing = {"loop_s": t_loop, "total_s": time.perf_counter() - t_start}
     return net, tracks, signals, walkers
+
+
+def _check_error_log(spec: ScenarioSpec, path: Path) -> None:
+    """SUMO prints the pedestrian model's errors (JuPedSim: "Point ... is outside of accessible area",
+    agents it could not add) and carries on; a scene recorded through them is not what the spec says."""
+    if not path.exists():
+        return
+    errors = [ln.strip() for ln in path.read_text(errors="replace").splitlines() if ln.startswith("Error")]
+    if errors:
+        raise SimulationError(f"{_where(spec)}: SUMO reported {len(errors)} error(s) during the run, the first: "
+                              f"{errors[0]!r}")
 
 
 def _check_walkers_moved(spec: ScenarioSpec, walkers: list[Walker], tracks: pd.DataFrame) -> None:

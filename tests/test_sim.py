@@ -40,7 +40,7 @@ def test_presets_are_listed_and_valid():
 @pytest.mark.parametrize("change,field", [
     ({"angle_deg": 20.0}, "angle_deg"),
     ({"sidewalk_width": -1.0}, "sidewalk_width"),
-    ({"demand": {"route_mix": {"continue": 0.5, "cross_one": 0.2}}}, "demand.route_mix"),
+    ({"demand": {"route_mix": {"walk_on": 0.5, "cross1": 0.2}}}, "demand.route_mix"),
     ({"demand": {"route_mix": {"fly": 1.0}}}, "demand.route_mix"),
     ({"colour": "red"}, "unknown field"),
 ])

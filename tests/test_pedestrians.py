@@ -1,0 +1,133 @@
+"""The pedestrian model in the spec, walkers from both sidewalks and the intent knob: real SUMO runs."""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from experiments.learnability import approach_curb, learnability
+from scenarios.spec import Pedestrians, ScenarioSpec, SpecError, load_spec
+from sim.simulate import SimulationError, run, simulate
+from tasnsc import entry_events, load_scene
+
+pytestmark = pytest.mark.sumo
+
+
+def _spec(angle: float, *, duration: float = 240.0, seed: int = 7, **demand) -> ScenarioSpec:
+    base = load_spec("orthogonal")
+    d = replace(base.demand, **{"peds_per_hour": 2400.0, "vehicles_per_hour": 300.0, **demand})
+    return base.with_overrides(angle_deg=float(angle), duration_s=duration, seed=seed, demand=d)
+
+
+@pytest.fixture(scope="module", params=[90.0, 60.0], ids=["90deg", "60deg"])
+def jps_scene(request, tmp_path_factory):
+    spec = _spec(request.param)
+    assert spec.pedestrians.model == "jupedsim"
+    return spec, simulate(spec, tmp_path_factory.mktemp("jps") / "scene", progress=False)
+
+
+def test_jupedsim_scene_builds_and_records_its_model(jps_scene):
+    spec, out = jps_scene
+    meta = json.loads((out / "scene.json").read_text())
+    assert meta["spec"]["pedestrians"]["model"] == "jupedsim"
+    assert meta["pedestrian_model"]["model"] == "jupedsim"
+    opts = meta["pedestrian_model"]["options"]
+    assert opts[opts.index("--pedestrian.model") + 1] == "jupedsim"
+    assert opts[opts.index("--pedestrian.jupedsim.step-length") + 1] == f"{spec.pedestrians.step_s:g}"
+    sc = load_scene(out)
+    assert sorted(round(c.frame.angle_deg) for c in sc.corners) == sorted([spec.angle_deg, 180 - spec.angle_deg] * 2)
+    assert sc.tracks["track_id"].nunique() > 100
+
+
+def test_both_curbs_have_entry_events(jps_scene):
+    _, out = jps_scene
+    sc = load_scene(out)
+    ev, _ = entry_events(sc)
+    curbs = {(e.corner_id, approach_curb(sc, e)) for e in ev}
+    for c in sc.corners:
+        assert (c.id, 1) in curbs and (c.id, 2) in curbs, (c.id, sorted(curbs))
+    assert {"cross1", "cross2", "none"} <= {e.label for e in ev}
+
+
+def test_curb2_share_sets_the_approach_mix(tmp_path):
+    """All walkers on curb 1 when curb2_share is 0: the knob is what decides the mix."""
+    out = simulate(_spec(90.0, duration=150.0, curb2_share=0.0), tmp_path / "s", progress=False)
+    sc = load_scene(out)
+    ev, _ = entry_events(sc)
+    assert len(ev) > 20
+    assert np.mean([approach_curb(sc, e) == 1 for e in ev]) > 0.95
+
+
+def test_intent_cue_moves_the_classifier_accuracy(tmp_path):
+    """Fixed seeds: with intent_cue 1 the manoeuvre is readable from the observed window, with 0 it
+    is not; the classifier's cross-validated accuracy must rise by a clear margin."""
+    acc = {}
+    for cue in (0.0, 1.0):
+        out = simulate(_spec(90.0, duration=420.0, seed=21, intent_cue=cue), tmp_path / f"cue{cue:g}", progress=False)
+        r = learnability(load_scene(out), seed=0)
+        assert r["n_events"] > 120
+        acc[cue] = r
+    lo, hi = acc[0.0], acc[1.0]
+    assert hi["classifier_accuracy"] - lo["classifier_accuracy"] > 15.0, (lo, hi)
+    assert lo["classifier_accuracy"] < lo["commonest_answer"] + 12.0, lo  # near guessing the commonest
+
+
+def test_stalled_run_is_stopped_with_a_clear_error(tmp_path):
+    with pytest.raises(SimulationError, match=r"pedestrians.model = 'jupedsim'.*took more than"):
+        run(_spec(90.0, duration=60.0), tmp_path, progress=False, max_wall_s=1e-6)
+
+
+@pytest.mark.slow
+def test_jupedsim_errors_are_reported_not_recorded(tmp_path):
+    """SocialForce in a crowd pushes agents out of the walkable area; SUMO prints JuPedSim's error
+    and carries on. The build must stop with the error instead of recording the scene."""
+    spec = _spec(90.0, duration=200.0, peds_per_hour=6500.0)
+    spec = spec.with_overrides(pedestrians=replace(spec.pedestrians, jupedsim_model="SocialForce"))
+    with pytest.raises(SimulationError, match="outside of accessible area"):
+        simulate(spec, tmp_path / "s", progress=False)
+    assert not (tmp_path / "s").exists()
+
+
+@pytest.mark.parametrize("section,change,field", [
+    ("pedestrians", {"model": "social"}, r"pedestrians.model: expected one of 'jupedsim', 'striping', got 'social'"),
+    ("pedestrians", {"jupedsim_model": "Magic"}, "pedestrians.jupedsim_model"),
+    ("pedestrians", {"step_s": 0.03}, "pedestrians.step_s: expected a step in 0.001..0.1 s that divides 0.1 s"),
+    ("demand", {"route_mix": {"walk_on": 1.5, "cross1": -0.5}}, r"demand.route_mix.walk_on: expected a probability"),
+    ("demand", {"curb2_share": 1.2}, r"demand.curb2_share: expected a probability in 0..1"),
+    ("demand", {"decision_m": [10.0, 2.0]}, r"demand.decision_m"),
+])
+def test_bad_pedestrian_input_names_the_field(section, change, field):
+    d = load_spec("orthogonal").to_dict()
+    d[section] = {**d[section], **change}
+    with pytest.raises(SpecError, match=field):
+        ScenarioSpec.from_dict(d)
+
+
+def test_pedestrians_round_trip_and_toml(tmp_path):
+    spec = load_spec("skew60")
+    assert ScenarioSpec.from_dict(spec.to_dict()) == spec
+    f = tmp_path / "s.toml"
+    f.write_text('angle_deg = 70.0\n[pedestrians]\nmodel = "striping"\n[demand]\ncurb2_share = 0.3\ndecision_m = [2, 9]\n')
+    s = load_spec(f)
+    assert s.pedestrians == replace(Pedestrians(), model="striping") and s.demand.decision_m == (2, 9)
+    assert "--pedestrian.striping.stripe-width" in s.pedestrians.sumo_options()
+    f.write_text('[pedestrians]\nmodel = "nope"\n')
+    with pytest.raises(SpecError, match=rf"{f}: pedestrians.model"):
+        load_spec(f)
+
+
+def test_sweep_runner_records_a_failed_scene_and_goes_on(tmp_path):
+    from experiments.runner import run_tasks
+    from experiments.tasks import Task
+
+    bad = load_spec("orthogonal").to_dict()
+    bad["pedestrians"]["model"] = "nope"
+    scene = str(tmp_path / "scene")
+    tasks = [Task("simulate", scene, {"spec": bad}),
+             Task("evaluate", str(tmp_path / "r.json"), {"model_file": None, "scene": scene}, (scene,))]
+    res = run_tasks(tasks, workers=1, progress=False, keep_going=True)
+    assert "pedestrians.model" in res[0]["error"]
+    assert res[1]["error"] == f"needs {scene}, which failed"
+    with pytest.raises(SpecError, match="pedestrians.model"):
+        run_tasks(tasks, workers=1, progress=False)
