@@ -92,17 +92,18 @@ def learnability(scene: Scene, cfg: ProtocolConfig | None = None, *, folds: int 
     return out
 
 
-def _fixed_heading_mirrored(scene: Scene, events: list[Sample], curbs: np.ndarray) -> tuple[float, float]:
-    """Best fixed turn (deg) with the turn's sign flipped for curb-2 approaches, so that "toward the
-    road" means the same at both curbs (the curbside frames are right-handed for curb 1)."""
-    best = (-1.0, 0.0)
-    for th in np.arange(-180, 180, 5):
-        ok = [correct_paths(_turned(s, th if c == 1 else -th)[None], s.future, s.obs[-1])[0]
-              for s, c in zip(events, curbs)]
-        acc = 100.0 * float(np.mean(ok))
-        if acc > best[0]:
-            best = (acc, float(th))
-    return best
+def _fixed_heading_mirrored(scene: Scene, events: list[Sample], curbs: np.ndarray,
+                            turns_deg=np.arange(-180, 180, 5)) -> tuple[float, float]:
+    """Best fixed turn (deg, from ``turns_deg``) with the turn's sign flipped for curb-2 approaches,
+    so that "toward the road" means the same at both curbs (the curbside frames are right-handed for
+    curb 1). One ``correct_paths`` call per event scores every turn at once."""
+    ok = np.zeros((len(events), len(turns_deg)), bool)
+    for i, (s, c) in enumerate(zip(events, curbs)):
+        paths = np.stack([_turned(s, th if c == 1 else -th) for th in turns_deg])
+        ok[i] = correct_paths(paths, s.future, s.obs[-1])
+    acc = 100.0 * ok.mean(axis=0)
+    j = int(np.argmax(acc))
+    return float(acc[j]), float(turns_deg[j])
 
 
 def format_learnability(r: dict) -> str:

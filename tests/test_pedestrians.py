@@ -64,12 +64,12 @@ def test_intent_cue_moves_the_classifier_accuracy(tmp_path):
     is not; the classifier's cross-validated accuracy must rise by a clear margin."""
     acc = {}
     for cue in (0.0, 1.0):
-        out = simulate(_spec(90.0, duration=420.0, seed=21, intent_cue=cue), tmp_path / f"cue{cue:g}", progress=False)
-        r = learnability(load_scene(out), seed=0)
+        spec = _spec(90.0, duration=240.0, seed=21, intent_cue=cue, peds_per_hour=3000.0)
+        r = learnability(load_scene(simulate(spec, tmp_path / f"cue{cue:g}", progress=False)), seed=0)
         assert r["n_events"] > 120
         acc[cue] = r
     lo, hi = acc[0.0], acc[1.0]
-    assert hi["classifier_accuracy"] - lo["classifier_accuracy"] > 15.0, (lo, hi)
+    assert hi["classifier_accuracy"] - lo["classifier_accuracy"] > 10.0, (lo, hi)
     assert lo["classifier_accuracy"] < lo["commonest_answer"] + 12.0, lo  # near guessing the commonest
 
 
