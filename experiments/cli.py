@@ -110,6 +110,16 @@ def cmd_learnability(args) -> int:
     return 0
 
 
+def cmd_realism(args) -> int:
+    from experiments.realism import write_report
+    from tasnsc import load_scene
+
+    rep = write_report(load_scene(args.sim), [load_scene(d) for d in args.real], Path(args.out), force=args.force)
+    print((Path(args.out) / "realism.md").read_text())
+    print(f"-> {Path(args.out) / 'realism.json'}, {Path(args.out) / 'realism.png'} ({len(rep['stats'])} statistics)")
+    return 0
+
+
 def cmd_plot_scene(args) -> int:
     from experiments.plots import plot_scene
     from tasnsc import load_scene
@@ -335,6 +345,15 @@ def build_parser() -> argparse.ArgumentParser:
     lb.add_argument("--seed", type=int, default=0, help="seed of the folds")
     lb.add_argument("--json", default=None, metavar="PATH", help="also write the numbers as JSON (a folder for several scenes)")
     lb.set_defaults(func=cmd_learnability)
+
+    rl = sub.add_parser("realism", help="compare simulated walkers with real recordings: speed, lateral offset, "
+                        "heading change, crosswalk entry, waiting at red, stops (Wasserstein-1, histograms)",
+                        formatter_class=fmt)
+    rl.add_argument("--sim", required=True, metavar="SCENE", help="simulated scene folder")
+    rl.add_argument("--real", required=True, action="append", metavar="SCENE", help="real scene folder (repeatable)")
+    rl.add_argument("--out", required=True, metavar="DIR", help="report folder (realism.json, realism.md, realism.png)")
+    rl.add_argument("--force", action="store_true", help="write into --out even if it holds other files (they are kept)")
+    rl.set_defaults(func=cmd_realism)
 
     ps = sub.add_parser("plot-scene", help="draw a scene's tracks over its outline and crosswalks (PNG)",
                         formatter_class=fmt)
