@@ -81,7 +81,8 @@ def cmd_scenarios(args) -> int:
         h = ", ".join(f"{x:g}" for x in s.headings())
         lanes = "/".join(str(s.arm_lanes(k)) for k in range(4))
         print(f"{name:12s} arms at {h} deg | {lanes} lane(s)/direction per arm, sidewalk {s.sidewalk_width:g} m | "
-              f"{s.demand.peds_per_hour:g} ped/h, {s.demand.vehicles_per_hour:g} veh/h | {s.duration_s:g} s, seed {s.seed}")
+              f"{s.demand.peds_per_hour:g} ped/h, {s.demand.vehicles_per_hour:g} veh/h | {s.pedestrians.model}, "
+              f"intent_cue {s.demand.intent_cue:g}, curb2_share {s.demand.curb2_share:g} | {s.duration_s:g} s, seed {s.seed}")
     return 0
 
 
