@@ -78,7 +78,6 @@ def test_stalled_run_is_stopped_with_a_clear_error(tmp_path):
         run(_spec(90.0, duration=60.0), tmp_path, progress=False, max_wall_s=1e-6)
 
 
-@pytest.mark.slow
 def test_jupedsim_errors_are_reported_not_recorded(tmp_path):
     """SocialForce in a crowd pushes agents out of the walkable area; SUMO prints JuPedSim's error
     and carries on. The build must stop with the error instead of recording the scene."""
