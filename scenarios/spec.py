@@ -63,7 +63,7 @@ class Demand:
     speed_sd: float = 0.2
     speed_min: float = 0.7
     speed_max: float = 2.0
-    violators: float = 0.03  # share of walkers who cross against the signal
+    violators: float = 0.03  # share of walkers who cross against the signal (striping only: JuPedSim makes them wait)
     vehicles_per_hour: float = 600.0
     intent_cue: float = 0.5  # share of walkers whose route shows before the corner zone (0: nobody's, 1: all)
     decision_m: tuple = (3.0, 15.0)  # where a walker who shows its intent starts to head for its crosswalk, m before the zone
