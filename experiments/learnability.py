@@ -116,5 +116,26 @@ def format_learnability(r: dict) -> str:
             f"  constant velocity accuracy: {r['cv_accuracy']:.1f}%\n"
             f"  best fixed heading: {r['fixed_heading_accuracy']:.1f}% (turn {r['fixed_heading_turn_deg']:+.0f} deg)\n"
             f"  commonest manoeuvre: {r['commonest_answer']:.1f}%\n"
-            f"  classifier of the manoeuvre from the observed window ({r.get('classifier_folds', 0)}-fold CV, "
-            f"logistic regression): {r['classifier_accuracy']:.1f}%")
+            f"  classifier of the manoeuvre from the observed window (logistic regression, k-fold CV): {_clf(r)}")
+
+
+def learnability_markdown(results: dict[str, dict]) -> str:
+    """One table row per scene (``{label: learnability(...)}``)."""
+    lines = ["| scene | events | curb 1 / curb 2 | cross1 / cross2 / none | CV | best fixed heading | commonest | "
+             "classifier (CV folds) |", "|" + "|".join(["---"] * 8) + "|"]
+    for label, r in results.items():
+        if not r.get("n_events"):
+            lines.append(f"| {label} | 0 | – | – | – | – | – | – |")
+            continue
+        cs, mx = r["curb_share"], r["manoeuvre_mix"]
+        lines.append(f"| {label} | {r['n_events']} | {100 * cs['curb1']:.0f} / {100 * cs['curb2']:.0f}% | "
+                     f"{100 * mx['cross1']:.0f} / {100 * mx['cross2']:.0f} / {100 * mx['none']:.0f}% | "
+                     f"{r['cv_accuracy']:.1f}% | {r['fixed_heading_accuracy']:.1f}% | {r['commonest_answer']:.1f}% | "
+                     f"{_clf(r)} |")
+    return "\n".join(lines) + "\n"
+
+
+def _clf(r: dict) -> str:
+    if not np.isfinite(r.get("classifier_accuracy", float("nan"))):
+        return "– (too few events of some manoeuvre for 2 folds)"
+    return f"{r['classifier_accuracy']:.1f}% ({r['classifier_folds']} folds)"

@@ -125,11 +125,23 @@ def reproduce(out: Path, *, quick: bool = False, workers: int | None = None, ray
     from .figures import prediction_figures
 
     prediction_figures(out, scenes, seed=seed)
+    _learnability(out, scenes)
     _write_json(out / "config.json", {"command": "reproduce", "quick": quick, "scale": factor, "seed": seed,
                                       "split": {"test_frac": 0.15, "seed": 0},
                                       "scenarios": {k: v.to_dict() for k, v in specs.items()},
                                       "models": list(MODELS), "versions": versions(), "sumo": _sumo_version()})
     return df
+
+
+def _learnability(out: Path, scenes: dict[str, str]) -> None:
+    """``learnability.json`` and ``learnability.md`` beside the table: how hard each scene is."""
+    from tasnsc import load_scene
+
+    from .learnability import learnability, learnability_markdown
+
+    res = {k: learnability(load_scene(v)) for k, v in scenes.items()}
+    _write_json(out / "learnability.json", res)
+    _atomic_text(out / "learnability.md", learnability_markdown(res))
 
 
 def _sumo_version() -> str | None:
@@ -272,6 +284,7 @@ def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: i
 
     corner_frame_figures(out, real)
     prediction_figures_real(out, real, seed=seed)
+    _learnability(out, scenes)
     _write_json(out / "config.json", {"command": "reproduce --real", "real": {k: str(v) for k, v in find_sind(real_dir).items()},
                                       "quick": quick, "scale": factor, "seed": seed, "sumo_scenario": spec.to_dict(),
                                       "split": {"test_frac": 0.15, "seed": 0}, "models": list(MODELS),

@@ -13,7 +13,8 @@ pytestmark = pytest.mark.sumo
 def test_miniature_reproduce(tmp_path):
     out = tmp_path / "study"
     reproduce(out, scale=0.1, progress=False, workers=2)
-    for name in ("table.csv", "table.md", "config.json", "predictions-A.png", "predictions-B.png"):
+    for name in ("table.csv", "table.md", "config.json", "predictions-A.png", "predictions-B.png",
+                 "learnability.md", "learnability.json"):
         assert (out / name).exists(), name
     table = pd.read_csv(out / "table.csv")
     assert list(table.columns) == TABLE_COLUMNS
