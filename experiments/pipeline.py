@@ -146,6 +146,7 @@ def reproduce(out: Path, *, quick: bool = False, workers: int | None = None, ray
     from .figures import prediction_figures
 
     prediction_figures(out, scenes, seed=seed)
+    _learnability(out, scenes)
     _write_json(out / "config.json", {"command": "reproduce", "quick": quick, "scale": factor, "seed": seed,
                                       "split": {"test_frac": 0.15, "seed": 0},
                                       "scenarios": {k: ran_spec(scenes[k]) for k in specs},
@@ -162,6 +163,17 @@ def ran_spec(scene_dir) -> dict:
 def task_summary(ran: list[dict]) -> list[dict]:
     """Each task's result, key and whether this run reused it (``reused``) or computed it."""
     return [{"out": r["out"], "key": r.get("key"), "reused": bool(r.get("skipped"))} for r in ran]
+
+
+def _learnability(out: Path, scenes: dict[str, str]) -> None:
+    """``learnability.json`` and ``learnability.md`` beside the table: how hard each scene is."""
+    from tasnsc import load_scene
+
+    from .learnability import learnability, learnability_markdown
+
+    res = {k: learnability(load_scene(v)) for k, v in scenes.items()}
+    _write_json(out / "learnability.json", res)
+    _atomic_text(out / "learnability.md", learnability_markdown(res))
 
 
 def _sumo_version() -> str | None:
@@ -211,9 +223,18 @@ def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int
                 tasks.append(Task("evaluate", res, {"model_file": mfile, "scene": p, "split": "all"},
                                   (p,) + ((mfile,) if mfile else ())))
                 rows.append({"model": m, "angle": a, "seed": s, "result": res})
-    ran = run_tasks(tasks, workers=workers, ray_address=ray_address, progress=progress, desc="sweep")
+    ran = run_tasks(tasks, workers=workers, ray_address=ray_address, progress=progress, desc="sweep",
+                    keep_going=True)
+    summaries = ran
+    errors = {s["out"]: s["error"] for s in summaries if "error" in s}
+    failures = [{"task": out, "error": err} for out, err in sorted(errors.items())
+                if not err.startswith("needs ")]  # the root causes; dependents are listed in sweep_per_seed
     per_seed, pooled = [], {}
     for r in rows:
+        if not Path(r["result"]).exists():
+            per_seed.append({"model": r["model"], "test_angle": r["angle"], "seed": r["seed"],
+                             "error": errors.get(r["result"], "no result")})
+            continue
         m = json.loads(Path(r["result"]).read_text())
         per_seed.append({"model": r["model"], "test_angle": r["angle"], "seed": r["seed"], "accuracy": m["accuracy"],
                          "mhd": m["mhd"], "ade": m["ade"], "fde": m["fde"], "n_samples": m["n_samples"],
@@ -232,7 +253,12 @@ def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int
                         "accuracy": float(np.mean(acc)) if acc else np.nan, "accuracy_ci_lo": lo, "accuracy_ci_hi": hi,
                         "mhd": float(np.mean(mhd)) if mhd else np.nan, "mhd_ci_lo": mlo, "mhd_ci_hi": mhi,
                         "n_samples": len(acc)})
-    df = pd.DataFrame(summary)
+    df = pd.DataFrame(summary, columns=["model", "train_angle", "test_angle", "seeds", "accuracy", "accuracy_ci_lo",
+                                        "accuracy_ci_hi", "mhd", "mhd_ci_lo", "mhd_ci_hi", "n_samples"])
+    _write_json(out / "failures.json", failures)
+    if failures:
+        print(f"sweep: {len(failures)} task(s) failed (recorded in {out / 'failures.json'}):\n  "
+              + "\n  ".join(f"{f['task']}: {f['error'].splitlines()[0]}" for f in failures))
     _atomic_text(out / "sweep_per_seed.csv", pd.DataFrame(per_seed).to_csv(index=False))
     _atomic_text(out / "sweep.csv", df.to_csv(index=False))
     from .figures import sweep_plot
@@ -400,6 +426,7 @@ def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: i
 
     corner_frame_figures(out, real)
     prediction_figures_real(out, real, seed=seed, folds=folds)
+    _learnability(out, {**real, "SUMO-A": sumo})
     _write_json(out / "config.json", {"command": "reproduce --real", "real": {k: str(v) for k, v in find_sind(real_dir).items()},
                                       "quick": quick, "scale": factor, "seed": seed, "sumo_scenario": ran_spec(sumo),
                                       "protocol": {"same_site": f"{folds}-fold cross-validation by track (seed 0)",

@@ -11,25 +11,34 @@ from __future__ import annotations
 import json
 import shutil
 import tempfile
-import xml.etree.ElementTree as ET
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from scipy.ndimage import uniform_filter1d
 
-from scenarios.spec import ScenarioSpec
+from scenarios.spec import Pedestrians, ScenarioSpec
 from tasnsc.scene import Scene, atomic_replace_dir, check_output_dir, save_scene, staging_prefix, sweep_stale
 
 from . import sumo as S
+from .demand import Walker, draw_walkers, write_routes  # noqa: F401  (the env uses them from here)
 from .network import Network, build
 
 DT = 0.1
-CUE_DISTANCE_M = 15.0  # walkers show their intent over the last metres before the junction
 
 _running = False  # libsumo holds one simulation per process
 _owner = None  # weak reference to the environment holding it, if one does
+
+
+class SimulationError(RuntimeError):
+    """SUMO (or its pedestrian model) failed on a scenario; the message names the model and geometry."""
+
+
+def _where(spec: ScenarioSpec) -> str:
+    h = ", ".join(f"{x:g}" for x in spec.headings())
+    p = spec.pedestrians
+    sub = f" ({p.jupedsim_model}, step {p.step_s:g} s)" if p.model == "jupedsim" else ""
+    return f"scenario {spec.name!r} (arms at {h} deg) with pedestrians.model = {p.model!r}{sub}"
 
 
 class SumoBusyError(RuntimeError):
@@ -84,96 +93,6 @@ def close_sumo():
             S.libsumo().close()
         finally:
             _running = False
-
-
-# ---------------------------------------------------------------------------------------------
-# demand
-
-
-@dataclass
-class Walker:
-    id: str
-    depart: float
-    arm: int
-    route: str
-    speed: float
-    lateral: float
-    violator: bool
-    depart_pos: float
-    first: str  # first manoeuvre at the corner: "turn" (over arm k), "straight" (over arm k+1), "stay"
-
-
-def draw_walkers(spec: ScenarioSpec, rng: np.random.Generator) -> list[Walker]:
-    d = spec.demand
-    rate = d.peds_per_hour / 3600.0
-    names = list(d.route_mix)
-    probs = np.array([d.route_mix[k] for k in names], float)
-    half = max(0.0, spec.sidewalk_width / 2 - 0.35)
-    # intent cue, lateral: those who will turn onto the crossing of their own road keep to the
-    # kerb, those who go straight over the next road walk in the middle, those who walk on keep to
-    # the buildings. (SUMO 1.28's striping model ignores departPosLat, measured: every walker
-    # takes the same stripe, so on SUMO the cue that shows is the speed one, see _cue_schedule.)
-    bias = {"turn": 0.8, "straight": 0.0, "stay": -0.8}
-    out, t, k = [], 0.0, 0
-    while True:
-        t += rng.exponential(1.0 / rate)
-        if t >= spec.duration_s:
-            return out
-        route = names[rng.choice(len(names), p=probs / probs.sum())]
-        if route == "cross_one":
-            first = "turn" if rng.random() < 0.5 else "straight"
-        else:
-            first = {"cross_both": "straight"}.get(route, "stay")
-        speed = float(np.clip(rng.normal(d.speed_mean, d.speed_sd), d.speed_min, d.speed_max))
-        lat = d.intent_cue * bias[first] * half + (1 - d.intent_cue) * rng.uniform(-half, half)
-        out.append(Walker(f"p{k:05d}", round(t, 1), int(rng.integers(4)), route, round(speed, 3),
-                          round(float(np.clip(lat, -half, half)), 3), bool(rng.random() < d.violators),
-                          round(float(rng.uniform(1.0, 8.0)), 2), first))
-        k += 1
-
-
-def _walk_stages(w: Walker, spec: ScenarioSpec) -> list[dict]:
-    """Walking stages (edges, arrivalPos) for a walker arriving at corner ``arm`` along ``in{arm}``."""
-    k, L = w.arm, spec.arm_length - 5.0
-    far = f"{L - 5.0:.1f}"
-    if w.route == "continue":
-        return [{"edges": f"in{k} out{(k + 1) % 4}", "arrivalPos": far}]
-    if w.route == "cross_one":
-        if w.first == "straight":  # over arm k+1, then along arm k+2
-            return [{"edges": f"in{k} out{(k + 2) % 4}", "arrivalPos": far}]
-        return [{"edges": f"in{k} in{(k - 1) % 4}", "arrivalPos": "5.0"}]  # over arm k, away along arm k-1
-    if w.route == "cross_both":  # over arm k+1, then over arm k+2, then along arm k+3
-        return [{"edges": f"in{k} out{(k + 2) % 4}", "arrivalPos": "1.0"},
-                {"edges": f"out{(k + 2) % 4} out{(k + 3) % 4}", "arrivalPos": far}]
-    # turn back: up to the corner, then back along the same sidewalk
-    return [{"edges": f"in{k}", "arrivalPos": f"{L - 2.0:.1f}"}, {"edges": f"in{k}", "arrivalPos": "6.0"}]
-
-
-def write_routes(spec: ScenarioSpec, walkers: list[Walker], path: Path, rng: np.random.Generator) -> None:
-    root = ET.Element("routes")
-    ET.SubElement(root, "vType", id="ped", vClass="pedestrian")
-    ET.SubElement(root, "vType", id="ped_violator", vClass="pedestrian", jmDriveAfterRedTime="600")
-    ET.SubElement(root, "vType", id="car", vClass="passenger", sigma="0.5")
-    # vehicles: Poisson flows from every arm, 60% straight, 20% left, 20% right
-    vph = spec.demand.vehicles_per_hour
-    if vph > 0:
-        for k in range(4):
-            for turn, share in ((2, 0.6), (1, 0.2), (3, 0.2)):
-                rate = vph / 4 * share / 3600.0
-                ET.SubElement(root, "flow", id=f"veh{k}_{turn}", type="car", begin="0",
-                              end=f"{spec.duration_s:.1f}", period=f"exp({rate:.6f})",
-                              attrib={"from": f"in{k}", "to": f"out{(k + turn) % 4}",
-                                      "departLane": "best", "departSpeed": "max"})
-    for w in walkers:
-        p = ET.SubElement(root, "person", id=w.id, depart=f"{w.depart:.1f}",
-                          type="ped_violator" if w.violator else "ped",
-                          departPos=f"{w.depart_pos:.2f}", departPosLat=f"{w.lateral:.3f}")
-        for st in _walk_stages(w, spec):
-            ET.SubElement(p, "walk", speed=f"{w.speed:.3f}", **st)
-    # SUMO needs flows and persons sorted by departure
-    items = sorted(list(root), key=lambda e: (e.tag != "vType", float(e.get("depart", e.get("begin", 0)))))
-    root[:] = items
-    ET.ElementTree(root).write(path, encoding="unicode")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -244,25 +163,31 @@ class SignalController:
 # the run
 
 
-def sumo_args(net_file: Path, routes: Path, seed: int, extra=()) -> list[str]:
+def sumo_args(net_file: Path, routes: Path, seed: int, extra=(), pedestrians: Pedestrians | None = None) -> list[str]:
+    peds = pedestrians if pedestrians is not None else Pedestrians()
     return [S.binary("sumo"), "-n", str(net_file), "-r", str(routes), "--step-length", f"{DT}",
-            "--seed", str(seed), "--no-step-log", "true", "--no-warnings", "true",
-            "--pedestrian.striping.stripe-width", "0.35", "--pedestrian.striping.dawdling", "0.2",
+            "--seed", str(seed), "--no-step-log", "true", "--no-warnings", "true", *peds.sumo_options(),
             "--collision.check-junctions", "true", "--collision.action", "warn",
             "--time-to-teleport", "-1", "--ignore-route-errors", "true", *extra]
 
 
-def run(spec: ScenarioSpec, folder: Path, *, progress: bool = True):
+def run(spec: ScenarioSpec, folder: Path, *, progress: bool = True, max_wall_s: float | None = None):
     """Simulate ``spec`` with its network and routes in ``folder``; returns (Network, tracks, signals)."""
     import time
 
     t_start = time.perf_counter()
     rng = np.random.default_rng(spec.seed)
     net = build(spec, folder / "net")
-    walkers = draw_walkers(spec, rng)
+    walkers = draw_walkers(spec, rng, net)
     routes = folder / "routes.rou.xml"
-    write_routes(spec, walkers, routes, rng)
-    ls = start_sumo(sumo_args(net.net_file, routes, spec.seed))
+    write_routes(spec, walkers, routes, rng, net)
+    error_log = folder / "sumo-errors.log"
+    try:
+        ls = start_sumo(sumo_args(net.net_file, routes, spec.seed, pedestrians=spec.pedestrians,
+                                  extra=("--error-log", str(error_log))))
+    except Exception as e:  # noqa: BLE001 - libsumo raises its own types; say which model and geometry
+        close_sumo()
+        raise SimulationError(f"SUMO could not start {_where(spec)}: {e}") from None
     try:
         ctrl = SignalController(spec, ls, net)
         n_steps = int(round(spec.duration_s / DT))
@@ -270,25 +195,25 @@ def run(spec: ScenarioSpec, folder: Path, *, progress: bool = True):
         rec_ids, rec_pos, rec_t = [], [], []
         get_ids, get_pos = ls.person.getIDList, ls.person.getPosition
         sig_rows = []
-        cue_at = _cue_schedule(spec, walkers, ls)
         bar = None
         if progress:
             from tqdm import tqdm
 
             bar = tqdm(total=int(spec.duration_s), unit="sim s", desc=f"simulate {spec.name}", leave=False)
+        wall_limit = max_wall_s if max_wall_s is not None else max(120.0, 2.0 * spec.duration_s)
         for step in range(n_steps):
             t = round(step * DT, 1)
             changed = ctrl.apply(t)
             if changed:
                 sig_rows += [(t, sid, st) for sid, st in sorted(changed.items())]
-            ls.simulationStep()
+            try:
+                ls.simulationStep()
+            except Exception as e:  # noqa: BLE001
+                raise SimulationError(f"SUMO failed at t = {t:g} s on {_where(spec)}: {e}") from None
+            if step % 100 == 99 and time.perf_counter() - t_loop > wall_limit:
+                raise SimulationError(f"{_where(spec)}: {t:g} of {spec.duration_s:g} simulated s took more than "
+                                      f"{wall_limit:g} wall s; stopped (a pedestrian model that stalls?)")
             t_now = round((step + 1) * DT, 1)
-            while cue_at and cue_at[-1][0] <= t_now:  # intent cue: slow down before the junction
-                _, pid, speed = cue_at.pop()
-                try:
-                    ls.person.setSpeed(pid, speed)
-                except Exception:  # noqa: BLE001 - already arrived
-                    pass
             ids = get_ids()
             rec_ids.append(ids)
             rec_pos.append([get_pos(p) for p in ids])
@@ -300,13 +225,40 @@ def run(spec: ScenarioSpec, folder: Path, *, progress: bool = True):
             bar.close()
     finally:
         close_sumo()
+    _check_error_log(spec, error_log)
     tracks = _to_tracks(rec_ids, rec_pos, rec_t)
+    _check_walkers_moved(spec, walkers, tracks)
     tracks = _tracking_noise(tracks, spec, np.random.default_rng(spec.seed + 1))
     counts = tracks.groupby("track_id")["t"].transform("size")
     tracks = tracks[counts >= 2].reset_index(drop=True)
     signals = pd.DataFrame(sig_rows, columns=["t", "signal", "state"])
     run.last_timing = {"loop_s": t_loop, "total_s": time.perf_counter() - t_start}
     return net, tracks, signals, walkers
+
+
+def _check_error_log(spec: ScenarioSpec, path: Path) -> None:
+    """SUMO prints the pedestrian model's errors (JuPedSim: "Point ... is outside of accessible area",
+    agents it could not add) and carries on; a scene recorded through them is not what the spec says."""
+    if not path.exists():
+        return
+    errors = [ln.strip() for ln in path.read_text(errors="replace").splitlines() if ln.startswith("Error")]
+    if errors:
+        raise SimulationError(f"{_where(spec)}: SUMO reported {len(errors)} error(s) during the run, the first: "
+                              f"{errors[0]!r}")
+
+
+def _check_walkers_moved(spec: ScenarioSpec, walkers: list[Walker], tracks: pd.DataFrame) -> None:
+    """A pedestrian model that could not place or move the walkers (JuPedSim on a geometry it cannot
+    mesh, say) leaves them absent or frozen: say so instead of recording an empty scene."""
+    due = [w for w in walkers if w.depart < spec.duration_s - 60.0]
+    if len(due) < 5:
+        return
+    seen = tracks.groupby("track_id").agg(x0=("x", "first"), y0=("y", "first"), x1=("x", "last"), y1=("y", "last"))
+    moved = int((np.hypot(seen.x1 - seen.x0, seen.y1 - seen.y0) > 5.0).sum())
+    if moved < 0.5 * len(due):
+        raise SimulationError(f"{_where(spec)}: only {moved} of the {len(due)} walkers due in the first "
+                              f"{spec.duration_s - 60:g} s were recorded walking more than 5 m; the pedestrian "
+                              f"model failed on this geometry (try pedestrians.model = 'striping')")
 
 
 def _to_tracks(rec_ids, rec_pos, rec_t) -> pd.DataFrame:
@@ -320,25 +272,6 @@ def _to_tracks(rec_ids, rec_pos, rec_t) -> pd.DataFrame:
     names, code = np.unique(ids, return_inverse=True)
     order = np.lexsort((t, code))
     return pd.DataFrame({"track_id": names[code[order]], "t": t[order], "x": xy[order, 0], "y": xy[order, 1]})
-
-
-def _cue_schedule(spec: ScenarioSpec, walkers: list[Walker], ls) -> list[tuple[float, str, float]]:
-    """When each walker starts to slow down (``CUE_DISTANCE_M`` before the junction) and to what
-    speed, by its first move at the corner: turning onto its own road's crossing slows most,
-    going straight over the next road less, walking on not at all, turning back a lot; scaled by
-    ``intent_cue``. Sorted for popping from the end."""
-    cue = spec.demand.intent_cue
-    if cue <= 0:
-        return []
-    length = {k: ls.lane.getLength(f"in{k}_0") for k in range(4)}
-    out = []
-    for w in walkers:
-        slow = 0.45 if w.route == "turn_back" else {"turn": 0.35, "straight": 0.15, "stay": 0.0}[w.first]
-        if slow == 0.0:
-            continue
-        when = w.depart + max(0.0, length[w.arm] - CUE_DISTANCE_M - w.depart_pos) / w.speed
-        out.append((round(when, 1), w.id, w.speed * (1 - slow * cue)))
-    return sorted(out, reverse=True)
 
 
 def _tracking_noise(tracks: pd.DataFrame, spec: ScenarioSpec, rng) -> pd.DataFrame:
@@ -378,6 +311,7 @@ def simulate(spec: ScenarioSpec, out: Path, *, progress: bool = True, force: boo
                              f"({len(walkers)} planned at demand.peds_per_hour = {spec.demand.peds_per_hour:g}); "
                              f"raise the demand or the duration (nothing was written to {out})")
         meta = {**(meta or {}), "spec": spec.to_dict(), "seed": spec.seed, "sumo_version": S.version(),
+                "pedestrian_model": {"model": spec.pedestrians.model, "options": spec.pedestrians.sumo_options()},
                 "n_walkers_planned": len(walkers), "outline": net.outline, "net_file": "net.net.xml"}
         scene = Scene(spec.name, tracks, net.corners, net.crossings, signals, DT, "sumo", meta)
         staged = work / "scene"
