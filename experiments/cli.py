@@ -176,7 +176,9 @@ def cmd_evaluate(args) -> int:
     from tasnsc.modelfile import read_model
 
     out = check_out_folder(args.out)
-    trained_here = not Path(args.model).is_file()
+    m = Path(args.model)
+    # a model name or plugin is trained in this process; anything that looks like a path is a model file
+    trained_here = not (m.exists() or m.suffix == ".npz" or "/" in args.model or "\\" in args.model)
     if trained_here:  # a model name or plugin: trained in this process, not cached
         model = make_model(args.model, args.split_seed, parse_params(args.param, args.params))
         check_windows(model, args)
@@ -211,9 +213,9 @@ def cmd_evaluate(args) -> int:
         print(f"{scene.name}: {w['n_samples']} sliding windows of {w.get('n_tracks', n_tracks)} tracks, accuracy "
               f"{w['accuracy']:.1f}%, ADE/FDE {w['ade']:.2f}/{w['fde']:.2f} m")
     if metrics["n_samples"] == 0:
-        print(f"{scene.name}: EMPTY: {metrics['empty']} ({n_tracks} tracks in the {split['used']} split; real recordings "
-              "start at the kerb: only the sliding windows measure this scene, or use --split all or a larger "
-              f"--test-frac for events) -> {out / 'metrics.json'}")
+        print(f"{scene.name}: no corner entry events in the {split['used']} split ({n_tracks} tracks); EMPTY: "
+              f"{metrics['empty']}; only the sliding windows measure this scene (real recordings start at the kerb: "
+              f"use --split all or a larger --test-frac for events) -> {out / 'metrics.json'}")
         return 0
     print(f"{scene.name}: {metrics['n_samples']} corner events, accuracy {metrics['accuracy']:.1f}%, "
           f"MHD {metrics['mhd']:.2f} m, ADE/FDE {metrics['ade']:.2f}/{metrics['fde']:.2f} m, "

@@ -15,7 +15,7 @@ import numpy as np
 from . import asnsc
 from .baselines import fallback_prediction
 from .frame import IDENTITY, CurbsideFrame
-from .gp import FlowFieldStack, FlowGrid, fit_flow_field, hyperparameter_report
+from .gp import FlowFieldStack, FlowGrid, NoPatternError, fit_flow_field, hyperparameter_report
 from .predictor import MOVING_SPEED, Prediction, Predictor, as_scene_list, observed_speed
 from .rollout import ExemplarBank, integrate
 from .scene import Corner, Scene
@@ -143,7 +143,7 @@ class _PatternPredictor(Predictor):
         if not keys:  # too little data for the support threshold: keep every transition
             keys = sorted(samples)
         if not keys:
-            raise ValueError(f"fit: no motion pattern in {[s.name for s in scenes]} ({len(trajs)} trajectories, "
+            raise NoPatternError(f"fit: no motion pattern in {[s.name for s in scenes]} ({len(trajs)} trajectories, "
                              f"{K} atoms): too few moving walkers; add data or lower min_run_s / min_support")
         d = trajs[0][1].shape[1]
         bounds = [POSITION_LENGTH_BOUNDS] * 2 + [(0.2, 20.0)] * (2 if self.use_signal else 0) + [(0.5, 10.0)] * (2 if self.use_curb_distance else 0)
