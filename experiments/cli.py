@@ -343,10 +343,10 @@ def cmd_reproduce(args) -> int:
 
         df = reproduce_real(Path(args.out), Path(args.real), quick=args.quick, workers=args.workers,
                             ray_address=args.ray, seed=args.seed, progress=not args.quiet, scale=args.scale,
-                            folds=args.folds)
+                            folds=args.folds, models=model_list(args.models))
     else:
         df = reproduce(Path(args.out), quick=args.quick, workers=args.workers, ray_address=args.ray, seed=args.seed,
-                       progress=not args.quiet, scale=args.scale)
+                       progress=not args.quiet, scale=args.scale, models=model_list(args.models))
     print((Path(args.out) / "table.md").read_text())
     print(f"{len(df)} rows -> {Path(args.out) / 'table.csv'} ({time.perf_counter() - t0:.0f} s)")
     return 0
@@ -361,7 +361,8 @@ def cmd_sweep(args) -> int:
     t0 = time.perf_counter()
     angles = args.test_angles
     df = sweep(Path(args.out), args.train_angle, angles, seeds=args.seeds, quick=args.quick,
-               duration_s=args.duration, workers=args.workers, ray_address=args.ray, progress=not args.quiet)
+               duration_s=args.duration, workers=args.workers, ray_address=args.ray, progress=not args.quiet,
+               models=model_list(args.models, ("tasnsc", "asnsc", "knn", "cv")))
     cols = ["model", "test_angle", "accuracy", "accuracy_ci_lo", "accuracy_ci_hi", "mhd", "n_samples"]
     print(df[cols].to_string(index=False, float_format=lambda v: f"{v:.2f}"))
     print(f"-> {Path(args.out) / 'sweep.csv'}, {Path(args.out) / 'sweep.png'} ({time.perf_counter() - t0:.0f} s)")
@@ -474,6 +475,23 @@ def cmd_tune(args) -> int:
     return 0
 
 
+def model_list(text, default=None) -> tuple:
+    """``--models a,b,c`` as a tuple; each name is checked (unknown names list the available ones)."""
+    from experiments.models import MODELS
+
+    if not text:
+        return tuple(default or MODELS)
+    names = tuple(m.strip() for m in text.split(",") if m.strip())
+    if not names:
+        raise ValueError("--models: expected a comma-separated list of model names")
+    from experiments.plugins import is_builtin, resolve_class
+
+    for m in names:
+        if not is_builtin(m):
+            resolve_class(m)
+    return names
+
+
 def cmd_models(args) -> int:
     from experiments.plugins import available_models
 
@@ -505,6 +523,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "angles, and test planners with a predictor in the loop.",
         epilog="Quickstart: tasnsc reproduce --quick --out runs/quick   (each subcommand has --help)")
     sub = p.add_subparsers(dest="command", required=True)
+
+    def models_opt(sp, default):
+        sp.add_argument("--models", default=default, metavar="LIST",
+                        help="comma-separated models: built-in names, module.path:ClassName or entry points")
 
     def param_opts(sp):
         sp.add_argument("--param", "--model-param", dest="param", action="append", default=[], metavar="NAME=VALUE",
@@ -667,6 +689,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--quick", action="store_true", help="shorter simulations (about a third of the data)")
     rp.add_argument("--scale", type=number(0, 10, lo_open=True), default=None, help="scale the simulated durations by this factor")
     rp.add_argument("--seed", type=SEED, default=0, help="study seed (scenario and model seeds are offset by it)")
+    models_opt(rp, ",".join(MODELS))
     rp.add_argument("--real", default=None, metavar="DIR",
                     help="run the real-data study instead: SinD folders in DIR (same-site k-fold by track, transfer, "
                          "sim-to-real), scored on sliding windows with intervals by track")
@@ -682,6 +705,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--quick", action="store_true", help="short simulations (240 s per scene)")
     sw.add_argument("--duration", type=number(1, MAX_DURATION_S, unit="s"), default=None, help="simulated seconds per scene (default 900, quick 240)")
     sw.add_argument("--out", required=True, metavar="DIR", help="sweep folder (rerun to resume)")
+    models_opt(sw, "tasnsc,asnsc,knn,cv")
     exec_opts(sw)
     sw.set_defaults(func=cmd_sweep)
 

@@ -49,28 +49,53 @@ def quick_spec(spec: ScenarioSpec, factor: float) -> ScenarioSpec:
     return replace(spec, duration_s=max(120.0, spec.duration_s * factor))
 
 
+def _safe(name: str) -> str:
+    """A model name usable in file names (plugins are ``module.path:Class``)."""
+    return name.replace(":", "-").replace("/", "-")
+
+
+def model_label(name: str) -> tuple[str, str]:
+    """Table label and signal-context flag of a study model (plugins: their class name)."""
+    return LABELS.get(name, (name.rpartition(":")[2] or name, "N"))
+
+
+def plugin_saves(name: str) -> bool:
+    """Whether a study model is trained once and cached as a model file (built-ins and
+    :class:`tasnsc.Predictor` subclasses); other plugins are trained inside each evaluation."""
+    if name in MODELS:
+        return True
+    from tasnsc import Predictor
+
+    from .plugins import resolve_class
+
+    return issubclass(resolve_class(name), Predictor)
+
+
 def study_tasks(scenes: dict[str, str], out: Path, models=MODELS, seed: int = 0, split_seed: int = 0,
                 pairs=None) -> tuple[list[Task], list[Task], list[dict]]:
     """Train every model on every scene's train split; evaluate on every scene's test split.
 
     The SUMO studies keep the plain 15% test split (no minimum test size): their scenes are large,
-    and the tables stay comparable with earlier runs."""
+    and the tables stay comparable with earlier runs. A plugin that cannot be saved is trained
+    in each evaluation task instead (not cached; its results say ``trained_in_process``)."""
     train, evals, rows = [], [], []
     pairs = pairs or [(a, b) for a in scenes for b in scenes]
     for m in models:
+        cached = plugin_saves(m)
         for a in scenes:
-            mfile = str(out / "models" / f"{m}-{a}-s{seed}.npz")
-            if m != "cv":
+            mfile = str(out / "models" / f"{_safe(m)}-{a}-s{seed}.npz")
+            if m != "cv" and cached:
                 train.append(Task("train", mfile, {"model": m, "scenes": [scenes[a]], "seed": seed,
                                                    "split_seed": split_seed, "min_test": 1}, (scenes[a],)))
         for a, b in pairs:
             if m == "cv" and a != b:
                 continue  # nothing to transfer
-            mfile = None if m == "cv" else str(out / "models" / f"{m}-{a}-s{seed}.npz")
-            res = str(out / "results" / f"{m}-{a}-to-{b}-s{seed}.json")
+            mfile = None if m == "cv" or not cached else str(out / "models" / f"{_safe(m)}-{a}-s{seed}.npz")
+            res = str(out / "results" / f"{_safe(m)}-{a}-to-{b}-s{seed}.json")
+            extra = {} if cached else {"model": m, "train_scene": scenes[a], "seed": seed}
             evals.append(Task("evaluate", res, {"model_file": mfile, "scene": scenes[b], "split": "test",
-                                                "split_seed": split_seed, "min_test": 1},
-                              (scenes[b],) + ((mfile,) if mfile else ())))
+                                                "split_seed": split_seed, "min_test": 1, **extra},
+                              (scenes[b],) + ((mfile,) if mfile else ()) + ((scenes[a],) if extra else ())))
             rows.append({"model": m, "train": a if m != "cv" else "-", "test": b, "result": res})
     return train, evals, rows
 
@@ -79,7 +104,7 @@ def table_rows(rows: list[dict]) -> pd.DataFrame:
     out = []
     for r in rows:
         m = json.loads(Path(r["result"]).read_text())
-        alg, tr = LABELS[r["model"]]
+        alg, tr = model_label(r["model"])
         w = m.get("windows", {})
         m = {k: (np.nan if v is None else v) for k, v in m.items()}  # null: an empty sample set
         w = {k: (np.nan if v is None else v) for k, v in w.items()}
@@ -124,7 +149,7 @@ def to_markdown(df: pd.DataFrame) -> str:
 
 
 def reproduce(out: Path, *, quick: bool = False, workers: int | None = None, ray_address: str | None = None,
-              seed: int = 0, progress: bool = True, scale: float | None = None) -> pd.DataFrame:
+              seed: int = 0, progress: bool = True, scale: float | None = None, models=MODELS) -> pd.DataFrame:
     """The paper's Table I on SUMO scenes A (near-orthogonal, more data) and B (skewed, less)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -135,7 +160,7 @@ def reproduce(out: Path, *, quick: bool = False, workers: int | None = None, ray
     specs = {k: replace(v, seed=v.seed + seed) for k, v in specs.items()}
     scenes = {k: str(out / "scenes" / k) for k in specs}
     sim = [Task("simulate", scenes[k], {"spec": specs[k].to_dict()}) for k in specs]
-    train, evals, rows = study_tasks(scenes, out, seed=seed)
+    train, evals, rows = study_tasks(scenes, out, models=models, seed=seed)
     ran = run_tasks(sim + train + evals, workers=workers, ray_address=ray_address, progress=progress, desc="reproduce")
     df = table_rows(rows)
     order = {"A": 0, "B": 1}
@@ -193,6 +218,10 @@ def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int
           duration_s: float | None = None, workers: int | None = None, ray_address: str | None = None,
           progress: bool = True, models=("tasnsc", "asnsc", "knn", "cv")) -> pd.DataFrame:
     """Train at ``train_angle``, test at each of ``test_angles`` (deg), ``seeds`` repetitions."""
+    for m in models:
+        if not plugin_saves(m):
+            raise ValueError(f"--models {m}: the sweep caches models in files; a plugin for it subclasses tasnsc.Predictor "
+                             "(or use tasnsc reproduce, which trains such plugins in each evaluation)")
     for a in [train_angle, *test_angles]:
         if not 30 <= a <= 150:
             raise ValueError(f"angle {a:g}: expected a crossing angle in 30..150 deg")
@@ -215,11 +244,11 @@ def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int
         for m in models:
             mfile = None
             if m != "cv":
-                mfile = str(out / "models" / f"{m}-s{s}.npz")
+                mfile = str(out / "models" / f"{_safe(m)}-s{s}.npz")
                 tasks.append(Task("train", mfile, {"model": m, "scenes": [train_scene], "seed": s, "split": "all"},
                                   (train_scene,)))
             for a, p in test_scenes.items():
-                res = str(out / "results" / f"{m}-{a:g}-s{s}.json")
+                res = str(out / "results" / f"{_safe(m)}-{a:g}-s{s}.json")
                 tasks.append(Task("evaluate", res, {"model_file": mfile, "scene": p, "split": "all"},
                                   (p,) + ((mfile,) if mfile else ())))
                 rows.append({"model": m, "angle": a, "seed": s, "result": res})
@@ -315,20 +344,20 @@ def real_study_tasks(real: dict[str, str], sources: dict[str, str], out: Path, m
         for a, p in real.items():  # same site, k-fold by track
             results = []
             for f in range(folds):
-                mfile = str(out / "models" / f"{m}-{a}-fold{f}of{folds}-s{seed}.npz")
+                mfile = str(out / "models" / f"{_safe(m)}-{a}-fold{f}of{folds}-s{seed}.npz")
                 train.append(Task("train", mfile, {"model": m, "scenes": [p], "seed": seed, "split": "train",
                                                    "folds": folds, "fold": f, "split_seed": split_seed}, (p,)))
-                results.append(ev(str(out / "results" / f"{m}-{a}-to-{a}-fold{f}of{folds}-s{seed}.json"), mfile, p,
+                results.append(ev(str(out / "results" / f"{_safe(m)}-{a}-to-{a}-fold{f}of{folds}-s{seed}.json"), mfile, p,
                                   split="test", folds=folds, fold=f))
             groups.append({"model": m, "train": a, "test": a, "protocol": f"{folds}-fold by track", "results": results})
         for a, p in sources.items():  # other sites and simulation: all tracks -> all tracks
-            mfile = str(out / "models" / f"{m}-{a}-all-s{seed}.npz")
+            mfile = str(out / "models" / f"{_safe(m)}-{a}-all-s{seed}.npz")
             targets = [b for b in real if b != a]
             if not targets:
                 continue
             train.append(Task("train", mfile, {"model": m, "scenes": [p], "seed": seed, "split": "all"}, (p,)))
             for b in targets:
-                res = ev(str(out / "results" / f"{m}-{a}-to-{b}-all-s{seed}.json"), mfile, real[b], split="all")
+                res = ev(str(out / "results" / f"{_safe(m)}-{a}-to-{b}-all-s{seed}.json"), mfile, real[b], split="all")
                 groups.append({"model": m, "train": a, "test": b, "protocol": "all tracks", "results": [res]})
     return train, evals, groups
 
@@ -346,7 +375,7 @@ def pooled_row(group: dict, seed: int = 0) -> dict:
             win[k] += ws.get(k, [])
         for k in evs:
             evs[k] += m.get("samples", {}).get(k, [])
-    alg, tr = LABELS[group["model"]]
+    alg, tr = model_label(group["model"])
 
     def mean(v):
         return float(np.mean(v)) if len(v) else float("nan")

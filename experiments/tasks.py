@@ -155,13 +155,24 @@ def run_task(task: dict) -> dict:
 
         from .results import mark_empty
 
-        model = read_model(a["model_file"]) if a.get("model_file") else make_model("cv")
+        if a.get("model_file"):
+            model = read_model(a["model_file"])
+        elif a.get("model"):  # a plugin that cannot be saved: trained here, on the train split, not cached
+            model = make_model(a["model"], a.get("seed", 0))
+            model.fit([split_scene(load_scene(a["train_scene"], bad_tracks=a.get("bad_tracks", "refuse")), "train",
+                                   a.get("test_frac", 0.15), a.get("split_seed", 0),
+                                   min_test=a.get("min_test", MIN_TEST_TRACKS))[0]])
+        else:
+            model = make_model("cv")
         scene, split = split_scene(load_scene(a["scene"], bad_tracks=a.get("bad_tracks", "refuse")), a.get("split", "test"),
                                    a.get("test_frac", 0.15), a.get("split_seed", 0), folds=a.get("folds"),
                                    fold=a.get("fold"), min_test=a.get("min_test", MIN_TEST_TRACKS))
         metrics = evaluate(model, scene, ProtocolConfig(**a.get("protocol", {})), seed=a.get("split_seed", 0),
                            keep_samples=True)
         metrics = mark_empty(metrics)
+        from experiments.plugins import describe
+
+        metrics["model_info"] = {**describe(model), "trained_in_process": bool(a.get("model") and not a.get("model_file"))}
         metrics["task"] = task
         metrics["task_key"] = key
         metrics["split"] = {"used": split["used"], "n_test_tracks": len(split["test"]),

@@ -126,3 +126,33 @@ def test_plugin_in_the_env(scene90):
                 break
     finally:
         env.close()
+
+
+@pytest.mark.sumo
+def test_plugin_in_a_sweep_cell(tmp_path):
+    from experiments.pipeline import sweep
+
+    df = sweep(tmp_path / "sw", 90.0, [90.0], seeds=1, duration_s=150.0, progress=False, workers=1,
+               models=("test_plugins:Straight", "cv"))
+    assert set(df["model"]) == {"test_plugins:Straight", "cv"} and (df["n_samples"] > 0).all()
+    res = json.loads(next((tmp_path / "sw" / "results").glob("test_plugins-Straight-*.json")).read_text())
+    assert res["model_info"]["class"] == "test_plugins:Straight"
+
+
+def test_sweep_refuses_a_plugin_it_cannot_cache(tmp_path):
+    from experiments.pipeline import sweep
+
+    with pytest.raises(ValueError, match="subclasses tasnsc.Predictor"):
+        sweep(tmp_path / "sw", 90.0, [90.0], seeds=1, models=("test_plugins:NotAPredictor",))
+
+
+class NotAPredictor:
+    """Duck-typed: fit and predict_batch, but no tasnsc.Predictor (so no model file)."""
+
+    horizon_s, dt = 5.0, 0.1
+
+    def fit(self, scenes):
+        return self
+
+    def predict_batch(self, obs_list, corners=None, signals=None):
+        return [Prediction(np.repeat(o[-1:], 50, axis=0)[None], np.ones(1)) for o in obs_list]
