@@ -50,6 +50,11 @@ def resolve_class(spec: str):
     if ":" not in spec:
         raise _unknown(spec)
     mod_name, _, cls_name = spec.partition(":")
+    import os
+    import sys
+
+    if os.getcwd() not in sys.path and "" not in sys.path:  # as `python -m` would: modules beside you import
+        sys.path.insert(0, os.getcwd())
     try:
         mod = importlib.import_module(mod_name)
     except ImportError as e:
