@@ -374,7 +374,8 @@ def cmd_planner_study(args) -> int:
 
     check_out_folder(args.out)
     planner_study(Path(args.out), episodes=args.episodes, model=args.model, scenario=args.scenario,
-                            time_limit_s=args.time_limit, progress=not args.quiet)
+                  time_limit_s=args.time_limit, progress=not args.quiet,
+                  models=model_list(args.models, ()) if args.models else ())
     print((Path(args.out) / "planners.md").read_text())
     return 0
 
@@ -613,6 +614,9 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--model", default=None, metavar="FILE", help="TASNSC model file (default: train one on a SUMO run)")
     pl.add_argument("--scenario", default="orthogonal", help="scenario preset or TOML file")
     pl.add_argument("--time-limit", type=number(0, 3600, lo_open=True, unit="s"), default=40.0, help="episode time limit, s")
+    pl.add_argument("--models", default=None, metavar="LIST",
+                    help="extra braking planners, one per model (built-in names or module.path:ClassName), "
+                         "fitted on the same simulated training run")
     pl.add_argument("--quiet", action="store_true", help="no progress bars")
     pl.set_defaults(func=cmd_planner_study)
 

@@ -90,7 +90,11 @@ def train_default_model(out: Path, scenario: str = "orthogonal", duration_s: flo
 
 
 def planner_study(out: Path, *, episodes: int = 30, model: Path | None = None, scenario: str = "orthogonal",
-                  time_limit_s: float = 40.0, progress: bool = True, env_kwargs: dict | None = None) -> pd.DataFrame:
+                  time_limit_s: float = 40.0, progress: bool = True, env_kwargs: dict | None = None,
+                  models=()) -> pd.DataFrame:
+    """Scripted planners over seeded episodes: ignore walkers, brake on CV conflicts, brake on
+    TASNSC conflicts, and one braking planner per extra model in ``models`` (built-in names or
+    plugins, ``module.path:Class``), each fitted here on the same simulated training run."""
     import gymnasium as gym
 
     import sim  # noqa: F401  (registers the environment)
@@ -99,6 +103,16 @@ def planner_study(out: Path, *, episodes: int = 30, model: Path | None = None, s
     out.mkdir(parents=True, exist_ok=True)
     model = Path(model) if model else train_default_model(out, scenario)
     setups = {"ignore": (None, False), "brake-cv": ("cv", True), "brake-tasnsc": (str(model), True)}
+    if models:
+        from experiments.models import make_model
+        from tasnsc import load_scene
+
+        scene = out / "train-scene"
+        if not scene.exists():
+            train_default_model(out, scenario)
+        train = [load_scene(scene)]
+        for m in models:
+            setups[f"brake-{m}"] = (make_model(m, 0).fit(train), True)
     rows = []
     for name, (pred, use) in setups.items():
         env = gym.make("tasnsc/PedestrianCrossing-v0", scenario=scenario, predictor=pred, time_limit_s=time_limit_s,
@@ -132,7 +146,8 @@ def planner_study(out: Path, *, episodes: int = 30, model: Path | None = None, s
                      f"{r.cleared} | {r.time_to_clear_s:.1f} | {r.prediction_ms:.2f} | {r.prediction_ade_m:.2f} |")
     write_text_atomic(out / "planners.md", "\n".join(lines) + "\n")
     _plot(df, out / "planners.png")
-    write_json_atomic(out / "config.json", {"episodes": episodes, "model": str(model), "scenario": scenario,
+    write_json_atomic(out / "config.json", {"episodes": episodes, "model": str(model), "models": list(models),
+                                            "scenario": scenario,
                                             "time_limit_s": time_limit_s, "env_kwargs": env_kwargs or {}})
     return summary
 
