@@ -493,6 +493,44 @@ def model_list(text, default=None) -> tuple:
     return names
 
 
+def cmd_robustness(args) -> int:
+    from experiments.robustness import KINDS, crossover, robustness
+    from tasnsc import ConstantVelocity, load_scene
+    from tasnsc.modelfile import read_model
+
+    out = check_out_folder(args.out)
+    kinds = {}
+    for k in args.kinds.split(","):
+        k = k.strip()
+        if k not in KINDS:
+            raise ValueError(f"--kinds: unknown kind {k!r}; expected some of {', '.join(KINDS)}")
+        kinds[k] = KINDS[k]
+    scene, _ = split_scene(load_scene(args.scene), args.split, args.test_frac, args.split_seed)
+    models = {}
+    for spec in args.model:
+        m = Path(spec)
+        if m.exists() or m.suffix == ".npz" or "/" in spec:
+            model = read_model(spec)
+            models[m.stem] = model
+        else:
+            src = args.train_scene or args.scene
+            model = make_model(spec, args.split_seed).fit([split_scene(load_scene(src), "train", args.test_frac,
+                                                                        args.split_seed)[0]])
+            print(f"trained {spec} in this process on the train split of {src} (not cached)")
+            models[spec] = model
+    models.setdefault("cv", ConstantVelocity())
+    summary = robustness(models, scene, out, kinds=kinds, draws=args.draws, seed=args.seed, progress=not args.quiet)
+    print(summary.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
+    for name in models:
+        if name != "cv":
+            cross = crossover(summary, name, "cv")
+            print(f"{name} falls below constant velocity (corner-event accuracy) at: "
+                  + ", ".join(f"{k} {v:g}" if v is not None else f"{k}: never (up to {max(kinds[k]):g})"
+                              for k, v in cross.items()))
+    print(f"-> {out / 'robustness.csv'}, {out / 'robustness.png'}")
+    return 0
+
+
 def cmd_models(args) -> int:
     from experiments.plugins import available_models
 
@@ -753,6 +791,20 @@ def build_parser() -> argparse.ArgumentParser:
     tn.add_argument("--quiet", action="store_true", help="no progress bar")
     split_opts(tn, "train")
     tn.set_defaults(func=cmd_tune)
+
+    rb = sub.add_parser("robustness", help="curb-prior stress test: perturb the corners a model is given "
+                        "(angle, rotation, point) and measure accuracy and FDE against the error", formatter_class=fmt)
+    rb.add_argument("--model", action="append", required=True, metavar="FILE|NAME",
+                    help="model file, or a model name / module:Class trained here (repeatable); CV is always added")
+    rb.add_argument("--scene", required=True, metavar="DIR", help="scene folder to test on (true corners)")
+    rb.add_argument("--train-scene", default=None, metavar="DIR", help="training scene for --model NAME (default: --scene)")
+    rb.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    rb.add_argument("--kinds", default="angle,rotation,shift", help="which perturbations (angle, rotation, shift)")
+    rb.add_argument("--draws", type=number(1, 100, integer=True), default=3, help="draws per error level")
+    rb.add_argument("--seed", type=SEED, default=0, help="seed of the perturbations")
+    rb.add_argument("--quiet", action="store_true", help="no progress bar")
+    split_opts(rb, "test")
+    rb.set_defaults(func=cmd_robustness)
 
     mo = sub.add_parser("models", help="list the predictors: built-in and plugged in (entry points)", formatter_class=fmt)
     mo.set_defaults(func=cmd_models)

@@ -17,12 +17,15 @@ from .scene import Scene
 
 
 def score_samples(model: Predictor, scene: Scene, samples: list[Sample], *, timed: bool = False,
-                  batch: int = 256) -> tuple[list[dict], list[float], list]:
-    """Per-sample metric rows, per-call latencies (s) when ``timed``, and the predictions."""
+                  batch: int = 256, model_corners: dict | None = None) -> tuple[list[dict], list[float], list]:
+    """Per-sample metric rows, per-call latencies (s) when ``timed``, and the predictions.
+
+    ``model_corners`` (corner id -> Corner) replaces the corners the *model* is given, while the
+    samples stay those of the true corners: how a curb-prior error alone moves the numbers."""
     rows, lat, preds = [], [], []
     for start in range(0, len(samples), 1 if timed else batch):
         chunk = samples[start:start + (1 if timed else batch)]
-        corners = [scene.corner(s.corner_id) for s in chunk]
+        corners = [model_corners[s.corner_id] if model_corners else scene.corner(s.corner_id) for s in chunk]
         t0 = time.perf_counter()
         out = model.predict_batch([s.obs for s in chunk], corners, [s.signal for s in chunk])
         lat.append(time.perf_counter() - t0)
@@ -34,12 +37,14 @@ def score_samples(model: Predictor, scene: Scene, samples: list[Sample], *, time
 
 def evaluate(model: Predictor, scene: Scene, cfg: ProtocolConfig | None = None, *,
              windows: bool = True, max_windows: int | None = 2000, seed: int = 0,
-             keep_samples: bool = False) -> dict:
-    """``metrics.json`` content for ``model`` on ``scene`` (already restricted to its test tracks)."""
+             keep_samples: bool = False, model_corners: dict | None = None) -> dict:
+    """``metrics.json`` content for ``model`` on ``scene`` (already restricted to its test tracks).
+
+    ``model_corners``: corners given to the model instead of the scene's (see :func:`score_samples`)."""
     cfg = cfg or ProtocolConfig()
     scene = scene.resampled(getattr(model, "dt", scene.dt))
     events, skipped = entry_events(scene, cfg)
-    rows, lat, preds = score_samples(model, scene, events, timed=True)
+    rows, lat, preds = score_samples(model, scene, events, timed=True, model_corners=model_corners)
     out = aggregate(rows, [s.label for s in events])
     out["fallback_share"] = float(np.mean([p.fallback for p in preds])) if preds else 0.0
     out["fixed_heading_accuracy"], out["fixed_heading_deg"] = fixed_heading_accuracy(
@@ -57,7 +62,7 @@ def evaluate(model: Predictor, scene: Scene, cfg: ProtocolConfig | None = None, 
         if max_windows is not None and len(win) > max_windows:
             rng = np.random.default_rng(seed)
             win = [win[i] for i in sorted(rng.choice(len(win), max_windows, replace=False))]
-        wrows, _, wpreds = score_samples(model, scene, win)
+        wrows, _, wpreds = score_samples(model, scene, win, model_corners=model_corners)
         out["windows"] = aggregate(wrows, [s.label for s in win])
         out["windows"]["fallback_share"] = float(np.mean([p.fallback for p in wpreds])) if wpreds else 0.0
         out["windows"]["fixed_heading_accuracy"], out["windows"]["fixed_heading_deg"] = fixed_heading_accuracy(

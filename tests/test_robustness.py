@@ -1,0 +1,60 @@
+"""Curb-prior robustness: zero error reproduces evaluate, seeded, CV flat, errors hurt TASNSC."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from experiments.cli import main
+from experiments.robustness import perturb_corners, robustness
+from tasnsc import TASNSC, ConstantVelocity
+from tasnsc.evaluate import evaluate
+
+
+@pytest.fixture(scope="module")
+def fitted(scene90):
+    return TASNSC(seed=0).fit(scene90)
+
+
+def test_zero_error_reproduces_evaluate_and_is_seeded(fitted, scene60, tmp_path):
+    kinds = {"angle": (0.0, 10.0), "shift": (0.0, 3.0)}
+    models = {"tasnsc": fitted, "cv": ConstantVelocity()}
+    s1 = robustness(models, scene60, tmp_path / "a", kinds=kinds, draws=2, seed=5, max_windows=200, progress=False)
+    s2 = robustness(models, scene60, tmp_path / "b", kinds=kinds, draws=2, seed=5, max_windows=200, progress=False)
+    assert (tmp_path / "a" / "robustness.csv").read_text() == (tmp_path / "b" / "robustness.csv").read_text()
+    assert (tmp_path / "a" / "robustness.png").exists()
+    ev = evaluate(fitted, scene60, seed=5, max_windows=200)
+    zero = s1[(s1.model == "tasnsc") & (s1.error == 0)]
+    assert np.allclose(zero["accuracy"], ev["accuracy"]) and np.allclose(zero["win_fde"], ev["windows"]["fde"])
+    cv = s1[s1.model == "cv"]
+    assert cv["accuracy"].nunique() == 1  # ignores corners: a flat line
+    t = s1[s1.model == "tasnsc"].set_index(["kind", "error"])["accuracy"]
+    assert t[("angle", 10.0)] < t[("angle", 0.0)] and t[("shift", 3.0)] < t[("shift", 0.0)]
+    s3 = robustness(models, scene60, tmp_path / "c", kinds=kinds, draws=2, seed=6, max_windows=200, progress=False)
+    assert not pd.DataFrame.equals(s1, s3)
+
+
+def test_perturbation_sizes(scene60):
+    rng = np.random.default_rng(0)
+    for kind, err in (("angle", 10.0), ("rotation", 7.0), ("shift", 2.5)):
+        pert = perturb_corners(scene60.corners, kind, err, rng)
+        for c in scene60.corners:
+            p = pert[c.id]
+            if kind == "angle":
+                assert abs(abs(p.frame.angle_deg - c.frame.angle_deg) - err) < 1e-6
+            elif kind == "rotation":
+                assert abs(p.frame.angle_deg - c.frame.angle_deg) < 1e-6
+                d = np.degrees(np.arccos(np.clip(np.dot(p.curb1, c.curb1), -1, 1)))
+                assert abs(d - err) < 1e-6
+            else:
+                assert abs(np.hypot(*np.subtract(p.point, c.point)) - err) < 1e-9
+
+
+def test_cli_robustness(tmp_path, capsys):
+    scene = tmp_path / "scene"
+    assert main(["synth", "--tracks", "80", "--out", str(scene)]) == 0
+    assert main(["robustness", "--model", "knn", "--scene", str(scene), "--out", str(tmp_path / "r"),
+                 "--kinds", "shift", "--draws", "1", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "knn falls below constant velocity" in out and (tmp_path / "r" / "robustness_summary.csv").exists()
+    assert main(["robustness", "--model", "knn", "--scene", str(scene), "--out", str(tmp_path / "r"),
+                 "--kinds", "tilt"]) == 2
