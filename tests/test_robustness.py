@@ -19,7 +19,7 @@ def test_zero_error_reproduces_evaluate_and_is_seeded(fitted, scene60, tmp_path)
     kinds = {"angle": (0.0, 10.0), "shift": (0.0, 3.0)}
     models = {"tasnsc": fitted, "cv": ConstantVelocity()}
     s1 = robustness(models, scene60, tmp_path / "a", kinds=kinds, draws=2, seed=5, max_windows=200, progress=False)
-    s2 = robustness(models, scene60, tmp_path / "b", kinds=kinds, draws=2, seed=5, max_windows=200, progress=False)
+    robustness(models, scene60, tmp_path / "b", kinds=kinds, draws=2, seed=5, max_windows=200, progress=False)
     assert (tmp_path / "a" / "robustness.csv").read_text() == (tmp_path / "b" / "robustness.csv").read_text()
     assert (tmp_path / "a" / "robustness.png").exists()
     ev = evaluate(fitted, scene60, seed=5, max_windows=200)
