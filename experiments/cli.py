@@ -531,6 +531,18 @@ def cmd_robustness(args) -> int:
     return 0
 
 
+def cmd_plot_model(args) -> int:
+    from experiments.model_plots import plot_model
+    from tasnsc import load_scene
+    from tasnsc.modelfile import read_model
+
+    out = check_out_folder(args.out)
+    scene = load_scene(args.scene) if args.scene else None
+    for p in plot_model(read_model(args.model), out, scene, args.corner):
+        print(f"wrote {p}")
+    return 0
+
+
 def cmd_models(args) -> int:
     from experiments.plugins import available_models
 
@@ -805,6 +817,14 @@ def build_parser() -> argparse.ArgumentParser:
     rb.add_argument("--quiet", action="store_true", help="no progress bar")
     split_opts(rb, "test")
     rb.set_defaults(func=cmd_robustness)
+
+    pm = sub.add_parser("plot-model", help="pictures of a learned model: primitives, motion patterns, and walkers "
+                        "in the world and curbside frames", formatter_class=fmt)
+    pm.add_argument("model", metavar="FILE", help="TASNSC or ASNSC model file")
+    pm.add_argument("--out", required=True, metavar="DIR", help="output folder for the PNGs")
+    pm.add_argument("--scene", default=None, metavar="DIR", help="also draw this scene's walkers in both frames")
+    pm.add_argument("--corner", default=None, help="corner id for the frames picture (default: the first)")
+    pm.set_defaults(func=cmd_plot_model)
 
     mo = sub.add_parser("models", help="list the predictors: built-in and plugged in (entry points)", formatter_class=fmt)
     mo.set_defaults(func=cmd_models)

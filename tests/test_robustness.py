@@ -58,3 +58,15 @@ def test_cli_robustness(tmp_path, capsys):
     assert "knn falls below constant velocity" in out and (tmp_path / "r" / "robustness_summary.csv").exists()
     assert main(["robustness", "--model", "knn", "--scene", str(scene), "--out", str(tmp_path / "r"),
                  "--kinds", "tilt"]) == 2
+
+
+def test_plot_model_pictures(fitted, scene60, tmp_path, capsys):
+    from experiments.model_plots import plot_model
+
+    written = plot_model(fitted, tmp_path / "pm", scene60)
+    assert [p.name for p in written] == ["primitives.png", "patterns.png", "frames.png"]
+    assert all(p.stat().st_size > 10_000 for p in written)
+    cv = tmp_path / "cv.npz"
+    ConstantVelocity().fit().save(cv)
+    assert main(["plot-model", str(cv), "--out", str(tmp_path / "x")]) == 2
+    assert "no motion primitives" in capsys.readouterr().err
