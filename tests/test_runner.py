@@ -137,13 +137,22 @@ def _alive(pid):
     return bool(os)
 
 
+def _default_sigint():
+    """In the child: Ctrl-C as in a terminal, even when this test runs where SIGINT is ignored
+    (a shell's background job), since Python only turns SIGINT into KeyboardInterrupt if it was
+    not ignored when the interpreter started."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start_study(tmp_path):
     import subprocess
     import sys
     import time
 
     proc = subprocess.Popen([sys.executable, "-c", SLOW_STUDY, str(tmp_path)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True, preexec_fn=_default_sigint)
     assert proc.stdout.readline().strip() == "start"
     deadline = time.monotonic() + 60
     workers = []

@@ -215,7 +215,8 @@ def test_signal_during_simulate_removes_the_work_folder(tmp_path, sig, code):
 
     out = tmp_path / "scene"
     proc = subprocess.Popen([sys.executable, "-m", "experiments.cli", "simulate", "--scenario", "orthogonal",
-                             "--duration", "3000", "--quiet", "--out", str(out)], stderr=subprocess.PIPE, text=True)
+                             "--duration", "3000", "--quiet", "--out", str(out)], stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # as in a terminal
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not list(tmp_path.glob(".scene.work-*/routes.rou.xml")):
         time.sleep(0.1)
