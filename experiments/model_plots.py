@@ -14,14 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-
-def _mpl():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+from .plots import _mpl
 
 
 def _axes_labels(ax, curbside: bool):

@@ -59,7 +59,7 @@ def robustness(models: dict, scene, out: Path, *, kinds=None, draws: int = 3, se
     from tasnsc.evaluate import evaluate
 
     from .io import write_text_atomic
-    from .plots import save_figure
+    from .plots import _mpl, save_figure
 
     kinds = kinds or KINDS
     out = Path(out)
@@ -90,11 +90,7 @@ def robustness(models: dict, scene, out: Path, *, kinds=None, draws: int = 3, se
     summary = summary.reset_index()
     write_text_atomic(out / "robustness.csv", df.to_csv(index=False))
     write_text_atomic(out / "robustness_summary.csv", summary.to_csv(index=False))
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _mpl()
     fig, axes = plt.subplots(2, len(kinds), figsize=(4.2 * len(kinds), 7), squeeze=False)
     for j, kind in enumerate(kinds):
         for i, (key, lab) in enumerate((("accuracy", "corner-event accuracy (%)"), ("win_fde", "window FDE (m)"))):

@@ -18,7 +18,7 @@ from sklearn.neighbors import NearestNeighbors
 from .baselines import fallback_prediction
 from .predictor import MOVING_SPEED, Prediction, Predictor, as_scene_list, observed_speed
 from .protocol import nearest_corner
-from .training import default_roi
+from .training import default_roi, window_features, window_offsets
 
 
 class CurbsideKNN(Predictor):
@@ -36,15 +36,7 @@ class CurbsideKNN(Predictor):
         self.max_windows, self.horizon_s, self.dt, self.roi, self.seed = max_windows, horizon_s, dt, roi, seed
 
     def _offsets(self) -> np.ndarray:
-        """Sample offsets back from the last observed point, oldest first."""
-        step = max(1, int(round(self.sample_s / self.dt)))
-        n = int(round(self.obs_s / self.sample_s))
-        return np.arange(n, -1, -1) * step
-
-    def _describe(self, q: np.ndarray) -> np.ndarray:
-        """Feature rows ``(s, 2 * m)`` of windows ``q`` ``(s, n, 2)`` (shorter windows: first point repeated)."""
-        idx = np.maximum(q.shape[1] - 1 - self._offsets(), 0)
-        return q[:, idx].reshape(len(q), -1)
+        return window_offsets(self.obs_s, self.sample_s, self.dt)
 
     def fit(self, scenes) -> "CurbsideKNN":
         scenes = as_scene_list(scenes)
@@ -68,7 +60,7 @@ class CurbsideKNN(Predictor):
                     if len(e) == 0:
                         continue
                     win = q[e[:, None] - back + np.arange(back + 1)[None, :]]  # (w, back + 1, 2)
-                    feats.append(self._describe(win))
+                    feats.append(window_features(win, self._offsets()))
                     futs.append((q[e[:, None] + np.arange(1, H + 1)[None, :]] - q[e][:, None, :]).astype(np.float32))
         if not feats or sum(len(f) for f in feats) < self.n_neighbors:
             n = sum(len(f) for f in feats)
@@ -96,9 +88,12 @@ class CurbsideKNN(Predictor):
             raise ValueError("CurbsideKNN.predict: a corner is required for every walker (curbside frames)")
         frames = [c.frame for c in corners]
         qs = [f.to_curb(np.asarray(o, float)) for f, o in zip(frames, obs_list)]
-        feats = np.concatenate([self._describe(q[None]) for q in qs])
+        offsets = self._offsets()
+        feats = np.concatenate([window_features(q[None], offsets) for q in qs])
         dist, idx = self.nn_.kneighbors(feats)
         n_pts = feats.shape[1] // 2
+        # the neighbours' futures of every walker grouped in one pass (nearest first)
+        group_paths, group_w = group_futures_batch(self.futures_[idx].astype(float), self.group_m, self.max_paths)
         out = []
         for s in range(S):
             obs = np.asarray(obs_list[s], float)
@@ -108,8 +103,8 @@ class CurbsideKNN(Predictor):
                                   or ((last < self.roi_[0]) | (last > self.roi_[1])).any()):
                 out.append(fallback_prediction(obs, self.horizon_s, self.dt))
                 continue
-            fut = self.futures_[idx[s]].astype(float)  # (k, H, 2), nearest first
-            paths, weights = group_futures(fut, self.group_m, self.max_paths)
+            used = group_w[s] > 0
+            paths, weights = group_paths[s][used], group_w[s][used]
             world = frames[s].to_world((paths + last).reshape(-1, 2)).reshape(paths.shape)
             out.append(Prediction(world, weights))
         return out

@@ -20,7 +20,7 @@ from .predictor import MOVING_SPEED, Prediction, Predictor, as_scene_list, obser
 from .rollout import ExemplarBank, integrate
 from .scene import Corner, Scene
 from .scoring import PositionDensity, pattern_log_weights, window_points
-from .training import corner_visits, default_roi, exemplar_windows, transition_samples
+from .training import corner_visits, default_roi, exemplar_windows, transition_samples, window_offsets
 
 PATH_MODES = ("exemplar", "flow")
 #: GP length-scale range over position (m): up to the size of a corner's region, so that a flow
@@ -105,8 +105,7 @@ class _PatternPredictor(Predictor):
 
     # -- fitting -------------------------------------------------------------------------------
     def _exemplar_offsets(self) -> np.ndarray:
-        step = max(1, int(round(EXEMPLAR_SAMPLE_S / self.dt)))
-        return np.arange(int(round(EXEMPLAR_OBS_S / EXEMPLAR_SAMPLE_S)), -1, -1) * step
+        return window_offsets(EXEMPLAR_OBS_S, EXEMPLAR_SAMPLE_S, self.dt)
 
     def fit(self, scenes) -> "_PatternPredictor":
         if self.path_mode not in PATH_MODES:

@@ -106,9 +106,10 @@ class ExemplarBank:
         return np.take_along_axis(nb, order, axis=1)
 
     def describe(self, q: np.ndarray) -> np.ndarray:
-        """Feature row of one window ``(n, 2)`` (shorter windows: first point repeated)."""
-        idx = np.maximum(len(q) - 1 - self.offsets, 0)
-        return q[idx].reshape(-1)
+        """Feature row of one window ``(n, 2)`` (see :func:`tasnsc.training.window_features`)."""
+        from .training import window_features
+
+        return window_features(q[None], self.offsets)[0]
 
     def paths(self, pat, w, owner, feats, last_q):
         """Paths ``(m', H, 2)`` (learning frame), weights and owners for (pattern, weight, owner)

@@ -67,6 +67,20 @@ def window_pattern_labels(lab: np.ndarray, key_index: dict[tuple[int, int], int]
     return out
 
 
+def window_offsets(obs_s: float, sample_s: float, dt: float) -> np.ndarray:
+    """Sample offsets (steps back from a window's last point, oldest first) that describe a window:
+    every ``sample_s`` over the last ``obs_s``."""
+    step = max(1, int(round(sample_s / dt)))
+    return np.arange(int(round(obs_s / sample_s)), -1, -1) * step
+
+
+def window_features(q: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Feature rows ``(s, 2 * m)`` of windows ``q`` ``(s, n, 2)``: the positions ``offsets`` steps
+    back from each window's last point (a shorter window repeats its first point)."""
+    idx = np.maximum(q.shape[1] - 1 - np.asarray(offsets), 0)
+    return q[:, idx].reshape(len(q), -1)
+
+
 def exemplar_windows(trajs, labels, key_index, offsets: np.ndarray, H: int, stride: int):
     """Training windows of the pattern predictors' exemplar paths: positions at ``offsets`` samples
     back from each window end ``(w, m * 2)``, futures as displacements ``(w, H, 2)``, and the pattern
