@@ -10,7 +10,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from experiments.models import MODELS, TUNABLE_MODELS, fit_model, make_model, split_scene
+from experiments.models import (
+    MODELS,
+    TUNABLE_MODELS,
+    fit_model,
+    fit_on_train_split,
+    is_model_file,
+    make_model,
+    split_scene,
+)
 
 
 def parse_params(pairs, path=None) -> dict:
@@ -30,11 +38,18 @@ def parse_params(pairs, path=None) -> dict:
         name, eq, value = pair.partition("=")
         if not eq or not name.strip():
             raise ValueError(f"--param {pair!r}: expected NAME=VALUE")
-        try:
-            out[name.strip()] = json.loads(value)
-        except json.JSONDecodeError:
-            out[name.strip()] = value
+        out[name.strip()] = param_value(value)
     return out
+
+
+def param_value(text: str):
+    """A parameter value from the command line: JSON (numbers, true/false, null, lists), else the string."""
+    import json
+
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text.strip()
 
 #: ceilings of the command line's numbers: beyond them a run would take hours or mean nothing
 MAX_WINDOW_S = 60.0
@@ -176,15 +191,12 @@ def cmd_evaluate(args) -> int:
     from tasnsc.modelfile import read_model
 
     out = check_out_folder(args.out)
-    m = Path(args.model)
-    # a model name or plugin is trained in this process; anything that looks like a path is a model file
-    trained_here = not (m.exists() or m.suffix == ".npz" or "/" in args.model or "\\" in args.model)
+    trained_here = not is_model_file(args.model)
     if trained_here:  # a model name or plugin: trained in this process, not cached
         model = make_model(args.model, args.split_seed, parse_params(args.param, args.params))
         check_windows(model, args)
         src = args.train_scene or args.scene
-        model.fit([split_scene(load_scene(d, bad_tracks=args.bad_tracks), "train", args.test_frac, args.split_seed)[0]
-                   for d in [src]])
+        fit_on_train_split(model, src, test_frac=args.test_frac, split_seed=args.split_seed, bad_tracks=args.bad_tracks)
         print(f"trained {args.model} in this process on the train split of {src} (not cached)")
     else:
         model = read_model(args.model)
@@ -448,7 +460,6 @@ def cmd_import_csv(args) -> int:
 
 
 def cmd_tune(args) -> int:
-    import json
 
     from experiments.tune import tune
     from tasnsc import load_scene
@@ -458,8 +469,7 @@ def cmd_tune(args) -> int:
         name, eq, values = g.partition("=")
         if not eq or not values.strip():
             raise ValueError(f"--grid {g!r}: expected NAME=V1,V2,...")
-        grid[name.strip()] = [json.loads(v) if v.strip()[:1] in "-0123456789.[{tfn" else v.strip()
-                              for v in values.split(",")]
+        grid[name.strip()] = [param_value(v) for v in values.split(",")]
     if not grid:
         grid = {"n_atoms": [int(v) for v in args.atoms], "lam": [float(v) for v in args.lams]}
     scenes = [split_scene(load_scene(d, bad_tracks=args.bad_tracks), "train", args.test_frac, args.split_seed)[0]
@@ -508,16 +518,13 @@ def cmd_robustness(args) -> int:
     scene, _ = split_scene(load_scene(args.scene), args.split, args.test_frac, args.split_seed)
     models = {}
     for spec in args.model:
-        m = Path(spec)
-        if m.exists() or m.suffix == ".npz" or "/" in spec:
-            model = read_model(spec)
-            models[m.stem] = model
+        if is_model_file(spec):
+            models[Path(spec).stem] = read_model(spec)
         else:
             src = args.train_scene or args.scene
-            model = make_model(spec, args.split_seed).fit([split_scene(load_scene(src), "train", args.test_frac,
-                                                                        args.split_seed)[0]])
+            models[spec] = fit_on_train_split(make_model(spec, args.split_seed), src, test_frac=args.test_frac,
+                                              split_seed=args.split_seed)
             print(f"trained {spec} in this process on the train split of {src} (not cached)")
-            models[spec] = model
     models.setdefault("cv", ConstantVelocity())
     summary = robustness(models, scene, out, kinds=kinds, draws=args.draws, seed=args.seed, progress=not args.quiet)
     print(summary.to_string(index=False, float_format=lambda v: f"{v:.2f}"))

@@ -85,3 +85,20 @@ def fit_model(model, scenes):
                          f"leave no dictionary atom used by 2 or more of them (n_atoms={model.n_atoms}, "
                          f"min_support={model.min_support}); lower n_atoms (e.g. 4), or train on more tracks") from None
     return model, counts
+
+
+def is_model_file(spec: str) -> bool:
+    """Whether ``--model`` names a model file (anything path-like) rather than a model name or plugin."""
+    from pathlib import Path
+
+    p = Path(spec)
+    return p.exists() or p.suffix == ".npz" or "/" in spec or "\\" in spec
+
+
+def fit_on_train_split(model, scene_dir, *, test_frac: float = 0.15, split_seed: int = 0,
+                       bad_tracks: str = "refuse", min_test: int = MIN_TEST_TRACKS):
+    """Fit ``model`` in this process on the train split of ``scene_dir`` (not cached); returns it."""
+    from tasnsc import load_scene
+
+    scene = load_scene(scene_dir, bad_tracks=bad_tracks)
+    return model.fit([split_scene(scene, "train", test_frac, split_seed, min_test=min_test)[0]])

@@ -254,8 +254,7 @@ def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int
                 rows.append({"model": m, "angle": a, "seed": s, "result": res})
     ran = run_tasks(tasks, workers=workers, ray_address=ray_address, progress=progress, desc="sweep",
                     keep_going=True)
-    summaries = ran
-    errors = {s["out"]: s["error"] for s in summaries if "error" in s}
+    errors = {s["out"]: s["error"] for s in ran if "error" in s}
     failures = [{"task": out, "error": err} for out, err in sorted(errors.items())
                 if not err.startswith("needs ")]  # the root causes; dependents are listed in sweep_per_seed
     per_seed, pooled = [], {}

@@ -148,7 +148,7 @@ def run_task(task: dict) -> dict:
         fit_model(make_model(a["model"], a.get("seed", 0)), scenes)[0].save(out)
         write_json_atomic(_record_path(out), {"task_key": key, "task": task})
     elif kind == "evaluate":
-        from experiments.models import MIN_TEST_TRACKS, make_model, split_scene
+        from experiments.models import MIN_TEST_TRACKS, fit_on_train_split, make_model, split_scene
         from tasnsc import ProtocolConfig, load_scene
         from tasnsc.evaluate import evaluate
         from tasnsc.modelfile import read_model
@@ -158,10 +158,9 @@ def run_task(task: dict) -> dict:
         if a.get("model_file"):
             model = read_model(a["model_file"])
         elif a.get("model"):  # a plugin that cannot be saved: trained here, on the train split, not cached
-            model = make_model(a["model"], a.get("seed", 0))
-            model.fit([split_scene(load_scene(a["train_scene"], bad_tracks=a.get("bad_tracks", "refuse")), "train",
-                                   a.get("test_frac", 0.15), a.get("split_seed", 0),
-                                   min_test=a.get("min_test", MIN_TEST_TRACKS))[0]])
+            model = fit_on_train_split(make_model(a["model"], a.get("seed", 0)), a["train_scene"],
+                                       test_frac=a.get("test_frac", 0.15), split_seed=a.get("split_seed", 0),
+                                       bad_tracks=a.get("bad_tracks", "refuse"), min_test=a.get("min_test", MIN_TEST_TRACKS))
         else:
             model = make_model("cv")
         scene, split = split_scene(load_scene(a["scene"], bad_tracks=a.get("bad_tracks", "refuse")), a.get("split", "test"),
