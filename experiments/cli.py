@@ -623,7 +623,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--model", required=True, metavar="FILE|NAME",
                    help="model file written by 'tasnsc train', or a model name / module:Class / entry point, "
                         "trained here on the train split of --train-scene (not cached)")
-    e.add_argument("--train-scene", default=None, metavar="DIR", help="training scene for --model NAME (default: --scene)")
+    e.add_argument("--train-scene", default=None, metavar="DIR", help="training scene for --model NAME; None: the --scene folder")
     param_opts(e)
     e.add_argument("--scene", required=True, metavar="DIR", help="scene folder to test on")
     e.add_argument("--out", required=True, metavar="DIR", help="output folder")
@@ -659,7 +659,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     be = bsub.add_parser("env", help="gymnasium environment steps per second with TASNSC predictions",
                          formatter_class=fmt)
-    be.add_argument("--model", default=None, metavar="FILE", help="TASNSC model file (default: train one on a SUMO run)")
+    be.add_argument("--model", default=None, metavar="FILE", help="TASNSC model file (none: train one on a SUMO run)")
     be.add_argument("--peds", type=number(1, 200, integer=True), default=20, help="pedestrian slots predicted per step")
     be.add_argument("--steps", type=number(1, 1_000_000, integer=True), default=300, help="steps to time")
     be.set_defaults(func=cmd_bench_env)
@@ -668,7 +668,7 @@ def build_parser() -> argparse.ArgumentParser:
                         formatter_class=fmt)
     pl.add_argument("--out", required=True, metavar="DIR", help="output folder")
     pl.add_argument("--episodes", type=number(1, 10_000, integer=True), default=30, help="seeded episodes per planner")
-    pl.add_argument("--model", default=None, metavar="FILE", help="TASNSC model file (default: train one on a SUMO run)")
+    pl.add_argument("--model", default=None, metavar="FILE", help="TASNSC model file (none: train one on a SUMO run)")
     pl.add_argument("--scenario", default="orthogonal", help="scenario preset or TOML file")
     pl.add_argument("--time-limit", type=number(0, 3600, lo_open=True, unit="s"), default=40.0, help="episode time limit, s")
     pl.add_argument("--models", default=None, metavar="LIST",
@@ -816,7 +816,7 @@ def build_parser() -> argparse.ArgumentParser:
     rb.add_argument("--model", action="append", required=True, metavar="FILE|NAME",
                     help="model file, or a model name / module:Class trained here (repeatable); CV is always added")
     rb.add_argument("--scene", required=True, metavar="DIR", help="scene folder to test on (true corners)")
-    rb.add_argument("--train-scene", default=None, metavar="DIR", help="training scene for --model NAME (default: --scene)")
+    rb.add_argument("--train-scene", default=None, metavar="DIR", help="training scene for --model NAME; None: the --scene folder")
     rb.add_argument("--out", required=True, metavar="DIR", help="output folder")
     rb.add_argument("--kinds", default="angle,rotation,shift", help="which perturbations (angle, rotation, shift)")
     rb.add_argument("--draws", type=number(1, 100, integer=True), default=3, help="draws per error level")
@@ -830,7 +830,7 @@ def build_parser() -> argparse.ArgumentParser:
     pm.add_argument("model", metavar="FILE", help="TASNSC or ASNSC model file")
     pm.add_argument("--out", required=True, metavar="DIR", help="output folder for the PNGs")
     pm.add_argument("--scene", default=None, metavar="DIR", help="also draw this scene's walkers in both frames")
-    pm.add_argument("--corner", default=None, help="corner id for the frames picture (default: the first)")
+    pm.add_argument("--corner", default=None, help="corner id for the frames picture; None: the first corner")
     pm.set_defaults(func=cmd_plot_model)
 
     mo = sub.add_parser("models", help="list the predictors: built-in and plugged in (entry points)", formatter_class=fmt)
