@@ -447,6 +447,44 @@ def cmd_import_sind(args) -> int:
     return 0
 
 
+def cmd_corners(args) -> int:
+    from tasnsc.corners import corner_errors, corners_json, estimate_corners
+
+    from .io import write_json_atomic
+
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        raise SystemExit(f"error: {out} exists; pass --force to replace it")
+    if out.exists() and out.is_dir():
+        raise SystemExit(f"error: --out {out} is a folder; expected a JSON file name")
+    truth, dt = None, None
+    if args.scene:
+        from tasnsc import load_scene
+
+        sc = load_scene(args.scene)
+        tracks, truth, dt, where = sc.tracks, sc.corners, sc.dt, str(args.scene)
+    else:
+        from tasnsc.adapters.csv import read_tracks_csv
+
+        tracks, _ = read_tracks_csv(args.tracks, track_col=args.track_col, t_col=args.t_col, x_col=args.x_col,
+                                    y_col=args.y_col, time_scale=args.time_scale)
+        where = str(args.tracks)
+    corners, crossings, report = estimate_corners(tracks, n_corners=args.n_corners, min_tracks=args.min_walkers,
+                                                  where=where)
+    print(f"{where}: {report['walkers']} walkers; corners from {report['method']}")
+    for c in corners:
+        print(f"  {c.id}: point ({c.point[0]:.2f}, {c.point[1]:.2f}) m, angle {c.frame.angle_deg:.1f} deg")
+    if truth is not None:
+        err = corner_errors(corners, truth)
+        report["errors_vs_scene"] = err.round(3).to_dict(orient="records")
+        print(err.round(2).to_string(index=False))
+        print(f"max error: point {err.point_m.max():.2f} m, corner angle {err.angle_deg.max():.2f} deg, "
+              f"curb direction {err.curb_deg.max():.2f} deg")
+    write_json_atomic(out, corners_json(corners, crossings, report, dt=dt))
+    print(f"-> {out}")
+    return 0
+
+
 def cmd_import_csv(args) -> int:
     from tasnsc.adapters import save_imported
     from tasnsc.adapters.csv import import_csv
@@ -590,6 +628,15 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--param", "--model-param", dest="param", action="append", default=[], metavar="NAME=VALUE",
                         help="model parameter (repeatable), e.g. density_bandwidth=0.3 as printed by 'tasnsc tune'")
         sp.add_argument("--params", default=None, metavar="JSON", help="file of model parameters {name: value}")
+
+    def track_columns_opt(sp) -> None:
+        """The column options of a tracks CSV (import-csv, corners)."""
+        sp.add_argument("--track-col", default="track_id", help="track id column")
+        sp.add_argument("--t-col", default="t", help="time column")
+        sp.add_argument("--x-col", default="x", help="x column (m)")
+        sp.add_argument("--y-col", default="y", help="y column (m)")
+        sp.add_argument("--time-scale", type=number(0, 1e6, lo_open=True), default=1.0,
+                        help="multiply the time column by this to get s (0.001 for ms)")
 
     def force_opt(sp):
         sp.add_argument("--force", action="store_true",
@@ -786,14 +833,24 @@ def build_parser() -> argparse.ArgumentParser:
     icv.add_argument("--corners", required=True, metavar="JSON", help="corners (id, point, curb1, curb2[, zone]) and optional crossings")
     icv.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
     force_opt(icv)
-    icv.add_argument("--track-col", default="track_id", help="track id column")
-    icv.add_argument("--t-col", default="t", help="time column")
-    icv.add_argument("--x-col", default="x", help="x column (m)")
-    icv.add_argument("--y-col", default="y", help="y column (m)")
-    icv.add_argument("--time-scale", type=number(0, 1e6, lo_open=True), default=1.0, help="multiply the time column by this to get s (0.001 for ms)")
+    track_columns_opt(icv)
     icv.add_argument("--name", default=None, help="scene name")
     bad_tracks_opt(icv)
     icv.set_defaults(func=cmd_import_csv)
+
+    cn = sub.add_parser("corners", help="estimate corners (point, two curbs) from tracks alone, for recordings "
+                        "without a map; writes the corners file import-csv reads", formatter_class=fmt)
+    src = cn.add_mutually_exclusive_group(required=True)
+    src.add_argument("--tracks", metavar="CSV", help="tracks CSV, one row per sample (columns as for import-csv)")
+    src.add_argument("--scene", metavar="DIR", help="scene folder: estimate from its tracks and report the "
+                     "errors against its own corners")
+    cn.add_argument("--n-corners", type=number(1, 16, integer=True), default=4, help="how many corners to estimate")
+    cn.add_argument("--min-walkers", type=number(1, 1000, integer=True), default=3,
+                    help="walkers a sidewalk or crosswalk line needs to count")
+    cn.add_argument("--out", required=True, metavar="JSON", help="corners file to write")
+    cn.add_argument("--force", action="store_true", help="replace --out if it exists")
+    track_columns_opt(cn)
+    cn.set_defaults(func=cmd_corners)
 
     tn = sub.add_parser("tune", help="choose K (atoms) and lambda by validation prediction accuracy",
                         formatter_class=fmt)

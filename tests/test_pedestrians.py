@@ -130,3 +130,16 @@ def test_sweep_runner_records_a_failed_scene_and_goes_on(tmp_path):
     assert res[1]["error"] == f"needs {scene}, which failed"
     with pytest.raises(SpecError, match="pedestrians.model"):
         run_tasks(tasks, workers=1, progress=False)
+
+
+def test_corners_from_tracks_match_the_built_network(jps_scene):
+    # corners estimated without the map (tasnsc corners) against the corners measured from the net
+    from tasnsc.corners import corner_errors, estimate_corners
+
+    spec, out = jps_scene
+    sc = load_scene(out)
+    est, _, rep = estimate_corners(sc.tracks)
+    err = corner_errors(est, sc.corners)
+    assert rep["method"] == "sidewalks" and len(err) == 4
+    assert err.point_m.max() < 1.0, err
+    assert err.angle_deg.max() < 1.0 and err.curb_deg.max() < 1.0, err

@@ -20,17 +20,12 @@ from ..scene import Scene, SceneError, assign_crossings, check_tracks, parse_cor
 from . import clean_tracks
 
 
-def import_csv(tracks_csv, corners_json, *, track_col: str = "track_id", t_col: str = "t", x_col: str = "x",
-               y_col: str = "y", time_scale: float = 1.0, name: str | None = None,
-               bad_tracks: str = "refuse") -> Scene:
-    """Read ``tracks_csv`` and ``corners_json``; ``time_scale`` converts the time column to s (0.001 for ms).
-
-    The tracks are checked as a scene folder's are (:func:`tasnsc.scene.check_tracks`, ``bad_tracks``)."""
-    tracks_csv, corners_json = Path(tracks_csv), Path(corners_json)
+def read_tracks_csv(tracks_csv, *, track_col: str = "track_id", t_col: str = "t", x_col: str = "x",
+                    y_col: str = "y", time_scale: float = 1.0) -> tuple[pd.DataFrame, int]:
+    """A tracks CSV as the common track table (track_id, t, x, y), and the number of rows dropped."""
+    tracks_csv = Path(tracks_csv)
     if not tracks_csv.exists():
         raise SceneError(f"{tracks_csv}: no such tracks file")
-    if not corners_json.exists():
-        raise SceneError(f"{corners_json}: no such corners file")
     try:
         raw = pd.read_csv(tracks_csv)
     except pd.errors.EmptyDataError:
@@ -49,6 +44,22 @@ def import_csv(tracks_csv, corners_json, *, track_col: str = "track_id", t_col: 
                        "x": raw[x_col], "y": raw[y_col]})
     df, dropped = clean_tracks(df, str(tracks_csv))
     tracks = validate_tracks(df, str(tracks_csv))
+    return tracks, dropped
+
+
+def import_csv(tracks_csv, corners_json, *, track_col: str = "track_id", t_col: str = "t", x_col: str = "x",
+               y_col: str = "y", time_scale: float = 1.0, name: str | None = None,
+               bad_tracks: str = "refuse") -> Scene:
+    """Read ``tracks_csv`` and ``corners_json``; ``time_scale`` converts the time column to s (0.001 for ms).
+
+    The tracks are checked as a scene folder's are (:func:`tasnsc.scene.check_tracks`, ``bad_tracks``)."""
+    tracks_csv, corners_json = Path(tracks_csv), Path(corners_json)
+    if not tracks_csv.exists():
+        raise SceneError(f"{tracks_csv}: no such tracks file")
+    if not corners_json.exists():
+        raise SceneError(f"{corners_json}: no such corners file")
+    tracks, dropped = read_tracks_csv(tracks_csv, track_col=track_col, t_col=t_col, x_col=x_col, y_col=y_col,
+                                      time_scale=time_scale)
     try:
         meta = json.loads(corners_json.read_text())
     except json.JSONDecodeError as e:
