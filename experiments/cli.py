@@ -7,6 +7,7 @@ exit and a one-line reason naming the file, field or value.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -564,13 +565,24 @@ def cmd_robustness(args) -> int:
                                               split_seed=args.split_seed)
             print(f"trained {spec} in this process on the train split of {src} (not cached)")
     models.setdefault("cv", ConstantVelocity())
-    summary = robustness(models, scene, out, kinds=kinds, draws=args.draws, seed=args.seed, progress=not args.quiet)
+    estimated = None
+    if args.corners:
+        from tasnsc.scene import SceneError, parse_corners
+
+        try:
+            meta = json.loads(Path(args.corners).read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise SceneError(f"{args.corners}: cannot read the corners file: {e}") from None
+        estimated = parse_corners(meta.get("corners") if isinstance(meta, dict) else meta, str(args.corners))
+    summary = robustness(models, scene, out, kinds=kinds, draws=args.draws, seed=args.seed, progress=not args.quiet,
+                         estimated=estimated)
     print(summary.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
     for name in models:
         if name != "cv":
             cross = crossover(summary, name, "cv")
             print(f"{name} falls below constant velocity (corner-event accuracy) at: "
-                  + ", ".join(f"{k} {v:g}" if v is not None else f"{k}: never (up to {max(kinds[k]):g})"
+                  + ", ".join(f"{k} {v:g}" if v is not None else
+                              (f"{k}: never (up to {max(kinds[k]):g})" if k in kinds else f"{k}: no")
                               for k, v in cross.items()))
     print(f"-> {out / 'robustness.csv'}, {out / 'robustness.png'}")
     return 0
@@ -878,6 +890,9 @@ def build_parser() -> argparse.ArgumentParser:
     rb.add_argument("--kinds", default="angle,rotation,shift", help="which perturbations (angle, rotation, shift)")
     rb.add_argument("--draws", type=number(1, 100, integer=True), default=3, help="draws per error level")
     rb.add_argument("--seed", type=SEED, default=0, help="seed of the perturbations")
+    rb.add_argument("--corners", default=None, metavar="JSON",
+                    help="estimated corners of --scene (from 'tasnsc corners'): also evaluate with them and mark "
+                         "their errors on the picture")
     rb.add_argument("--quiet", action="store_true", help="no progress bar")
     split_opts(rb, "test")
     rb.set_defaults(func=cmd_robustness)

@@ -50,9 +50,28 @@ def perturb_corners(corners, kind: str, error: float, rng: np.random.Generator) 
     return out
 
 
+def matched_corners(estimated, truth) -> tuple[dict, pd.DataFrame]:
+    """Estimated corners under the ids of the true corners they match (for ``model_corners``) and the errors."""
+    from tasnsc import Corner
+    from tasnsc.corners import corner_errors
+
+    err = corner_errors(estimated, truth)
+    by_id = {c.id: c for c in estimated}
+    out = {}
+    for row in err.itertuples():
+        t = next(c for c in truth if c.id == row.corner)
+        e = by_id[row.estimate]
+        out[t.id] = Corner(t.id, e.point, e.curb1, e.curb2, t.zone, t.crossing1, t.crossing2)
+    return out, err
+
+
 def robustness(models: dict, scene, out: Path, *, kinds=None, draws: int = 3, seed: int = 0,
-               max_windows: int = 1000, progress: bool = True) -> pd.DataFrame:
+               max_windows: int = 1000, progress: bool = True, estimated=None) -> pd.DataFrame:
     """``models``: name -> fitted predictor; ``scene``: the test scene (true corners).
+
+    ``estimated``: corners estimated for this scene (``tasnsc corners``); the models are also
+    evaluated with them (rows of kind ``estimated``, error = the largest point error, m) and their
+    errors are marked on the picture.
 
     Writes ``robustness.csv`` (one row per model, kind, error, draw), ``robustness_summary.csv``
     (means over draws) and ``robustness.png``; returns the summary."""
@@ -71,13 +90,23 @@ def robustness(models: dict, scene, out: Path, *, kinds=None, draws: int = 3, se
 
         bar = tqdm(total=len(jobs) * len(models), desc="robustness", unit="eval")
     rows = []
+    est_err = None
+    if estimated is not None:
+        est_corners, est_err = matched_corners(estimated, scene.corners)
+        if len(est_corners) < len(scene.corners):
+            raise ValueError(f"estimated corners: {len(est_corners)} match the scene's {len(scene.corners)} corners; "
+                             "expected one estimate per corner")
+        jobs.append(("estimated", float(est_err.point_m.max()), 0))
     for kind, error, draw in jobs:
-        rng = np.random.default_rng([seed, list(KINDS).index(kind), int(round(error * 1000)), draw])
-        pert = perturb_corners(scene.corners, kind, float(error), rng) if error > 0 else None
+        if kind == "estimated":
+            pert = est_corners
+        else:
+            rng = np.random.default_rng([seed, list(KINDS).index(kind), int(round(error * 1000)), draw])
+            pert = perturb_corners(scene.corners, kind, float(error), rng) if error > 0 else None
         for name, model in models.items():
             m = evaluate(model, scene, seed=seed, model_corners=pert, max_windows=max_windows)
             w = m.get("windows", {})
-            rows.append({"model": name, "kind": kind, "error": float(error), "unit": UNITS[kind], "draw": draw,
+            rows.append({"model": name, "kind": kind, "error": float(error), "unit": UNITS.get(kind, "m"), "draw": draw,
                          "accuracy": m["accuracy"], "top1": m["top1"], "fde": m["fde"], "n_events": m["n_samples"],
                          "win_accuracy": w.get("accuracy"), "win_fde": w.get("fde"), "win_n": w.get("n_samples"),
                          "fallback_share": m.get("fallback_share"), "win_fallback_share": w.get("fallback_share")})
@@ -97,6 +126,9 @@ def robustness(models: dict, scene, out: Path, *, kinds=None, draws: int = 3, se
             ax = axes[i, j]
             for name, g in summary[summary.kind == kind].groupby("model", sort=False):
                 ax.plot(g["error"], g[key], "o-", label=name)
+            if est_err is not None and kind in ("angle", "shift"):
+                x = float(est_err["angle_deg" if kind == "angle" else "point_m"].max())
+                ax.axvline(x, color="0.4", ls="--", lw=1, label="corners from tracks (max error)")
             ax.set_xlabel(f"{kind} error ({UNITS[kind]})")
             ax.set_ylabel(lab)
             ax.grid(alpha=0.3)

@@ -70,3 +70,18 @@ def test_plot_model_pictures(fitted, scene60, tmp_path, capsys):
     ConstantVelocity().fit().save(cv)
     assert main(["plot-model", str(cv), "--out", str(tmp_path / "x")]) == 2
     assert "no motion primitives" in capsys.readouterr().err
+
+
+def test_estimated_corners_are_evaluated_and_matched(fitted, scene60, tmp_path):
+    from tasnsc.corners import estimate_corners
+
+    est, _, _ = estimate_corners(scene60.tracks)
+    models = {"tasnsc": fitted, "cv": ConstantVelocity()}
+    s = robustness(models, scene60, tmp_path / "e", kinds={"shift": (0.0,)}, draws=1, seed=0, max_windows=200,
+                   progress=False, estimated=est)
+    row = s[(s.kind == "estimated") & (s.model == "tasnsc")]
+    assert len(row) == 1 and 0 < row["error"].iloc[0] < 2.5  # the largest point error of the estimate (m)
+    cv = s[s.model == "cv"]["accuracy"]
+    assert cv.nunique() == 1
+    with pytest.raises(ValueError, match="match the scene's 4 corners"):
+        robustness(models, scene60, tmp_path / "f", kinds={"shift": (0.0,)}, progress=False, estimated=est[:2])
