@@ -543,7 +543,7 @@ def model_list(text, default=None) -> tuple:
 
 
 def cmd_robustness(args) -> int:
-    from experiments.robustness import KINDS, crossover, robustness
+    from experiments.robustness import KINDS, crossover_lines, robustness
     from tasnsc import ConstantVelocity, load_scene
     from tasnsc.modelfile import read_model
 
@@ -577,13 +577,8 @@ def cmd_robustness(args) -> int:
     summary = robustness(models, scene, out, kinds=kinds, draws=args.draws, seed=args.seed, progress=not args.quiet,
                          estimated=estimated)
     print(summary.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
-    for name in models:
-        if name != "cv":
-            cross = crossover(summary, name, "cv")
-            print(f"{name} falls below constant velocity (corner-event accuracy) at: "
-                  + ", ".join(f"{k} {v:g}" if v is not None else
-                              (f"{k}: never (up to {max(kinds[k]):g})" if k in kinds else f"{k}: no")
-                              for k, v in cross.items()))
+    for line in crossover_lines(summary, kinds):
+        print(line)
     print(f"-> {out / 'robustness.csv'}, {out / 'robustness.png'}")
     return 0
 

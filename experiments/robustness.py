@@ -143,11 +143,43 @@ def robustness(models: dict, scene, out: Path, *, kinds=None, draws: int = 3, se
 
 
 def crossover(summary: pd.DataFrame, model: str = "tasnsc", baseline: str = "cv", key: str = "accuracy") -> dict:
-    """Per kind: the smallest error level at which ``model`` falls below ``baseline`` (None: never)."""
+    """Per perturbation kind: the smallest error level at which ``model`` is worse than ``baseline``
+    in ``key`` (lower accuracy, or higher FDE for keys ending in ``fde``); None: never.
+
+    The ``estimated`` rows (corners from tracks) are not a sweep and are left out."""
+    worse = (lambda a, b: a > b) if key.endswith("fde") else (lambda a, b: a < b)
     out = {}
     for kind, g in summary.groupby("kind", sort=False):
+        if kind == "estimated":
+            continue
         a = g[g.model == model].set_index("error")[key]
         b = g[g.model == baseline].set_index("error")[key]
-        below = [e for e in a.index if e in b.index and a[e] < b[e]]
+        below = [e for e in a.index if e in b.index and worse(a[e], b[e])]
         out[kind] = min(below) if below else None
     return out
+
+
+def crossover_lines(summary: pd.DataFrame, kinds: dict, baseline: str = "cv", min_events: int = 20) -> list[str]:
+    """One sentence per model and measure: the error at which it becomes worse than ``baseline``.
+
+    Corner events are used only where there are at least ``min_events`` of them; sliding windows always."""
+    lines = []
+    measures = [("win_accuracy", "window accuracy"), ("win_fde", "window FDE")]
+    if summary["n_events"].min() >= min_events:
+        measures.insert(0, ("accuracy", "corner-event accuracy"))
+    for name in summary["model"].unique():
+        if name == baseline:
+            continue
+        for key, label in measures:
+            cross = crossover(summary, name, baseline, key)
+            parts = [f"{k} {v:g} {UNITS[k]}" if v is not None else f"{k}: never (up to {max(kinds[k]):g} {UNITS[k]})"
+                     for k, v in cross.items()]
+            lines.append(f"{name} is worse than {baseline} in {label} from: " + ", ".join(parts))
+        est = summary[(summary.kind == "estimated") & (summary.model == name)]
+        ref = summary[(summary.kind == "estimated") & (summary.model == baseline)]
+        if len(est) and len(ref):
+            e, r = est.iloc[0], ref.iloc[0]
+            lines.append(f"{name} with corners from tracks (largest point error {e['error']:.2f} m): window accuracy "
+                         f"{e['win_accuracy']:.1f}% / FDE {e['win_fde']:.2f} m ({baseline}: {r['win_accuracy']:.1f}% / "
+                         f"{r['win_fde']:.2f} m)")
+    return lines

@@ -85,3 +85,20 @@ def test_estimated_corners_are_evaluated_and_matched(fitted, scene60, tmp_path):
     assert cv.nunique() == 1
     with pytest.raises(ValueError, match="match the scene's 4 corners"):
         robustness(models, scene60, tmp_path / "f", kinds={"shift": (0.0,)}, progress=False, estimated=est[:2])
+
+
+def test_crossover_reads_fde_as_lower_is_better():
+    from experiments.robustness import crossover, crossover_lines
+
+    rows = []
+    for e, (acc, fde) in zip((0.0, 1.0, 2.0), ((80, 0.5), (70, 0.9), (50, 1.5))):
+        rows += [{"model": "m", "kind": "shift", "error": e, "unit": "m", "accuracy": acc, "win_accuracy": acc,
+                  "win_fde": fde, "n_events": 30},
+                 {"model": "cv", "kind": "shift", "error": e, "unit": "m", "accuracy": 60, "win_accuracy": 60,
+                  "win_fde": 0.8, "n_events": 30}]
+    s = pd.DataFrame(rows)
+    assert crossover(s, "m", "cv", "accuracy") == {"shift": 2.0}
+    assert crossover(s, "m", "cv", "win_fde") == {"shift": 1.0}
+    lines = crossover_lines(s, {"shift": (0.0, 1.0, 2.0)})
+    assert any("corner-event accuracy from: shift 2 m" in x for x in lines), lines
+    assert any("window FDE from: shift 1 m" in x for x in lines), lines
