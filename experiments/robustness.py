@@ -21,6 +21,8 @@ import pandas as pd
 KINDS = {"angle": (0.0, 2.0, 5.0, 10.0, 15.0), "rotation": (0.0, 2.0, 5.0, 10.0, 15.0),
          "shift": (0.0, 0.5, 1.0, 2.0, 3.0)}
 UNITS = {"angle": "deg", "rotation": "deg", "shift": "m"}
+#: Fewer corner events than this: the picture and the crossover use the sliding windows instead.
+MIN_EVENTS = 20
 
 
 def _turn(v, deg: float) -> tuple[float, float]:
@@ -122,7 +124,9 @@ def robustness(models: dict, scene, out: Path, *, kinds=None, draws: int = 3, se
     plt = _mpl()
     fig, axes = plt.subplots(2, len(kinds), figsize=(4.2 * len(kinds), 7), squeeze=False)
     for j, kind in enumerate(kinds):
-        for i, (key, lab) in enumerate((("accuracy", "corner-event accuracy (%)"), ("win_fde", "window FDE (m)"))):
+        top = ("accuracy", "corner-event accuracy (%)") if summary["n_events"].min() >= MIN_EVENTS \
+            else ("win_accuracy", "window accuracy (%)")
+        for i, (key, lab) in enumerate((top, ("win_fde", "window FDE (m)"))):
             ax = axes[i, j]
             for name, g in summary[summary.kind == kind].groupby("model", sort=False):
                 ax.plot(g["error"], g[key], "o-", label=name)
@@ -159,7 +163,7 @@ def crossover(summary: pd.DataFrame, model: str = "tasnsc", baseline: str = "cv"
     return out
 
 
-def crossover_lines(summary: pd.DataFrame, kinds: dict, baseline: str = "cv", min_events: int = 20) -> list[str]:
+def crossover_lines(summary: pd.DataFrame, kinds: dict, baseline: str = "cv", min_events: int = MIN_EVENTS) -> list[str]:
     """One sentence per model and measure: the error at which it becomes worse than ``baseline``.
 
     Corner events are used only where there are at least ``min_events`` of them; sliding windows always."""
