@@ -617,8 +617,19 @@ def cmd_check_predictor(args) -> int:
     return 0
 
 
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows ``(default: X)`` once: not when the help already states the default, nor for None/False."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if ("default" in text or action.required or action.default is None or action.default is False
+                or action.default == argparse.SUPPRESS):
+            return text
+        return super()._get_help_string(action)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    fmt = argparse.ArgumentDefaultsHelpFormatter
+    fmt = _HelpFormatter
     p = argparse.ArgumentParser(
         prog="tasnsc", formatter_class=fmt,
         description="Transferable pedestrian motion prediction at intersections (TASNSC): simulate SUMO scenes, "
@@ -697,7 +708,7 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--n-test", type=number(1, MAX_TRACKS, integer=True), default=300, help="test walkers")
     bp.add_argument("--batch", type=number(1, MAX_TRACKS, integer=True), default=50, help="walkers per batched call")
     bp.add_argument("--train-sizes", type=number(3, MAX_TRACKS, integer=True), nargs="*", default=[1000], help="training-set sizes to time")
-    bp.add_argument("--seed", type=SEED, default=0)
+    bp.add_argument("--seed", type=SEED, default=0, help="seed of the synthetic scenes and the models")
     bp.set_defaults(func=cmd_bench)
 
     bs = bsub.add_parser("sim", help="SUMO recording speed: simulated s per wall s, trajectories per s",
@@ -916,7 +927,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--geometry", choices=("physical", "curbside"), default="physical",
                    help="walker geometry (see tasnsc.synthetic)")
     s.add_argument("--cue", type=number(0, 1), default=0.8, help="how visible the route choice is before the corner, 0..1")
-    s.add_argument("--seed", type=SEED, default=0)
+    s.add_argument("--seed", type=SEED, default=0, help="seed of the synthetic walkers")
     s.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
     force_opt(s)
     s.set_defaults(func=cmd_synth)
