@@ -409,6 +409,13 @@ def cmd_bench_quality(args) -> int:
     return 0
 
 
+def cmd_bench_memory(args) -> int:
+    from experiments.bench import bench_memory
+
+    bench_memory(sizes=args.sizes, models=tuple(args.models.split(",")), seed=args.seed)
+    return 0
+
+
 def cmd_bench_env(args) -> int:
     from experiments.bench import bench_env
 
@@ -728,6 +735,13 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--peds", type=number(1, 200, integer=True), default=20, help="pedestrian slots predicted per step")
     be.add_argument("--steps", type=number(1, 1_000_000, integer=True), default=300, help="steps to time")
     be.set_defaults(func=cmd_bench_env)
+    bm = bsub.add_parser("memory", help="peak memory of a fit on 1,000 to 20,000 synthetic trajectories "
+                         "(a fresh process per fit)", formatter_class=fmt)
+    bm.add_argument("--sizes", type=number_list(1, 10**6, integer=True), default=(1000, 5000, 20000),
+                    help="training set sizes (trajectories), comma-separated")
+    bm.add_argument("--models", default="tasnsc", metavar="LIST", help="comma-separated model names")
+    bm.add_argument("--seed", type=SEED, default=0, help="seed of the synthetic scenes and the models")
+    bm.set_defaults(func=cmd_bench_memory)
 
     pl = sub.add_parser("planner-study", help="scripted planners with and without predictions in the gymnasium env",
                         formatter_class=fmt)
