@@ -80,6 +80,11 @@ class CurbsideFrame:
         return float(np.degrees(self.alpha))
 
     @cached_property
+    def sin_alpha(self) -> float:
+        """Sine of the angle between the curbs: a curbside coordinate times this is a distance (m)."""
+        return float(np.sin(self.alpha))
+
+    @cached_property
     def basis(self) -> np.ndarray:
         """``(2, 2)`` matrix with columns ``u1``, ``u2``: world offset = basis @ p'."""
         return np.column_stack([self.curb1, self.curb2])
@@ -118,12 +123,60 @@ class CurbsideFrame:
 
     def curb_distances(self, q) -> np.ndarray:
         """Perpendicular distances (m) to the curb-1 and curb-2 lines, ``(..., 2)``, from curbside coords."""
-        q = np.asarray(q, dtype=float)
-        s = np.sin(self.alpha)
-        return np.stack([np.abs(q[..., 1]) * s, np.abs(q[..., 0]) * s], axis=-1)
+        return curb_distances(q, self.sin_alpha)
 
     def to_dict(self) -> dict:
         return {"point": list(self.point), "curb1": list(self.curb1), "curb2": list(self.curb2)}
+
+
+def curb_distances(q, sin_alpha) -> np.ndarray:
+    """Perpendicular distances (m) of curbside positions ``q`` ``(..., 2)`` to the curb-1 and
+    curb-2 lines, ``(..., 2)``: ``(|y'|, |x'|) sin(alpha)``. ``sin_alpha``: the sine of each
+    position's corner angle, a number or an array broadcasting against ``q[..., 0]``."""
+    q = np.asarray(q, dtype=float)
+    s = np.asarray(sin_alpha, dtype=float)
+    return np.abs(q[..., ::-1]) * s[..., None]
+
+
+@dataclass(frozen=True)
+class FrameStack:
+    """Several curbside frames at once, for batched maps: row ``i`` of an input array maps with
+    frame ``owner[i]``. Build it with :meth:`of`. Shapes: ``q`` ``(m, ..., 2)``, ``owner`` ``(m,)``."""
+
+    points: np.ndarray  # (p, 2) m
+    bases: np.ndarray  # (p, 2, 2): columns u1, u2 of each frame
+    linears: np.ndarray  # (p, 2, 2): each frame's world -> curbside linear part
+    sin_alpha: np.ndarray  # (p,)
+
+    @classmethod
+    def of(cls, frames) -> "FrameStack":
+        frames = list(frames)
+        return cls(np.array([f.point for f in frames], float).reshape(-1, 2),
+                   np.array([f.basis for f in frames], float).reshape(-1, 2, 2),
+                   np.array([f.linear for f in frames], float).reshape(-1, 2, 2),
+                   np.array([f.sin_alpha for f in frames], float))
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def to_curb(self, p, owner=None) -> np.ndarray:
+        """World positions ``(m, n, 2)`` -> curbside ``(m, n, 2)``; row ``i`` in frame ``owner[i]``
+        (default: row ``i`` in frame ``i``)."""
+        p = np.asarray(p, dtype=float)
+        owner = np.arange(len(p)) if owner is None else np.asarray(owner)
+        return np.einsum("pij,pnj->pni", self.linears[owner], p - self.points[owner][:, None, :])
+
+    def to_world(self, q, owner=None) -> np.ndarray:
+        """Curbside positions ``(m, n, 2)`` -> world ``(m, n, 2)``; row ``i`` in frame ``owner[i]``."""
+        q = np.asarray(q, dtype=float)
+        owner = np.arange(len(q)) if owner is None else np.asarray(owner)
+        return np.einsum("pij,pnj->pni", self.bases[owner], q) + self.points[owner][:, None, :]
+
+    def curb_distances(self, q, owner=None) -> np.ndarray:
+        """Curb distances (m) ``(m, n, 2)`` of curbside positions ``(m, n, 2)``, row ``i`` at corner ``owner[i]``."""
+        q = np.asarray(q, dtype=float)
+        owner = np.arange(len(q)) if owner is None else np.asarray(owner)
+        return curb_distances(q, self.sin_alpha[owner].reshape((-1,) + (1,) * (q.ndim - 2)))
 
 
 #: The identity frame, used by models that learn in the scene's own frame.

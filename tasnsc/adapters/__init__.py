@@ -7,14 +7,12 @@ with the scene loader before it takes the output folder's place.
 
 from __future__ import annotations
 
-import shutil
-import tempfile
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 
-from ..scene import Scene, SceneError, atomic_replace_dir, check_output_dir, load_scene, write_scene_files
+from ..atomic import staged_dir
+from ..scene import Scene, SceneError
+from ..sceneio import atomic_replace_dir, check_output_dir, load_scene, write_scene_files
 
 
 def note_dropped(dropped: dict, reason: str, mask, line_no) -> None:
@@ -84,9 +82,7 @@ def save_imported(scene: Scene, folder, *, fmt: str = "parquet", force: bool = F
     if fmt not in ("parquet", "csv"):
         raise ValueError(f"fmt: expected 'parquet' or 'csv', got {fmt!r}")
     folder = check_output_dir(folder, force=force)
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
-    try:
+    with staged_dir(folder, "tmp") as tmp:
         write_scene_files(scene, tmp, fmt=fmt)
         try:
             loaded = load_scene(tmp)
@@ -94,7 +90,4 @@ def save_imported(scene: Scene, folder, *, fmt: str = "parquet", force: bool = F
             msg = str(e).replace(str(tmp), str(folder))
             raise SceneError(f"the imported scene does not load, so {folder} was not written: {msg}") from None
         atomic_replace_dir(tmp, folder, force=force)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return loaded

@@ -16,7 +16,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..scene import Scene, SceneError, assign_crossings, check_tracks, parse_corners, parse_crossings, validate_tracks
+from ..geometry import assign_crossings
+from ..scene import Scene, SceneError
+from ..sceneio import parse_corners, parse_crossings
+from ..validation import check_tracks, validate_tracks
 from . import clean_tracks
 
 
@@ -25,7 +28,7 @@ def import_csv(tracks_csv, corners_json, *, track_col: str = "track_id", t_col: 
                bad_tracks: str = "refuse") -> Scene:
     """Read ``tracks_csv`` and ``corners_json``; ``time_scale`` converts the time column to s (0.001 for ms).
 
-    The tracks are checked as a scene folder's are (:func:`tasnsc.scene.check_tracks`, ``bad_tracks``)."""
+    The tracks are checked as a scene folder's are (:func:`tasnsc.validation.check_tracks`, ``bad_tracks``)."""
     tracks_csv, corners_json = Path(tracks_csv), Path(corners_json)
     if not tracks_csv.exists():
         raise SceneError(f"{tracks_csv}: no such tracks file")

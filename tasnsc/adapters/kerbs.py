@@ -26,6 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from shapely.geometry import LineString, Point
 
+from ..geometry import fit_line, left_normal, line_intersection
+
 
 @dataclass
 class Run:
@@ -51,13 +53,6 @@ class KerbCorner:
     near: tuple[float, float]  # distance from the corner point to the nearer end of each run, m
     angle_deg: float
     checks: dict = field(default_factory=dict)
-
-
-def fit_line(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Total least squares line: centre and unit direction (first principal axis)."""
-    c = pts.mean(axis=0)
-    _, _, vt = np.linalg.svd(pts - c)
-    return c, vt[0]
 
 
 def resample(pts: np.ndarray, step_m: float) -> tuple[np.ndarray, np.ndarray]:
@@ -93,7 +88,7 @@ def _trim(s: np.ndarray, pts: np.ndarray, max_dev_m: float, min_pts: int) -> tup
     lo, hi = 0, len(pts)
     while True:
         c, d = fit_line(pts[lo:hi])
-        nrm = np.array([-d[1], d[0]])
+        nrm = left_normal(d)
         dev = np.abs((pts[lo:hi] - c) @ nrm)
         if dev.max() <= max_dev_m or hi - lo <= min_pts:
             return lo, hi, c, d, float(dev.max())
@@ -139,9 +134,7 @@ def corners_of_chain(pts: np.ndarray, *, min_angle: float = 30.0, max_angle: flo
         angle = 180.0 - abs(_turn_deg(r1.direction, r2.direction))
         if not min_angle <= angle <= max_angle:
             continue
-        A = np.column_stack([r1.direction, -r2.direction])
-        t = np.linalg.solve(A, r2.centre - r1.centre)
-        p = r1.centre + t[0] * r1.direction
+        p = line_intersection(r1.centre, r1.direction, r2.centre, r2.direction)
         # curbs point from the corner along the runs, away from it: back along run 1, on along run 2
         u1, u2 = -r1.direction, r2.direction
         near1 = float(max(0.0, (r1.pts[-1] - p) @ u1))

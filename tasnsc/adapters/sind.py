@@ -38,7 +38,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..scene import Corner, Crossing, Scene, SceneError, assign_crossings, validate_tracks
+from ..geometry import assign_crossings, fit_line, left_normal, strip_polygon
+from ..scene import Corner, Crossing, Scene, SceneError
+from ..validation import validate_tracks
 from . import clean_tracks, kerbs
 
 LIGHT_STATES = {0: "red", 1: "green", 3: "yellow"}
@@ -102,10 +104,6 @@ def _chains(ways: list[dict]) -> list[list[dict]]:
                 grown = True
         chains.append(chain)
     return chains
-
-
-def _fit_line(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    return kerbs.fit_line(pts)
 
 
 def kerb_polylines(nodes: dict, curbs: list[dict], join_m: float = 0.5) -> list[tuple[list[str], np.ndarray]]:
@@ -192,7 +190,7 @@ def crossings_from_zebras(nodes: dict, ways: list[dict]) -> list[Crossing]:
     for w in ways:
         if w["tags"].get("type") == "zebra":
             pts = np.array([nodes[n] for n in w["nodes"]])
-            c, d = _fit_line(pts)
+            c, d = fit_line(pts)
             zebras.append((pts[[0, -1]], c, d))
     used, out = set(), []
     for i, (ends_i, ci, di) in enumerate(zebras):
@@ -202,7 +200,7 @@ def crossings_from_zebras(nodes: dict, ways: list[dict]) -> list[Crossing]:
         for j, (_, cj, dj) in enumerate(zebras):
             if j == i or j in used or abs(di @ dj) < 0.95:
                 continue
-            off = abs((cj - ci) @ np.array([-di[1], di[0]]))  # perpendicular spacing
+            off = abs((cj - ci) @ left_normal(di))  # perpendicular spacing
             along = abs((cj - ci) @ di)
             if off < 12.0 and along < 10.0 and off < best:
                 best, best_j = off, j
@@ -237,9 +235,7 @@ def crossings_between_corners(corners: list[Corner], offset: float = 3.0, half_w
             continue
         a = np.asarray(ci.point) + offset * np.asarray(ci.curb1)
         b = np.asarray(best_j.point) + offset * np.asarray(best_j.curb2)
-        u = (b - a) / np.linalg.norm(b - a)
-        n = np.array([-u[1], u[0]]) * half_width
-        poly = np.array([a + n, b + n, b - n, a - n])
+        poly = strip_polygon(a, b, half_width)
         out.append(Crossing(f"x{len(out)}", (tuple(np.round(a, 3)), tuple(np.round(b, 3))), None,
                             tuple(map(tuple, np.round(poly, 3).tolist()))))
     return out
@@ -302,14 +298,15 @@ def _entries(tracks: Scene, crossing: Crossing) -> list[float]:
     a, b = np.asarray(crossing.centreline)[[0, -1]]
     L = float(np.linalg.norm(b - a))
     u = (b - a) / L
+    nrm = left_normal(u)
     half = 2.5
     if crossing.polygon is not None:
         poly = np.asarray(crossing.polygon)
-        half = float(max(1.0, np.abs((poly - a) @ np.array([-u[1], u[0]])).max()))
+        half = float(max(1.0, np.abs((poly - a) @ nrm).max()))
     times = []
     for tr in tracks.track_list:
         rel = tr.xy - a
-        s, d = rel @ u, np.abs(rel @ np.array([-u[1], u[0]]))
+        s, d = rel @ u, np.abs(rel @ nrm)
         on = (s > 0.15 * L) & (s < 0.85 * L) & (d < half)
         for i in np.flatnonzero(on[1:] & ~on[:-1]) + 1:
             times.append(float(tr.t[i]))
