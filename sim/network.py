@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from scenarios.spec import ScenarioSpec
-from tasnsc.scene import Corner, Crossing, assign_crossings
+from tasnsc.geometry import assign_crossings, left_normal, line_intersection, strip_polygon, unit
+from tasnsc.scene import Corner, Crossing
 
 from .sumo import binary
 
@@ -90,14 +91,12 @@ def netconvert(spec: ScenarioSpec, folder: Path) -> Path:
     return out
 
 
-def _line_intersection(p, d, q, e) -> np.ndarray:
-    A = np.column_stack([d, -e])
-    s = np.linalg.solve(A, q - p)
-    return p + s[0] * d
+def read_net(net_file: Path):
+    """The built network as a :class:`sumolib.net.Net`, with the junction's internal lanes,
+    crossings and walking areas."""
+    import sumolib
 
-
-def _shape(s: str) -> np.ndarray:
-    return np.array([[float(v) for v in pt.split(",")[:2]] for pt in s.split()])
+    return sumolib.net.readNet(str(net_file), withInternal=True)
 
 
 def _curb_line(shape: np.ndarray, width: float, towards_c: bool):
@@ -105,22 +104,22 @@ def _curb_line(shape: np.ndarray, width: float, towards_c: bool):
 
     Returns a point on the line and the unit direction pointing away from the junction."""
     a, b = shape[0], shape[-1]
-    d = (b - a) / np.linalg.norm(b - a)
-    left = np.array([-d[1], d[0]])
+    d = unit(b - a)
+    left = left_normal(d)
     p = a + 0.5 * width * left
     return p, (-d if towards_c else d), (b if towards_c else a) + 0.5 * width * left
 
 
 def measure(spec: ScenarioSpec, net_file: Path) -> Network:
     """Corners, crossings and outline measured from a built network; checks the corner angles."""
-    root = ET.parse(net_file).getroot()
+    net = read_net(net_file)
     lanes = {}
     crossing_edges = {}
-    for e in root.iter("edge"):
-        for ln in e.iter("lane"):
-            lanes[ln.get("id")] = (_shape(ln.get("shape")), float(ln.get("width", 3.2)))
-        if e.get("function") == "crossing":
-            crossing_edges[e.get("id") + "_0"] = e.get("crossingEdges", "").split()
+    for e in net.getEdges(withInternal=True):
+        for ln in e.getLanes():
+            lanes[ln.getID()] = (np.array(ln.getShape(), dtype=float).reshape(-1, 2), float(ln.getWidth()))
+        if e.getFunction() == "crossing":
+            crossing_edges[e.getLane(0).getID()] = [x.getID() for x in e.getCrossingEdges()]
     heads = spec.headings()
     n = len(heads)
     corners, outline, reach = [], [], {}
@@ -130,7 +129,7 @@ def measure(spec: ScenarioSpec, net_file: Path) -> Network:
         s_out, w_out = lanes[f"out{j}_0"]
         p1, d1, end1 = _curb_line(s_in, w_in, True)
         p2, d2, end2 = _curb_line(s_out, w_out, False)
-        pt = _line_intersection(p1, d1, p2, d2)
+        pt = line_intersection(p1, d1, p2, d2)
         measured = float(np.degrees(np.arccos(np.clip(d1 @ d2, -1, 1))))
         expected = (heads[j] - heads[k]) % 360.0
         if abs(measured - expected) > ANGLE_TOLERANCE_DEG:
@@ -147,10 +146,7 @@ def measure(spec: ScenarioSpec, net_file: Path) -> Network:
         arm = arms.pop()
         shape, width = lanes[lane_id]
         crossing_arm[lane_id] = arm
-        d = shape[-1] - shape[0]
-        d /= np.linalg.norm(d)
-        nrm = np.array([-d[1], d[0]]) * width / 2
-        poly = [shape[0] + nrm, shape[-1] + nrm, shape[-1] - nrm, shape[0] - nrm]
+        poly = strip_polygon(shape[0], shape[-1], width / 2)
         crossings.append(Crossing(lane_id, tuple(map(tuple, shape.tolist())), f"ped_{lane_id}",
                                   tuple(tuple(p) for p in np.round(poly, 4).tolist())))
     corners = [_with_zone(c, crossings, reach[k], spec.crossing_width) for k, c in enumerate(assign_crossings(corners, crossings))]
