@@ -11,12 +11,15 @@ import tomllib
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
+from tasnsc.manoeuvres import ROUTES, Route, route_mix_from_file
+
 PRESET_DIR = Path(__file__).resolve().parent
-# What a walker does at the corner it approaches, named as the protocol labels the first move:
-# ``walk_on`` (stays on the block: label "none"), ``cross1`` / ``cross2`` (over the road beside
-# curb 1 / curb 2 of that corner), ``cross_both`` (over one road, then the other: to the opposite
-# corner), ``turn_back`` (up to the corner, then back the way it came).
-ROUTES = ("walk_on", "cross1", "cross2", "cross_both", "turn_back")
+# What a walker does at the corner it approaches (:class:`tasnsc.manoeuvres.Route`), named as the
+# protocol labels the first move: ``walk_on`` (stays on the block: label "none"), ``cross1`` /
+# ``cross2`` (over the road beside curb 1 / curb 2 of that corner), ``cross_both`` (over one road,
+# then the other: to the opposite corner), ``turn_back`` (up to the corner, then back the way it
+# came). Specs of earlier versions with ``continue`` / ``cross_one`` still load (see
+# ``tasnsc.manoeuvres.LEGACY_ROUTES``). ``ROUTES`` (imported above) lists them.
 PEDESTRIAN_MODELS = ("jupedsim", "striping")
 JUPEDSIM_MODELS = ("CollisionFreeSpeed", "CollisionFreeSpeedV2", "GeneralizedCentrifugalForce", "SocialForce")
 
@@ -71,8 +74,9 @@ class SignalPlan:
 @dataclass(frozen=True)
 class Demand:
     peds_per_hour: float = 1200.0
-    route_mix: dict = field(default_factory=lambda: {"walk_on": 0.35, "cross1": 0.22, "cross2": 0.23,
-                                                     "cross_both": 0.15, "turn_back": 0.05})
+    route_mix: dict = field(default_factory=lambda: {Route.WALK_ON.value: 0.35, Route.CROSS1.value: 0.22,
+                                                     Route.CROSS2.value: 0.23, Route.CROSS_BOTH.value: 0.15,
+                                                     Route.TURN_BACK.value: 0.05})
     curb2_share: float = 0.5  # share of walkers who approach their corner along curb 2 (the rest: curb 1)
     speed_mean: float = 1.3  # m/s
     speed_sd: float = 0.2
@@ -289,6 +293,8 @@ class ScenarioSpec:
                 if bad:
                     raise SpecError(f"{where}: {key}: unknown field(s) {sorted(bad)}; expected some of {sorted(names)}")
                 v = {k: (tuple(x) if (key, k) in _PAIRS and isinstance(x, list) else x) for k, x in v.items()}
+                if key == "demand" and "route_mix" in v:  # old route names still read
+                    v["route_mix"] = route_mix_from_file(v["route_mix"])
                 d[key] = typ(**v)
         for key in ("arm_headings_deg", "lanes", "lane_width"):
             if isinstance(d.get(key), list):

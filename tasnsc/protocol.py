@@ -14,9 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .manoeuvres import MANOEUVRES, Manoeuvre  # noqa: F401 (MANOEUVRES: imported from here by experiments)
 from .scene import Corner, Scene
-
-MANOEUVRES = ("cross1", "cross2", "none")
 
 
 @dataclass(frozen=True)
@@ -45,7 +44,7 @@ class Sample:
     t0: float  # time of the last observed sample
     obs: np.ndarray  # (n_obs, 2)
     future: np.ndarray  # (n_fut, 2)
-    label: str
+    label: str  # a Manoeuvre value: cross1, cross2 or none
     kind: str  # "corner" or "window"
     signal: np.ndarray = field(default_factory=lambda: np.zeros(2))  # walk indicators at t0
 
@@ -71,15 +70,15 @@ def label_manoeuvre(q_after: np.ndarray, margin: float = 0.5) -> str:
     """Which crosswalk a walker took, from its curbside coordinates after the decision point.
 
     ``cross1`` when it first leaves the block over curb 1 (``y' < -margin``), ``cross2`` over
-    curb 2 (``x' < -margin``), ``none`` when it stays on the sidewalks.
+    curb 2 (``x' < -margin``), ``none`` when it stays on the sidewalks (:class:`tasnsc.manoeuvres.Manoeuvre`).
     """
     over1 = np.flatnonzero(q_after[:, 1] < -margin)
     over2 = np.flatnonzero(q_after[:, 0] < -margin)
     i1 = over1[0] if len(over1) else np.inf
     i2 = over2[0] if len(over2) else np.inf
     if i1 == i2 == np.inf:
-        return "none"
-    return "cross1" if i1 < i2 else "cross2"
+        return Manoeuvre.NONE.value
+    return Manoeuvre.CROSS1.value if i1 < i2 else Manoeuvre.CROSS2.value
 
 
 def entry_events(scene: Scene, cfg: ProtocolConfig = ProtocolConfig()) -> tuple[list[Sample], dict]:

@@ -13,9 +13,17 @@ import numpy as np
 import pandas as pd
 from scipy.ndimage import gaussian_filter1d
 
-from .scene import Corner, Crossing, Scene, assign_crossings
+from .geometry import assign_crossings
+from .manoeuvres import Route, crossing
+from .scene import Corner, Crossing, Scene
 
-ROUTES = ("cross_same", "cross_other", "turn")  # relative to the arm the walker arrives on
+#: what ``route_mix`` weighs, in order, relative to the sidewalk a walker arrives on: it crosses the
+#: road beside that sidewalk (``cross1`` when it arrives along curb 1, else ``cross2``), crosses the
+#: other road, or walks on along the other sidewalk (``walk_on``; formerly ``cross_same``,
+#: ``cross_other``, ``turn``: see :mod:`tasnsc.manoeuvres`)
+ROUTE_MIX_ORDER = ("cross the road beside the arrival sidewalk", "cross the other road", Route.WALK_ON.value)
+#: the cue: mean lateral offset (m) from the curb of a walker who crosses beside, crosses the other road, walks on
+_CUE_LATERAL_M = (1.0, 2.0, 3.0)
 
 
 def _signal_plan(cycle: float, duration: float):
@@ -49,8 +57,9 @@ def make_intersection(angle_deg: float = 90.0, n_tracks: int = 300, *, seed: int
     """A scene with roads crossing at ``angle_deg`` (deg) and ``n_tracks`` walkers.
 
     Each walker starts 25 m up a sidewalk arm, walks to its corner and then crosses the road it
-    arrived beside (``cross_same``), crosses the other road (``cross_other``, straight on) or turns
-    onto the other sidewalk (``turn``), with probabilities ``route_mix``.
+    arrived beside (``cross1`` if it arrived along the corner's curb 1, else ``cross2``), crosses
+    the other road (straight on) or turns onto the other sidewalk (``walk_on``), with
+    probabilities ``route_mix`` in that order (:data:`ROUTE_MIX_ORDER`).
 
     ``geometry="physical"``: walkers keep offsets from the curbs in metres and cross each road
     at right angles (as on SUMO's crossings). ``geometry="curbside"``: the paper's modelling
@@ -82,8 +91,11 @@ def make_intersection(angle_deg: float = 90.0, n_tracks: int = 300, *, seed: int
             pt = offset_point(0.0, 0.0)
             ca = sb * np.sign(n_b @ dir_a) * dir_a  # along road A, away from road B
             cb = sa * np.sign(n_a @ dir_b) * dir_b  # along road B, away from road A
-            corners.append(Corner.from_curbs(cid, pt, ca, cb, zone=4.0))
-            geo[cid] = dict(sa=sa, sb=sb, ca=ca, cb=cb, off=offset_point)
+            corner = Corner.from_curbs(cid, pt, ca, cb, zone=4.0)
+            corners.append(corner)
+            # the corner's curb number of road A's sidewalk (the handedness rule may relabel the curbs)
+            curb_a = 1 if np.allclose(corner.curb1, ca) else 2
+            geo[cid] = dict(sa=sa, sb=sb, ca=ca, cb=cb, off=offset_point, curb_a=curb_a)
     crossings = []
     for sb in (1, -1):  # over road A, on each side of road B
         c = np.linalg.solve(np.array([n_a, n_b]), [0.0, sb * (w + 2.0)])
@@ -93,15 +105,16 @@ def make_intersection(angle_deg: float = 90.0, n_tracks: int = 300, *, seed: int
         crossings.append(Crossing(f"xB{'N' if sa > 0 else 'S'}", (tuple(c - (w + 0.5) * n_b), tuple(c + (w + 0.5) * n_b)), "pB"))
     corners = assign_crossings(corners, crossings)
 
-    route_mean = {"cross_same": 1.0, "cross_other": 2.0, "turn": 3.0}
     parts, t_start = [], 0.0
     ids = [c.id for c in corners]
     for k in range(n_tracks):
         t_start += rng.exponential(1.0 / arrival_rate)
         g = geo[ids[rng.integers(4)]]
         arm = rng.integers(2)  # 0: arrive along road A's sidewalk, 1: along road B's
-        route = ROUTES[rng.choice(3, p=np.asarray(route_mix) / np.sum(route_mix))]
-        lateral = cue * route_mean[route] + (1 - cue) * rng.uniform(0.6, 3.4) + rng.normal(0, 0.25)
+        choice = int(rng.choice(3, p=np.asarray(route_mix) / np.sum(route_mix)))
+        arrival_curb = g["curb_a"] if arm == 0 else 3 - g["curb_a"]
+        route = (crossing(arrival_curb), crossing(3 - arrival_curb), Route.WALK_ON.value)[choice]
+        lateral = cue * _CUE_LATERAL_M[choice] + (1 - cue) * rng.uniform(0.6, 3.4) + rng.normal(0, 0.25)
         lateral = float(np.clip(lateral, 0.5, 3.5))
         turn_at = float(rng.uniform(1.0, 3.0))
         if geometry == "curbside":
@@ -122,9 +135,9 @@ def make_intersection(angle_deg: float = 90.0, n_tracks: int = 300, *, seed: int
         else:
             s_ = 1.0
             same_dir, other_dir = -same_n, -other_n
-        if route == "cross_same":
+        if route == crossing(arrival_curb):  # over the road beside the arrival sidewalk
             direction, kerb, sig, length = same_dir, same_off * s_, same_sig, (same_off + 2 * w) * s_ + 3
-        elif route == "cross_other":
+        elif route == crossing(3 - arrival_curb):  # over the other road
             direction, kerb, sig, length = other_dir, other_off * s_, other_sig, (other_off + 2 * w) * s_ + 3
         else:
             direction, kerb, sig, length = turn_dir, None, None, 12.0
