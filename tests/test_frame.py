@@ -104,3 +104,33 @@ def test_curb_distances_are_perpendicular_distances():
 def test_bad_curbs_are_rejected(c1, c2, msg):
     with pytest.raises(ValueError, match=msg):
         CurbsideFrame.from_curbs((0, 0), c1, c2, name="corner 'ne'")
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.tuples(headings, angles, coords, coords), min_size=1, max_size=4),
+       st.lists(st.tuples(coords, coords), min_size=1, max_size=6), st.integers(0, 2**31 - 1))
+def test_frame_stack_maps_each_row_with_its_own_frame(frames, pts, seed):
+    from tasnsc.frame import FrameStack
+
+    fs = [frame(*f) for f in frames]
+    stack = FrameStack.of(fs)
+    rng = np.random.default_rng(seed)
+    owner = rng.integers(len(fs), size=3)
+    p = np.broadcast_to(np.array(pts), (3, len(pts), 2)) + rng.normal(size=(3, len(pts), 2))
+    q = stack.to_curb(p, owner)
+    for i, k in enumerate(owner):
+        assert np.allclose(q[i], fs[k].to_curb(p[i]), atol=1e-9, rtol=0)
+        assert np.allclose(stack.curb_distances(q, owner)[i], fs[k].curb_distances(q[i]), atol=1e-12, rtol=0)
+    assert np.allclose(stack.to_world(q, owner), p, atol=1e-8, rtol=0)
+
+
+def test_curb_distances_are_perpendicular_distances_to_the_curb_lines():
+    from tasnsc.frame import curb_distances
+
+    f = frame(20.0, 60.0, 3.0, -2.0)
+    p = np.array([[10.0, 4.0], [-3.0, 7.0]])
+    u1, u2, c = np.array(f.curb1), np.array(f.curb2), np.array(f.point)
+    perp = lambda u: np.abs((p - c) @ np.array([-u[1], u[0]]))  # noqa: E731
+    want = np.stack([perp(u1), perp(u2)], axis=-1)
+    assert np.allclose(f.curb_distances(f.to_curb(p)), want)
+    assert np.allclose(curb_distances(f.to_curb(p), np.full(2, f.sin_alpha)), want)

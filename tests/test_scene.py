@@ -124,3 +124,88 @@ def test_walk_signal_of_a_corner():
     sc.corners = assign_crossings(sc.corners, sc.crossings)
     w = sc.walk_signal(sc.corners[0], [5.0, 12.0])
     assert w.tolist() == [[0.0, 0.0], [1.0, 0.0]]
+
+
+# -- the split modules: geometry, atomic writes, one manoeuvre vocabulary --------------------------
+
+def test_old_scene_imports_keep_working():
+    import tasnsc.atomic
+    import tasnsc.geometry
+    import tasnsc.sceneio
+    import tasnsc.validation
+    from tasnsc import scene
+
+    for name in ("OUTPUT_MARKER", "check_output_dir", "write_scene_files", "atomic_replace_dir", "load_scene",
+                 "save_scene", "parse_corners", "parse_crossings"):
+        assert getattr(scene, name) is getattr(tasnsc.sceneio, name)
+    for name in ("validate_tracks", "check_tracks", "validate_signals", "MAX_SPEED_MS"):
+        assert getattr(scene, name) is getattr(tasnsc.validation, name)
+    assert scene.assign_crossings is tasnsc.geometry.assign_crossings
+    assert scene.staging_prefix is tasnsc.atomic.staging_prefix and scene._pid_alive is tasnsc.atomic._pid_alive
+    assert scene.WALK_VALUE["yellow"] == 0.5
+
+
+def test_line_helpers():
+    from tasnsc.geometry import fit_line, line_intersection, polygon_centreline, strip_polygon
+
+    pts = np.array([[0.0, 1.0], [1.0, 2.0], [2.0, 3.0], [3.0, 4.0]])
+    c, d = fit_line(pts)
+    assert np.allclose(c, [1.5, 2.5]) and np.isclose(abs(d @ [1, 1]) / np.sqrt(2), 1.0)
+    assert np.allclose(line_intersection([0, 0], [1, 0], [2, -1], [0, 1]), [2, 0])
+    with pytest.raises(np.linalg.LinAlgError):
+        line_intersection([0, 0], [1, 0], [0, 1], [2, 0])
+    poly = strip_polygon([0, 0], [10, 0], 2.0)
+    assert np.allclose(poly, [[0, 2], [10, 2], [10, -2], [0, -2]])
+    assert np.allclose(sorted(map(tuple, polygon_centreline(poly))), [(0, 0), (10, 0)])
+
+
+def test_atomic_write_replaces_or_leaves_nothing(tmp_path):
+    from tasnsc.atomic import atomic_path, atomic_write
+
+    target = tmp_path / "out" / "a.json"
+    with atomic_write(target) as f:
+        f.write("one")
+    assert target.read_text() == "one" and oct(target.stat().st_mode & 0o777) == "0o644"
+    with pytest.raises(RuntimeError):
+        with atomic_write(target) as f:
+            f.write("half")
+            raise RuntimeError("interrupted")
+    assert target.read_text() == "one" and [p.name for p in target.parent.iterdir()] == ["a.json"]
+    with atomic_path(tmp_path / "out" / "m.npz") as tmp:
+        assert tmp.suffix == ".npz" and tmp.parent == target.parent
+        np.savez(tmp, x=np.arange(3))
+    assert np.load(tmp_path / "out" / "m.npz")["x"].tolist() == [0, 1, 2]
+    with pytest.raises(ValueError, match="mode: expected 'w'"):
+        with atomic_write(target, "a"):
+            pass
+
+
+def test_staged_dir_is_removed_when_the_save_fails(tmp_path, monkeypatch):
+    import tasnsc.sceneio as sceneio
+
+    def boom(*a, **k):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(sceneio, "atomic_replace_dir", boom)
+    with pytest.raises(OSError, match="disk full"):
+        save_scene(tiny_scene(), tmp_path / "s")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_manoeuvre_vocabulary_and_old_words():
+    from scenarios.spec import ScenarioSpec
+    from tasnsc.manoeuvres import FIRST_MANOEUVRE, MANOEUVRES, ROUTES, Manoeuvre, parse_manoeuvre
+    from tasnsc.protocol import label_manoeuvre
+
+    assert MANOEUVRES == ("cross1", "cross2", "none") and Manoeuvre.CROSS1 == "cross1"
+    assert set(FIRST_MANOEUVRE) == set(ROUTES) and set(FIRST_MANOEUVRE.values()) - {None} == set(MANOEUVRES)
+    assert label_manoeuvre(np.array([[1.0, 1.0], [1.0, -2.0]])) == "cross1"
+    assert type(label_manoeuvre(np.array([[1.0, 1.0]]))) is str  # plain strings in tables and files
+    assert [parse_manoeuvre(w) for w in ("turn", "straight", "stay", "CROSS2")] == ["cross1", "cross2", "none", "cross2"]
+    with pytest.raises(ValueError, match="unknown manoeuvre 'left'; expected one of cross1, cross2, none"):
+        parse_manoeuvre("left")
+    old = ScenarioSpec.from_dict({"demand": {"route_mix": {"continue": 0.35, "cross_one": 0.45, "cross_both": 0.15,
+                                                           "turn_back": 0.05}}})
+    assert old.demand.route_mix == pytest.approx({"walk_on": 0.35, "cross1": 0.225, "cross2": 0.225,
+                                                  "cross_both": 0.15, "turn_back": 0.05})
+
