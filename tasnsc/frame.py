@@ -164,12 +164,15 @@ class FrameStack:
         (default: row ``i`` in frame ``i``)."""
         p = np.asarray(p, dtype=float)
         owner = np.arange(len(p)) if owner is None else np.asarray(owner)
-        return np.einsum("pij,pnj->pni", self.linears[owner], p - self.points[owner][:, None, :])
+        # a batched matmul: bit for bit what CurbsideFrame.to_curb gives row by row
+        return (p - self.points[owner][:, None, :]) @ np.swapaxes(self.linears[owner], -1, -2)
 
     def to_world(self, q, owner=None) -> np.ndarray:
         """Curbside positions ``(m, n, 2)`` -> world ``(m, n, 2)``; row ``i`` in frame ``owner[i]``."""
         q = np.asarray(q, dtype=float)
         owner = np.arange(len(q)) if owner is None else np.asarray(owner)
+        # einsum, bit for bit the batched map the pattern predictors used before this method (the
+        # last bit may differ from CurbsideFrame.to_world's matmul)
         return np.einsum("pij,pnj->pni", self.bases[owner], q) + self.points[owner][:, None, :]
 
     def curb_distances(self, q, owner=None) -> np.ndarray:

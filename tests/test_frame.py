@@ -119,7 +119,7 @@ def test_frame_stack_maps_each_row_with_its_own_frame(frames, pts, seed):
     p = np.broadcast_to(np.array(pts), (3, len(pts), 2)) + rng.normal(size=(3, len(pts), 2))
     q = stack.to_curb(p, owner)
     for i, k in enumerate(owner):
-        assert np.allclose(q[i], fs[k].to_curb(p[i]), atol=1e-9, rtol=0)
+        assert np.array_equal(q[i], fs[k].to_curb(p[i]))  # bit for bit: callers can switch freely
         assert np.allclose(stack.curb_distances(q, owner)[i], fs[k].curb_distances(q[i]), atol=1e-12, rtol=0)
     assert np.allclose(stack.to_world(q, owner), p, atol=1e-8, rtol=0)
 
