@@ -201,15 +201,13 @@ class Scene:
 
 
 # -- the rest of the scene API, re-exported (see the module notes); imported last: they use the types.
-# The private names are ones other modules imported from here before the split.
+# ``_pid_alive``: sim/gym_env.py imports it from here.
 from .atomic import _pid_alive, staging_prefix, sweep_stale  # noqa: E402, F401, I001
 from .geometry import assign_crossings  # noqa: E402
-from .geometry import polygon_centreline as _polygon_centreline  # noqa: E402, F401
-from .sceneio import _SCENE_FILES, OUTPUT_MARKER, OutputExistsError, _read_table, _vec  # noqa: E402, F401
-from .sceneio import atomic_replace_dir, check_output_dir, load_scene, parse_corners, parse_crossings  # noqa: E402
-from .sceneio import save_scene, write_scene_files  # noqa: E402
-from .validation import BAD_TRACKS, MAX_GAP_STEPS, MAX_SPEED_MS, MIN_JUMP_WINDOW_S, _far_limit  # noqa: E402, F401
-from .validation import check_tracks, validate_signals, validate_tracks  # noqa: E402
+from .sceneio import OUTPUT_MARKER, OutputExistsError, atomic_replace_dir, check_output_dir, load_scene  # noqa: E402
+from .sceneio import parse_corners, parse_crossings, save_scene, write_scene_files  # noqa: E402
+from .validation import BAD_TRACKS, MAX_GAP_STEPS, MAX_SPEED_MS, MIN_JUMP_WINDOW_S, check_tracks  # noqa: E402
+from .validation import validate_signals, validate_tracks  # noqa: E402
 
 __all__ = ["BAD_TRACKS", "DEFAULT_ZONE_M", "MAX_GAP_STEPS", "MAX_SPEED_MS", "MIN_JUMP_WINDOW_S", "OUTPUT_MARKER",
            "SIGNAL_STATES", "WALK_VALUE", "Corner", "Crossing", "OutputExistsError", "Scene", "SceneError", "Track",
