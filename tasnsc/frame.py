@@ -159,27 +159,35 @@ class FrameStack:
     def __len__(self) -> int:
         return len(self.points)
 
+    def _rows(self, a, owner) -> tuple[np.ndarray, np.ndarray]:
+        """``a`` ``(m, ..., 2)`` as ``(m, n, 2)``, and the frame index of each row."""
+        a = np.asarray(a, dtype=float)
+        owner = np.arange(len(a)) if owner is None else np.asarray(owner)
+        if a.ndim < 2 or a.shape[-1] != 2 or len(owner) != len(a):
+            raise ValueError(f"expected positions (m, ..., 2) and m owners, got {a.shape} and {len(owner)}")
+        return a.reshape(len(a), -1, 2), owner
+
     def to_curb(self, p, owner=None) -> np.ndarray:
-        """World positions ``(m, n, 2)`` -> curbside ``(m, n, 2)``; row ``i`` in frame ``owner[i]``
+        """World positions ``(m, ..., 2)`` -> curbside ``(m, ..., 2)``; row ``i`` in frame ``owner[i]``
         (default: row ``i`` in frame ``i``)."""
-        p = np.asarray(p, dtype=float)
-        owner = np.arange(len(p)) if owner is None else np.asarray(owner)
-        # a batched matmul: bit for bit what CurbsideFrame.to_curb gives row by row
-        return (p - self.points[owner][:, None, :]) @ np.swapaxes(self.linears[owner], -1, -2)
+        p3, owner = self._rows(p, owner)
+        # a batched matmul: the same arithmetic as CurbsideFrame.to_curb row by row
+        q = (p3 - self.points[owner][:, None, :]) @ np.swapaxes(self.linears[owner], -1, -2)
+        return q.reshape(np.shape(p))
 
     def to_world(self, q, owner=None) -> np.ndarray:
-        """Curbside positions ``(m, n, 2)`` -> world ``(m, n, 2)``; row ``i`` in frame ``owner[i]``."""
-        q = np.asarray(q, dtype=float)
-        owner = np.arange(len(q)) if owner is None else np.asarray(owner)
-        # einsum, bit for bit the batched map the pattern predictors used before this method (the
+        """Curbside positions ``(m, ..., 2)`` -> world ``(m, ..., 2)``; row ``i`` in frame ``owner[i]``."""
+        q3, owner = self._rows(q, owner)
+        # einsum: bit for bit the batched map the pattern predictors used before this method (the
         # last bit may differ from CurbsideFrame.to_world's matmul)
-        return np.einsum("pij,pnj->pni", self.bases[owner], q) + self.points[owner][:, None, :]
+        p = np.einsum("pij,pnj->pni", self.bases[owner], q3) + self.points[owner][:, None, :]
+        return p.reshape(np.shape(q))
 
     def curb_distances(self, q, owner=None) -> np.ndarray:
-        """Curb distances (m) ``(m, n, 2)`` of curbside positions ``(m, n, 2)``, row ``i`` at corner ``owner[i]``."""
-        q = np.asarray(q, dtype=float)
-        owner = np.arange(len(q)) if owner is None else np.asarray(owner)
-        return curb_distances(q, self.sin_alpha[owner].reshape((-1,) + (1,) * (q.ndim - 2)))
+        """Curb distances (m) ``(m, ..., 2)`` of curbside positions ``(m, ..., 2)``, row ``i`` at
+        corner ``owner[i]``."""
+        q3, owner = self._rows(q, owner)
+        return curb_distances(q3, self.sin_alpha[owner][:, None]).reshape(np.shape(q))
 
 
 #: The identity frame, used by models that learn in the scene's own frame.

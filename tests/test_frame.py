@@ -134,3 +134,18 @@ def test_curb_distances_are_perpendicular_distances_to_the_curb_lines():
     want = np.stack([perp(u1), perp(u2)], axis=-1)
     assert np.allclose(f.curb_distances(f.to_curb(p)), want)
     assert np.allclose(curb_distances(f.to_curb(p), np.full(2, f.sin_alpha)), want)
+
+
+def test_frame_stack_takes_one_point_per_row_and_names_bad_shapes():
+    from tasnsc.frame import FrameStack
+
+    fs = [frame(0.0, 90.0, 1.0, 1.0), frame(30.0, 60.0)]
+    stack = FrameStack.of(fs)
+    p = np.array([[3.0, 4.0], [5.0, -1.0], [0.5, 2.0]])
+    owner = np.array([1, 0, 1])
+    q = stack.to_curb(p, owner)
+    assert q.shape == (3, 2) and np.allclose(q[1], [4.0, -2.0])
+    assert np.allclose(stack.to_world(q, owner), p)
+    assert np.allclose(stack.curb_distances(q, owner)[1], [2.0, 4.0])
+    with pytest.raises(ValueError, match=r"expected positions \(m, ..., 2\) and m owners, got \(3, 2\) and 2"):
+        stack.to_curb(p, [0, 1])
