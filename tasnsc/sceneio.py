@@ -33,7 +33,6 @@ def _read_table(path: Path) -> pd.DataFrame:
         raise SceneError(f"{path}: cannot read table: {e}") from e
 
 
-
 def _vec(d: dict, key: str, where: str):
     if key not in d:
         raise SceneError(f"{where}: missing field {key!r}")
