@@ -6,13 +6,15 @@ from pathlib import Path
 
 import numpy as np
 
+from tasnsc.manoeuvres import Manoeuvre
+
 from .plots import _mpl, draw_scene_background, save_figure
 
 
 def _examples(scene, events, k: int = 2):
     """Up to ``k`` events with different manoeuvres, crossings first."""
     picked, seen = [], set()
-    for lab in ("cross2", "cross1", "none"):
+    for lab in (Manoeuvre.CROSS2, Manoeuvre.CROSS1, Manoeuvre.NONE):
         for e in events:
             if e.label == lab and lab not in seen:
                 picked.append(e)

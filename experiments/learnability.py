@@ -13,11 +13,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from tasnsc.manoeuvres import Manoeuvre
 from tasnsc.metrics import correct_paths
 from tasnsc.protocol import MANOEUVRES, ProtocolConfig, Sample, entry_events
 from tasnsc.scene import Scene
 
-SWAP = {"cross1": "cross2", "cross2": "cross1", "none": "none"}
+SWAP = {Manoeuvre.CROSS1: Manoeuvre.CROSS2, Manoeuvre.CROSS2: Manoeuvre.CROSS1, Manoeuvre.NONE: Manoeuvre.NONE}
 
 
 def approach_curb(scene: Scene, s: Sample) -> int:

@@ -29,10 +29,11 @@ from pathlib import Path
 
 import numpy as np
 
+from tasnsc.predictor import MOVING_SPEED
 from tasnsc.protocol import entry_events
 from tasnsc.scene import Scene
 
-MOVING_MPS = 0.3  # below this a walker stands still
+MOVING_MPS = MOVING_SPEED  # below this a walker stands still (the predictors' threshold)
 STOP_S = 1.0  # a stop lasts at least this long
 SPEED_WINDOW_S = 1.0  # speeds are displacements over this window
 WAIT_NEAR_M = 6.0  # a walker waits for the signal within this distance of where it steps onto the crosswalk

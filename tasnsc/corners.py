@@ -32,6 +32,7 @@ import pandas as pd
 from scipy.ndimage import gaussian_filter
 from scipy.optimize import linear_sum_assignment
 
+from .geometry import line_intersection
 from .predictor import MOVING_SPEED
 from .scene import Corner, Crossing, SceneError
 
@@ -109,15 +110,6 @@ def _weighted_median(v: np.ndarray, weights: np.ndarray) -> float:
     return float(v[o][np.searchsorted(c, 0.5 * c[-1])])
 
 
-def _tls(points: np.ndarray, weights: np.ndarray):
-    """Weighted total-least-squares line: centroid and unit direction."""
-    c = np.average(points, axis=0, weights=weights)
-    d = points - c
-    cov = (d * weights[:, None]).T @ d
-    vals, vecs = np.linalg.eigh(cov)
-    return c, vecs[:, int(np.argmax(vals))]
-
-
 def walking_segments(pos, head, w, tid, *, max_lines: int = 24, min_tracks: int = 3,
                      min_length: float = 4.0) -> list[Segment]:
     """Hough-detected straight walking stretches, strongest first."""
@@ -177,12 +169,11 @@ def _turn_sign(a: np.ndarray, b: np.ndarray) -> float:
     return float(a[0] * b[1] - a[1] * b[0])
 
 
-def _line_intersection(p, d, q, e) -> np.ndarray | None:
-    A = np.column_stack([d, -e])
-    if abs(np.linalg.det(A)) < 1e-6:
+def _meet(p, d, q, e) -> np.ndarray | None:
+    """Where two lines meet; None when they are (nearly) parallel."""
+    if abs(d[0] * e[1] - d[1] * e[0]) < 1e-6:
         return None
-    s = np.linalg.solve(A, q - p)
-    return p + s[0] * d
+    return line_intersection(p, d, q, e)
 
 
 def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float = 0.3, min_tracks: int = 3,
@@ -328,7 +319,7 @@ def _corners_from_sidewalks(pos, head, w, tid, centre, min_tracks):
             continue
         pa = centre + a[3][1] * a[2]
         pb = centre + b[3][-1] * b[2]
-        pt = _line_intersection(pa, a[1], pb, b[1])
+        pt = _meet(pa, a[1], pb, b[1])
         if pt is not None:
             out.append((pt, a[1], b[1], min(a[4], b[4])))
     return out, new_centre
@@ -373,7 +364,7 @@ def _corner_between(a: Segment, b: Segment, centre: np.ndarray):
         rb = -rb
     ea = min((a.end(0), a.end(1)), key=lambda p: np.hypot(*(p - b.centre)))
     eb = min((b.end(0), b.end(1)), key=lambda p: np.hypot(*(p - a.centre)))
-    pt = _line_intersection(ea, ra, eb, rb)
+    pt = _meet(ea, ra, eb, rb)
     if pt is None:
         return None
     angle = np.degrees(np.arccos(np.clip(ra @ rb, -1, 1)))
