@@ -80,7 +80,6 @@ def robustness(models: dict, scene, out: Path, *, kinds=None, draws: int = 3, se
     from tasnsc.evaluate import evaluate
 
     from .io import write_text_atomic
-    from .plots import _mpl, save_figure
 
     kinds = kinds or KINDS
     out = Path(out)
@@ -121,29 +120,47 @@ def robustness(models: dict, scene, out: Path, *, kinds=None, draws: int = 3, se
     summary = summary.reset_index()
     write_text_atomic(out / "robustness.csv", df.to_csv(index=False))
     write_text_atomic(out / "robustness_summary.csv", summary.to_csv(index=False))
+    if est_err is not None:
+        write_text_atomic(out / "robustness_corners.csv", est_err.to_csv(index=False))
+    plot_robustness(summary, out / "robustness.png", kinds=list(kinds), title=f"Curb-prior robustness on {scene.name} "
+                    f"({draws} draws per error level; samples from the true corners)", corner_errors=est_err)
+    return summary
+
+
+def plot_robustness(summary: pd.DataFrame, out: Path, *, kinds, title: str, corner_errors=None) -> Path:
+    """Accuracy (corner events, or windows where there are few events) and window FDE against each
+    kind of error; with ``corner_errors`` (of corners from tracks) their largest angle and point
+    errors are marked, and the models' results with those corners drawn on the shift panel."""
+    from .plots import _mpl, save_figure
+
     plt = _mpl()
     fig, axes = plt.subplots(2, len(kinds), figsize=(4.2 * len(kinds), 7), squeeze=False)
+    top = ("accuracy", "corner-event accuracy (%)") if summary["n_events"].min() >= MIN_EVENTS \
+        else ("win_accuracy", "window accuracy (%)")
+    est = summary[summary.kind == "estimated"]
     for j, kind in enumerate(kinds):
-        top = ("accuracy", "corner-event accuracy (%)") if summary["n_events"].min() >= MIN_EVENTS \
-            else ("win_accuracy", "window accuracy (%)")
         for i, (key, lab) in enumerate((top, ("win_fde", "window FDE (m)"))):
             ax = axes[i, j]
-            for name, g in summary[summary.kind == kind].groupby("model", sort=False):
-                ax.plot(g["error"], g[key], "o-", label=name)
-            if est_err is not None and kind in ("angle", "shift"):
-                x = float(est_err["angle_deg" if kind == "angle" else "point_m"].max())
-                ax.axvline(x, color="0.4", ls="--", lw=1, label="corners from tracks (max error)")
+            for k, (name, g) in enumerate(summary[summary.kind == kind].groupby("model", sort=False)):
+                ax.plot(g["error"], g[key], "o-", color=f"C{k}", label=name)
+                if kind == "shift" and len(est[est.model == name]):
+                    e = est[est.model == name].iloc[0]
+                    ax.plot([e["error"]], [e[key]], "*", ms=12, color=f"C{k}", mec="k",
+                            label=f"{name}, corners from tracks" if i == 0 else None)
+            if corner_errors is not None and kind in ("angle", "shift"):
+                x = float(corner_errors["angle_deg" if kind == "angle" else "point_m"].max())
+                ax.axvline(x, color="0.4", ls="--", lw=1, label="corners from tracks (largest error)")
             ax.set_xlabel(f"{kind} error ({UNITS[kind]})")
             ax.set_ylabel(lab)
             ax.grid(alpha=0.3)
             if i == 0:
                 ax.set_title(f"corner {kind} error")
-    axes[0, 0].legend(fontsize=8)
-    fig.suptitle(f"Curb-prior robustness on {scene.name} ({draws} draws per error level; samples from the true corners)")
+                ax.legend(fontsize=7)
+    fig.suptitle(title)
     fig.tight_layout()
-    save_figure(fig, out / "robustness.png")
+    save_figure(fig, out)
     plt.close(fig)
-    return summary
+    return out
 
 
 def crossover(summary: pd.DataFrame, model: str = "tasnsc", baseline: str = "cv", key: str = "accuracy") -> dict:
