@@ -4,25 +4,37 @@ Try it:  tasnsc check-predictor examples.damped_velocity:DampedVelocity
          tasnsc evaluate --model examples.damped_velocity:DampedVelocity --scene SCENE --out DIR
 """
 
+from numbers import Real
+
 import numpy as np
+from sklearn.utils._param_validation import Interval
 
 from tasnsc import Prediction, Predictor
 
 
 class DampedVelocity(Predictor):
-    name = "damped-velocity"
-    _params = ("damping", "horizon_s", "dt")  # what get_params / the model file carry
+    """Walk on, the velocity damped towards the typical training speed at rate ``damping`` (1/s)."""
 
-    def __init__(self, damping: float = 0.3, horizon_s: float = 5.0, dt: float = 0.1):
-        self.damping, self.horizon_s, self.dt = damping, horizon_s, dt
+    name = "damped-velocity"
+    # valid parameter values, checked by fit (the parameters themselves come from __init__'s signature)
+    _parameter_constraints = {"damping": [Interval(Real, 0, None, closed="left")],
+                              "horizon_s": [Interval(Real, 0, None, closed="neither")],
+                              "dt": [Interval(Real, 0, None, closed="neither")]}
+
+    def __init__(self, *, damping: float = 0.3, horizon_s: float = 5.0, dt: float = 0.1):
+        # keyword-only and stored unchanged: get_params, set_params, clone and the model file use them
+        self.damping = damping
+        self.horizon_s = horizon_s
+        self.dt = dt
 
     def fit(self, scenes):  # learn the typical walking speed of the training scenes
+        self._validate_params()
         v = np.concatenate([np.hypot(*np.diff(t.xy, axis=0).T) / self.dt for s in scenes for t in s.track_list])
         self.speed_ = float(np.median(v[v > 0.3]))
         self.fitted_ = True
         return self
 
-    def predict_batch(self, obs_list, corners=None, signals=None):
+    def predict_batch(self, obs_list, corners=None, signals=None):  # noqa: D102 - see tasnsc.Predictor
         self._check_fitted()
         H, out = int(round(self.horizon_s / self.dt)), []
         for obs in obs_list:

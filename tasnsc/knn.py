@@ -12,33 +12,73 @@ group's mean future is a path, weighted by its share of the neighbours.
 
 from __future__ import annotations
 
-import numpy as np
-from sklearn.neighbors import NearestNeighbors
+from collections.abc import Sequence
+from numbers import Integral, Real
 
-from .baselines import fallback_prediction
-from .predictor import MOVING_SPEED, Prediction, Predictor, as_scene_list, observed_speed
+import numpy as np
+from numpy.typing import ArrayLike
+from sklearn.neighbors import NearestNeighbors
+from sklearn.utils._param_validation import Interval
+
+from .baselines import POSITIVE_S, fallback_prediction
+from .predictor import MOVING_SPEED, Prediction, Predictor, as_scene_list, check_roi, observed_speed
 from .protocol import nearest_corner
+from .scene import Corner
 from .training import default_roi, window_features, window_offsets
 
 
 class CurbsideKNN(Predictor):
-    """Nearest training windows in the curbside frame; their futures as weighted paths."""
+    """Nearest training windows in the curbside frame; their futures as weighted paths.
+
+    Parameters (keyword-only): ``n_neighbors`` windows described over the last ``obs_s`` every
+    ``sample_s`` (s), training windows cut every ``stride_s`` (s), at most ``max_windows`` of
+    them (a seeded sample, ``seed``); futures grouped within ``group_m`` (m) into at most
+    ``max_paths`` paths; ``coverage`` fallback when the nearest window is more than ``coverage_m``
+    (m, per point) away; ``horizon_s`` and ``dt`` (s); curbside region ``roi`` ``(lo, hi)`` (m,
+    None: from the data).
+    """
 
     name = "knn"
-    _params = ("n_neighbors", "obs_s", "sample_s", "stride_s", "group_m", "max_paths", "coverage",
-               "coverage_m", "max_windows", "horizon_s", "dt", "roi", "seed")
+    _parameter_constraints: dict = {
+        "n_neighbors": [Interval(Integral, 1, None, closed="left")],
+        "obs_s": [POSITIVE_S],
+        "sample_s": [POSITIVE_S],
+        "stride_s": [POSITIVE_S],
+        "group_m": [Interval(Real, 0, None, closed="left")],
+        "max_paths": [Interval(Integral, 1, None, closed="left")],
+        "coverage": ["boolean"],
+        "coverage_m": [Interval(Real, 0, None, closed="neither")],
+        "max_windows": [Interval(Integral, 1, None, closed="left")],
+        "horizon_s": [POSITIVE_S],
+        "dt": [POSITIVE_S],
+        "roi": [None, "array-like"],
+        "seed": [Interval(Integral, 0, None, closed="left")],
+    }
 
-    def __init__(self, n_neighbors: int = 10, obs_s: float = 2.5, sample_s: float = 0.5, stride_s: float = 0.5,
+    def __init__(self, *, n_neighbors: int = 10, obs_s: float = 2.5, sample_s: float = 0.5, stride_s: float = 0.5,
                  group_m: float = 1.5, max_paths: int = 6, coverage: bool = True, coverage_m: float = 3.0,
                  max_windows: int = 200_000, horizon_s: float = 5.0, dt: float = 0.1, roi=None, seed: int = 0):
-        self.n_neighbors, self.obs_s, self.sample_s, self.stride_s = n_neighbors, obs_s, sample_s, stride_s
-        self.group_m, self.max_paths, self.coverage, self.coverage_m = group_m, max_paths, coverage, coverage_m
-        self.max_windows, self.horizon_s, self.dt, self.roi, self.seed = max_windows, horizon_s, dt, roi, seed
+        self.n_neighbors = n_neighbors
+        self.obs_s = obs_s
+        self.sample_s = sample_s
+        self.stride_s = stride_s
+        self.group_m = group_m
+        self.max_paths = max_paths
+        self.coverage = coverage
+        self.coverage_m = coverage_m
+        self.max_windows = max_windows
+        self.horizon_s = horizon_s
+        self.dt = dt
+        self.roi = roi
+        self.seed = seed
 
     def _offsets(self) -> np.ndarray:
         return window_offsets(self.obs_s, self.sample_s, self.dt)
 
-    def fit(self, scenes) -> "CurbsideKNN":
+    def fit(self, scenes) -> CurbsideKNN:
+        """Cut and describe the training windows of one scene or a list of scenes; returns ``self``."""
+        self._validate_params()
+        check_roi(type(self).__name__, self.roi)
         scenes = as_scene_list(scenes)
         roi = default_roi(scenes) if self.roi is None else (float(self.roi[0]), float(self.roi[1]))
         H = int(round(self.horizon_s / self.dt))
@@ -79,7 +119,9 @@ class CurbsideKNN(Predictor):
     def _build(self):
         self.nn_ = NearestNeighbors(n_neighbors=min(self.n_neighbors, len(self.X_))).fit(self.X_)
 
-    def predict_batch(self, obs_list, corners=None, signals=None) -> list[Prediction]:
+    def predict_batch(self, obs_list: Sequence[ArrayLike], corners: Sequence[Corner | None] | None = None,
+                      signals: Sequence[ArrayLike | None] | None = None) -> list[Prediction]:
+        """Paths from the nearest training windows; every walker needs its corner (signals are unused)."""
         self._check_fitted()
         S = len(obs_list)
         if S == 0:
@@ -116,11 +158,6 @@ class CurbsideKNN(Predictor):
         self.roi_ = tuple(meta["roi"])
         self.X_, self.futures_ = a["X"], a["futures"]
         self._build()
-
-    def get_params(self, deep: bool = True) -> dict:
-        p = super().get_params(deep)
-        p["roi"] = None if p["roi"] is None else list(p["roi"])
-        return p
 
 
 def group_futures_batch(fut: np.ndarray, radius: float, max_paths: int) -> tuple[np.ndarray, np.ndarray]:

@@ -10,7 +10,6 @@ checks, then loads.
 
 from __future__ import annotations
 
-import inspect
 import json
 import zipfile
 from pathlib import Path
@@ -32,15 +31,8 @@ def _classes() -> dict:
 
 
 def _init_params(cls) -> set[str]:
-    names = set()
-    for klass in cls.__mro__:  # ASNSC and TASNSC pass **kw on to the shared base
-        init = klass.__dict__.get("__init__")
-        if init is None:
-            continue
-        for p in inspect.signature(init).parameters.values():
-            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and p.name != "self":
-                names.add(p.name)
-    return names
+    """The parameter names of a predictor class (its ``__init__`` signature, as scikit-learn reads it)."""
+    return set(cls._get_param_names())
 
 
 def check_model_file(path) -> dict:

@@ -10,13 +10,18 @@ gets the constant-velocity path, marked ``fallback`` (``coverage=False``: the pu
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from numbers import Integral, Real
+
 import numpy as np
+from numpy.typing import ArrayLike
+from sklearn.utils._param_validation import Interval, StrOptions
 
 from . import asnsc
-from .baselines import fallback_prediction
+from .baselines import POSITIVE_S, fallback_prediction
 from .frame import IDENTITY, CurbsideFrame
 from .gp import FlowFieldStack, FlowGrid, NoPatternError, fit_flow_field, hyperparameter_report
-from .predictor import MOVING_SPEED, Prediction, Predictor, as_scene_list, observed_speed
+from .predictor import MOVING_SPEED, Prediction, Predictor, as_scene_list, check_roi, observed_speed, with_defaults
 from .rollout import ExemplarBank, integrate
 from .scene import Corner, Scene
 from .scoring import PositionDensity, pattern_log_weights, window_points
@@ -26,41 +31,112 @@ PATH_MODES = ("exemplar", "flow")
 #: GP length-scale range over position (m): up to the size of a corner's region, so that a flow
 #: that is constant along an arm is not held at an arbitrary bound
 POSITION_LENGTH_BOUNDS = (0.5, 30.0)
+POSITIVE = Interval(Real, 0, None, closed="neither")
 EXEMPLAR_SAMPLE_S, EXEMPLAR_OBS_S, EXEMPLAR_STRIDE_S = 0.5, 2.5, 0.5  # window description of exemplar paths
 
 
 class _PatternPredictor(Predictor):
-    """ASNSC motion primitives + GP motion patterns, in a scene frame or in curbside frames."""
+    """ASNSC motion primitives + GP motion patterns, in a scene frame or in curbside frames.
+
+    Parameters (keyword-only; ranges in ``_parameter_constraints``): dictionary ``n_atoms``,
+    sparsity ``lam``, raster ``cell`` (m) and ``blur``, ``max_iter``; the curbside region of
+    interest ``roi`` ``(lo, hi)`` (m, None: from the data); patterns need ``min_support``
+    transitions and segments of ``min_run_s``; GP flows on at most ``max_points`` inputs
+    (``gp_optimise``, ``gp_noise_floor``); scoring by ``likelihood_weight``, ``lik_stride_s``,
+    ``density_stride_s``, ``density_bandwidth`` / ``density_cell`` (m); paths: ``max_paths``
+    above ``min_weight``, ``path_mode`` (``"exemplar"`` or ``"flow"``), ``exemplar_k``,
+    ``support_threshold``, ``flow_grid_cell`` (m, 0: exact), ``keep_speed``, ``keep_stationary``;
+    coverage fallback ``coverage`` below ``coverage_log_density``; context ``use_signal`` and
+    ``use_curb_distance``; ``horizon_s`` and ``dt`` (s); ``seed``.
+    """
 
     frame_mode = "scene"
-    _params = ("n_atoms", "lam", "cell", "roi", "blur", "min_support", "min_run_s", "max_points",
-               "gp_optimise", "gp_noise_floor", "likelihood_weight", "lik_stride_s", "density_stride_s", "max_paths", "min_weight",
-               "support_threshold", "density_bandwidth", "density_cell", "coverage", "coverage_log_density",
-               "keep_speed", "path_mode", "exemplar_k", "flow_grid_cell", "keep_stationary", "horizon_s", "dt", "use_signal",
-               "use_curb_distance", "max_iter", "seed")
+    _parameter_constraints: dict = {
+        "n_atoms": [Interval(Integral, 1, None, closed="left")],
+        "lam": [Interval(Real, 0, None, closed="left")],
+        "cell": [POSITIVE],
+        "roi": [None, "array-like"],
+        "blur": [Interval(Real, 0, None, closed="left")],
+        "min_support": [Interval(Integral, 0, None, closed="left")],
+        "min_run_s": [Interval(Real, 0, None, closed="left")],
+        "max_points": [Interval(Integral, 1, None, closed="left")],
+        "gp_optimise": ["boolean"],
+        "gp_noise_floor": [POSITIVE],
+        "likelihood_weight": [Interval(Real, 0, None, closed="left")],
+        "lik_stride_s": [POSITIVE_S],
+        "density_stride_s": [POSITIVE_S],
+        "max_paths": [Interval(Integral, 1, None, closed="left")],
+        "min_weight": [Interval(Real, 0, 1, closed="both")],
+        "support_threshold": [Interval(Real, 0, 1, closed="both")],
+        "density_bandwidth": [Interval(Real, 0, None, closed="left")],
+        "density_cell": [POSITIVE],
+        "coverage": ["boolean"],
+        "coverage_log_density": [Real],
+        "keep_speed": ["boolean"],
+        "path_mode": [StrOptions(set(PATH_MODES))],
+        "exemplar_k": [Interval(Integral, 1, None, closed="left")],
+        "flow_grid_cell": [Interval(Real, 0, None, closed="left")],
+        "keep_stationary": ["boolean", None],
+        "horizon_s": [POSITIVE_S],
+        "dt": [POSITIVE_S],
+        "use_signal": ["boolean"],
+        "use_curb_distance": ["boolean"],
+        "max_iter": [Interval(Integral, 1, None, closed="left")],
+        "seed": [Interval(Integral, 0, None, closed="left")],
+    }
 
-    def __init__(self, n_atoms: int = 12, lam: float = 0.05, cell: float = 1.0, roi=None,
+    def __init__(self, *, n_atoms: int = 12, lam: float = 0.05, cell: float = 1.0, roi=None,
                  blur: float = 1.0, min_support: int = 3, min_run_s: float = 1.0, max_points: int = 60,
-                 gp_optimise: bool = True, gp_noise_floor: float = 1e-4, likelihood_weight: float = 3.0, lik_stride_s: float = 0.6,
-                 density_stride_s: float = 0.2,
+                 gp_optimise: bool = True, gp_noise_floor: float = 1e-4, likelihood_weight: float = 3.0,
+                 lik_stride_s: float = 0.6, density_stride_s: float = 0.2,
                  max_paths: int = 6, min_weight: float = 0.01, support_threshold: float = 0.1,
                  density_bandwidth: float = 0.2, density_cell: float = 0.2, coverage: bool = True,
                  coverage_log_density: float = -9.0, keep_speed: bool = True, path_mode: str = "exemplar",
                  exemplar_k: int = 12, flow_grid_cell: float = 0.25, keep_stationary: bool | None = None,
                  horizon_s: float = 5.0, dt: float = 0.1, use_signal: bool = False,
                  use_curb_distance: bool = False, max_iter: int = 30, seed: int = 0):
-        self.n_atoms, self.lam, self.cell, self.roi, self.blur = n_atoms, lam, cell, roi, blur
-        self.min_support, self.min_run_s, self.max_points = min_support, min_run_s, max_points
+        self.n_atoms = n_atoms
+        self.lam = lam
+        self.cell = cell
+        self.roi = roi
+        self.blur = blur
+        self.min_support = min_support
+        self.min_run_s = min_run_s
+        self.max_points = max_points
+        self.gp_optimise = gp_optimise
         self.gp_noise_floor = gp_noise_floor
-        self.gp_optimise, self.likelihood_weight, self.lik_stride_s = gp_optimise, likelihood_weight, lik_stride_s
+        self.likelihood_weight = likelihood_weight
+        self.lik_stride_s = lik_stride_s
         self.density_stride_s = density_stride_s
-        self.max_paths, self.min_weight, self.support_threshold = max_paths, min_weight, support_threshold
-        self.density_bandwidth, self.density_cell = density_bandwidth, density_cell
-        self.coverage, self.coverage_log_density, self.keep_speed = coverage, coverage_log_density, keep_speed
-        self.path_mode, self.exemplar_k = path_mode, exemplar_k
-        self.flow_grid_cell, self.keep_stationary = flow_grid_cell, keep_stationary
-        self.horizon_s, self.dt, self.use_signal = horizon_s, dt, use_signal
-        self.use_curb_distance, self.max_iter, self.seed = use_curb_distance, max_iter, seed
+        self.max_paths = max_paths
+        self.min_weight = min_weight
+        self.support_threshold = support_threshold
+        self.density_bandwidth = density_bandwidth
+        self.density_cell = density_cell
+        self.coverage = coverage
+        self.coverage_log_density = coverage_log_density
+        self.keep_speed = keep_speed
+        self.path_mode = path_mode
+        self.exemplar_k = exemplar_k
+        self.flow_grid_cell = flow_grid_cell
+        self.keep_stationary = keep_stationary
+        self.horizon_s = horizon_s
+        self.dt = dt
+        self.use_signal = use_signal
+        self.use_curb_distance = use_curb_distance
+        self.max_iter = max_iter
+        self.seed = seed
+
+    def _check_params(self) -> None:
+        """The declared constraints, then what they cannot say (ValueError naming the parameter)."""
+        self._validate_params()
+        check_roi(type(self).__name__, self.roi)
+        if self.frame_mode == "scene":
+            for k in ("use_signal", "use_curb_distance"):
+                if getattr(self, k):
+                    raise ValueError(f"{type(self).__name__}: {k}={getattr(self, k)!r} is not supported (the "
+                                     "scene-frame baseline has no signal or curb context); expected False, or use "
+                                     "TASNSC for context")
 
     # -- features ------------------------------------------------------------------------------
     def _frame(self, corner: Corner | None) -> CurbsideFrame:
@@ -107,9 +183,9 @@ class _PatternPredictor(Predictor):
     def _exemplar_offsets(self) -> np.ndarray:
         return window_offsets(EXEMPLAR_OBS_S, EXEMPLAR_SAMPLE_S, self.dt)
 
-    def fit(self, scenes) -> "_PatternPredictor":
-        if self.path_mode not in PATH_MODES:
-            raise ValueError(f"{type(self).__name__}: path_mode {self.path_mode!r}; expected one of {PATH_MODES}")
+    def fit(self, scenes) -> _PatternPredictor:
+        """Learn the motion primitives and patterns of one scene or a list of scenes; returns ``self``."""
+        self._check_params()
         scenes = as_scene_list(scenes)
         roi = self._roi(scenes)
         trajs = self._trajectories(scenes, roi)
@@ -198,7 +274,8 @@ class _PatternPredictor(Predictor):
             self.successors_.append((np.array(nxt, int), w / w.sum() if len(w) else w))
 
     # -- prediction ----------------------------------------------------------------------------
-    def predict_batch(self, obs_list, corners=None, signals=None) -> list[Prediction]:
+    def predict_batch(self, obs_list: Sequence[ArrayLike], corners: Sequence[Corner | None] | None = None,
+                      signals: Sequence[ArrayLike | None] | None = None) -> list[Prediction]:
         """Predict for many walkers at once. ``obs_list``: windows ``(n_obs, 2)`` at ``dt``."""
         self._check_fitted()
         S = len(obs_list)
@@ -342,23 +419,18 @@ class _PatternPredictor(Predictor):
         self._table = None
         self._flow_table()
 
-    def get_params(self, deep: bool = True) -> dict:
-        p = super().get_params(deep)
-        p["roi"] = None if p["roi"] is None else list(p["roi"])
-        return p
-
 
 class ASNSC(_PatternPredictor):
-    """ASNSC baseline: primitives learned in the scene's own world frame, no curb knowledge."""
+    """ASNSC baseline: primitives learned in the scene's own world frame, no curb knowledge.
+
+    The parameters of :class:`TASNSC`, with ``n_atoms=24``; ``use_signal`` and
+    ``use_curb_distance`` must stay False (``fit`` raises ValueError naming them otherwise).
+    """
 
     name = "asnsc"
     frame_mode = "scene"
 
-    def __init__(self, n_atoms: int = 24, **kw):
-        for k in ("use_signal", "use_curb_distance"):
-            if kw.pop(k, False):
-                raise ValueError(f"ASNSC: {k}=True is not supported (the scene-frame baseline has no context)")
-        super().__init__(n_atoms=n_atoms, use_signal=False, use_curb_distance=False, **kw)
+    __init__ = with_defaults(_PatternPredictor.__init__, n_atoms=24)
 
 
 class TASNSC(_PatternPredictor):

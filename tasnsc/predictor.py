@@ -8,17 +8,21 @@ world-frame paths ``(k, H, 2)`` and weights ``(k,)`` summing to 1; ``save(path)`
 
 from __future__ import annotations
 
+import inspect
 import json
 import os
 import tempfile
 from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from sklearn.exceptions import NotFittedError
+from numpy.typing import ArrayLike
+from sklearn.base import BaseEstimator
+from sklearn.utils.validation import check_is_fitted
 
-from .scene import Scene
+from .scene import Corner, Scene
 
 MODEL_FORMAT = "tasnsc-model"
 MODEL_VERSION = 2
@@ -59,45 +63,76 @@ def observed_speed(obs: np.ndarray, dt: float, window_s: float = 1.0) -> float:
     return float(np.hypot(*(obs[-1] - obs[-1 - n])) / (n * dt)) if n > 0 else 0.0
 
 
-class Predictor(ABC):
-    """Common shell: parameters in ``__init__`` (listed in ``_params``), learned state ending in ``_``."""
+def check_roi(owner: str, roi) -> None:
+    """A region of interest is None or ``(lo, hi)`` in m with ``lo < hi``; else ValueError naming it."""
+    if roi is None:
+        return
+    try:
+        lo, hi = (float(v) for v in roi)
+    except (TypeError, ValueError):
+        raise ValueError(f"{owner}: parameter roi is {roi!r}; expected None or (lo, hi) in m") from None
+    if not (np.isfinite([lo, hi]).all() and lo < hi):
+        raise ValueError(f"{owner}: parameter roi is {roi!r}; expected (lo, hi) in m with lo < hi")
+
+
+def with_defaults(init: Callable, **defaults) -> Callable:
+    """The ``__init__`` ``init`` with other default values, for a subclass that changes a default.
+
+    The parameters stay declared once, in ``init``'s signature; the copy's ``__signature__``
+    carries the new defaults, which :class:`~sklearn.base.BaseEstimator` reads (``get_params``,
+    the repr) like any signature."""
+    sig = inspect.signature(init)
+    unknown = sorted(set(defaults) - set(sig.parameters))
+    if unknown:
+        raise TypeError(f"with_defaults: {init.__qualname__} takes no parameter(s) {unknown}")
+
+    def __init__(self, **params):
+        init(self, **{**defaults, **params})
+
+    __init__.__signature__ = sig.replace(  # type: ignore[attr-defined]
+        parameters=[p.replace(default=defaults.get(p.name, p.default)) for p in sig.parameters.values()])
+    __init__.__doc__, __init__.__qualname__ = init.__doc__, init.__qualname__
+    return __init__
+
+
+class Predictor(BaseEstimator, ABC):
+    """Common shell of every predictor: a scikit-learn estimator with the predictor protocol.
+
+    Parameters are the keyword-only arguments of ``__init__``, stored unchanged (no logic in
+    ``__init__``): :class:`~sklearn.base.BaseEstimator` reads them from the signature, so
+    ``get_params``, ``set_params``, :func:`sklearn.base.clone` and the repr need no list of names.
+    ``_parameter_constraints`` (sklearn's constraint language) declares their valid values;
+    ``fit`` checks them with :meth:`_validate_params` and returns ``self``. Learned state ends
+    in ``_``; :meth:`predict_batch` raises :class:`~sklearn.exceptions.NotFittedError` before
+    ``fit`` (unless the class's tags say it needs no fit).
+    """
 
     name = "predictor"
-    _params: tuple[str, ...] = ()
+    _parameter_constraints: dict = {}
 
     def __init_subclass__(cls, **kw):
         super().__init_subclass__(**kw)
         if not cls.__name__.startswith("_") and cls.__module__.startswith("tasnsc."):
             _CLASSES[cls.__name__] = cls
 
-    def get_params(self, deep: bool = True) -> dict:
-        return {k: getattr(self, k) for k in self._params}
-
-    def set_params(self, **params) -> "Predictor":
-        bad = sorted(set(params) - set(self._params))
-        if bad:
-            raise ValueError(f"{type(self).__name__}: unknown parameter(s) {bad}; expected some of {sorted(self._params)}")
-        for k, v in params.items():
-            setattr(self, k, v)
-        return self
-
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}({', '.join(f'{k}={v!r}' for k, v in self.get_params().items())})"
-
-    def _check_fitted(self):
-        if not getattr(self, "fitted_", False):
-            raise NotFittedError(f"this {type(self).__name__} is not fitted yet; call fit(scenes) first")
+    def _check_fitted(self) -> None:
+        """Raise :class:`~sklearn.exceptions.NotFittedError` unless the model is fitted."""
+        check_is_fitted(self, msg=f"this {type(self).__name__} is not fitted yet; call fit(scenes) first")
 
     @abstractmethod
-    def fit(self, scenes) -> "Predictor":
-        """Learn from one scene or a list of scenes."""
+    def fit(self, scenes) -> Predictor:
+        """Learn from one scene or a list of scenes; returns ``self``."""
 
-    def predict(self, obs, corner=None, signal=None) -> Prediction:
-        """Predict from one observed window ``obs`` ``(n_obs, 2)`` (world, m, at ``dt``)."""
+    def predict(self, obs: ArrayLike, corner: Corner | None = None, signal: ArrayLike | None = None) -> Prediction:
+        """Predict from one observed window ``obs`` ``(n_obs, 2)`` (world, m, at ``dt``).
+
+        ``corner``: the walker's corner (curbside models need it); ``signal``: the walk signals
+        ``(2,)`` of its two crossings (0 red .. 1 green), for models with signal context."""
         return self.predict_batch([obs], [corner], None if signal is None else [signal])[0]
 
     @abstractmethod
-    def predict_batch(self, obs_list, corners=None, signals=None) -> list[Prediction]:
+    def predict_batch(self, obs_list: Sequence[ArrayLike], corners: Sequence[Corner | None] | None = None,
+                      signals: Sequence[ArrayLike | None] | None = None) -> list[Prediction]:
         """Predict for many walkers: windows ``(n_obs, 2)``, their corners and walk signals."""
 
     # -- persistence ---------------------------------------------------------------------------
@@ -114,7 +149,7 @@ class Predictor(ABC):
         meta, arrays = self._state()
         cls = type(self)
         header = {"format": MODEL_FORMAT, "version": MODEL_VERSION, "class": cls.__name__,
-                  "class_path": f"{cls.__module__}:{cls.__qualname__}", "params": self.get_params(), "meta": meta}
+                  "class_path": f"{cls.__module__}:{cls.__qualname__}", "params": _jsonable(self.get_params(deep=False)), "meta": meta}
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".npz", dir=path.parent)
@@ -127,6 +162,17 @@ class Predictor(ABC):
             Path(tmp).unlink(missing_ok=True)
             raise
         return path
+
+
+def _jsonable(value):
+    """``value`` with tuples as lists and NumPy scalars and arrays as Python values (for the header)."""
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.generic, np.ndarray)):
+        return value.tolist()
+    return value
 
 
 def _model_class(header: dict, path: Path) -> type:
