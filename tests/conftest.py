@@ -15,3 +15,19 @@ def scene90():
 @pytest.fixture(scope="session")
 def scene60():
     return make_intersection(60.0, 120, seed=12)
+
+
+@pytest.fixture(scope="session")
+def fitted_on_scene90(scene90):
+    """``get(name)``: the study model ``name`` (default parameters, seed 0) fitted on ``scene90``,
+    fitted once per session and shared: read it, do not refit it or set its parameters."""
+    from experiments.models import make_model
+
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            cache[name] = make_model(name, 0).fit(scene90)
+        return cache[name]
+
+    return get
