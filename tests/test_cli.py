@@ -14,8 +14,9 @@ def test_synth_train_evaluate(tmp_path, capsys):
         res = tmp_path / f"res-{model}"
         assert main(["evaluate", "--model", str(out), "--scene", str(scene), "--out", str(res)]) == 0
         m = json.loads((res / "metrics.json").read_text())
-        for key in ("accuracy", "mhd", "ade", "fde", "min_ade", "min_fde", "n_samples", "median_predict_s"):
-            assert key in m and key in m["windows"] or key == "median_predict_s"
+        for key in ("accuracy", "mhd", "ade", "fde", "min_ade", "min_fde", "n_samples"):
+            assert key in m and key in m["windows"], key
+        assert m["median_predict_s"] > 0  # the corner events' timing (not reported for the windows)
         assert m["n_samples"] > 0 and 0 <= m["accuracy"] <= 100
         split = json.loads((res / "split.json").read_text())
         assert split["used"] == "test" and not set(split["train"]) & set(split["test"])

@@ -17,7 +17,9 @@ def fitted(scene90):
 
 @pytest.fixture(scope="module")
 def events(scene60):
-    return entry_events(scene60)[0]
+    ev = entry_events(scene60)[0]
+    assert len(ev) >= 30  # the tests below use the first 12, 20 and 30
+    return ev
 
 
 def test_prediction_shapes_and_weights(fitted, scene60, events):

@@ -12,12 +12,14 @@ from tasnsc.evaluate import evaluate
 
 @pytest.fixture(scope="module")
 def events(scene60):
-    return entry_events(scene60)[0][:25]
+    ev = entry_events(scene60)[0][:25]
+    assert len(ev) == 25
+    return ev
 
 
 @pytest.fixture(scope="module", params=[m for m in MODELS if m != "tasnsc-signal"])
-def fitted(request, scene90):
-    return request.param, make_model(request.param, 0).fit(scene90)
+def fitted(request, fitted_on_scene90):
+    return request.param, fitted_on_scene90(request.param)
 
 
 def test_shapes_weights_and_world_frame(fitted, scene60, events):
@@ -49,11 +51,13 @@ def test_clone_params_and_not_fitted(fitted, scene60, events):
     c = clone(model)
     assert c.get_params() == model.get_params() and not hasattr(c, "fitted_")
     assert repr(c).startswith(type(model).__name__ + "(")
-    with pytest.raises(ValueError, match="unknown parameter"):
+    with pytest.raises(ValueError, match="Invalid parameter 'no_such_parameter'"):
         c.set_params(no_such_parameter=1)
-    if name != "cv":
-        with pytest.raises(NotFittedError):
+    if name != "cv":  # constant velocity learns nothing (its tags say requires_fit=False)
+        with pytest.raises(NotFittedError, match="call fit"):
             c.predict(events[0].obs, scene60.corner(events[0].corner_id))
+    else:
+        assert c.predict(events[0].obs).paths.shape == (1, 50, 2)
 
 
 def test_knn_is_a_real_peer(scene90, scene60):
@@ -67,9 +71,9 @@ def test_knn_is_a_real_peer(scene90, scene60):
 def test_make_model_params(tmp_path):
     m = make_model("tasnsc", params={"density_bandwidth": 0.5})
     assert m.density_bandwidth == 0.5
-    with pytest.raises(ValueError, match="unknown parameter"):
+    with pytest.raises(ValueError, match="Invalid parameter 'bandwidth' for estimator CurbsideKNN"):
         make_model("knn", params={"bandwidth": 1})
-    with pytest.raises(ValueError, match="path_mode"):
+    with pytest.raises(ValueError, match="'path_mode' parameter of TASNSC must be a str among"):
         make_model("tasnsc", params={"path_mode": "teleport"}).fit([])
 
 
@@ -83,3 +87,45 @@ def test_batched_grouping_matches_the_single_one():
         p, w = group_futures(fut[r], 1.5, 4)
         assert np.allclose(bw[r, :len(w)], w) and np.allclose(bw[r, len(w):], 0)
         assert np.allclose(bp[r, :len(w)], p)
+
+
+class _Field:
+    """Two hand-made patterns in the learning frame: 0 walks +x with support while x < 2 m,
+    1 walks +y everywhere; pattern 0's successor is 1 (probability 1)."""
+
+    def gather(self, pat):
+        return _FieldState(np.asarray(pat))
+
+
+class _FieldState:
+    def __init__(self, pat):
+        self.pat = pat
+
+    def mean_and_support(self, q):
+        v = np.where((self.pat == 0)[:, None], [[1.0, 0.0]], [[0.0, 1.0]])
+        support = np.where(self.pat == 0, (q[:, 0] < 2.0).astype(float), 1.0)
+        return v, support
+
+
+def test_rollout_switches_to_the_successor_pattern():
+    """A path that leaves its pattern's support continues on the pattern's successor."""
+    from types import SimpleNamespace
+
+    from tasnsc.rollout import integrate
+
+    model = SimpleNamespace(horizon_s=5.0, dt=0.1, use_signal=False, use_curb_distance=False, support_threshold=0.1,
+                            fields_=_Field(), _flow_table=lambda: None,
+                            successors_=[(np.array([1]), np.array([1.0])), (np.array([], int), np.array([]))])
+    last_q = np.zeros((2, 2))
+    paths, w, owner = integrate(model, np.array([0, 1]), np.array([0.7, 0.3]), np.array([0, 1]), last_q,
+                                np.ones(2), None)
+    assert paths.shape == (2, 50, 2) and np.allclose(w, [0.7, 0.3]) and list(owner) == [0, 1]
+    p0 = paths[0]
+    turn = int(np.argmax(p0[:, 1] > 0))  # the first step on the successor
+    assert turn > 0 and np.isclose(p0[turn - 1, 0], 2.0, atol=0.11) and np.allclose(p0[:turn, 1], 0)
+    assert np.allclose(p0[turn:, 0], p0[turn - 1, 0]) and p0[-1, 1] > 2.5  # then along +y, no more +x
+    assert np.allclose(paths[1, :, 0], 0) and np.isclose(paths[1, -1, 1], 5.0)  # pattern 1 has no successor
+    # without a successor the path would walk on along +x
+    model.successors_ = [(np.array([], int), np.array([])), (np.array([], int), np.array([]))]
+    straight, _, _ = integrate(model, np.array([0]), np.array([1.0]), np.array([0]), last_q[:1], np.ones(1), None)
+    assert np.allclose(straight[0, :, 1], 0) and straight[0, -1, 0] > 4.5

@@ -5,11 +5,12 @@ from tasnsc import Corner, ProtocolConfig, Scene, entry_events, sliding_windows,
 from tasnsc.protocol import assign_track_corner, label_manoeuvre
 
 
-def walker_scene(exit_dir, n_before=60, n_after=80, speed=1.0):
-    """One walker on the sidewalk of curb 1 (y = 2) walking towards a corner at the origin."""
+def walker_scene(exit_dir, n_before=60, n_after=80, speed=1.0, y0=2.0):
+    """One walker beside curb 1 (at y = ``y0``: 2 m on the sidewalk by default) walking towards a
+    corner at the origin, then along ``exit_dir``."""
     t = np.arange(n_before + n_after) * 0.1
     x = np.where(t < n_before * 0.1, 8.0 - speed * t, 8.0 - speed * n_before * 0.1)
-    y = np.full_like(t, 2.0)
+    y = np.full_like(t, y0)
     after = t >= n_before * 0.1
     s = (t - n_before * 0.1) * speed
     x = x + np.where(after, exit_dir[0] * s, 0)
@@ -46,19 +47,19 @@ def test_configurable_windows():
 
 
 def test_walker_arriving_from_the_road_is_not_an_entry():
-    sc = walker_scene((0, -1))
-    sc.tracks["y"] = -sc.tracks["y"][::-1].to_numpy()  # reverse-ish path from the road
-    sc.tracks["x"] = sc.tracks["x"][::-1].to_numpy()
-    sc.__dict__.pop("track_list", None)
-    ev, _ = entry_events(sc)
-    assert all(e.obs[-2, 1] > 0 for e in ev)
+    # in the road 2 m beside curb 1, towards the corner, then up across the curb into the zone
+    ev, skipped = entry_events(walker_scene((0, 1), y0=-2.0))
+    assert ev == [] and skipped == {"short_observation": 0, "short_future": 0}
+    # the same walk 2 m on the sidewalk side is an entry, observed on the sidewalk
+    ev, _ = entry_events(walker_scene((0, 1), y0=2.0))
+    assert len(ev) == 1 and (ev[0].obs[:, 1] > 0).all()
 
 
 def test_sliding_windows():
     sc = walker_scene((0, -1))
     w = sliding_windows(sc, ProtocolConfig(stride_s=1.0))
     # 140 samples: ends from index 25 to 89 every 10
-    assert len(w) == len(range(25, 140 - 50, 10))
+    assert len(w) == len(range(25, 140 - 50, 10)) > 0
     assert all(s.kind == "window" for s in w)
 
 

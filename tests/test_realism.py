@@ -27,9 +27,10 @@ def test_realism_report_files_and_distances(scenes, tmp_path, capsys):
     assert (out / "realism.png").read_bytes()[:4] == b"\x89PNG"
     assert "| walking speed (track median) | m/s |" in (out / "realism.md").read_text()
     name_a = rep["real"][0]
-    for k, row in rep["stats"].items():
-        if row["sim"]["n"]:
-            assert row["w1"][name_a] == pytest.approx(0.0, abs=1e-9), k  # a scene against itself
+    compared = [k for k, row in rep["stats"].items() if row["sim"]["n"]]
+    assert "speed" in compared and "heading_change" in compared, compared
+    for k in compared:
+        assert rep["stats"][k]["w1"][name_a] == pytest.approx(0.0, abs=1e-9), k  # a scene against itself
     assert rep["stats"]["speed"]["sim"]["n"] == 80
     assert np.isfinite(rep["stats"]["heading_change"]["w1"][rep["real"][1]])
 
