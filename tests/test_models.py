@@ -11,8 +11,8 @@ from tasnsc.synthetic import make_intersection
 
 
 @pytest.fixture(scope="module")
-def fitted(scene90):
-    return TASNSC(seed=0).fit(scene90)
+def fitted(fitted_on_scene90):
+    return fitted_on_scene90("tasnsc")  # TASNSC(seed=0) fitted on scene90, shared with other test modules
 
 
 @pytest.fixture(scope="module")
@@ -85,8 +85,8 @@ def test_constant_velocity_extrapolates():
     assert np.allclose(p.paths[0, -1], [obs[-1, 0] + 1.3 * 5.0, 0.0])
 
 
-def test_signal_context_changes_predictions(scene90, scene60, events):
-    m = TASNSC(use_signal=True, seed=0).fit(scene90)
+def test_signal_context_changes_predictions(scene60, events):
+    m = TASNSC(use_signal=True, seed=0).fit(make_intersection(90.0, 80, seed=11))  # half of scene90: quicker
     assert m.fields_.X.shape[2] == 4
     diffs = []
     for e in events[:30]:

@@ -65,11 +65,13 @@ SIND = __import__("pathlib").Path(__file__).resolve().parents[2] / "shared" / "d
 
 @pytest.mark.skipif(not (SIND / "changchun" / "map.osm").exists(),
                     reason=f"SinD samples not found at {SIND} (shared/data/sind beside the project)")
-def test_miniature_real_study(tmp_path):
+@pytest.mark.parametrize("learned", ["knn", pytest.param("tasnsc", marks=pytest.mark.slow)])
+def test_miniature_real_study(tmp_path, learned):
+    """The real-data study with one learned model: the quick kNN by default, TASNSC with ``-m slow``."""
     from experiments.pipeline import reproduce_real
 
     out = tmp_path / "real"
-    df = reproduce_real(out, SIND, scale=0.1, progress=False, workers=2, folds=2, models=("tasnsc", "cv"))
+    df = reproduce_real(out, SIND, scale=0.1, progress=False, workers=2, folds=2, models=(learned, "cv"))
     tests = set(df["test"])
     assert tests == {"changchun", "chongqing"}
     trains = set(df["train"])

@@ -6,31 +6,45 @@ import pytest
 
 from experiments.cli import main
 from experiments.robustness import perturb_corners, robustness
-from tasnsc import TASNSC, ConstantVelocity
+from tasnsc import ConstantVelocity
 from tasnsc.evaluate import evaluate
 
 
 @pytest.fixture(scope="module")
-def fitted(scene90):
-    return TASNSC(seed=0).fit(scene90)
+def fitted(fitted_on_scene90):
+    return fitted_on_scene90("tasnsc")
 
 
-def test_zero_error_reproduces_evaluate_and_is_seeded(fitted, scene60, tmp_path):
+def check_zero_error_and_seeds(fitted, scene60, tmp_path, draws):
     kinds = {"angle": (0.0, 10.0), "shift": (0.0, 3.0)}
     models = {"tasnsc": fitted, "cv": ConstantVelocity()}
-    s1 = robustness(models, scene60, tmp_path / "a", kinds=kinds, draws=2, seed=5, max_windows=200, progress=False)
-    robustness(models, scene60, tmp_path / "b", kinds=kinds, draws=2, seed=5, max_windows=200, progress=False)
+    s1 = robustness(models, scene60, tmp_path / "a", kinds=kinds, draws=draws, seed=5, max_windows=200, progress=False)
+    robustness(models, scene60, tmp_path / "b", kinds=kinds, draws=draws, seed=5, max_windows=200, progress=False)
     assert (tmp_path / "a" / "robustness.csv").read_text() == (tmp_path / "b" / "robustness.csv").read_text()
     assert (tmp_path / "a" / "robustness.png").exists()
     ev = evaluate(fitted, scene60, seed=5, max_windows=200)
     zero = s1[(s1.model == "tasnsc") & (s1.error == 0)]
-    assert np.allclose(zero["accuracy"], ev["accuracy"]) and np.allclose(zero["win_fde"], ev["windows"]["fde"])
+    assert len(zero) == 2 and np.allclose(zero["accuracy"], ev["accuracy"])
+    assert np.allclose(zero["win_fde"], ev["windows"]["fde"])
     cv = s1[s1.model == "cv"]
-    assert cv["accuracy"].nunique() == 1  # ignores corners: a flat line
+    assert len(cv) == 4 and cv["accuracy"].nunique() == 1  # ignores corners: a flat line
     t = s1[s1.model == "tasnsc"].set_index(["kind", "error"])["accuracy"]
     assert t[("angle", 10.0)] < t[("angle", 0.0)] and t[("shift", 3.0)] < t[("shift", 0.0)]
-    s3 = robustness(models, scene60, tmp_path / "c", kinds=kinds, draws=2, seed=6, max_windows=200, progress=False)
-    assert not pd.DataFrame.equals(s1, s3)
+    # another seed draws other perturbations (the angle rows suffice to show it)
+    s3 = robustness(models, scene60, tmp_path / "c", kinds={"angle": kinds["angle"]}, draws=draws, seed=6,
+                    max_windows=200, progress=False)
+    angle = s1[s1.kind == "angle"].reset_index(drop=True)
+    assert len(s3) == len(angle) and not pd.DataFrame.equals(angle, s3.reset_index(drop=True))
+
+
+def test_zero_error_reproduces_evaluate_and_is_seeded(fitted, scene60, tmp_path):
+    """One draw per error level; the two-draw version is ``-m slow``."""
+    check_zero_error_and_seeds(fitted, scene60, tmp_path, draws=1)
+
+
+@pytest.mark.slow
+def test_zero_error_reproduces_evaluate_and_is_seeded_two_draws(fitted, scene60, tmp_path):
+    check_zero_error_and_seeds(fitted, scene60, tmp_path, draws=2)
 
 
 def test_perturbation_sizes(scene60):

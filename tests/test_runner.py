@@ -15,7 +15,7 @@ def graph(tmp_path):
     save_scene(make_intersection(90.0, 80, seed=1), scene)
     model = str(tmp_path / "m.npz")
     return [
-        Task("train", model, {"model": "tasnsc", "scenes": [str(scene)]}, (str(scene),)),
+        Task("train", model, {"model": "knn", "scenes": [str(scene)]}, (str(scene),)),  # quick to fit
         Task("evaluate", str(tmp_path / "tasnsc.json"), {"model_file": model, "scene": str(scene)}, (model,)),
         Task("evaluate", str(tmp_path / "cv.json"), {"model_file": None, "scene": str(scene)}, ()),
     ]
