@@ -81,10 +81,12 @@ class Demand:
     violators: float = 0.03  # share of walkers who cross against the signal (striping only: JuPedSim makes them wait)
     vehicles_per_hour: float = 600.0
     intent_cue: float = 0.5  # share of walkers whose route shows before the corner zone (0: nobody's, 1: all)
-    decision_m: tuple = (3.0, 15.0)  # where a walker who shows its intent starts to head for its crosswalk, m before the zone
+    # where a walker who shows its intent starts to head for its crosswalk, m before the zone
+    decision_m: tuple = (3.0, 15.0)
 
     def validate(self, p: str = "demand") -> None:
-        _check(isinstance(self.route_mix, dict), f"{p}.route_mix", f"a table with keys {', '.join(ROUTES)}", self.route_mix)
+        _check(isinstance(self.route_mix, dict), f"{p}.route_mix", f"a table with keys {', '.join(ROUTES)}",
+               self.route_mix)
         unknown = set(self.route_mix) - set(ROUTES)
         _check(not unknown, f"{p}.route_mix", f"keys among {', '.join(ROUTES)}", sorted(unknown))
         for k, v in self.route_mix.items():
@@ -206,7 +208,7 @@ class ScenarioSpec:
     def arm_lane_width(self, k: int) -> float:
         return float(self.lane_width[k]) if isinstance(self.lane_width, tuple) else float(self.lane_width)
 
-    def validate(self) -> "ScenarioSpec":
+    def validate(self) -> ScenarioSpec:
         _check(isinstance(self.name, str) and self.name.strip() != "", "name", "a non-empty string", self.name)
         if self.arm_headings_deg is None:
             _check(isinstance(self.angle_deg, (int, float)) and 30 <= self.angle_deg <= 150, "angle_deg",
@@ -272,7 +274,7 @@ class ScenarioSpec:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict, where: str = "spec") -> "ScenarioSpec":
+    def from_dict(cls, d: dict, where: str = "spec") -> ScenarioSpec:
         d = dict(d)
         known = {f.name for f in fields(cls)}
         unknown = set(d) - known
@@ -302,7 +304,7 @@ class ScenarioSpec:
         except SpecError as e:
             raise SpecError(f"{where}: {e}") from None
 
-    def with_overrides(self, **kw) -> "ScenarioSpec":
+    def with_overrides(self, **kw) -> ScenarioSpec:
         return replace(self, **{k: v for k, v in kw.items() if v is not None}).validate()
 
 

@@ -11,6 +11,7 @@ from .scene import Corner, Crossing, Scene, SceneError, load_scene, save_scene
 
 __version__ = "0.1.0"
 
-__all__ = ["ASNSC", "TASNSC", "ConstantVelocity", "Corner", "CurbsideKNN", "Crossing", "CurbsideFrame", "Prediction", "Predictor",
+__all__ = ["ASNSC", "TASNSC", "ConstantVelocity", "Corner", "CurbsideKNN", "Crossing", "CurbsideFrame", "Prediction",
+           "Predictor",
            "ProtocolConfig", "Scene", "SceneError", "entry_events", "load_model", "load_scene", "save_scene",
            "sliding_windows", "split_tracks", "__version__"]

@@ -26,13 +26,15 @@ class Grid:
     ny: int
 
     @classmethod
-    def covering(cls, lo, hi, cell: float) -> "Grid":
+    def covering(cls, lo, hi, cell: float) -> Grid:
+        """The grid of square ``cell`` (m) cells covering the box from ``lo`` to ``hi`` ``(2,)`` (m)."""
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
         n = np.maximum(np.ceil((hi - lo) / cell).astype(int), 1)
         return cls(float(lo[0]), float(lo[1]), float(cell), int(n[0]), int(n[1]))
 
     @property
     def n_cells(self) -> int:
+        """Number of cells, ``nx * ny``."""
         return self.nx * self.ny
 
     def cell_index(self, q: np.ndarray) -> np.ndarray:
@@ -53,7 +55,8 @@ def robust_bounds(points: np.ndarray, max_gap: float = 50.0) -> tuple[np.ndarray
 
     Walking data has no such stretch (its points are centimetres to metres apart), so on it the
     extent is the plain min and max; a row shifted by 1e4 m (or 1e12 m) is beyond a gap and
-    no longer sizes the raster."""
+    no longer sizes the raster.
+    """
     p = np.asarray(points, float)
     p = p[np.isfinite(p).all(axis=1)]
     if len(p) == 0:
@@ -69,11 +72,12 @@ def robust_bounds(points: np.ndarray, max_gap: float = 50.0) -> tuple[np.ndarray
     return lo, hi
 
 
-def robust_grid(points: np.ndarray, cell: float, pad: float = 2.0, max_cells: int = MAX_GRID_CELLS) -> "Grid":
+def robust_grid(points: np.ndarray, cell: float, pad: float = 2.0, max_cells: int = MAX_GRID_CELLS) -> Grid:
     """A raster over :func:`robust_bounds` of ``points`` plus ``pad`` m; refused above ``max_cells``.
 
     (What :class:`tasnsc.models.ASNSC` needs for its scene-frame raster: points outside it are
-    left out of the raster vectors, as the ones outside a region of interest are.)"""
+    left out of the raster vectors, as the ones outside a region of interest are.)
+    """
     lo, hi = robust_bounds(points)
     grid = Grid.covering(lo - pad, hi + pad, cell)
     if grid.n_cells > max_cells:
@@ -123,7 +127,8 @@ def raster_vector(q: np.ndarray, grid: Grid, dt: float, *, min_speed: float = 0.
 
 def used_cells(trajs, grid: Grid, dt: float, *, min_speed: float = 0.2, blur: float = 1.0) -> np.ndarray:
     """Flat indices of the cells any trajectory's raster vector can be non-zero in: the cells of
-    moving samples, grown by the blur kernel's reach (``gaussian_filter``'s 4 sigma)."""
+    moving samples, grown by the blur kernel's reach (``gaussian_filter``'s 4 sigma).
+    """
     mask = np.zeros(grid.n_cells, bool)
     for q in trajs:
         _, moving = headings(q, dt, min_speed)
@@ -144,7 +149,8 @@ def raster_matrix(trajs, grid: Grid, dt: float, *, min_speed: float = 0.2, blur:
 
     The dropped cells are zero in every data vector, so atoms stay zero there and learning on
     the compressed matrix is exact; it needs a fraction of the memory (most of a corner's
-    region is road no walker uses). Filled row by row: one matrix, no list of full vectors."""
+    region is road no walker uses). Filled row by row: one matrix, no list of full vectors.
+    """
     cells = used_cells(trajs, grid, dt, min_speed=min_speed, blur=blur)
     cols = np.concatenate([cells, grid.n_cells + cells, 2 * grid.n_cells + cells])
     X = np.zeros((len(trajs), len(cols)))
@@ -162,7 +168,8 @@ def expand_atoms(D: np.ndarray, cells: np.ndarray, n_cells: int) -> np.ndarray:
     return out
 def moving_samples(q: np.ndarray, grid: Grid, dt: float, min_speed: float = 0.2) -> int:
     """How many samples of ``q`` move faster than ``min_speed`` inside ``grid`` (0: a stationary or
-    out-of-grid trajectory, which contributes nothing to the dictionary)."""
+    out-of-grid trajectory, which contributes nothing to the dictionary).
+    """
     if len(q) < 2:
         return 0
     _, moving = headings(q, dt, min_speed)
@@ -203,6 +210,8 @@ def _row_residuals(X: np.ndarray, A: np.ndarray, D: np.ndarray, *, squared: bool
 
 @dataclass
 class DictionaryResult:
+    """Learned dictionary: atoms ``(K, 3G)``, codes ``(n, K)`` and the objective per iteration."""
+
     atoms: np.ndarray  # (K, 3G)
     codes: np.ndarray  # (n, K)
     objective: list[float]
@@ -309,6 +318,7 @@ def segment(q: np.ndarray, code: np.ndarray, atoms: np.ndarray, grid: Grid, dt: 
 
 
 def atom_sequence(labels: np.ndarray) -> list[int]:
+    """The atoms of a segmentation's runs in order (unlabelled runs, ``-1``, left out)."""
     return [r[0] for r in _runs(labels) if r[0] >= 0]
 
 

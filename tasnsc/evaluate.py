@@ -21,7 +21,8 @@ def score_samples(model: Predictor, scene: Scene, samples: list[Sample], *, time
     """Per-sample metric rows, per-call latencies (s) when ``timed``, and the predictions.
 
     ``model_corners`` (corner id -> Corner) replaces the corners the *model* is given, while the
-    samples stay those of the true corners: how a curb-prior error alone moves the numbers."""
+    samples stay those of the true corners: how a curb-prior error alone moves the numbers.
+    """
     rows, lat, preds = [], [], []
     for start in range(0, len(samples), 1 if timed else batch):
         chunk = samples[start:start + (1 if timed else batch)]
@@ -40,7 +41,8 @@ def evaluate(model: Predictor, scene: Scene, cfg: ProtocolConfig | None = None, 
              keep_samples: bool = False, model_corners: dict | None = None) -> dict:
     """``metrics.json`` content for ``model`` on ``scene`` (already restricted to its test tracks).
 
-    ``model_corners``: corners given to the model instead of the scene's (see :func:`score_samples`)."""
+    ``model_corners``: corners given to the model instead of the scene's (see :func:`score_samples`).
+    """
     cfg = cfg or ProtocolConfig()
     scene = scene.resampled(getattr(model, "dt", scene.dt))
     events, skipped = entry_events(scene, cfg)
@@ -69,7 +71,8 @@ def evaluate(model: Predictor, scene: Scene, cfg: ProtocolConfig | None = None, 
             [s.obs for s in win], [s.future for s in win])
         out["windows"]["n_tracks"] = len({s.track_id for s in win})
         if keep_samples:  # per-window rows with their tracks, for intervals by track (tasnsc.intervals)
-            out["windows"]["samples"] = {k: [r[k] for r in wrows] for k in ("accuracy", "top1", "mhd", "ade", "fde", "nll_5s")}
+            out["windows"]["samples"] = {k: [r[k] for r in wrows]
+                                         for k in ("accuracy", "top1", "mhd", "ade", "fde", "nll_5s")}
             out["windows"]["samples"].update({"track": [s.track_id for s in win], "label": [s.label for s in win],
                                               "fallback": [bool(p.fallback) for p in wpreds]})
     return out

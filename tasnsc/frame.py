@@ -46,7 +46,7 @@ class CurbsideFrame:
     curb2: tuple[float, float]
 
     @classmethod
-    def from_curbs(cls, point, curb1, curb2, *, name: str = "corner") -> "CurbsideFrame":
+    def from_curbs(cls, point, curb1, curb2, *, name: str = "corner") -> CurbsideFrame:
         """Frame at ``point`` with curbs along ``curb1`` and ``curb2`` (any length, any order).
 
         The two directions are relabelled by the handedness rule (``u2`` counter-clockwise
@@ -77,6 +77,7 @@ class CurbsideFrame:
 
     @property
     def angle_deg(self) -> float:
+        """The corner angle, deg."""
         return float(np.degrees(self.alpha))
 
     @cached_property
@@ -114,6 +115,7 @@ class CurbsideFrame:
         return np.asarray(v, dtype=float) @ self.linear.T
 
     def velocity_to_world(self, w) -> np.ndarray:
+        """Velocities ``(..., 2)`` from curbside to world axes (m/s; no shift of origin)."""
         return np.asarray(w, dtype=float) @ self.basis.T
 
     def curb_distances(self, q) -> np.ndarray:
@@ -123,6 +125,7 @@ class CurbsideFrame:
         return np.stack([np.abs(q[..., 1]) * s, np.abs(q[..., 0]) * s], axis=-1)
 
     def to_dict(self) -> dict:
+        """The frame as JSON: point and the two curb directions."""
         return {"point": list(self.point), "curb1": list(self.curb1), "curb2": list(self.curb2)}
 
 

@@ -25,6 +25,8 @@ _FAR = 1e6  # padding points sit this far away, so their kernel value is exactly
 
 @dataclass
 class FlowField:
+    """One motion pattern's GP mean flow: training inputs, weights and hyperparameters."""
+
     X: np.ndarray  # (n, d) training inputs
     alpha: np.ndarray  # (n, 2) K^-1 (v - mu)
     Kinv: np.ndarray  # (n, n)
@@ -41,7 +43,8 @@ def fit_flow_field(Z: np.ndarray, V: np.ndarray, *, max_points: int = 100, fit_p
     """Fit one flow field to inputs ``Z`` ``(n, d)`` and velocities ``V`` ``(n, 2)`` (m/s).
 
     ``noise_floor`` (m^2/s^2) is the smallest velocity noise variance the fit may choose: it keeps
-    a pattern whose flow is nearly constant from claiming near-certainty about velocities."""
+    a pattern whose flow is nearly constant from claiming near-certainty about velocities.
+    """
     rng = np.random.default_rng(seed)
     d = Z.shape[1]
     bounds = length_bounds or [(0.5, 10.0)] * d
@@ -74,9 +77,10 @@ def fit_flow_field(Z: np.ndarray, V: np.ndarray, *, max_points: int = 100, fit_p
 SIGNAL_VARIANCE_BOUNDS = (1e-3, 1e2)
 
 
-def hyperparameter_report(stack: "FlowFieldStack", length_bounds, noise_floor: float, rtol: float = 0.01) -> dict:
+def hyperparameter_report(stack: FlowFieldStack, length_bounds, noise_floor: float, rtol: float = 0.01) -> dict:
     """How many fitted fields sit at a hyperparameter bound: a flat field (signal variance at its
-    floor), a length scale at either end of its range (per input dimension), noise at its floor."""
+    floor), a length scale at either end of its range (per input dimension), noise at its floor.
+    """
     ls = 1.0 / stack.inv_ls
     lo = np.array([b[0] for b in length_bounds])[: ls.shape[1]]
     hi = np.array([b[1] for b in length_bounds])[: ls.shape[1]]
@@ -110,7 +114,8 @@ class FlowFieldStack:
     n_points: np.ndarray  # (P,) real (unpadded) training points per pattern
 
     @classmethod
-    def from_fields(cls, fields: list[FlowField]) -> "FlowFieldStack":
+    def from_fields(cls, fields: list[FlowField]) -> FlowFieldStack:
+        """Stack fields of different sizes, padded to the largest (raises NoPatternError if none)."""
         if not fields:
             raise NoPatternError("no motion pattern to build a flow field for: no transition pattern has samples "
                                  "(every dictionary atom was used by too few trajectories)")
@@ -141,7 +146,8 @@ class FlowFieldStack:
         """``-0.5 * |(z - x) / l|^2`` for points ``z`` ``(m, d)`` against every pattern's data: ``(P, m, n)``.
 
         Expanded as ``z.x - |z|^2/2 - |x|^2/2`` with one matrix product and in-place updates:
-        this is memory-bound, so fewer passes over the ``(P, m, n)`` block is what counts."""
+        this is memory-bound, so fewer passes over the ``(P, m, n)`` block is what counts.
+        """
         Xs, Xs2 = self._scaled(key, inv_ls, dims)
         Zs = z[None, :, dims] * inv_ls[:, None, :]  # (P, m, d)
         e = np.matmul(Zs, Xs.transpose(0, 2, 1))
@@ -185,7 +191,8 @@ class FlowFieldStack:
         lse = np.log(np.exp(e, out=e).sum(axis=2)) + mx[..., 0]
         return lse - np.log(self.n_points)[:, None] - np.log(2 * np.pi * bandwidth**2)
 
-    def gather(self, b: np.ndarray) -> "GatheredFields":
+    def gather(self, b: np.ndarray) -> GatheredFields:
+        """The fields of patterns ``b`` ``(m,)``, one per path, for repeated evaluation."""
         return GatheredFields(self.X[b], self.alpha[b], self.inv_ls[b], self.sf2[b], self.mu[b])
 
 
@@ -208,7 +215,8 @@ class GatheredFields:
 
     def mean_and_support(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Mean velocity ``(m, 2)`` at ``z`` ``(m, d)`` and support in [0, 1]: the largest
-        kernel value over the position dimensions (1 on a training point, 0 far from all)."""
+        kernel value over the position dimensions (1 on a training point, 0 far from all).
+        """
         Zs = z.astype(np.float32) * self.inv_ls
         cross_pos = self.cols[0] * Zs[:, 0:1] + self.cols[1] * Zs[:, 1:2]
         zp = Zs[:, 0:1] ** 2 + Zs[:, 1:2] ** 2
@@ -312,7 +320,8 @@ class FlowGrid:
     def lookup(self, P: dict, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Bilinear mean velocity ``(m, 2)`` and support ``(m,)`` at positions ``q`` ``(m, 2)``;
         ``P`` from :meth:`prepare` for the same paths. Few, whole-array operations: the
-        integrator calls this once per step with a handful of paths."""
+        integrator calls this once per step with a handful of paths.
+        """
         f = (q - P["o"]) * P["inv"]
         inside = ((f >= 0.0) & (f < P["lim"])).all(axis=1)
         every = inside.all()

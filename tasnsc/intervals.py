@@ -14,7 +14,8 @@ import numpy as np
 def bootstrap_by_track(values, tracks, *, n_boot: int = 1000, level: float = 0.95,
                        seed: int = 0) -> tuple[float, float]:
     """Percentile interval of the sample mean of ``values`` under a bootstrap over ``tracks``
-    (one track id per value). NaN for no values; a single track gives a zero-width interval."""
+    (one track id per value). NaN for no values; a single track gives a zero-width interval.
+    """
     v = np.asarray(values, float)
     t = np.asarray(tracks).astype(str)
     if len(v) != len(t):

@@ -162,7 +162,8 @@ class CurbsideKNN(Predictor):
 
 def group_futures_batch(fut: np.ndarray, radius: float, max_paths: int) -> tuple[np.ndarray, np.ndarray]:
     """:func:`group_futures` for ``R`` sets at once: futures ``(R, k, H, 2)`` (nearest first) ->
-    paths ``(R, G, H, 2)`` and weights ``(R, G)`` (``G = min(k, max_paths)``; unused slots weigh 0)."""
+    paths ``(R, G, H, 2)`` and weights ``(R, G)`` (``G = min(k, max_paths)``; unused slots weigh 0).
+    """
     R, k = fut.shape[:2]
     ends = fut[:, :, -1]  # (R, k, 2)
     near = np.linalg.norm(ends[:, :, None] - ends[:, None, :], axis=-1) <= radius  # (R, k, k)
@@ -188,7 +189,8 @@ def group_futures_batch(fut: np.ndarray, radius: float, max_paths: int) -> tuple
 def group_futures(fut: np.ndarray, radius: float, max_paths: int) -> tuple[np.ndarray, np.ndarray]:
     """Greedy grouping of futures ``(k, H, 2)`` (nearest neighbour first) by their end points: each
     ungrouped future opens a group that takes every other one ending within ``radius`` m. Paths are
-    the group means, weights the groups' shares (the ``max_paths`` largest, renormalised)."""
+    the group means, weights the groups' shares (the ``max_paths`` largest, renormalised).
+    """
     ends = fut[:, -1]
     group = np.full(len(fut), -1)
     g = 0

@@ -28,7 +28,7 @@ def angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def correct_paths(paths: np.ndarray, truth: np.ndarray, origin: np.ndarray, *,
                   tol_deg: float = 40.0, still_m: float = 1.0) -> np.ndarray:
-    """``(k,)`` booleans: is each path ``(k, H, 2)`` within ``tol_deg`` of the ground truth ``(H, 2)``?"""
+    """``(k,)`` booleans: whether each path ``(k, H, 2)`` is within ``tol_deg`` of the ground truth ``(H, 2)``."""
     g = truth[-1] - origin
     p = paths[:, -1] - origin
     if np.hypot(*g) < still_m:
@@ -50,11 +50,13 @@ def modified_hausdorff(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def ade(path: np.ndarray, truth: np.ndarray) -> float:
+    """Average displacement (m) between a path and the truth ``(H, 2)`` over their common length."""
     n = min(len(path), len(truth))
     return float(np.linalg.norm(path[:n] - truth[:n], axis=-1).mean())
 
 
 def fde(path: np.ndarray, truth: np.ndarray) -> float:
+    """Final displacement (m) between a path and the truth ``(H, 2)`` at their common end."""
     n = min(len(path), len(truth))
     return float(np.linalg.norm(path[n - 1] - truth[n - 1]))
 
@@ -70,7 +72,8 @@ def nll_sigma(t_s: float) -> float:
 
 def mixture_nll(paths: np.ndarray, weights: np.ndarray, truth: np.ndarray, step: int, sigma: float) -> float:
     """Negative log-likelihood (nats) of ``truth[step]`` under the paths' positions at ``step``, each an
-    isotropic Gaussian of spread ``sigma`` m, mixed with ``weights``. NaN when a path is too short."""
+    isotropic Gaussian of spread ``sigma`` m, mixed with ``weights``. NaN when a path is too short.
+    """
     if step >= min(paths.shape[1], len(truth)):
         return float("nan")
     d2 = ((paths[:, step] - truth[step]) ** 2).sum(-1)
@@ -83,7 +86,8 @@ def mixture_nll(paths: np.ndarray, weights: np.ndarray, truth: np.ndarray, step:
 def sample_metrics(paths: np.ndarray, weights: np.ndarray, truth: np.ndarray, origin: np.ndarray,
                    dt: float = 0.1) -> dict:
     """All per-sample metrics; MHD, ADE and FDE of the best-weighted path, plus min over paths,
-    top-1 accuracy and the mixture NLL at 1, 3 and 5 s (``dt``: the paths' time step, s)."""
+    top-1 accuracy and the mixture NLL at 1, 3 and 5 s (``dt``: the paths' time step, s).
+    """
     best_i = int(np.argmax(weights))
     best = paths[best_i]
     ades = [ade(p, truth) for p in paths]
@@ -98,7 +102,8 @@ def sample_metrics(paths: np.ndarray, weights: np.ndarray, truth: np.ndarray, or
     return out
 
 
-METRIC_KEYS = ("accuracy", "top1", "mhd", "ade", "fde", "min_ade", "min_fde") + tuple(f"nll_{t:g}s" for t in NLL_TIMES_S)
+METRIC_KEYS = ("accuracy", "top1", "mhd", "ade", "fde", "min_ade", "min_fde") + tuple(
+    f"nll_{t:g}s" for t in NLL_TIMES_S)
 
 
 def fixed_heading_accuracy(obs_list, futures, *, tol_deg: float = 40.0, still_m: float = 1.0,
@@ -109,7 +114,8 @@ def fixed_heading_accuracy(obs_list, futures, *, tol_deg: float = 40.0, still_m:
     the last ``window`` observed steps; a turn ``theta`` is right where the two are within
     ``tol_deg``. A waiting walker (truth moves < ``still_m``) counts as wrong for every turn, as
     it is for a moving prediction. The best ``theta`` is chosen on these very samples: it says
-    how far answering one direction goes on this scene, not what a model can learn."""
+    how far answering one direction goes on this scene, not what a model can learn.
+    """
     rel, still = [], []
     for obs, fut in zip(obs_list, futures):
         obs, fut = np.asarray(obs, float), np.asarray(fut, float)
@@ -137,7 +143,7 @@ def aggregate(rows: list[dict], labels: list[str] | None = None) -> dict:
     if labels is not None:
         per = {}
         for lab in sorted(set(labels)):
-            sub = [r for r, l in zip(rows, labels) if l == lab]
+            sub = [r for r, label in zip(rows, labels) if label == lab]
             per[lab] = {k: _mean([r.get(k, np.nan) for r in sub]) for k in METRIC_KEYS}
             per[lab]["n_samples"] = len(sub)
         out["per_manoeuvre"] = per

@@ -50,7 +50,8 @@ def check_model_file(path) -> dict:
         with open(path, "rb") as f:
             if f.read(4) == b"PK\x03\x04":  # starts as an archive: its end (the directory) is missing
                 raise ModelFileError(f"{path}: truncated or damaged .npz archive ({path.stat().st_size} bytes, no "
-                                     "end of archive); the copy or the write was cut short; retrain with 'tasnsc train'")
+                                     "end of archive); the copy or the write was cut short; retrain with "
+                                     "'tasnsc train'")
         raise ModelFileError(f"{path}: not a {MODEL_FORMAT} file: not an .npz archive (random bytes, another "
                              f"format, or the start of the file is damaged); retrain with 'tasnsc train'")
     try:

@@ -149,7 +149,8 @@ class _PatternPredictor(Predictor):
     def _features(self, q: np.ndarray, sin_a, signal: np.ndarray | None) -> np.ndarray:
         """GP inputs ``(..., d)``: position, then walk signals (2), then curb distances (2).
 
-        ``sin_a`` (sine of the corner angle) and ``signal`` broadcast against ``q[..., :1]``."""
+        ``sin_a`` (sine of the corner angle) and ``signal`` broadcast against ``q[..., :1]``.
+        """
         parts = [q]
         if self.use_signal:
             s = np.zeros(q.shape[:-1] + (2,)) if signal is None else np.broadcast_to(signal, q.shape[:-1] + (2,))
@@ -190,11 +191,13 @@ class _PatternPredictor(Predictor):
         roi = self._roi(scenes)
         trajs = self._trajectories(scenes, roi)
         if len(trajs) < 3:
-            raise ValueError(f"fit: found {len(trajs)} training trajectories in {[s.name for s in scenes]}; expected at least 3")
+            raise ValueError(f"fit: found {len(trajs)} training trajectories in {[s.name for s in scenes]}; "
+                             "expected at least 3")
         if self.frame_mode == "scene":
             allq = np.concatenate([q for q, _ in trajs])
             grid = asnsc.robust_grid(allq, self.cell, pad=2.0)  # one outlier cannot stretch the raster
-            lo, hi = np.array([grid.x0, grid.y0]), np.array([grid.x0 + grid.nx * grid.cell, grid.y0 + grid.ny * grid.cell])
+            lo = np.array([grid.x0, grid.y0])
+            hi = np.array([grid.x0 + grid.nx * grid.cell, grid.y0 + grid.ny * grid.cell])
         else:
             lo, hi = np.array((roi[0],) * 2), np.array((roi[1],) * 2)
             grid = asnsc.Grid.covering(lo, hi, self.cell)
@@ -211,7 +214,8 @@ class _PatternPredictor(Predictor):
         res.atoms = asnsc.expand_atoms(res.atoms, cells, grid.n_cells)
         K = len(res.atoms)
         min_run = max(1, int(round(self.min_run_s / self.dt)))
-        labels = [asnsc.segment(q, res.codes[i], res.atoms, grid, self.dt, min_run=min_run) for i, (q, _) in enumerate(trajs)]
+        labels = [asnsc.segment(q, res.codes[i], res.atoms, grid, self.dt, min_run=min_run)
+                  for i, (q, _) in enumerate(trajs)]
         T = asnsc.transition_counts([asnsc.atom_sequence(lab) for lab in labels], K)
         samples = transition_samples(trajs, labels, self.dt)
         keys = sorted(k for k, lst in samples.items() if T[k] >= self.min_support)
@@ -221,7 +225,8 @@ class _PatternPredictor(Predictor):
             raise NoPatternError(f"fit: no motion pattern in {[s.name for s in scenes]} ({len(trajs)} trajectories, "
                              f"{K} atoms): too few moving walkers; add data or lower min_run_s / min_support")
         d = trajs[0][1].shape[1]
-        bounds = [POSITION_LENGTH_BOUNDS] * 2 + [(0.2, 20.0)] * (2 if self.use_signal else 0) + [(0.5, 10.0)] * (2 if self.use_curb_distance else 0)
+        bounds = ([POSITION_LENGTH_BOUNDS] * 2 + [(0.2, 20.0)] * (2 if self.use_signal else 0)
+                  + [(0.5, 10.0)] * (2 if self.use_curb_distance else 0))
         init = [2.0, 2.0] + [1.0] * (2 if self.use_signal else 0) + [2.0] * (2 if self.use_curb_distance else 0)
         fields, positions = [], []
         keep_still = self.use_signal if self.keep_stationary is None else self.keep_stationary
@@ -244,7 +249,8 @@ class _PatternPredictor(Predictor):
         self.patterns_ = np.array(keys, dtype=int).reshape(-1, 2)
         self.log_prior_ = np.log(counts / counts.sum())
         self.fields_ = FlowFieldStack.from_fields(fields)
-        self.field_report_ = hyperparameter_report(self.fields_, bounds[:d], self.gp_noise_floor) if self.gp_optimise else {}
+        self.field_report_ = (hyperparameter_report(self.fields_, bounds[:d], self.gp_noise_floor)
+                              if self.gp_optimise else {})
         self.density_ = None
         if self.density_bandwidth > 0:
             cell = max(self.density_cell, float(np.max(hi - lo)) / 600.0)  # bounded memory on wide scenes
@@ -253,7 +259,8 @@ class _PatternPredictor(Predictor):
         if self.path_mode == "exemplar":
             H = int(round(self.horizon_s / self.dt))
             stride = max(1, int(round(EXEMPLAR_STRIDE_S / self.dt)))
-            ex = exemplar_windows(trajs, labels, {k: i for i, k in enumerate(keys)}, self._exemplar_offsets(), H, stride)
+            index = {k: i for i, k in enumerate(keys)}
+            ex = exemplar_windows(trajs, labels, index, self._exemplar_offsets(), H, stride)
             self.exemplars_ = ExemplarBank(*ex, self._exemplar_offsets(), len(keys), k=self.exemplar_k)
         self.n_train_trajectories_ = len(trajs)
         self.objective_ = res.objective
@@ -356,7 +363,8 @@ class _PatternPredictor(Predictor):
 
     def _paths(self, pat, w, owner, qwin, last_q, sin_a, sig, speed):
         """Paths in the learning frame for (pattern, weight, owner) triples: exemplar paths where the
-        pattern has exemplars, else (and with ``path_mode="flow"``) the integrated GP mean flow."""
+        pattern has exemplars, else (and with ``path_mode="flow"``) the integrated GP mean flow.
+        """
         bank = self.exemplars_
         if bank is None or len(pat) == 0:
             return integrate(self, pat, w, owner, last_q, sin_a, sig, speed if self.keep_speed else None)

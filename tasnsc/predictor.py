@@ -37,7 +37,8 @@ class Prediction:
     """Predicted paths ``(k, H, 2)`` (world frame, m, at the model's dt) with weights ``(k,)``.
 
     ``fallback`` is True when no learned pattern covers the walker (or it stands) and the model
-    extrapolated its velocity instead."""
+    extrapolated its velocity instead.
+    """
 
     paths: np.ndarray
     weights: np.ndarray
@@ -45,10 +46,12 @@ class Prediction:
 
     @property
     def best(self) -> np.ndarray:
+        """The heaviest path ``(H, 2)``."""
         return self.paths[int(np.argmax(self.weights))]
 
 
 def as_scene_list(scenes) -> list[Scene]:
+    """``scenes`` (one Scene or an iterable of them) as a non-empty list; else ValueError."""
     if isinstance(scenes, Scene):
         return [scenes]
     scenes = list(scenes)
@@ -80,7 +83,8 @@ def with_defaults(init: Callable, **defaults) -> Callable:
 
     The parameters stay declared once, in ``init``'s signature; the copy's ``__signature__``
     carries the new defaults, which :class:`~sklearn.base.BaseEstimator` reads (``get_params``,
-    the repr) like any signature."""
+    the repr) like any signature.
+    """
     sig = inspect.signature(init)
     unknown = sorted(set(defaults) - set(sig.parameters))
     if unknown:
@@ -127,7 +131,8 @@ class Predictor(BaseEstimator, ABC):
         """Predict from one observed window ``obs`` ``(n_obs, 2)`` (world, m, at ``dt``).
 
         ``corner``: the walker's corner (curbside models need it); ``signal``: the walk signals
-        ``(2,)`` of its two crossings (0 red .. 1 green), for models with signal context."""
+        ``(2,)`` of its two crossings (0 red .. 1 green), for models with signal context.
+        """
         return self.predict_batch([obs], [corner], None if signal is None else [signal])[0]
 
     @abstractmethod
@@ -149,7 +154,8 @@ class Predictor(BaseEstimator, ABC):
         meta, arrays = self._state()
         cls = type(self)
         header = {"format": MODEL_FORMAT, "version": MODEL_VERSION, "class": cls.__name__,
-                  "class_path": f"{cls.__module__}:{cls.__qualname__}", "params": _jsonable(self.get_params(deep=False)), "meta": meta}
+                  "class_path": f"{cls.__module__}:{cls.__qualname__}",
+                  "params": _jsonable(self.get_params(deep=False)), "meta": meta}
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".npz", dir=path.parent)
@@ -177,7 +183,8 @@ def _jsonable(value):
 
 def _model_class(header: dict, path: Path) -> type:
     """The class a model file names: a built-in by name, or a plugin by its ``module:Class`` path
-    (imported; a model file never holds code)."""
+    (imported; a model file never holds code).
+    """
     name, class_path = header.get("class"), str(header.get("class_path") or "")
     if class_path and not class_path.startswith("tasnsc."):
         import importlib

@@ -21,6 +21,8 @@ MANOEUVRES = ("cross1", "cross2", "none")
 
 @dataclass(frozen=True)
 class ProtocolConfig:
+    """Windows of the evaluation protocol: observed and future lengths (s), zone (m), strides (s)."""
+
     obs_s: float = 2.5
     fut_s: float = 5.0
     zone_m: float | None = None  # None: each corner's own zone from scene.json
@@ -29,10 +31,12 @@ class ProtocolConfig:
     debounce_s: float = 2.5
 
     def to_dict(self) -> dict:
+        """The configuration as JSON."""
         return dict(self.__dict__)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "ProtocolConfig":
+    def from_dict(cls, d: dict) -> ProtocolConfig:
+        """The inverse of :meth:`to_dict`."""
         return cls(**d)
 
 
@@ -51,6 +55,7 @@ class Sample:
 
 
 def steps(seconds: float, dt: float) -> int:
+    """Number of ``dt`` steps in ``seconds`` (rounded)."""
     return int(round(seconds / dt))
 
 
@@ -135,7 +140,8 @@ def sliding_windows(scene: Scene, cfg: ProtocolConfig = ProtocolConfig()) -> lis
 
 def split_tracks(track_ids, test_frac: float = 0.15, seed: int = 0, min_test: int = 1) -> tuple[list[str], list[str]]:
     """Seeded split by track: ``(train_ids, test_ids)``, sorted. The test split has
-    ``test_frac`` of the tracks but at least ``min_test`` (and at most half of them)."""
+    ``test_frac`` of the tracks but at least ``min_test`` (and at most half of them).
+    """
     if not 0.0 < test_frac < 1.0:
         raise ValueError(f"test_frac: expected a value in (0, 1), got {test_frac}")
     ids = np.array(sorted(set(map(str, track_ids))))
@@ -151,7 +157,8 @@ def split_tracks(track_ids, test_frac: float = 0.15, seed: int = 0, min_test: in
 
 def kfold_tracks(track_ids, k: int = 5, seed: int = 0) -> list[tuple[list[str], list[str]]]:
     """Seeded k-fold split by track: ``k`` pairs ``(train_ids, test_ids)``; every track is in
-    exactly one test fold (fold sizes differ by at most one)."""
+    exactly one test fold (fold sizes differ by at most one).
+    """
     ids = np.array(sorted(set(map(str, track_ids))))
     if not 2 <= k <= len(ids):
         raise ValueError(f"folds: expected 2 to {len(ids)} (the number of tracks), got {k}")

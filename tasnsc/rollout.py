@@ -52,7 +52,8 @@ def integrate(model, pat, w, owner, last_q, sin_a, sig, speed=None, speed_clip=(
             switched |= leaving
             if new is not None:
                 pat, w, owner, rows = new  # one switch per path: successors do not branch again
-                q, hist, sa, entered, switched, scale = q[rows], hist[rows], sa[rows], entered[rows], switched[rows], scale[rows]
+                q, hist, sa = q[rows], hist[rows], sa[rows]
+                entered, switched, scale = entered[rows], switched[rows], scale[rows]
                 sig = None if sig is None else sig[rows]
                 v, _, state = flow(pat, q, sa, sig, None)
         q = q + v * (scale[:, None] * model.dt)
@@ -62,8 +63,9 @@ def integrate(model, pat, w, owner, last_q, sin_a, sig, speed=None, speed_clip=(
 
 def branch(successors, leaving, pat, w, owner):
     """Replace each leaving path that has successor patterns by one path per successor
-    (weights split by the transition counts; branches under 1e-3 are pruned)."""
-    n_succ = np.array([len(successors[p][0]) if l else 0 for p, l in zip(pat, leaving)])
+    (weights split by the transition counts; branches under 1e-3 are pruned).
+    """
+    n_succ = np.array([len(successors[p][0]) if leaves else 0 for p, leaves in zip(pat, leaving)])
     if not n_succ.any():
         return None
     rows, new_pat, new_w = [], [], []
@@ -85,7 +87,8 @@ class ExemplarBank:
     """Exemplar paths [ours]: for a walker and a chosen motion pattern, the futures of the nearest
     training windows *of that pattern* (positions every ``offsets`` samples back, in the learning
     frame), grouped by where they end. Keeps the walker's own offset, pace, stops and waits,
-    which the GP mean flow averages away; the pattern weights still come from the scoring."""
+    which the GP mean flow averages away; the pattern weights still come from the scoring.
+    """
 
     def __init__(self, X: np.ndarray, F: np.ndarray, pat: np.ndarray, offsets: np.ndarray, n_patterns: int,
                  k: int = 8, group_m: float = 1.5, max_groups: int = 3):
@@ -101,7 +104,10 @@ class ExemplarBank:
         X, X2 = self._Xp[p], self._Xp2[p]
         k = min(self.k, len(X))
         d2 = X2[None, :] - 2.0 * feats @ X.T
-        nb = np.argpartition(d2, k - 1, axis=1)[:, :k] if k < len(X) else np.broadcast_to(np.arange(len(X)), (len(feats), len(X)))
+        if k < len(X):
+            nb = np.argpartition(d2, k - 1, axis=1)[:, :k]
+        else:
+            nb = np.broadcast_to(np.arange(len(X)), (len(feats), len(X)))
         order = np.argsort(np.take_along_axis(d2, nb, axis=1), axis=1)
         return np.take_along_axis(nb, order, axis=1)
 
@@ -113,7 +119,8 @@ class ExemplarBank:
 
     def paths(self, pat, w, owner, feats, last_q):
         """Paths ``(m', H, 2)`` (learning frame), weights and owners for (pattern, weight, owner)
-        triples; a pattern without exemplars returns None in its slot of ``missing``."""
+        triples; a pattern without exemplars returns None in its slot of ``missing``.
+        """
         from .knn import group_futures_batch
 
         out_p, out_w, out_o, missing = [], [], [], []

@@ -21,7 +21,8 @@ DENSITY_FLOOR = 1e-6
 
 class PositionDensity:
     """Per-pattern kernel densities of training positions on one regular grid (``(P, ny, nx)``,
-    log per m^2, float32): a histogram blurred with a Gaussian of ``bandwidth`` m."""
+    log per m^2, float32): a histogram blurred with a Gaussian of ``bandwidth`` m.
+    """
 
     def __init__(self, origin, cell: float, log_density: np.ndarray, bandwidth: float):
         self.origin = np.asarray(origin, float)
@@ -30,7 +31,7 @@ class PositionDensity:
         self.bandwidth = float(bandwidth)
 
     @classmethod
-    def fit(cls, positions: list[np.ndarray], lo, hi, *, bandwidth: float, cell: float) -> "PositionDensity":
+    def fit(cls, positions: list[np.ndarray], lo, hi, *, bandwidth: float, cell: float) -> PositionDensity:
         """``positions``: one ``(n_p, 2)`` array per pattern; grid over ``lo..hi`` (m)."""
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
         n = np.maximum(np.ceil((hi - lo) / cell).astype(int) + 1, 2)
@@ -61,16 +62,19 @@ class PositionDensity:
         return np.where(inside[None, :], out, np.float32(np.log(DENSITY_FLOOR))).astype(float)
 
     def state(self) -> tuple[list, np.ndarray]:
+        """JSON metadata and the log density array, for the model file."""
         return [float(self.origin[0]), float(self.origin[1]), self.cell, self.bandwidth], self.log_density
 
     @classmethod
-    def from_state(cls, meta, arr) -> "PositionDensity":
+    def from_state(cls, meta, arr) -> PositionDensity:
+        """The inverse of :meth:`state`."""
         return cls(meta[:2], meta[2], np.asarray(arr, np.float32), meta[3])
 
 
 def window_points(q: np.ndarray, stride: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Midpoints ``(s, m, 2)`` and velocities of a batch of windows ``q`` ``(s, n, 2)``, taken every
-    ``stride`` samples back from the last one."""
+    ``stride`` samples back from the last one.
+    """
     n = q.shape[1]
     idx = np.arange(n - 1, -1, -stride)[::-1]
     if len(idx) < 2:
@@ -90,7 +94,8 @@ def pattern_log_weights(fields: FlowFieldStack, density: PositionDensity | None,
     ``z`` ``(sum m, d)`` and ``v`` ``(sum m, 2)`` hold the GP-scored points of the walkers one
     after the other, ``counts`` ``(S,)`` how many each; ``pos`` ``(sum m', 2)`` and ``pos_counts``
     the positions scored by the density (finer than the GP points: a lookup costs little, a GP
-    variance a lot). The score is the mean GP log-likelihood plus the mean log density."""
+    variance a lot). The score is the mean GP log-likelihood plus the mean log density.
+    """
     ll = fields.loglik(z, v)  # (P, sum m)
     starts = np.r_[0, np.cumsum(counts)[:-1]]
     mean_ll = np.add.reduceat(ll, starts, axis=1) / counts

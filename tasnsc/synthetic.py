@@ -87,10 +87,12 @@ def make_intersection(angle_deg: float = 90.0, n_tracks: int = 300, *, seed: int
     crossings = []
     for sb in (1, -1):  # over road A, on each side of road B
         c = np.linalg.solve(np.array([n_a, n_b]), [0.0, sb * (w + 2.0)])
-        crossings.append(Crossing(f"xA{'W' if sb > 0 else 'E'}", (tuple(c - (w + 0.5) * n_a), tuple(c + (w + 0.5) * n_a)), "pA"))
+        ends_a = (tuple(c - (w + 0.5) * n_a), tuple(c + (w + 0.5) * n_a))
+        crossings.append(Crossing(f"xA{'W' if sb > 0 else 'E'}", ends_a, "pA"))
     for sa in (1, -1):
         c = np.linalg.solve(np.array([n_a, n_b]), [sa * (w + 2.0), 0.0])
-        crossings.append(Crossing(f"xB{'N' if sa > 0 else 'S'}", (tuple(c - (w + 0.5) * n_b), tuple(c + (w + 0.5) * n_b)), "pB"))
+        ends_b = (tuple(c - (w + 0.5) * n_b), tuple(c + (w + 0.5) * n_b))
+        crossings.append(Crossing(f"xB{'N' if sa > 0 else 'S'}", ends_b, "pB"))
     corners = assign_crossings(corners, crossings)
 
     route_mean = {"cross_same": 1.0, "cross_other": 2.0, "turn": 3.0}
@@ -142,7 +144,8 @@ def make_intersection(angle_deg: float = 90.0, n_tracks: int = 300, *, seed: int
             if go > t_kerb:
                 go += rng.uniform(0.5, 1.5)
                 n_wait = int(round((go - t_kerb) / dt))
-                s_grid = np.concatenate([s_grid[:i_kerb], np.full(n_wait, s_grid[min(i_kerb, len(s_grid) - 1)]), s_grid[i_kerb:]])
+                wait = np.full(n_wait, s_grid[min(i_kerb, len(s_grid) - 1)])
+                s_grid = np.concatenate([s_grid[:i_kerb], wait, s_grid[i_kerb:]])
                 t_grid = t_start + np.arange(len(s_grid)) * dt
         pos = np.where(s_grid[:, None] <= s1, start + (kp - start) * (s_grid[:, None] / s1),
                        kp + direction * (s_grid[:, None] - s1))

@@ -1,5 +1,6 @@
 """Training data of the pattern predictors: trajectories in the learning frame, and the samples
-of each transition pattern. Plain functions on scenes and arrays."""
+of each transition pattern. Plain functions on scenes and arrays.
+"""
 
 from __future__ import annotations
 
@@ -11,8 +12,10 @@ from .scene import Scene
 
 def default_roi(scenes: list[Scene]) -> tuple[float, float]:
     """Region of interest in curbside coordinates (m): from 12 m past the curbs (or the longest
-    crosswalk plus 2 m, up to 25 m) to 30 m along them [ours]."""
-    spans = [float(np.linalg.norm(np.subtract(x.centreline[-1], x.centreline[0]))) for sc in scenes for x in sc.crossings]
+    crosswalk plus 2 m, up to 25 m) to 30 m along them [ours].
+    """
+    spans = [float(np.linalg.norm(np.subtract(x.centreline[-1], x.centreline[0])))
+             for sc in scenes for x in sc.crossings]
     lo = min(25.0, max(12.0, max(spans, default=0.0) + 2.0))
     return -lo, 30.0
 
@@ -20,7 +23,8 @@ def default_roi(scenes: list[Scene]) -> tuple[float, float]:
 def corner_visits(scene: Scene, roi: tuple[float, float], min_len: int):
     """Each visit of a track to a corner's region of interest: ``(track, corner, a, b, q)``, with
     ``q`` the whole track in that corner's curbside frame and ``a:b`` the visit. Only visits that
-    come near the corner count, so other corners' walkers stay out [ours]."""
+    come near the corner count, so other corners' walkers stay out [ours].
+    """
     for tr in scene.track_list:
         for corner in scene.corners:
             q = corner.frame.to_curb(tr.xy)
@@ -36,7 +40,8 @@ def corner_visits(scene: Scene, roi: tuple[float, float], min_len: int):
 
 def transition_samples(trajs, labels, dt: float) -> dict[tuple[int, int], list[tuple[np.ndarray, np.ndarray]]]:
     """Inputs and velocities of each transition pattern (i -> j): the i run followed by the j run;
-    a trajectory with one run gives a self pattern (i -> i)."""
+    a trajectory with one run gives a self pattern (i -> i).
+    """
     samples: dict[tuple[int, int], list[tuple[np.ndarray, np.ndarray]]] = {}
     for (q, z), lab in zip(trajs, labels):
         v = np.gradient(q, dt, axis=0)
@@ -53,7 +58,8 @@ def transition_samples(trajs, labels, dt: float) -> dict[tuple[int, int], list[t
 def window_pattern_labels(lab: np.ndarray, key_index: dict[tuple[int, int], int]) -> np.ndarray:
     """The motion pattern each sample of a segmented trajectory is in: ``(a -> b)`` for a sample in
     a run of atom ``a`` followed by a run of ``b``; in the last run, the transition into it; a
-    single run, ``(a -> a)``. -1 where that pattern was not kept."""
+    single run, ``(a -> a)``. -1 where that pattern was not kept.
+    """
     runs = [r for r in asnsc._runs(lab) if r[0] >= 0]
     out = np.full(len(lab), -1)
     for n, (a, start, length) in enumerate(runs):
@@ -69,14 +75,16 @@ def window_pattern_labels(lab: np.ndarray, key_index: dict[tuple[int, int], int]
 
 def window_offsets(obs_s: float, sample_s: float, dt: float) -> np.ndarray:
     """Sample offsets (steps back from a window's last point, oldest first) that describe a window:
-    every ``sample_s`` over the last ``obs_s``."""
+    every ``sample_s`` over the last ``obs_s``.
+    """
     step = max(1, int(round(sample_s / dt)))
     return np.arange(int(round(obs_s / sample_s)), -1, -1) * step
 
 
 def window_features(q: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     """Feature rows ``(s, 2 * m)`` of windows ``q`` ``(s, n, 2)``: the positions ``offsets`` steps
-    back from each window's last point (a shorter window repeats its first point)."""
+    back from each window's last point (a shorter window repeats its first point).
+    """
     idx = np.maximum(q.shape[1] - 1 - np.asarray(offsets), 0)
     return q[:, idx].reshape(len(q), -1)
 
@@ -84,7 +92,8 @@ def window_features(q: np.ndarray, offsets: np.ndarray) -> np.ndarray:
 def exemplar_windows(trajs, labels, key_index, offsets: np.ndarray, H: int, stride: int):
     """Training windows of the pattern predictors' exemplar paths: positions at ``offsets`` samples
     back from each window end ``(w, m * 2)``, futures as displacements ``(w, H, 2)``, and the pattern
-    of each window end ``(w,)``; windows end every ``stride`` samples of each trajectory."""
+    of each window end ``(w,)``; windows end every ``stride`` samples of each trajectory.
+    """
     back = int(offsets[0])
     feats, futs, pats = [], [], []
     for (q, _), lab in zip(trajs, labels):
