@@ -10,6 +10,7 @@ from __future__ import annotations
 import tomllib
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
+from typing import cast
 
 PRESET_DIR = Path(__file__).resolve().parent
 # What a walker does at the corner it approaches, named as the protocol labels the first move:
@@ -198,7 +199,7 @@ class ScenarioSpec:
     def headings(self) -> tuple[float, float, float, float]:
         """Arm headings, deg, in counter-clockwise order starting with road A's east arm."""
         if self.arm_headings_deg is not None:
-            return tuple(float(h) for h in self.arm_headings_deg)
+            return cast("tuple[float, float, float, float]", tuple(float(h) for h in self.arm_headings_deg))
         a = float(self.angle_deg)
         return (0.0, a, 180.0, 180.0 + a)
 

@@ -261,7 +261,7 @@ def learn_dictionary(X: np.ndarray, n_atoms: int, lam: float, n_cells: int, *, m
 
 def _runs(labels: np.ndarray) -> list[list[int]]:
     """Run-length encoding as [label, start, length] lists."""
-    out = []
+    out: list[list[int]] = []
     for i, lab in enumerate(labels):
         if out and out[-1][0] == lab:
             out[-1][2] += 1
@@ -312,6 +312,7 @@ def segment(q: np.ndarray, code: np.ndarray, atoms: np.ndarray, grid: Grid, dt: 
         left = runs[j - 1] if j > 0 else None
         right = runs[j + 1] if j + 1 < len(runs) else None
         tgt = left if right is None or (left is not None and left[2] >= right[2]) else right
+        assert tgt is not None  # two runs or more: one neighbour at least
         lab[runs[j][1]:runs[j][1] + runs[j][2]] = tgt[0]
         runs = _runs(lab)
     return lab

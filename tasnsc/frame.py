@@ -66,7 +66,7 @@ class CurbsideFrame:
             )
         if cross < 0:
             a, b = b, a
-        return cls(tuple(map(float, c)), tuple(map(float, a)), tuple(map(float, b)))
+        return cls((float(c[0]), float(c[1])), (float(a[0]), float(a[1])), (float(b[0]), float(b[1])))
 
     # -- derived quantities ------------------------------------------------------------------
     @cached_property

@@ -259,6 +259,7 @@ class FlowGrid:
         self._meta: list[tuple[float, float, int, int, float]] = []
         self._flat: np.ndarray | None = None
         self._offsets = np.zeros(0, int)
+        self._pat: np.ndarray | None = None  # the pattern of each table, built when first needed
 
     def _build(self, p: int, ctx: tuple) -> np.ndarray:
         st = self.stack
@@ -329,6 +330,7 @@ class FlowGrid:
             f = np.clip(f, 0.0, P["lim"] - 1e-9)
         i = f.astype(int)
         r = f - i
+        assert self._flat is not None  # packed by prepare()
         g = self._flat[(i[:, 1] * P["nx"] + i[:, 0] + P["off"])[:, None] + P["nbr"]]  # (m, 4, 3)
         x, y = r[:, 0:1], r[:, 1:2]
         top = g[:, 0] + x * (g[:, 1] - g[:, 0])
@@ -338,7 +340,7 @@ class FlowGrid:
         return np.where(inside[:, None], v[:, :2], P["mu"]), np.where(inside, v[:, 2], 0.0)
 
     def _pattern_of(self, ids: np.ndarray) -> np.ndarray:
-        if not hasattr(self, "_pat") or len(self._pat) != len(self._tables):
+        if self._pat is None or len(self._pat) != len(self._tables):
             self._pat = np.empty(len(self._tables), int)
             for k, i in self._keys.items():
                 self._pat[i] = k[0]

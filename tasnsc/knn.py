@@ -128,7 +128,7 @@ class CurbsideKNN(Predictor):
             return []
         if corners is None or any(c is None for c in corners):
             raise ValueError("CurbsideKNN.predict: a corner is required for every walker (curbside frames)")
-        frames = [c.frame for c in corners]
+        frames = [c.frame for c in corners if c is not None]  # none is None (checked above)
         qs = [f.to_curb(np.asarray(o, float)) for f, o in zip(frames, obs_list)]
         offsets = self._offsets()
         feats = np.concatenate([window_features(q[None], offsets) for q in qs])

@@ -127,10 +127,10 @@ def fixed_heading_accuracy(obs_list, futures, *, tol_deg: float = 40.0, still_m:
         rel.append(ang)
     if not rel:
         return float("nan"), float("nan")
-    rel, still = np.array(rel), np.array(still)
+    rel_deg, stays = np.array(rel), np.array(still)
     thetas = np.arange(-180.0, 180.0, step_deg)
-    diff = np.abs((rel[None, :] - thetas[:, None] + 180.0) % 360.0 - 180.0)
-    ok = (diff <= tol_deg) & ~still[None, :] & np.isfinite(rel)[None, :]
+    diff = np.abs((rel_deg[None, :] - thetas[:, None] + 180.0) % 360.0 - 180.0)
+    ok = (diff <= tol_deg) & ~stays[None, :] & np.isfinite(rel_deg)[None, :]
     acc = ok.mean(axis=1)
     b = int(np.argmax(acc))
     return float(100.0 * acc[b]), float(thetas[b])
@@ -138,7 +138,7 @@ def fixed_heading_accuracy(obs_list, futures, *, tol_deg: float = 40.0, still_m:
 
 def aggregate(rows: list[dict], labels: list[str] | None = None) -> dict:
     """Mean of each metric over samples, ``n_samples``, and the same per manoeuvre label."""
-    out = {k: _mean([r.get(k, np.nan) for r in rows]) for k in METRIC_KEYS}
+    out: dict = {k: _mean([r.get(k, np.nan) for r in rows]) for k in METRIC_KEYS}
     out["n_samples"] = len(rows)
     if labels is not None:
         per = {}

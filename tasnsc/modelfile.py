@@ -93,7 +93,7 @@ def check_model_file(path) -> dict:
     if name == "CurbsideKNN":
         _check_knn_state(path, arrays)
     elif name != "ConstantVelocity":
-        _check_pattern_state(path, name, params, header.get("meta"), arrays)
+        _check_pattern_state(path, str(name), params, header.get("meta"), arrays)
     return header
 
 

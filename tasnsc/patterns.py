@@ -261,7 +261,8 @@ class _PatternPredictor(Predictor):
             stride = max(1, int(round(EXEMPLAR_STRIDE_S / self.dt)))
             index = {k: i for i, k in enumerate(keys)}
             ex = exemplar_windows(trajs, labels, index, self._exemplar_offsets(), H, stride)
-            self.exemplars_ = ExemplarBank(*ex, self._exemplar_offsets(), len(keys), k=self.exemplar_k)
+            ex_X, ex_F, ex_pat = ex
+            self.exemplars_ = ExemplarBank(ex_X, ex_F, ex_pat, self._exemplar_offsets(), len(keys), k=self.exemplar_k)
         self.n_train_trajectories_ = len(trajs)
         self.objective_ = res.objective
         self._build_successors()
@@ -305,7 +306,7 @@ class _PatternPredictor(Predictor):
         standing = np.array([observed_speed(np.asarray(o, float), self.dt) < MOVING_SPEED for o in obs_list])
         by_len: dict[int, list[int]] = {}
         for s, obs in enumerate(obs_list):
-            by_len.setdefault(len(obs), []).append(s)
+            by_len.setdefault(len(np.asarray(obs)), []).append(s)
         for members in by_len.values():  # walkers with equal windows are handled together
             obs = np.stack([np.asarray(obs_list[s], float) for s in members])  # (s, n, 2)
             q = np.stack([frames[s].to_curb(o) for s, o in zip(members, obs)])
@@ -322,10 +323,10 @@ class _PatternPredictor(Predictor):
             ps.append(q[:, didx].reshape(-1, 2))
             pcounts.append(np.full(len(members), len(didx)))
             order += members
-        order = np.array(order)
+        rows = np.array(order)
         w = np.empty((S, len(self.log_prior_)))
         last_density = np.empty(S)
-        w[order], last_density[order] = pattern_log_weights(self.fields_, self.density_, self.log_prior_,
+        w[rows], last_density[rows] = pattern_log_weights(self.fields_, self.density_, self.log_prior_,
                                                             np.concatenate(zs), np.concatenate(vs),
                                                             np.concatenate(counts), self.likelihood_weight,
                                                             np.concatenate(ps), np.concatenate(pcounts))

@@ -104,7 +104,7 @@ def entry_events(scene: Scene, cfg: ProtocolConfig = ProtocolConfig()) -> tuple[
             for i in starts:
                 if zone[max(0, i - n_deb):i].any() or i - last < n_deb:
                     continue
-                last = i
+                last = int(i)
                 if i - n_obs + 1 < 0:
                     skipped["short_observation"] += 1
                     continue

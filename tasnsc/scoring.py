@@ -101,7 +101,7 @@ def pattern_log_weights(fields: FlowFieldStack, density: PositionDensity | None,
     mean_ll = np.add.reduceat(ll, starts, axis=1) / counts
     last_density = np.full(len(counts), np.inf)
     if density is not None:
-        if pos is None:
+        if pos is None or pos_counts is None:  # the GP inputs' positions
             pos, pos_counts = z[:, :2], counts
         dstarts = np.r_[0, np.cumsum(pos_counts)[:-1]]
         dens = density(pos)

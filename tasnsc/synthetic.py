@@ -140,7 +140,7 @@ def make_intersection(angle_deg: float = 90.0, n_tracks: int = 300, *, seed: int
             s_kerb = s1 + max(kerb - 0.4, 0.0)
             i_kerb = int(np.searchsorted(s_grid, s_kerb))
             t_kerb = t_start + i_kerb * dt
-            go = _next_green(plan, sig, t_kerb)
+            go = _next_green(plan, str(sig), t_kerb)  # a kerb comes with the crossing's signal
             if go > t_kerb:
                 go += rng.uniform(0.5, 1.5)
                 n_wait = int(round((go - t_kerb) / dt))

@@ -32,7 +32,7 @@ def corner_visits(scene: Scene, roi: tuple[float, float], min_len: int):
             if not inside.any():
                 continue
             edges = np.flatnonzero(np.diff(np.r_[0, inside.astype(int), 0]))
-            near = ((q > -1.0) & (q < corner.zone + 2.0)).all(axis=1)
+            near = np.all((q > -1.0) & (q < corner.zone + 2.0), axis=1)
             for a, b in zip(edges[::2], edges[1::2]):
                 if b - a >= min_len and near[a:b].any():
                     yield tr, corner, int(a), int(b), q
