@@ -39,12 +39,12 @@ def bench_predict(n_train: int = 400, n_test: int = 300, train_sizes=(1000,), se
         corners = {c.id: c for c in test.corners}
         for e in events[:20]:  # warm-up: first calls pay for allocation and caches
             model.predict(e.obs, corners[e.corner_id], e.signal)
-        single = np.array([_timeit(lambda e=e, m=model: m.predict(e.obs, corners[e.corner_id], e.signal), 1)[0]
+        single = np.array([_timeit(lambda e=e, m=model, cs=corners: m.predict(e.obs, cs[e.corner_id], e.signal), 1)[0]
                            for e in events])
         chunks = [windows[i:i + batch] for i in range(0, len(windows) - batch + 1, batch)][:20]
-        batched = np.array([_timeit(lambda c=c, m=model: m.predict_batch([s.obs for s in c],
-                                                                        [corners[s.corner_id] for s in c],
-                                                                        [s.signal for s in c]), 1)[0]
+        batched = np.array([_timeit(lambda c=c, m=model, cs=corners: m.predict_batch([s.obs for s in c],
+                                                                                   [cs[s.corner_id] for s in c],
+                                                                                   [s.signal for s in c]), 1)[0]
                             for c in chunks])
         results[name] = {"fit_s": fit_s, "single_median_ms": 1e3 * np.median(single),
                          "single_p95_ms": 1e3 * np.percentile(single, 95),
@@ -98,11 +98,13 @@ def bench_simulation(peds_per_hour: float = 6500.0, duration_s: float = 600.0, r
            "trajectories_per_wall_s": float(np.median(trajs)) / wall,
            "pedestrians_present_median": float(np.median(present)), "wall_s_median": wall, "loop_s_median": loop}
     what = f"{model}" + (f" (JuPedSim step {peds.step_s:g} s)" if model == "jupedsim" else "")
-    print(f"{what}: {duration_s:g} simulated s at 0.1 s with a median {out['pedestrians_present_median']:.0f} pedestrians present "
+    print(f"{what}: {duration_s:g} simulated s at 0.1 s with a median "
+          f"{out['pedestrians_present_median']:.0f} pedestrians present "
           f"(second half), median of {repeats} runs:\n"
           f"  step + record loop: {loop:.2f} s -> {out['loop_sim_s_per_wall_s']:.0f}x real time\n"
           f"  end to end (netconvert, demand, loop, tables): {wall:.2f} s -> "
-          f"{out['end_to_end_sim_s_per_wall_s']:.0f}x real time, {out['trajectories_per_wall_s']:.1f} trajectories per wall s")
+          f"{out['end_to_end_sim_s_per_wall_s']:.0f}x real time, "
+          f"{out['trajectories_per_wall_s']:.1f} trajectories per wall s")
     return out
 
 
@@ -185,12 +187,14 @@ def bench_quality(models=("tasnsc", "tasnsc-paper", "knn", "cv"), *, geometry: s
     from tasnsc.synthetic import make_intersection
 
     base = 500 if validation else 900
-    tests = {a: make_intersection(a, n_tracks // 2, seed=base + int(a), geometry=geometry, cue=cue) for a in (90.0, 60.0)}
+    tests = {a: make_intersection(a, n_tracks // 2, seed=base + int(a), geometry=geometry, cue=cue)
+             for a in (90.0, 60.0)}
     cases = [(90.0, 90.0), (90.0, 60.0), (60.0, 60.0)]
     rows = []
     bar = tqdm(total=seeds * len(cases) * len(models), desc="bench quality", disable=not progress)
     for s in range(seeds):
-        trains = {a: make_intersection(a, n_tracks, seed=10 * s + int(a), geometry=geometry, cue=cue) for a in (90.0, 60.0)}
+        trains = {a: make_intersection(a, n_tracks, seed=10 * s + int(a), geometry=geometry, cue=cue)
+                  for a in (90.0, 60.0)}
         for name in models:
             fitted = {}
             for tr, te in cases:

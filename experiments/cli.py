@@ -132,7 +132,8 @@ def check_out_folder(path, what: str = "--out") -> Path:
     while not probe.exists():
         probe = probe.parent
     if not probe.is_dir():
-        raise ValueError(f"{what} {path}: {probe} is a file, so no folder can be made there; choose another output folder")
+        raise ValueError(f"{what} {path}: {probe} is a file, so no folder can be made there; "
+                         "choose another output folder")
     if not os.access(probe, os.W_OK | os.X_OK):
         raise ValueError(f"{what} {path}: cannot write in {probe} (permission denied); choose another output folder")
     return path
@@ -172,10 +173,12 @@ def cmd_train(args) -> int:
     model.save(args.out)
     extra = ""
     if hasattr(model, "patterns_"):
-        extra = f", {len(model.atoms_)} atoms, {len(model.patterns_)} motion patterns from {model.n_train_trajectories_} trajectories"
+        extra = (f", {len(model.atoms_)} atoms, {len(model.patterns_)} motion patterns from "
+                 f"{model.n_train_trajectories_} trajectories")
         r = getattr(model, "field_report_", {})
         if r:
-            extra += (f" (GP fields at a bound: {r['flat']} flat, {r['length_at_lower']} / {r['length_at_upper']} with a "
+            extra += (f" (GP fields at a bound: {r['flat']} flat, {r['length_at_lower']} / {r['length_at_upper']} "
+                      "with a "
                       f"length scale at its lower / upper end, {r['noise_at_floor']} at the noise floor)")
     if counts and counts["stationary_skipped"]:
         extra += f" ({counts['stationary_skipped']} stationary trajectories skipped)"
@@ -201,7 +204,8 @@ def cmd_evaluate(args) -> int:
     else:
         model = read_model(args.model)
         check_windows(model, args)
-    scene, split = split_scene(load_scene(args.scene, bad_tracks=args.bad_tracks), args.split, args.test_frac, args.split_seed)
+    scene, split = split_scene(load_scene(args.scene, bad_tracks=args.bad_tracks), args.split, args.test_frac,
+                               args.split_seed)
     cfg = ProtocolConfig(obs_s=args.obs, fut_s=args.future, zone_m=args.zone, stride_s=args.stride)
     metrics = mark_empty(evaluate(model, scene, cfg, windows=not args.no_windows, seed=args.split_seed))
     win_n = metrics.get("windows", {}).get("n_samples", 0)
@@ -209,7 +213,8 @@ def cmd_evaluate(args) -> int:
         sk = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in metrics["skipped"].items())
         raise ValueError(f"{args.scene}: nothing to score with --obs {args.obs:g} s and --future {args.future:g} s: "
                          f"0 corner entry events (skipped: {sk}) and 0 sliding windows in the {split['used']} split "
-                         f"({len(scene.track_list)} tracks); shorten the windows or use another scene (nothing was written)")
+                         f"({len(scene.track_list)} tracks); shorten the windows or use another scene "
+                         "(nothing was written)")
     params = model.get_params() if hasattr(model, "get_params") else {}
     metrics["model"] = {"file": None if trained_here else str(args.model), "spec": str(args.model),
                         "trained_in_process": trained_here, **describe(model), "params": params}
@@ -282,7 +287,8 @@ def cmd_scenarios(args) -> int:
         lanes = "/".join(str(s.arm_lanes(k)) for k in range(4))
         print(f"{name:12s} arms at {h} deg | {lanes} lane(s)/direction per arm, sidewalk {s.sidewalk_width:g} m | "
               f"{s.demand.peds_per_hour:g} ped/h, {s.demand.vehicles_per_hour:g} veh/h | {s.pedestrians.model}, "
-              f"intent_cue {s.demand.intent_cue:g}, curb2_share {s.demand.curb2_share:g} | {s.duration_s:g} s, seed {s.seed}")
+              f"intent_cue {s.demand.intent_cue:g}, curb2_share {s.demand.curb2_share:g} | {s.duration_s:g} s, "
+              f"seed {s.seed}")
     return 0
 
 
@@ -293,7 +299,8 @@ def cmd_simulate(args) -> int:
     spec = load_spec(args.scenario).with_overrides(seed=args.seed, duration_s=args.duration)
     out = simulate(spec, Path(args.out), progress=not args.quiet, force=args.force)
     s = scene_summary(out)
-    print(f"{spec.name} ({spec.pedestrians.model}): {s['tracks']} walkers, corner entry events {s['entry_events']} -> {out}")
+    print(f"{spec.name} ({spec.pedestrians.model}): {s['tracks']} walkers, corner entry events "
+          f"{s['entry_events']} -> {out}")
     return 0
 
 
@@ -441,7 +448,8 @@ def cmd_import_sind(args) -> int:
     _report_import(sc)
     ev, _ = entry_events(sc)
     print(f"{sc.name}: {sc.tracks['track_id'].nunique()} tracks, corners "
-          + ", ".join(f"{c.id} {c.frame.angle_deg:.1f} deg ({sum(e.corner_id == c.id for e in ev)} entry events)" for c in sc.corners)
+          + ", ".join(f"{c.id} {c.frame.angle_deg:.1f} deg ({sum(e.corner_id == c.id for e in ev)} entry events)"
+                      for c in sc.corners)
           + f"; light clock {sc.meta['light_clock']['chosen']}; crosswalk signals "
           + ", ".join(f"{x.id}={x.signal}" for x in sc.crossings) + f" -> {args.out}")
     return 0
@@ -598,7 +606,8 @@ def build_parser() -> argparse.ArgumentParser:
     def split_opts(sp, default):
         sp.add_argument("--split", choices=("train", "test", "all"), default=default,
                         help="which tracks of each scene to use (seeded split by track)")
-        sp.add_argument("--test-frac", type=number(0, 1, lo_open=True, hi_open=True), default=0.15, help="share of tracks in the test split")
+        sp.add_argument("--test-frac", type=number(0, 1, lo_open=True, hi_open=True), default=0.15,
+                        help="share of tracks in the test split")
         sp.add_argument("--split-seed", type=SEED, default=0, help="seed of the track split")
         bad_tracks_opt(sp)
 
@@ -623,14 +632,19 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--model", required=True, metavar="FILE|NAME",
                    help="model file written by 'tasnsc train', or a model name / module:Class / entry point, "
                         "trained here on the train split of --train-scene (not cached)")
-    e.add_argument("--train-scene", default=None, metavar="DIR", help="training scene for --model NAME; None: the --scene folder")
+    e.add_argument("--train-scene", default=None, metavar="DIR",
+                   help="training scene for --model NAME; None: the --scene folder")
     param_opts(e)
     e.add_argument("--scene", required=True, metavar="DIR", help="scene folder to test on")
     e.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    e.add_argument("--obs", type=number(0, MAX_WINDOW_S, lo_open=True, unit="s"), default=2.5, help="observed window, s")
-    e.add_argument("--future", type=number(0, MAX_WINDOW_S, lo_open=True, unit="s"), default=5.0, help="predicted horizon, s (at most the model's own horizon)")
-    e.add_argument("--zone", type=number(0, 100, lo_open=True, unit="m"), default=None, help="corner zone size, m (default: each corner's own)")
-    e.add_argument("--stride", type=number(0, 3600, lo_open=True, unit="s"), default=1.0, help="sliding-window stride, s")
+    e.add_argument("--obs", type=number(0, MAX_WINDOW_S, lo_open=True, unit="s"), default=2.5,
+                   help="observed window, s")
+    e.add_argument("--future", type=number(0, MAX_WINDOW_S, lo_open=True, unit="s"), default=5.0,
+                   help="predicted horizon, s (at most the model's own horizon)")
+    e.add_argument("--zone", type=number(0, 100, lo_open=True, unit="m"), default=None,
+                   help="corner zone size, m (default: each corner's own)")
+    e.add_argument("--stride", type=number(0, 3600, lo_open=True, unit="s"), default=1.0,
+                   help="sliding-window stride, s")
     e.add_argument("--no-windows", action="store_true", help="skip the sliding-window sample set")
     split_opts(e, "test")
     e.set_defaults(func=cmd_evaluate)
@@ -639,17 +653,21 @@ def build_parser() -> argparse.ArgumentParser:
     bsub = b.add_subparsers(dest="what", required=True)
     bp = bsub.add_parser("predict", help="prediction latency (single and batched) and training time",
                          formatter_class=fmt)
-    bp.add_argument("--n-train", type=number(3, MAX_TRACKS, integer=True), default=400, help="training trajectories for the latency model")
+    bp.add_argument("--n-train", type=number(3, MAX_TRACKS, integer=True), default=400,
+                    help="training trajectories for the latency model")
     bp.add_argument("--n-test", type=number(1, MAX_TRACKS, integer=True), default=300, help="test walkers")
     bp.add_argument("--batch", type=number(1, MAX_TRACKS, integer=True), default=50, help="walkers per batched call")
-    bp.add_argument("--train-sizes", type=number(3, MAX_TRACKS, integer=True), nargs="*", default=[1000], help="training-set sizes to time")
+    bp.add_argument("--train-sizes", type=number(3, MAX_TRACKS, integer=True), nargs="*", default=[1000],
+                    help="training-set sizes to time")
     bp.add_argument("--seed", type=SEED, default=0)
     bp.set_defaults(func=cmd_bench)
 
     bs = bsub.add_parser("sim", help="SUMO recording speed: simulated s per wall s, trajectories per s",
                          formatter_class=fmt)
-    bs.add_argument("--peds-per-hour", type=number(0, MAX_PEDS_PER_HOUR, lo_open=True), default=6500.0, help="walker demand (about 200 present at once)")
-    bs.add_argument("--duration", type=number(1, MAX_DURATION_S, unit="s"), default=600.0, help="simulated seconds per run")
+    bs.add_argument("--peds-per-hour", type=number(0, MAX_PEDS_PER_HOUR, lo_open=True), default=6500.0,
+                    help="walker demand (about 200 present at once)")
+    bs.add_argument("--duration", type=number(1, MAX_DURATION_S, unit="s"), default=600.0,
+                    help="simulated seconds per run")
     bs.add_argument("--repeats", type=number(1, 100, integer=True), default=3, help="runs (the median is printed)")
     bs.add_argument("--model", nargs="+", choices=("jupedsim", "striping"), default=["jupedsim", "striping"],
                     help="pedestrian model(s) to time")
@@ -670,7 +688,8 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--episodes", type=number(1, 10_000, integer=True), default=30, help="seeded episodes per planner")
     pl.add_argument("--model", default=None, metavar="FILE", help="TASNSC model file (none: train one on a SUMO run)")
     pl.add_argument("--scenario", default="orthogonal", help="scenario preset or TOML file")
-    pl.add_argument("--time-limit", type=number(0, 3600, lo_open=True, unit="s"), default=40.0, help="episode time limit, s")
+    pl.add_argument("--time-limit", type=number(0, 3600, lo_open=True, unit="s"), default=40.0,
+                    help="episode time limit, s")
     pl.add_argument("--models", default=None, metavar="LIST",
                     help="extra braking planners, one per model (built-in names or module.path:ClassName), "
                          "fitted on the same simulated training run")
@@ -684,14 +703,15 @@ def build_parser() -> argparse.ArgumentParser:
     bt.add_argument("--seeds", type=number(1, 100, integer=True), default=3, help="training draws")
     bt.set_defaults(func=cmd_bench_transfer)
 
-    bq = bsub.add_parser("quality", help="predictor quality on synthetic corners with an intent cue (90/60 deg transfer)",
-                         formatter_class=fmt)
+    bq = bsub.add_parser("quality", formatter_class=fmt,
+                         help="predictor quality on synthetic corners with an intent cue (90/60 deg transfer)")
     bq.add_argument("--models", default="tasnsc,tasnsc-paper,knn,cv", help="comma-separated model names")
     bq.add_argument("--geometry", choices=("curbside", "physical"), default="physical", help="walker geometry")
     bq.add_argument("--cue", type=float, default=0.8, help="intent cue of the synthetic walkers, 0..1")
     bq.add_argument("--tracks", type=int, default=400, help="training tracks per scene (test scenes: half)")
     bq.add_argument("--seeds", type=int, default=1, help="training draws")
-    bq.add_argument("--validation", action="store_true", help="test on validation draws (for tuning), not the test draws")
+    bq.add_argument("--validation", action="store_true",
+                    help="test on validation draws (for tuning), not the test draws")
     param_opts(bq)
     bq.add_argument("--quiet", action="store_true", help="no progress bar")
     bq.set_defaults(func=cmd_bench_quality)
@@ -701,11 +721,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     sm = sub.add_parser("simulate", help="simulate a scenario with SUMO and record it as a scene folder",
                         formatter_class=fmt)
-    sm.add_argument("--scenario", required=True, metavar="NAME|FILE", help="preset name (see 'tasnsc scenarios') or TOML file")
+    sm.add_argument("--scenario", required=True, metavar="NAME|FILE",
+                    help="preset name (see 'tasnsc scenarios') or TOML file")
     sm.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
     force_opt(sm)
     sm.add_argument("--seed", type=SEED, default=None, help="override the scenario's seed")
-    sm.add_argument("--duration", type=number(1, MAX_DURATION_S, unit="s"), default=None, help="override the simulated duration, s")
+    sm.add_argument("--duration", type=number(1, MAX_DURATION_S, unit="s"), default=None,
+                    help="override the simulated duration, s")
     sm.add_argument("--quiet", action="store_true", help="no progress bar")
     sm.set_defaults(func=cmd_simulate)
 
@@ -718,7 +740,8 @@ def build_parser() -> argparse.ArgumentParser:
     lb.add_argument("--zone", type=float, default=None, help="corner zone size, m (default: each corner's own)")
     lb.add_argument("--folds", type=int, default=5, help="cross-validation folds of the classifier")
     lb.add_argument("--seed", type=int, default=0, help="seed of the folds")
-    lb.add_argument("--json", default=None, metavar="PATH", help="also write the numbers as JSON (a folder for several scenes)")
+    lb.add_argument("--json", default=None, metavar="PATH",
+                    help="also write the numbers as JSON (a folder for several scenes)")
     lb.set_defaults(func=cmd_learnability)
 
     rl = sub.add_parser("realism", help="compare simulated walkers with real recordings: speed, lateral offset, "
@@ -727,7 +750,8 @@ def build_parser() -> argparse.ArgumentParser:
     rl.add_argument("--sim", required=True, metavar="SCENE", help="simulated scene folder")
     rl.add_argument("--real", required=True, action="append", metavar="SCENE", help="real scene folder (repeatable)")
     rl.add_argument("--out", required=True, metavar="DIR", help="report folder (realism.json, realism.md, realism.png)")
-    rl.add_argument("--force", action="store_true", help="write into --out even if it holds other files (they are kept)")
+    rl.add_argument("--force", action="store_true",
+                    help="write into --out even if it holds other files (they are kept)")
     rl.set_defaults(func=cmd_realism)
 
     ps = sub.add_parser("plot-scene", help="draw a scene's tracks over its outline and crosswalks (PNG)",
@@ -735,11 +759,13 @@ def build_parser() -> argparse.ArgumentParser:
     ps.add_argument("scene", metavar="DIR", help="scene folder")
     ps.add_argument("--out", default=None, metavar="PNG", help="output file (default: DIR/scene.png)")
     bad_tracks_opt(ps)
-    ps.add_argument("--max-tracks", type=number(1, MAX_TRACKS, integer=True), default=400, help="draw at most this many tracks")
+    ps.add_argument("--max-tracks", type=number(1, MAX_TRACKS, integer=True), default=400,
+                    help="draw at most this many tracks")
     ps.set_defaults(func=cmd_plot_scene)
 
     def exec_opts(sp):
-        sp.add_argument("--workers", type=number(1, 256, integer=True), default=None, help="local worker processes (default: 2)")
+        sp.add_argument("--workers", type=number(1, 256, integer=True), default=None,
+                        help="local worker processes (default: 2)")
         sp.add_argument("--ray", default=None, metavar="ADDRESS",
                         help="run the tasks on a Ray cluster at ADDRESS ('local' starts one here); needs the ray extra")
         sp.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -748,23 +774,29 @@ def build_parser() -> argparse.ArgumentParser:
                         formatter_class=fmt)
     rp.add_argument("--out", required=True, metavar="DIR", help="study folder (rerun to resume)")
     rp.add_argument("--quick", action="store_true", help="shorter simulations (about a third of the data)")
-    rp.add_argument("--scale", type=number(0, 10, lo_open=True), default=None, help="scale the simulated durations by this factor")
+    rp.add_argument("--scale", type=number(0, 10, lo_open=True), default=None,
+                    help="scale the simulated durations by this factor")
     rp.add_argument("--seed", type=SEED, default=0, help="study seed (scenario and model seeds are offset by it)")
     models_opt(rp, ",".join(MODELS))
     rp.add_argument("--real", default=None, metavar="DIR",
                     help="run the real-data study instead: SinD folders in DIR (same-site k-fold by track, transfer, "
                          "sim-to-real), scored on sliding windows with intervals by track")
-    rp.add_argument("--folds", type=int, default=5, help="real-data study: folds of the same-site cross-validation by track")
+    rp.add_argument("--folds", type=int, default=5,
+                    help="real-data study: folds of the same-site cross-validation by track")
     exec_opts(rp)
     rp.set_defaults(func=cmd_reproduce)
 
     sw = sub.add_parser("sweep", help="curb-angle stress test: train at one angle, test at others",
                         formatter_class=fmt)
-    sw.add_argument("--train-angle", type=number(30, 150, unit="deg"), default=90.0, help="crossing angle of the training scene, deg")
-    sw.add_argument("--test-angles", type=number_list(30, 150, unit="deg"), default="45,60,75,90,105,120,135", help="comma-separated test angles, deg (30..150)")
-    sw.add_argument("--seeds", type=number(1, 100, integer=True), default=3, help="repetitions (scenes and models re-drawn)")
+    sw.add_argument("--train-angle", type=number(30, 150, unit="deg"), default=90.0,
+                    help="crossing angle of the training scene, deg")
+    sw.add_argument("--test-angles", type=number_list(30, 150, unit="deg"), default="45,60,75,90,105,120,135",
+                    help="comma-separated test angles, deg (30..150)")
+    sw.add_argument("--seeds", type=number(1, 100, integer=True), default=3,
+                    help="repetitions (scenes and models re-drawn)")
     sw.add_argument("--quick", action="store_true", help="short simulations (240 s per scene)")
-    sw.add_argument("--duration", type=number(1, MAX_DURATION_S, unit="s"), default=None, help="simulated seconds per scene (default 900, quick 240)")
+    sw.add_argument("--duration", type=number(1, MAX_DURATION_S, unit="s"), default=None,
+                    help="simulated seconds per scene (default 900, quick 240)")
     sw.add_argument("--out", required=True, metavar="DIR", help="sweep folder (rerun to resume)")
     models_opt(sw, "tasnsc,asnsc,knn,cv")
     exec_opts(sw)
@@ -772,7 +804,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     isd = sub.add_parser("import-sind", help="convert one SinD intersection folder to a scene folder",
                          formatter_class=fmt)
-    isd.add_argument("--src", required=True, metavar="DIR", help="folder with Ped_smoothed_tracks.csv, Traffic_Lights.csv, map.osm")
+    isd.add_argument("--src", required=True, metavar="DIR",
+                     help="folder with Ped_smoothed_tracks.csv, Traffic_Lights.csv, map.osm")
     isd.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
     force_opt(isd)
     isd.add_argument("--name", default=None, help="scene name (default: the folder name)")
@@ -783,14 +816,16 @@ def build_parser() -> argparse.ArgumentParser:
     icv = sub.add_parser("import-csv", help="convert your own tracks CSV and corners JSON to a scene folder",
                          formatter_class=fmt)
     icv.add_argument("--tracks", required=True, metavar="CSV", help="one row per sample")
-    icv.add_argument("--corners", required=True, metavar="JSON", help="corners (id, point, curb1, curb2[, zone]) and optional crossings")
+    icv.add_argument("--corners", required=True, metavar="JSON",
+                     help="corners (id, point, curb1, curb2[, zone]) and optional crossings")
     icv.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
     force_opt(icv)
     icv.add_argument("--track-col", default="track_id", help="track id column")
     icv.add_argument("--t-col", default="t", help="time column")
     icv.add_argument("--x-col", default="x", help="x column (m)")
     icv.add_argument("--y-col", default="y", help="y column (m)")
-    icv.add_argument("--time-scale", type=number(0, 1e6, lo_open=True), default=1.0, help="multiply the time column by this to get s (0.001 for ms)")
+    icv.add_argument("--time-scale", type=number(0, 1e6, lo_open=True), default=1.0,
+                     help="multiply the time column by this to get s (0.001 for ms)")
     icv.add_argument("--name", default=None, help="scene name")
     bad_tracks_opt(icv)
     icv.set_defaults(func=cmd_import_csv)
@@ -804,7 +839,8 @@ def build_parser() -> argparse.ArgumentParser:
     tn.add_argument("--lams", type=number_list(0, 100, lo_open=True), default="0.02,0.05,0.1",
                     help="comma-separated lambda values (when no --grid is given)")
     tn.add_argument("--grid", action="append", default=[], metavar="NAME=V1,V2",
-                    help="a parameter and its values (repeatable; replaces --atoms/--lams), e.g. density_bandwidth=0.2,0.3,0.5")
+                    help="a parameter and its values (repeatable; replaces --atoms/--lams), "
+                         "e.g. density_bandwidth=0.2,0.3,0.5")
     tn.add_argument("--out", default=None, metavar="JSON", help="write the best parameters here (for train --params)")
     tn.add_argument("--seed", type=SEED, default=0, help="seed of the validation split and the models")
     tn.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -816,7 +852,8 @@ def build_parser() -> argparse.ArgumentParser:
     rb.add_argument("--model", action="append", required=True, metavar="FILE|NAME",
                     help="model file, or a model name / module:Class trained here (repeatable); CV is always added")
     rb.add_argument("--scene", required=True, metavar="DIR", help="scene folder to test on (true corners)")
-    rb.add_argument("--train-scene", default=None, metavar="DIR", help="training scene for --model NAME; None: the --scene folder")
+    rb.add_argument("--train-scene", default=None, metavar="DIR",
+                    help="training scene for --model NAME; None: the --scene folder")
     rb.add_argument("--out", required=True, metavar="DIR", help="output folder")
     rb.add_argument("--kinds", default="angle,rotation,shift", help="which perturbations (angle, rotation, shift)")
     rb.add_argument("--draws", type=number(1, 100, integer=True), default=3, help="draws per error level")
@@ -833,7 +870,8 @@ def build_parser() -> argparse.ArgumentParser:
     pm.add_argument("--corner", default=None, help="corner id for the frames picture; None: the first corner")
     pm.set_defaults(func=cmd_plot_model)
 
-    mo = sub.add_parser("models", help="list the predictors: built-in and plugged in (entry points)", formatter_class=fmt)
+    mo = sub.add_parser("models", help="list the predictors: built-in and plugged in (entry points)",
+                        formatter_class=fmt)
     mo.set_defaults(func=cmd_models)
 
     cp = sub.add_parser("check-predictor", help="fit a predictor on a tiny built-in scene and check its contract",
@@ -844,11 +882,13 @@ def build_parser() -> argparse.ArgumentParser:
     cp.set_defaults(func=cmd_check_predictor)
 
     s = sub.add_parser("synth", help="write a synthetic test intersection as a scene folder", formatter_class=fmt)
-    s.add_argument("--angle", type=number(30, 150, unit="deg"), default=90.0, help="angle at which the roads cross, deg")
+    s.add_argument("--angle", type=number(30, 150, unit="deg"), default=90.0,
+                   help="angle at which the roads cross, deg")
     s.add_argument("--tracks", type=number(3, MAX_TRACKS, integer=True), default=300, help="number of walkers")
     s.add_argument("--geometry", choices=("physical", "curbside"), default="physical",
                    help="walker geometry (see tasnsc.synthetic)")
-    s.add_argument("--cue", type=number(0, 1), default=0.8, help="how visible the route choice is before the corner, 0..1")
+    s.add_argument("--cue", type=number(0, 1), default=0.8,
+                   help="how visible the route choice is before the corner, 0..1")
     s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
     force_opt(s)

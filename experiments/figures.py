@@ -77,7 +77,8 @@ def prediction_figures(out: Path, scenes: dict[str, str], seed: int = 0) -> list
             corner = scene.corner(e.corner_id)
             for j, (m, tr, title) in enumerate(cols):
                 pred = models[(m, tr)].predict(e.obs, corner, e.signal)
-                draw_prediction(axes[i, j], scene, e, pred, f"{title}\ntest {test}: {e.label} at corner {e.corner_id}, track {e.track_id}")
+                draw_prediction(axes[i, j], scene, e, pred,
+                                f"{title}\ntest {test}: {e.label} at corner {e.corner_id}, track {e.track_id}")
         fig.tight_layout()
         written.append(save_figure(fig, Path(out) / f"predictions-{test}.png"))
         plt.close(fig)
@@ -153,7 +154,8 @@ def prediction_figures_real(out: Path, scenes: dict[str, str], seed: int = 0, fo
                 break
         if not ex:
             continue
-        fold_of = {t: f for f, (_, te) in enumerate(kfold_tracks(scene.tracks["track_id"].unique(), folds, 0)) for t in te}
+        splits = kfold_tracks(scene.tracks["track_id"].unique(), folds, 0)
+        fold_of = {t: f for f, (_, te) in enumerate(splits) for t in te}
         others = [o for o in names if o != test][:1] + ["SUMO-A"]
         cols = [("own", f"TASNSC trained on {test}\n({folds}-fold, track held out)")]
         cols += [(o, f"TASNSC trained on {o}") for o in others]

@@ -93,10 +93,12 @@ def learnability(scene: Scene, cfg: ProtocolConfig | None = None, *, folds: int 
 
 
 def _fixed_heading_mirrored(scene: Scene, events: list[Sample], curbs: np.ndarray,
-                            turns_deg=np.arange(-180, 180, 5)) -> tuple[float, float]:
+                            turns_deg=None) -> tuple[float, float]:
     """Best fixed turn (deg, from ``turns_deg``) with the turn's sign flipped for curb-2 approaches,
     so that "toward the road" means the same at both curbs (the curbside frames are right-handed for
-    curb 1). One ``correct_paths`` call per event scores every turn at once."""
+    curb 1). One ``correct_paths`` call per event scores every turn at once. ``turns_deg`` defaults
+    to every 5 deg from -180."""
+    turns_deg = np.arange(-180, 180, 5) if turns_deg is None else np.asarray(turns_deg)
     ok = np.zeros((len(events), len(turns_deg)), bool)
     for i, (s, c) in enumerate(zip(events, curbs)):
         paths = np.stack([_turned(s, th if c == 1 else -th) for th in turns_deg])

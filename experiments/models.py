@@ -74,14 +74,17 @@ def fit_model(model, scenes):
 
     counts = training_counts(model, scenes)
     if counts is not None and counts["moving"] < 3:
-        raise ValueError(f"train on {', '.join(counts['scenes'])}: {counts['tracks']} tracks give {counts['trajectories']} "
+        raise ValueError(f"train on {', '.join(counts['scenes'])}: {counts['tracks']} tracks give "
+                         f"{counts['trajectories']} "
                          f"training trajectories, {counts['stationary_skipped']} of them stationary (skipped), "
-                         f"{counts['moving']} moving; expected at least 3 moving ones (train on more tracks, e.g. --split all)")
+                         f"{counts['moving']} moving; expected at least 3 moving ones (train on more tracks, "
+                         "e.g. --split all)")
     try:
         model.fit(scenes)
     except NoPatternError:
         raise ValueError(f"train on {', '.join(counts['scenes'])}: no motion pattern reaches support: "
-                         f"{counts['moving']} moving training trajectories ({counts['stationary_skipped']} stationary skipped) "
+                         f"{counts['moving']} moving training trajectories "
+                         f"({counts['stationary_skipped']} stationary skipped) "
                          f"leave no dictionary atom used by 2 or more of them (n_atoms={model.n_atoms}, "
                          f"min_support={model.min_support}); lower n_atoms (e.g. 4), or train on more tracks") from None
     return model, counts

@@ -142,7 +142,8 @@ def to_markdown(df: pd.DataFrame) -> str:
             f"{f(r.win_top1, '.1f')} | {f(r.win_ade, '.2f')} | {f(r.win_fde, '.2f')} | {f(r.win_nll_5s, '.2f')} | "
             f"{f(r.win_fallback_share, '.0f', 100)} | {int(r.win_n)} | {f(r.time_s, '.2f', 1000)} |")
         if i + 1 == len(df) or df.iloc[i + 1].test != r.test:
-            lines.append(f"| *best fixed heading* | – | {r.test} | – | {f(r.fixed_heading, '.1f')} | – | – | – | – | – | "
+            lines.append(f"| *best fixed heading* | – | {r.test} | – | {f(r.fixed_heading, '.1f')} "
+                         "| – | – | – | – | – | "
                          f"– | {int(r.n_samples)} | {f(r.win_fixed_heading, '.1f')} | – | – | – | – | – | "
                          f"{int(r.win_n)} | – |")
     return "\n".join(lines) + "\n"
@@ -220,7 +221,8 @@ def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int
     """Train at ``train_angle``, test at each of ``test_angles`` (deg), ``seeds`` repetitions."""
     for m in models:
         if not plugin_saves(m):
-            raise ValueError(f"--models {m}: the sweep caches models in files; a plugin for it subclasses tasnsc.Predictor "
+            raise ValueError(f"--models {m}: the sweep caches models in files; a plugin for it subclasses "
+                             "tasnsc.Predictor "
                              "(or use tasnsc reproduce, which trains such plugins in each evaluation)")
     for a in [train_angle, *test_angles]:
         if not 30 <= a <= 150:
@@ -346,8 +348,8 @@ def real_study_tasks(real: dict[str, str], sources: dict[str, str], out: Path, m
                 mfile = str(out / "models" / f"{_safe(m)}-{a}-fold{f}of{folds}-s{seed}.npz")
                 train.append(Task("train", mfile, {"model": m, "scenes": [p], "seed": seed, "split": "train",
                                                    "folds": folds, "fold": f, "split_seed": split_seed}, (p,)))
-                results.append(ev(str(out / "results" / f"{_safe(m)}-{a}-to-{a}-fold{f}of{folds}-s{seed}.json"), mfile, p,
-                                  split="test", folds=folds, fold=f))
+                res = out / "results" / f"{_safe(m)}-{a}-to-{a}-fold{f}of{folds}-s{seed}.json"
+                results.append(ev(str(res), mfile, p, split="test", folds=folds, fold=f))
             groups.append({"model": m, "train": a, "test": a, "protocol": f"{folds}-fold by track", "results": results})
         for a, p in sources.items():  # other sites and simulation: all tracks -> all tracks
             mfile = str(out / "models" / f"{_safe(m)}-{a}-all-s{seed}.npz")
@@ -392,7 +394,8 @@ def pooled_row(group: dict, seed: int = 0) -> dict:
 
 
 def real_markdown(df: pd.DataFrame) -> str:
-    head = ("| algorithm | tr | train | test | protocol | tracks | windows | acc. % [95% CI by track] | top-1 % | ADE m | "
+    head = ("| algorithm | tr | train | test | protocol | tracks | windows | acc. % [95% CI by track] "
+            "| top-1 % | ADE m | "
             "FDE m [95% CI by track] | NLL 5 s | fallback % | corner events (tracks) | events acc. % | events FDE m |")
     lines = [head, "|" + "|".join(["---"] * 16) + "|"]
 
@@ -401,10 +404,12 @@ def real_markdown(df: pd.DataFrame) -> str:
 
     for _, r in df.iterrows():
         lines.append(
-            f"| {r.algorithm} | {r.tr} | {r.train} | {r.test} | {r.protocol} | {int(r.n_tracks)} | {int(r.n_windows)} | "
+            f"| {r.algorithm} | {r.tr} | {r.train} | {r.test} | {r.protocol} | {int(r.n_tracks)} "
+            f"| {int(r.n_windows)} | "
             f"{f(r.win_accuracy, '.1f')} [{f(r.win_accuracy_ci_lo, '.1f')}, {f(r.win_accuracy_ci_hi, '.1f')}] | "
             f"{f(r.win_top1, '.1f')} | {f(r.win_ade, '.2f')} | "
-            f"{f(r.win_fde, '.2f')} [{f(r.win_fde_ci_lo, '.2f')}, {f(r.win_fde_ci_hi, '.2f')}] | {f(r.win_nll_5s, '.2f')} | "
+            f"{f(r.win_fde, '.2f')} [{f(r.win_fde_ci_lo, '.2f')}, {f(r.win_fde_ci_hi, '.2f')}] "
+            f"| {f(r.win_nll_5s, '.2f')} | "
             f"{f(100 * r.win_fallback_share, '.0f')} | {int(r.n_events)} ({int(r.n_event_tracks)}) | "
             f"{f(r.accuracy, '.1f')} | {f(r.fde, '.2f')} |")
     return "\n".join(lines) + "\n"
@@ -455,7 +460,8 @@ def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: i
     corner_frame_figures(out, real)
     prediction_figures_real(out, real, seed=seed, folds=folds)
     _learnability(out, {**real, "SUMO-A": sumo})
-    _write_json(out / "config.json", {"command": "reproduce --real", "real": {k: str(v) for k, v in find_sind(real_dir).items()},
+    _write_json(out / "config.json", {"command": "reproduce --real",
+                                      "real": {k: str(v) for k, v in find_sind(real_dir).items()},
                                       "quick": quick, "scale": factor, "seed": seed, "sumo_scenario": ran_spec(sumo),
                                       "protocol": {"same_site": f"{folds}-fold cross-validation by track (seed 0)",
                                                    "other_sites_and_sumo": "trained on all tracks of the source, "

@@ -138,11 +138,13 @@ def planner_study(out: Path, *, episodes: int = 30, model: Path | None = None, s
         time_to_clear_s=("time_to_clear_s", "median"), prediction_ms=("median_prediction_latency_ms", "median"),
         prediction_ade_m=("prediction_ade_m", "mean")).reset_index()
     write_text_atomic(out / "planners.csv", summary.to_csv(index=False))
-    lines = ["| planner | episodes | collisions (ego moving) | walkers touched the stopped ego | near misses (< 1.5 m) | "
+    lines = ["| planner | episodes | collisions (ego moving) | walkers touched the stopped ego "
+             "| near misses (< 1.5 m) | "
              "median min distance m | cleared | median time to clear s | prediction ms | prediction ADE m |",
              "|" + "---|" * 10]
     for r in summary.itertuples():
-        lines.append(f"| {r.planner} | {r.episodes} | {r.collisions} | {r.contacts} | {r.near_misses} | {r.min_distance_m:.2f} | "
+        lines.append(f"| {r.planner} | {r.episodes} | {r.collisions} | {r.contacts} | {r.near_misses} "
+                     f"| {r.min_distance_m:.2f} | "
                      f"{r.cleared} | {r.time_to_clear_s:.1f} | {r.prediction_ms:.2f} | {r.prediction_ade_m:.2f} |")
     write_text_atomic(out / "planners.md", "\n".join(lines) + "\n")
     _plot(df, out / "planners.png")

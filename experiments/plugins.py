@@ -204,7 +204,8 @@ def check_predictor(spec: str, params: dict | None = None, *, seed: int = 0) -> 
             try:
                 path = model.save(Path(tmp) / "m.npz")
                 back = load_model(path).predict_batch(obs, corners, signals)
-                if not all(np.allclose(a.paths, b.paths) and np.allclose(a.weights, b.weights) for a, b in zip(preds, back)):
+                if not all(np.allclose(a.paths, b.paths) and np.allclose(a.weights, b.weights)
+                           for a, b in zip(preds, back)):
                     fails.append("save/load: the loaded model predicts differently; expected the same predictions "
                                  "(a model with learned state overrides _state() and _set_state())")
             except Exception as e:  # noqa: BLE001

@@ -238,7 +238,8 @@ def check_out(out: Path, force: bool) -> Path:
         foreign = sorted(p.name for p in out.iterdir() if p.name not in OWN_FILES)
         if foreign:
             raise ValueError(f"--out {out}: holds files this report did not write ({', '.join(foreign[:3])}); "
-                             f"choose an empty folder or pass --force (those files are kept, {', '.join(OWN_FILES)} replaced)")
+                             f"choose an empty folder or pass --force (those files are kept, "
+                             f"{', '.join(OWN_FILES)} replaced)")
     return out
 
 

@@ -103,7 +103,8 @@ def robustness(models: dict, scene, out: Path, *, kinds=None, draws: int = 3, se
             if i == 0:
                 ax.set_title(f"corner {kind} error")
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle(f"Curb-prior robustness on {scene.name} ({draws} draws per error level; samples from the true corners)")
+    fig.suptitle(f"Curb-prior robustness on {scene.name} ({draws} draws per error level; "
+                 "samples from the true corners)")
     fig.tight_layout()
     save_figure(fig, out / "robustness.png")
     plt.close(fig)

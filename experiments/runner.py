@@ -40,7 +40,8 @@ def run_tasks(tasks: list[Task], *, workers: int | None = None, ray_address: str
         raise ValueError(f"workers: expected an integer >= 1, got {workers}")
     tasks = task_keys(tasks)
     todo = [t for t in tasks if not t.done]
-    results = {t.out: {"out": t.out, "skipped": True, "key": t.key} for t in tasks if t.out not in {x.out for x in todo}}
+    pending = {x.out for x in todo}
+    results = {t.out: {"out": t.out, "skipped": True, "key": t.key} for t in tasks if t.out not in pending}
     bar = None
     if progress and todo:
         from tqdm import tqdm

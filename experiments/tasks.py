@@ -142,7 +142,8 @@ def run_task(task: dict) -> dict:
 
         _record_path(out).unlink(missing_ok=True)  # the record of an older model is void from now
         scenes = [split_scene(load_scene(d, bad_tracks=a.get("bad_tracks", "refuse")), a.get("split", "train"),
-                              a.get("test_frac", 0.15), a.get("split_seed", 0), folds=a.get("folds"), fold=a.get("fold"),
+                              a.get("test_frac", 0.15), a.get("split_seed", 0), folds=a.get("folds"),
+                              fold=a.get("fold"),
                               min_test=a.get("min_test", MIN_TEST_TRACKS))[0]
                   for d in a["scenes"]]
         fit_model(make_model(a["model"], a.get("seed", 0)), scenes)[0].save(out)
@@ -160,10 +161,12 @@ def run_task(task: dict) -> dict:
         elif a.get("model"):  # a plugin that cannot be saved: trained here, on the train split, not cached
             model = fit_on_train_split(make_model(a["model"], a.get("seed", 0)), a["train_scene"],
                                        test_frac=a.get("test_frac", 0.15), split_seed=a.get("split_seed", 0),
-                                       bad_tracks=a.get("bad_tracks", "refuse"), min_test=a.get("min_test", MIN_TEST_TRACKS))
+                                       bad_tracks=a.get("bad_tracks", "refuse"),
+                                       min_test=a.get("min_test", MIN_TEST_TRACKS))
         else:
             model = make_model("cv")
-        scene, split = split_scene(load_scene(a["scene"], bad_tracks=a.get("bad_tracks", "refuse")), a.get("split", "test"),
+        scene, split = split_scene(load_scene(a["scene"], bad_tracks=a.get("bad_tracks", "refuse")),
+                                   a.get("split", "test"),
                                    a.get("test_frac", 0.15), a.get("split_seed", 0), folds=a.get("folds"),
                                    fold=a.get("fold"), min_test=a.get("min_test", MIN_TEST_TRACKS))
         metrics = evaluate(model, scene, ProtocolConfig(**a.get("protocol", {})), seed=a.get("split_seed", 0),
@@ -171,7 +174,8 @@ def run_task(task: dict) -> dict:
         metrics = mark_empty(metrics)
         from experiments.plugins import describe
 
-        metrics["model_info"] = {**describe(model), "trained_in_process": bool(a.get("model") and not a.get("model_file"))}
+        metrics["model_info"] = {**describe(model),
+                                 "trained_in_process": bool(a.get("model") and not a.get("model_file"))}
         metrics["task"] = task
         metrics["task_key"] = key
         metrics["split"] = {"used": split["used"], "n_test_tracks": len(split["test"]),

@@ -23,7 +23,8 @@ def tune(scenes, *, model: str = "tasnsc", grid: dict | None = None, atoms=(8, 1
     from tasnsc.evaluate import evaluate
 
     if model not in TUNABLE_MODELS:
-        raise ValueError(f"--model: expected one of {', '.join(TUNABLE_MODELS)} (cv has nothing to tune), got {model!r}")
+        raise ValueError(f"--model: expected one of {', '.join(TUNABLE_MODELS)} (cv has nothing to tune), "
+                         f"got {model!r}")
     grid = dict(grid) if grid else {"n_atoms": [int(k) for k in atoms], "lam": [float(v) for v in lams]}
     make_model(model, seed, {k: v[0] for k, v in grid.items()})  # unknown names fail here, before any fit
     fit, val = [], []

@@ -78,7 +78,8 @@ def test_resume_redoes_exactly_what_changed(tmp_path):
     assert skipped(run_tasks(cheap_graph(tmp_path, obs=2.0, seed=1), workers=1, progress=False)) == [True, True, False]
     # the input scene changed on disk (no task of the study makes it): everything that reads it
     save_scene(make_intersection(90.0, 30, seed=2), tmp_path / "scene")
-    assert skipped(run_tasks(cheap_graph(tmp_path, obs=2.0, seed=1), workers=1, progress=False)) == [False, False, False]
+    again = run_tasks(cheap_graph(tmp_path, obs=2.0, seed=1), workers=1, progress=False)
+    assert skipped(again) == [False, False, False]
 
 
 def test_stale_dependency_is_redone_before_its_readers(tmp_path):

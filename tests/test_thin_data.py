@@ -45,7 +45,8 @@ def test_stationary_walkers_are_skipped_and_counted(cls):
 def test_only_stationary_walkers_is_a_clear_error():
     sc = make_intersection(90, 4, seed=0)
     still = Scene("still", still_tracks(3), sc.corners, sc.crossings, sc.signals, 0.1)
-    with pytest.raises(ValueError, match=r"train on still: 3 tracks give 3 training trajectories, 3 of them stationary"):
+    with pytest.raises(ValueError,
+                       match=r"train on still: 3 tracks give 3 training trajectories, 3 of them stationary"):
         fit_model(ASNSC(max_iter=5), [still])
 
 
