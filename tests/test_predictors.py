@@ -129,3 +129,17 @@ def test_rollout_switches_to_the_successor_pattern():
     model.successors_ = [(np.array([], int), np.array([])), (np.array([], int), np.array([]))]
     straight, _, _ = integrate(model, np.array([0]), np.array([1.0]), np.array([0]), last_q[:1], np.ones(1), None)
     assert np.allclose(straight[0, :, 1], 0) and straight[0, -1, 0] > 4.5
+
+
+def test_loads_a_model_file_written_before_the_estimator_rework():
+    """A format-2 file written by the code before the scikit-learn rework (tests/data) still loads.
+    (Checked by hand for TASNSC, ASNSC and kNN files too: identical predictions; they are MBs.)"""
+    from pathlib import Path
+
+    from tasnsc import ConstantVelocity
+    from tasnsc.modelfile import read_model
+
+    m = read_model(Path(__file__).parent / "data" / "cv-v2-before-estimators.npz")
+    assert type(m) is ConstantVelocity and m.get_params() == ConstantVelocity().get_params()
+    obs = np.stack([np.arange(26) * 0.1, np.zeros(26)], axis=1)
+    assert np.allclose(m.predict(obs).paths[0, -1], [2.5 + 5.0, 0.0])
