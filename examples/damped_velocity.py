@@ -34,7 +34,7 @@ class DampedVelocity(Predictor):
         self.fitted_ = True
         return self
 
-    def predict_batch(self, obs_list, corners=None, signals=None):  # noqa: D102 - see tasnsc.Predictor
+    def predict_batch(self, obs_list, corners=None, signals=None):
         self._check_fitted()
         H, out = int(round(self.horizon_s / self.dt)), []
         for obs in obs_list:

@@ -1,9 +1,11 @@
 """The predictor interface, its result type, and the versioned model file format.
 
-Every predictor: parameters in ``__init__``, learned state in attributes ending in ``_``;
-``fit(scenes) -> self``; ``predict_batch(obs_list, corners, signals) -> list[Prediction]`` with
-world-frame paths ``(k, H, 2)`` and weights ``(k,)`` summing to 1; ``save(path)`` and
-:func:`load_model`. The classes register themselves by name for :func:`load_model`.
+Every predictor is a scikit-learn estimator (:class:`Predictor` subclasses
+:class:`~sklearn.base.BaseEstimator`): keyword-only parameters in ``__init__``, stored unchanged
+and validated at fit; learned state in attributes ending in ``_``; ``fit(scenes) -> self``;
+``predict_batch(obs_list, corners, signals) -> list[Prediction]`` with world-frame paths
+``(k, H, 2)`` and weights ``(k,)`` summing to 1; ``save(path)`` and :func:`load_model`. The
+classes register themselves by name for :func:`load_model`.
 """
 
 from __future__ import annotations
