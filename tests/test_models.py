@@ -115,8 +115,10 @@ def test_transfer_target():
     """TASNSC trained at 90 deg and tested at 60 deg is within 2.5 points of TASNSC trained and
     tested at 60 deg; ASNSC trained at 90 deg is clearly worse at 60 deg (synthetic corners whose
     behaviour is fixed in curbside coordinates, the paper's assumption). One training draw; the
-    three-draw version is ``-m slow`` (measured 83.8% vs 82.4%, draws within 0.6 points)."""
-    t90, t60, a90, cv, acc = _transfer(seeds=1)
+    three-draw version on 250 training tracks is ``-m slow`` (measured 83.8% vs 82.4%, draws within
+    0.6 points). One small draw here: 150 training tracks per angle (measured 84.2% vs 84.8%, ASNSC
+    48.2%, constant velocity 58.5%)."""
+    t90, t60, a90, cv, acc = _transfer(seeds=1, n_train=150)
     assert abs(t90 - t60) <= 2.5, acc
     assert a90 < t90 - 15.0, acc
     assert t90 > cv + 10.0, (acc, cv)
