@@ -5,14 +5,21 @@ import json
 import pandas as pd
 import pytest
 
-from experiments.pipeline import TABLE_COLUMNS, reproduce, sweep
+from experiments.models import MODELS
+from experiments.pipeline import LABELS, TABLE_COLUMNS, reproduce, sweep
 
 pytestmark = pytest.mark.sumo
 
 
-def test_miniature_reproduce(tmp_path):
+#: the study's models by default (the prediction pictures need TASNSC and ASNSC); all of them with -m slow
+QUICK_MODELS = ("tasnsc", "asnsc", "knn", "cv")
+
+
+@pytest.mark.parametrize("models", [QUICK_MODELS, pytest.param(MODELS, marks=pytest.mark.slow)],
+                         ids=["quick-models", "all-models"])
+def test_miniature_reproduce(tmp_path, models):
     out = tmp_path / "study"
-    reproduce(out, scale=0.1, progress=False, workers=2)
+    reproduce(out, scale=0.1, progress=False, workers=2, models=models)
     for name in ("table.csv", "table.md", "config.json", "predictions-A.png", "predictions-B.png",
                  "learnability.md", "learnability.json"):
         assert (out / name).exists(), name
@@ -20,11 +27,16 @@ def test_miniature_reproduce(tmp_path):
     assert list(table.columns) == TABLE_COLUMNS
     # the paper's rows, plus constant velocity beside them
     keys = {(r.algorithm, r.train, r.test, r.tr) for r in table.itertuples()}
-    for row in [("ASNSC", "A", "A", "N"), ("TASNSC", "A", "A", "N"), ("TASNSC", "B", "A", "N"),
-                ("TASNSC", "B", "A", "Y"), ("ASNSC", "B", "B", "N"), ("TASNSC", "B", "B", "N"),
-                ("TASNSC", "A", "B", "N"), ("TASNSC", "A", "B", "Y"), ("CV", "-", "A", "N"), ("CV", "-", "B", "N"),
-                ("kNN", "A", "A", "N"), ("kNN", "A", "B", "N"), ("TASNSC-paper", "A", "A", "N")]:
+    rows = [("ASNSC", "A", "A", "N"), ("TASNSC", "A", "A", "N"), ("TASNSC", "B", "A", "N"),
+            ("TASNSC", "B", "A", "Y"), ("ASNSC", "B", "B", "N"), ("TASNSC", "B", "B", "N"),
+            ("TASNSC", "A", "B", "N"), ("TASNSC", "A", "B", "Y"), ("CV", "-", "A", "N"), ("CV", "-", "B", "N"),
+            ("kNN", "A", "A", "N"), ("kNN", "A", "B", "N"), ("TASNSC-paper", "A", "A", "N")]
+    studied = {LABELS[m] for m in models}
+    expected = [r for r in rows if (r[0], r[3]) in studied]
+    assert len(expected) >= 9 and {r[0] for r in expected} >= {"ASNSC", "TASNSC", "kNN", "CV"}
+    for row in expected:
         assert row in keys, row
+    assert {(r.algorithm, r.tr) for r in table.itertuples()} == studied
     assert (table["n_samples"] > 0).all()
     assert ((table["accuracy"] >= 0) & (table["accuracy"] <= 100)).all()
     assert (table["accuracy_ci_lo"] <= table["accuracy"]).all() and (table["accuracy"] <= table["accuracy_ci_hi"]).all()
