@@ -46,7 +46,7 @@ class CurbsideFrame:
     curb2: tuple[float, float]
 
     @classmethod
-    def from_curbs(cls, point, curb1, curb2, *, name: str = "corner") -> "CurbsideFrame":
+    def from_curbs(cls, point, curb1, curb2, *, name: str = "corner") -> CurbsideFrame:
         """Frame at ``point`` with curbs along ``curb1`` and ``curb2`` (any length, any order).
 
         The two directions are relabelled by the handedness rule (``u2`` counter-clockwise
@@ -66,7 +66,7 @@ class CurbsideFrame:
             )
         if cross < 0:
             a, b = b, a
-        return cls(tuple(map(float, c)), tuple(map(float, a)), tuple(map(float, b)))
+        return cls((float(c[0]), float(c[1])), (float(a[0]), float(a[1])), (float(b[0]), float(b[1])))
 
     # -- derived quantities ------------------------------------------------------------------
     @cached_property
@@ -77,6 +77,7 @@ class CurbsideFrame:
 
     @property
     def angle_deg(self) -> float:
+        """The corner angle, deg."""
         return float(np.degrees(self.alpha))
 
     @cached_property
@@ -119,6 +120,7 @@ class CurbsideFrame:
         return np.asarray(v, dtype=float) @ self.linear.T
 
     def velocity_to_world(self, w) -> np.ndarray:
+        """Velocities ``(..., 2)`` from curbside to world axes (m/s; no shift of origin)."""
         return np.asarray(w, dtype=float) @ self.basis.T
 
     def curb_distances(self, q) -> np.ndarray:
@@ -126,6 +128,7 @@ class CurbsideFrame:
         return curb_distances(q, self.sin_alpha)
 
     def to_dict(self) -> dict:
+        """The frame as JSON: point and the two curb directions."""
         return {"point": list(self.point), "curb1": list(self.curb1), "curb2": list(self.curb2)}
 
 

@@ -10,7 +10,6 @@ checks, then loads.
 
 from __future__ import annotations
 
-import inspect
 import json
 import zipfile
 from pathlib import Path
@@ -32,15 +31,8 @@ def _classes() -> dict:
 
 
 def _init_params(cls) -> set[str]:
-    names = set()
-    for klass in cls.__mro__:  # ASNSC and TASNSC pass **kw on to the shared base
-        init = klass.__dict__.get("__init__")
-        if init is None:
-            continue
-        for p in inspect.signature(init).parameters.values():
-            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and p.name != "self":
-                names.add(p.name)
-    return names
+    """The parameter names of a predictor class (its ``__init__`` signature, as scikit-learn reads it)."""
+    return set(cls._get_param_names())
 
 
 def check_model_file(path) -> dict:
@@ -58,7 +50,8 @@ def check_model_file(path) -> dict:
         with open(path, "rb") as f:
             if f.read(4) == b"PK\x03\x04":  # starts as an archive: its end (the directory) is missing
                 raise ModelFileError(f"{path}: truncated or damaged .npz archive ({path.stat().st_size} bytes, no "
-                                     "end of archive); the copy or the write was cut short; retrain with 'tasnsc train'")
+                                     "end of archive); the copy or the write was cut short; retrain with "
+                                     "'tasnsc train'")
         raise ModelFileError(f"{path}: not a {MODEL_FORMAT} file: not an .npz archive (random bytes, another "
                              f"format, or the start of the file is damaged); retrain with 'tasnsc train'")
     try:
@@ -100,7 +93,7 @@ def check_model_file(path) -> dict:
     if name == "CurbsideKNN":
         _check_knn_state(path, arrays)
     elif name != "ConstantVelocity":
-        _check_pattern_state(path, name, params, header.get("meta"), arrays)
+        _check_pattern_state(path, str(name), params, header.get("meta"), arrays)
     return header
 
 

@@ -11,13 +11,15 @@ from tasnsc.synthetic import make_intersection
 
 
 @pytest.fixture(scope="module")
-def fitted(scene90):
-    return TASNSC(seed=0).fit(scene90)
+def fitted(fitted_on_scene90):
+    return fitted_on_scene90("tasnsc")  # TASNSC(seed=0) fitted on scene90, shared with other test modules
 
 
 @pytest.fixture(scope="module")
 def events(scene60):
-    return entry_events(scene60)[0]
+    ev = entry_events(scene60)[0]
+    assert len(ev) >= 30  # the tests below use the first 12, 20 and 30
+    return ev
 
 
 def test_prediction_shapes_and_weights(fitted, scene60, events):
@@ -83,8 +85,8 @@ def test_constant_velocity_extrapolates():
     assert np.allclose(p.paths[0, -1], [obs[-1, 0] + 1.3 * 5.0, 0.0])
 
 
-def test_signal_context_changes_predictions(scene90, scene60, events):
-    m = TASNSC(use_signal=True, seed=0).fit(scene90)
+def test_signal_context_changes_predictions(scene60, events):
+    m = TASNSC(use_signal=True, seed=0).fit(make_intersection(90.0, 80, seed=11))  # half of scene90: quicker
     assert m.fields_.X.shape[2] == 4
     diffs = []
     for e in events[:30]:
@@ -113,8 +115,10 @@ def test_transfer_target():
     """TASNSC trained at 90 deg and tested at 60 deg is within 2.5 points of TASNSC trained and
     tested at 60 deg; ASNSC trained at 90 deg is clearly worse at 60 deg (synthetic corners whose
     behaviour is fixed in curbside coordinates, the paper's assumption). One training draw; the
-    three-draw version is ``-m slow`` (measured 83.8% vs 82.4%, draws within 0.6 points)."""
-    t90, t60, a90, cv, acc = _transfer(seeds=1)
+    three-draw version on 250 training tracks is ``-m slow`` (measured 83.8% vs 82.4%, draws within
+    0.6 points). One small draw here: 150 training tracks per angle (measured 84.2% vs 84.8%, ASNSC
+    48.2%, constant velocity 58.5%)."""
+    t90, t60, a90, cv, acc = _transfer(seeds=1, n_train=150)
     assert abs(t90 - t60) <= 2.5, acc
     assert a90 < t90 - 15.0, acc
     assert t90 > cv + 10.0, (acc, cv)
