@@ -123,14 +123,25 @@ class ExemplarBank:
         """
         from .knn import group_futures_batch
 
-        out_p, out_w, out_o, missing = [], [], [], []
+        missing: list[int] = []
+        full_rows, full_fut, batches = [], [], []
         for p in np.unique(pat):
             rows = np.flatnonzero(pat == p)
             if len(self.members[p]) == 0:
                 missing += rows.tolist()
                 continue
             nb = self.nearest(p, feats[owner[rows]])  # (r, k)
-            paths, share = group_futures_batch(self.F[self.members[p][nb]].astype(float), self.group_m, self.max_groups)
+            fut = self.F[self.members[p][nb]]
+            if nb.shape[1] == self.k:  # grouped together below: one call for all patterns
+                full_rows.append(rows)
+                full_fut.append(fut)
+            else:
+                batches.append((rows, fut))
+        if full_rows:
+            batches.insert(0, (np.concatenate(full_rows), np.concatenate(full_fut)))
+        out_p, out_w, out_o = [], [], []
+        for rows, fut in batches:
+            paths, share = group_futures_batch(fut.astype(float), self.group_m, self.max_groups)
             keep = share > 0
             r_idx = np.broadcast_to(np.arange(len(rows))[:, None], share.shape)[keep]
             out_p.append(paths[keep] + last_q[owner[rows[r_idx]]][:, None, :])
