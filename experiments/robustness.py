@@ -180,7 +180,8 @@ def crossover(summary: pd.DataFrame, model: str = "tasnsc", baseline: str = "cv"
     return out
 
 
-def crossover_lines(summary: pd.DataFrame, kinds: dict, baseline: str = "cv", min_events: int = MIN_EVENTS) -> list[str]:
+def crossover_lines(summary: pd.DataFrame, kinds: dict, baseline: str = "cv",
+                    min_events: int = MIN_EVENTS) -> list[str]:
     """One sentence per model and measure: the error at which it becomes worse than ``baseline``.
 
     Corner events are used only where there are at least ``min_events`` of them; sliding windows always."""

@@ -25,7 +25,8 @@ FILE_MODE = 0o644
 def atomic_path(path):
     """Yield a temporary path in ``path``'s folder (same suffix) to write; on success it is
     renamed to ``path`` (readable by all, :data:`FILE_MODE`), on any error removed. The folder is
-    created if missing."""
+    created if missing.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
@@ -43,7 +44,8 @@ def atomic_path(path):
 def atomic_write(path, mode: str = "w", **open_kw):
     """``with atomic_write(path) as f: f.write(...)``: ``f`` is open on a temporary file in the
     same folder (``mode`` ``"w"`` or ``"wb"``, ``open_kw`` as for :func:`open`); it replaces
-    ``path`` when the block ends without an error, and is removed when it raises."""
+    ``path`` when the block ends without an error, and is removed when it raises.
+    """
     if mode not in ("w", "wt", "wb"):
         raise ValueError(f"mode: expected 'w' (text) or 'wb' (bytes), got {mode!r}")
     with atomic_path(path) as tmp:
@@ -54,7 +56,8 @@ def atomic_write(path, mode: str = "w", **open_kw):
 def staging_prefix(dest, kind: str) -> str:
     """Name prefix of a hidden sibling of ``dest`` used while writing it: ``.NAME.KIND-PID-``.
 
-    The process id lets a later run tell a folder left by a killed run from one still in use."""
+    The process id lets a later run tell a folder left by a killed run from one still in use.
+    """
     return f".{Path(dest).name}.{kind}-{os.getpid()}-"
 
 
@@ -62,7 +65,8 @@ def staging_prefix(dest, kind: str) -> str:
 def staged_dir(dest, kind: str = "tmp"):
     """Yield a new private folder beside ``dest`` (named by :func:`staging_prefix`), to build
     ``dest``'s contents in; whatever of it is still there when the block ends is removed (moved
-    into place it is gone already). ``kind``: ``tmp``, ``work`` or ``old``."""
+    into place it is gone already). ``kind``: ``tmp``, ``work`` or ``old``.
+    """
     dest = Path(dest)
     dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=staging_prefix(dest, kind), dir=dest.parent))
@@ -89,7 +93,8 @@ pid_alive = _pid_alive
 
 def sweep_stale(dest) -> list[Path]:
     """Remove the hidden staging siblings of ``dest`` (see :func:`staging_prefix`) whose process is
-    gone, i.e. left by a run that was killed; returns what was removed. Nothing else is touched."""
+    gone, i.e. left by a run that was killed; returns what was removed. Nothing else is touched.
+    """
     dest = Path(dest)
     parent = dest.parent
     if not parent.is_dir():

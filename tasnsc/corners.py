@@ -67,10 +67,12 @@ class Segment:
     weight: float  # metres walked along it
 
     def end(self, k: int) -> np.ndarray:
+        """End ``k`` of the segment ``(2,)``: 0 at ``s0``, 1 at ``s1`` along its direction."""
         return self.centre + (self.s0 if k == 0 else self.s1) * self.direction
 
     @property
     def length(self) -> float:
+        """Along-line extent of the segment (m)."""
         return self.s1 - self.s0
 
 
@@ -130,8 +132,8 @@ def walking_segments(pos, head, w, tid, *, max_lines: int = 24, min_tracks: int 
         i, j = np.unravel_index(int(np.argmax(h)), h.shape)
         if h[i, j] <= 0 or ww.sum() < 0.01 * total:
             break
-        th0 = (i + 0.5) * np.pi / n_th
-        rho0 = lo + (j + 0.5) * (hi - lo) / n_rho
+        th0: float = (i + 0.5) * np.pi / n_th
+        rho0: float = lo + (j + 0.5) * (hi - lo) / n_rho
         idx = np.flatnonzero(left)
         inl = np.zeros(len(pos), bool)
         for _ in range(3):  # refit on the inliers of the current line
@@ -181,7 +183,8 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
     """Corners (and the crosswalks they were found from) estimated from ``tracks`` (track_id, t, x, y).
 
     Returns ``(corners, crossings, report)``; raises :class:`SceneError` naming what was found when
-    the tracks do not show enough crosswalks."""
+    the tracks do not show enough crosswalks.
+    """
     for col in ("track_id", "t", "x", "y"):
         if col not in tracks.columns:
             raise SceneError(f"{where}: missing column {col!r}; expected track_id, t, x, y")
@@ -235,7 +238,8 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
         raise SceneError(f"{where}: found {len(xw)} crosswalks but only {len(candidates)} corners between "
                          f"neighbouring ones; expected {n_corners}")
     reach = 2.0 * max(float(np.hypot(*(s.centre - centre))) for s in xw)
-    candidates = [c for c in candidates if np.hypot(*(c[0] - centre)) <= reach]  # not where the lines merely meet far off
+    # not where the lines merely meet far off
+    candidates = [c for c in candidates if np.hypot(*(c[0] - centre)) <= reach]
     if len(candidates) < n_corners:
         raise SceneError(f"{where}: found {n_walkers} walkers and {len(xw)} crosswalks but only {len(candidates)} "
                          f"plausible corners between neighbouring ones (within {reach:.0f} m of their centre); "
@@ -245,7 +249,8 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
     for k, (pt, u1, u2, _support) in enumerate(candidates[:n_corners]):
         corners.append(Corner.from_curbs(f"c{k}", tuple(pt), tuple(u1), tuple(u2), **kw))
     for k, s in enumerate(xw):
-        crossings.append(Crossing(f"x{k}", (tuple(map(float, s.end(0))), tuple(map(float, s.end(1))))))
+        (x0, y0), (x1, y1) = s.end(0), s.end(1)
+        crossings.append(Crossing(f"x{k}", ((float(x0), float(y0)), (float(x1), float(y1)))))
     report = {"method": "crosswalks", "walkers": n_walkers, "moving_samples": int(len(pos)), "lines": len(segs),
               "crosswalks": [{"id": f"x{k}", "walkers": s.n_tracks, "length_m": round(s.length, 2)}
                              for k, s in enumerate(xw)],
@@ -258,7 +263,8 @@ def _corners_from_sidewalks(pos, head, w, tid, centre, min_tracks):
 
     An arm is a bundle of radial walking lines; its sidewalks are the lines left and right of the
     arm's axis. The curb is the sidewalk walkers' edge towards the road (the
-    :data:`KERB_PCT` percentile of their lateral offsets)."""
+    :data:`KERB_PCT` percentile of their lateral offsets).
+    """
     segs = walking_segments(pos, head, w, tid, min_tracks=min_tracks, min_length=8.0)
     lines = []
     for sg in segs:
@@ -377,7 +383,8 @@ def corner_errors(estimated: list[Corner], truth: list[Corner]) -> pd.DataFrame:
     """Match estimated to true corners (nearest points, one to one) and measure the errors.
 
     Columns: corner (true id), estimate (id), point_m, angle_deg (corner angle), curb_deg (the
-    larger direction error of the two curbs)."""
+    larger direction error of the two curbs).
+    """
     if not estimated or not truth:
         return pd.DataFrame(columns=["corner", "estimate", "point_m", "angle_deg", "curb_deg"])
     d = np.array([[np.hypot(*(np.subtract(e.point, t.point))) for e in estimated] for t in truth])

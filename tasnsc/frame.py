@@ -135,7 +135,8 @@ class CurbsideFrame:
 def curb_distances(q, sin_alpha) -> np.ndarray:
     """Perpendicular distances (m) of curbside positions ``q`` ``(..., 2)`` to the curb-1 and
     curb-2 lines, ``(..., 2)``: ``(|y'|, |x'|) sin(alpha)``. ``sin_alpha``: the sine of each
-    position's corner angle, a number or an array broadcasting against ``q[..., 0]``."""
+    position's corner angle, a number or an array broadcasting against ``q[..., 0]``.
+    """
     q = np.asarray(q, dtype=float)
     s = np.asarray(sin_alpha, dtype=float)
     return np.abs(q[..., ::-1]) * s[..., None]
@@ -144,7 +145,8 @@ def curb_distances(q, sin_alpha) -> np.ndarray:
 @dataclass(frozen=True)
 class FrameStack:
     """Several curbside frames at once, for batched maps: row ``i`` of an input array maps with
-    frame ``owner[i]``. Build it with :meth:`of`. Shapes: ``q`` ``(m, ..., 2)``, ``owner`` ``(m,)``."""
+    frame ``owner[i]``. Build it with :meth:`of`. Shapes: ``q`` ``(m, ..., 2)``, ``owner`` ``(m,)``.
+    """
 
     points: np.ndarray  # (p, 2) m
     bases: np.ndarray  # (p, 2, 2): columns u1, u2 of each frame
@@ -152,7 +154,8 @@ class FrameStack:
     sin_alpha: np.ndarray  # (p,)
 
     @classmethod
-    def of(cls, frames) -> "FrameStack":
+    def of(cls, frames) -> FrameStack:
+        """The stack of ``frames`` (an iterable of :class:`CurbsideFrame`), frame ``i`` in row ``i``."""
         frames = list(frames)
         return cls(np.array([f.point for f in frames], float).reshape(-1, 2),
                    np.array([f.basis for f in frames], float).reshape(-1, 2, 2),
@@ -172,7 +175,8 @@ class FrameStack:
 
     def to_curb(self, p, owner=None) -> np.ndarray:
         """World positions ``(m, ..., 2)`` -> curbside ``(m, ..., 2)``; row ``i`` in frame ``owner[i]``
-        (default: row ``i`` in frame ``i``)."""
+        (default: row ``i`` in frame ``i``).
+        """
         p3, owner = self._rows(p, owner)
         # a batched matmul: the same arithmetic as CurbsideFrame.to_curb row by row
         q = (p3 - self.points[owner][:, None, :]) @ np.swapaxes(self.linears[owner], -1, -2)
@@ -188,7 +192,8 @@ class FrameStack:
 
     def curb_distances(self, q, owner=None) -> np.ndarray:
         """Curb distances (m) ``(m, ..., 2)`` of curbside positions ``(m, ..., 2)``, row ``i`` at
-        corner ``owner[i]``."""
+        corner ``owner[i]``.
+        """
         q3, owner = self._rows(q, owner)
         return curb_distances(q3, self.sin_alpha[owner][:, None]).reshape(np.shape(q))
 

@@ -25,7 +25,8 @@ def left_normal(d) -> np.ndarray:
 
 def fit_line(pts) -> tuple[np.ndarray, np.ndarray]:
     """Total least squares line through ``pts`` ``(n, 2)``: centre ``(2,)`` and unit direction
-    ``(2,)`` (the first principal axis; its sign is the SVD's)."""
+    ``(2,)`` (the first principal axis; its sign is the SVD's).
+    """
     pts = np.asarray(pts, dtype=float)
     c = pts.mean(axis=0)
     _, _, vt = np.linalg.svd(pts - c)
@@ -35,7 +36,8 @@ def fit_line(pts) -> tuple[np.ndarray, np.ndarray]:
 def line_intersection(p, d, q, e) -> np.ndarray:
     """Where the line through ``p`` along ``d`` meets the line through ``q`` along ``e`` ``(2,)``.
 
-    Parallel lines raise :class:`numpy.linalg.LinAlgError`."""
+    Parallel lines raise :class:`numpy.linalg.LinAlgError`.
+    """
     p, d, q, e = (np.asarray(a, dtype=float) for a in (p, d, q, e))
     s = np.linalg.solve(np.column_stack([d, -e]), q - p)
     return p + s[0] * d
@@ -43,7 +45,8 @@ def line_intersection(p, d, q, e) -> np.ndarray:
 
 def strip_polygon(a, b, half_width: float) -> np.ndarray:
     """The rectangle ``(4, 2)`` of half width ``half_width`` (m) around the segment ``a``-``b``:
-    ``a`` and ``b`` shifted to the left of ``a -> b``, then ``b`` and ``a`` shifted to the right."""
+    ``a`` and ``b`` shifted to the left of ``a -> b``, then ``b`` and ``a`` shifted to the right.
+    """
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     n = left_normal(unit(b - a)) * half_width
     return np.array([a + n, b + n, b - n, a - n])

@@ -89,7 +89,8 @@ def parse_manoeuvre(word, where: str = "manoeuvre") -> str:
 def route_mix_from_file(mix):
     """A ``route_mix`` table as read from a spec, with old keys (:data:`LEGACY_ROUTES`) turned into
     current ones (shares added up). Anything that is not a table of numbers is returned as it is,
-    for the spec's validation to name."""
+    for the spec's validation to name.
+    """
     if not isinstance(mix, dict) or not any(k in LEGACY_ROUTES for k in mix):
         return mix
     out: dict = {}

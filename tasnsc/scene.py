@@ -58,15 +58,20 @@ class Corner:
     crossing2: str | None = None
 
     @classmethod
-    def from_curbs(cls, id, point, curb1, curb2, **kw) -> "Corner":
+    def from_curbs(cls, id, point, curb1, curb2, **kw) -> Corner:
+        """A corner at ``point`` with curbs along ``curb1`` and ``curb2`` (any length; normalised and
+        relabelled by the handedness rule, see :meth:`CurbsideFrame.from_curbs`); ``kw``: the other fields.
+        """
         f = CurbsideFrame.from_curbs(point, curb1, curb2, name=f"corner {id!r}")
         return cls(str(id), f.point, f.curb1, f.curb2, **kw)
 
     @cached_property
     def frame(self) -> CurbsideFrame:
+        """The corner's curbside frame (origin at the point, axes along the curbs)."""
         return CurbsideFrame.from_curbs(self.point, self.curb1, self.curb2, name=f"corner {self.id!r}")
 
     def to_dict(self) -> dict:
+        """The corner as written to ``scene.json`` (crossings only when set)."""
         d = {"id": self.id, "point": list(self.point), "curb1": list(self.curb1),
              "curb2": list(self.curb2), "zone": self.zone}
         if self.crossing1 is not None:
@@ -86,6 +91,7 @@ class Crossing:
     polygon: tuple[tuple[float, float], ...] | None = None
 
     def to_dict(self) -> dict:
+        """The crosswalk as written to ``scene.json`` (the polygon only when set)."""
         d = {"id": self.id, "centreline": [list(p) for p in self.centreline], "signal": self.signal}
         if self.polygon is not None:
             d["polygon"] = [list(p) for p in self.polygon]
@@ -94,6 +100,8 @@ class Crossing:
 
 @dataclass(frozen=True)
 class Track:
+    """One walker's track: sample times and positions."""
+
     id: str
     t: np.ndarray  # (n,) s
     xy: np.ndarray  # (n, 2) m
@@ -115,18 +123,22 @@ class Scene:
     # -- access ------------------------------------------------------------------------------
     @cached_property
     def track_list(self) -> list[Track]:
+        """The tracks one per walker, in the order they first appear in ``tracks``."""
         out = []
         for tid, g in self.tracks.groupby("track_id", sort=False):
             out.append(Track(str(tid), g["t"].to_numpy(float), g[["x", "y"]].to_numpy(float)))
         return out
 
     def corner(self, corner_id: str) -> Corner:
+        """Corner ``corner_id`` of this scene; KeyError naming the known ids."""
         for c in self.corners:
             if c.id == corner_id:
                 return c
-        raise KeyError(f"scene {self.name!r}: no corner {corner_id!r}; corners are {[c.id for c in self.corners]}")
+        raise KeyError(f"scene {self.name!r}: no corner {corner_id!r}; "
+                       f"corners are {[c.id for c in self.corners]}")
 
     def crossing(self, crossing_id: str) -> Crossing:
+        """Crossing ``crossing_id`` of this scene; KeyError when there is none."""
         for c in self.crossings:
             if c.id == crossing_id:
                 return c
@@ -134,7 +146,7 @@ class Scene:
 
     @cached_property
     def _signal_index(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        out = {}
+        out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         if self.signals is None or len(self.signals) == 0:
             return out
         for sid, g in self.signals.groupby("signal", sort=False):
@@ -149,10 +161,13 @@ class Scene:
             return np.full(t.shape, None, dtype=object)
         ts, states = self._signal_index[signal]
         i = np.searchsorted(ts, t, side="right") - 1
-        out = np.where(i >= 0, states[np.clip(i, 0, None)], None)
-        return out.astype(object)
+        out = np.full(t.shape, None, dtype=object)
+        known = i >= 0
+        out[known] = states[i[known]]
+        return out
 
     def signal_state(self, signal: str, t: float) -> str | None:
+        """State of ``signal`` at time ``t`` (s); None before the first row."""
         return self.signal_states(signal, [t])[0]
 
     def walk_signal(self, corner: Corner, t) -> np.ndarray:
@@ -170,7 +185,7 @@ class Scene:
         return out
 
     # -- transforms --------------------------------------------------------------------------
-    def resampled(self, dt: float) -> "Scene":
+    def resampled(self, dt: float) -> Scene:
         """Tracks linearly interpolated onto a fixed step ``dt`` (s), grid at multiples of dt."""
         if not dt > 0:
             raise ValueError(f"dt: expected > 0 s, got {dt}")
@@ -187,12 +202,15 @@ class Scene:
         tracks = pd.concat(parts, ignore_index=True) if parts else self.tracks.iloc[:0][["track_id", "t", "x", "y"]]
         return Scene(self.name, tracks, self.corners, self.crossings, self.signals, dt, self.source, dict(self.meta))
 
-    def subset(self, track_ids) -> "Scene":
+    def subset(self, track_ids) -> Scene:
+        """The scene with only the tracks ``track_ids`` (compared as strings)."""
         keep = set(map(str, track_ids))
         tracks = self.tracks[self.tracks["track_id"].isin(keep)].reset_index(drop=True)
-        return Scene(self.name, tracks, self.corners, self.crossings, self.signals, self.dt, self.source, dict(self.meta))
+        return Scene(self.name, tracks, self.corners, self.crossings, self.signals, self.dt, self.source,
+                     dict(self.meta))
 
     def to_json_dict(self) -> dict:
+        """The contents of ``scene.json``: ``meta`` plus name, source, dt, corners and crossings."""
         d = dict(self.meta)
         d.update({"name": self.name, "source": self.source, "dt": self.dt,
                   "corners": [c.to_dict() for c in self.corners],

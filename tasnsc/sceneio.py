@@ -46,6 +46,7 @@ def _vec(d: dict, key: str, where: str):
 
 
 def parse_corners(items, where: str) -> list[Corner]:
+    """The ``corners`` field of ``scene.json`` as corners; SceneError naming the corner and field."""
     if not isinstance(items, list) or not items:
         raise SceneError(f"{where}: field 'corners' must be a non-empty list")
     out = []
@@ -76,6 +77,9 @@ def parse_corners(items, where: str) -> list[Corner]:
 
 
 def parse_crossings(items, where: str) -> list[Crossing]:
+    """The ``crossings`` field of ``scene.json`` (may be missing) as crosswalks; SceneError naming
+    the crossing and field. A crosswalk given by its polygon only gets the polygon's centreline.
+    """
     out = []
     for k, c in enumerate(items or []):
         w = f"{where}: crossings[{k}]"
@@ -103,7 +107,8 @@ def load_scene(folder, *, bad_tracks: str = "refuse") -> Scene:
     The tracks are checked against the stated ``dt`` and for implausible jumps, gaps and far-away
     positions (:func:`check_tracks`); ``bad_tracks`` says what happens to a track that fails:
     ``"refuse"`` (a :class:`SceneError` listing them) or ``"split"`` (cut at jumps and gaps, far
-    tracks dropped; reported in ``scene.meta["track_checks"]``)."""
+    tracks dropped; reported in ``scene.meta["track_checks"]``).
+    """
     folder = Path(folder)
     if not folder.is_dir():
         raise SceneError(f"{folder}: not a scene folder (expected a directory with scene.json and tracks)")
@@ -166,7 +171,8 @@ def check_output_dir(dest, *, force: bool = False) -> Path:
     Fine: a missing path, an empty folder, or a folder holding only the files a scene save writes
     (the marker, scene.json, tracks, signals, SUMO net and routes, scene.png). Refused unless
     ``force``: a folder with anything else in it, even one tasnsc wrote first. Always refused:
-    a file (or link) in the way; tasnsc never renames a user's file aside."""
+    a file (or link) in the way; tasnsc never renames a user's file aside.
+    """
     dest = Path(dest)
     if dest.is_symlink() or (dest.exists() and not dest.is_dir()):
         raise OutputExistsError(f"{dest}: is a file, not a folder; choose another output folder (nothing was written)")
@@ -184,7 +190,8 @@ def check_output_dir(dest, *, force: bool = False) -> Path:
 def save_scene(scene: Scene, folder, *, fmt: str = "parquet", force: bool = False) -> Path:
     """Write ``scene`` to ``folder`` atomically: a temporary sibling folder, then a rename.
 
-    An existing folder is replaced only if tasnsc wrote it (see :func:`check_output_dir`) or ``force``."""
+    An existing folder is replaced only if tasnsc wrote it (see :func:`check_output_dir`) or ``force``.
+    """
     if fmt not in ("parquet", "csv"):
         raise ValueError(f"fmt: expected 'parquet' or 'csv', got {fmt!r}")
     folder = check_output_dir(folder, force=force)
@@ -215,7 +222,8 @@ def atomic_replace_dir(tmp: Path, dest: Path, *, force: bool = False) -> None:
 
     An existing ``dest`` is checked again (:func:`check_output_dir`), moved to a hidden sibling,
     replaced, and then removed, so there is never a half-state (if the second rename fails, the
-    old folder is left in its hidden sibling rather than lost)."""
+    old folder is left in its hidden sibling rather than lost).
+    """
     dest = Path(dest)
     check_output_dir(dest, force=force)
     if dest.exists():

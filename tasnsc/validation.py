@@ -1,6 +1,7 @@
 """Checks of a scene's tables: the tracks (columns, types, order; then plausibility: time step,
 jumps, gaps, far-away tracks) and the signal rows. Every refusal is a :class:`SceneError` naming
-the file, the row or field, what was expected and what was found."""
+the file, the row or field, what was expected and what was found.
+"""
 
 from __future__ import annotations
 
@@ -87,7 +88,8 @@ def check_tracks(tracks: pd.DataFrame, dt: float, corners: list[Corner], where: 
     (gaps), and tracks wholly far from every corner. ``bad_tracks="refuse"`` raises a
     :class:`SceneError` naming them; ``"split"`` cuts tracks at jumps and gaps (pieces
     ``ID~1``, ``ID~2``, ...; pieces of one sample dropped) and drops the far ones. Returns the
-    table and a report (empty when every track passed)."""
+    table and a report (empty when every track passed).
+    """
     if bad_tracks not in BAD_TRACKS:
         raise ValueError(f"bad_tracks: expected one of {', '.join(BAD_TRACKS)}, got {bad_tracks!r}")
     if len(tracks) == 0:
@@ -121,7 +123,7 @@ def check_tracks(tracks: pd.DataFrame, dt: float, corners: list[Corner], where: 
     jump = same & (d > max_speed * np.maximum(dtt, MIN_JUMP_WINDOW_S))
     gap = same & (dtt > max_gap_steps * dt)
     row_track = np.cumsum(np.r_[True, ~same]) - 1  # track index of each row
-    bad = {}
+    bad: dict[str, list[str]] = {}
     for k in np.flatnonzero(far_track):
         bad.setdefault(str(tid[starts[k]]), []).append(f"never nearer than {track_near[k]:.3g} m to a corner "
                                                          f"(limit {limit:g} m)")
@@ -130,12 +132,13 @@ def check_tracks(tracks: pd.DataFrame, dt: float, corners: list[Corner], where: 
             k = row_track[i]
             if far_track[k]:
                 continue
-            desc = (f"jump of {d[i]:.3g} m in {dtt[i]:g} s ({speed[i]:.3g} m/s) at t = {t[i]:g}..{t[i + 1]:g} s" if kind == "jump"
-                    else f"gap of {dtt[i]:g} s at t = {t[i]:g} s")
+            desc = (f"jump of {d[i]:.3g} m in {dtt[i]:g} s ({speed[i]:.3g} m/s) at t = {t[i]:g}..{t[i + 1]:g} s"
+                    if kind == "jump" else f"gap of {dtt[i]:g} s at t = {t[i]:g} s")
             bad.setdefault(str(tid[i]), []).append(desc)
     if not bad:
         return tracks, {}
-    listed = "; ".join(f"track {k!r}: {', '.join(v[:2])}{' ...' if len(v) > 2 else ''}" for k, v in list(bad.items())[:5])
+    listed = "; ".join(f"track {k!r}: {', '.join(v[:2])}{' ...' if len(v) > 2 else ''}"
+                       for k, v in list(bad.items())[:5])
     more = f" (and {len(bad) - 5} more tracks)" if len(bad) > 5 else ""
     if bad_tracks == "refuse":
         raise SceneError(f"{where}: {len(bad)} track(s) with implausible data (a step faster than {max_speed:g} m/s, "
@@ -161,6 +164,9 @@ def check_tracks(tracks: pd.DataFrame, dt: float, corners: list[Corner], where: 
 
 
 def validate_signals(df: pd.DataFrame, where: str, known: set[str] | None = None) -> pd.DataFrame:
+    """Check and normalise a signals table (t, signal, state); ``where`` names it in errors,
+    ``known``: the signals the crossings name, if any other is to be refused. Returns a clean copy.
+    """
     for col in ("t", "signal", "state"):
         if col not in df.columns:
             raise SceneError(f"{where}: missing column {col!r}; expected columns t, signal, state")
@@ -179,7 +185,8 @@ def validate_signals(df: pd.DataFrame, where: str, known: set[str] | None = None
     if dup.any():
         i, j = (int(k) for k in np.flatnonzero(dup)[:2])
         raise SceneError(f"{where}: rows {i} and {j}: signal {sig.iloc[i]!r} has two states at t = {t[i]:g} s "
-                         f"({df['state'].iloc[i]!r} and {df['state'].iloc[j]!r}); expected one state per signal and time")
+                         f"({df['state'].iloc[i]!r} and {df['state'].iloc[j]!r}); "
+                         f"expected one state per signal and time")
     if known is not None:
         unk = ~sig.isin(known)
         if unk.any():

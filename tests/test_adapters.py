@@ -50,7 +50,8 @@ def write_fixture(tmp_path, tracks=True, lights="rows", curbs=True):
                  "x": 10.0 - 0.13 * i, "y": 2.0} for i in range(80)]
         pd.DataFrame(rows).to_csv(d / "Ped_smoothed_tracks.csv", index=False)
     if lights == "rows":
-        (d / "Traffic_Lights.csv").write_text("RawFrameID,timestamp(ms),Vehicle Traffic light 1\n0,-500.0,0\n90,2500.0,1\n")
+        (d / "Traffic_Lights.csv").write_text("RawFrameID,timestamp(ms),Vehicle Traffic light 1\n"
+                                              "0,-500.0,0\n90,2500.0,1\n")
     elif lights == "empty":
         (d / "Traffic_Lights.csv").write_text("")
     from pyproj import Transformer
@@ -136,7 +137,8 @@ def test_import_csv_errors(tmp_path):
     (tmp_path / "c.json").write_text(json.dumps([{"id": "sw", "point": [0, 0], "curb1": [0, 1], "curb2": [1, 0]}]))
     with pytest.raises(SceneError, match=r"missing y column 'y'.*--y-col"):
         import_csv(tmp_path / "t.csv", tmp_path / "c.json")
-    pd.DataFrame({"track_id": ["a", "a"], "t": [0.0, 0.1], "x": [0.0, 1.0], "y": [0.0, 0.0]}).to_csv(tmp_path / "t.csv", index=False)
+    pd.DataFrame({"track_id": ["a", "a"], "t": [0.0, 0.1], "x": [0.0, 1.0],
+                  "y": [0.0, 0.0]}).to_csv(tmp_path / "t.csv", index=False)
     (tmp_path / "c.json").write_text(json.dumps([{"id": "sw", "point": [0, 0], "curb1": [0, 1], "curb2": [0, 2]}]))
     with pytest.raises(SceneError, match=r"corner 'sw': curbs are parallel"):
         import_csv(tmp_path / "t.csv", tmp_path / "c.json")
@@ -185,13 +187,15 @@ def test_importer_never_writes_a_scene_it_cannot_load(tmp_path, monkeypatch):
     sc = import_sind(d)
     sc.signals = pd.DataFrame({"t": [np.nan], "signal": ["veh1"], "state": ["green"]})  # what the old importer wrote
     out = tmp_path / "scene"
-    with pytest.raises(SceneError, match=r"does not load, so .*scene was not written: .*scene/signals.csv: row 0: field 't'"):
+    with pytest.raises(SceneError,
+                       match=r"does not load, so .*scene was not written: .*scene/signals.csv: row 0: field 't'"):
         adapters.save_imported(sc, out)
     assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["sind"]  # no temporary folder left
 
 
 def test_import_csv_drops_bad_rows(tmp_path, capsys):
-    (tmp_path / "t.csv").write_text("track_id,t,x,y\na,0,0,0\na,0.1,1,0\na,,2,0\nb,0,5,x\nb,0.1,5,1\nc,0,1,1\nc,0.1,1,2\n")
+    (tmp_path / "t.csv").write_text("track_id,t,x,y\na,0,0,0\na,0.1,1,0\na,,2,0\n"
+                                    "b,0,5,x\nb,0.1,5,1\nc,0,1,1\nc,0.1,1,2\n")
     (tmp_path / "c.json").write_text(json.dumps([{"id": "sw", "point": [0, 0], "curb1": [0, 1], "curb2": [1, 0]}]))
     out = tmp_path / "scene"
     assert main(["import-csv", "--tracks", str(tmp_path / "t.csv"), "--corners", str(tmp_path / "c.json"),

@@ -156,7 +156,8 @@ def test_noisy_kerb_and_a_spike_at_the_map_edge():
 
 def test_curb_off_the_lane_markings_is_refused_with_the_corner_named():
     pts, t = kerb(90, radius=10.0, stub=20.0)
-    bad = [line @ np.array([[np.cos(0.3), np.sin(0.3)], [-np.sin(0.3), np.cos(0.3)]]) for line in lanes(90, t, 20.0)[:2]]
+    rot = np.array([[np.cos(0.3), np.sin(0.3)], [-np.sin(0.3), np.cos(0.3)]])
+    bad = [line @ rot for line in lanes(90, t, 20.0)[:2]]
     nodes, ways = as_map([pts], bad + lanes(90, t, 20.0)[2:])
     with pytest.raises(SceneError, match=r"fixture: corner c0 at \(0\.0, 0\.0\).*curb \d .* deg off the lane markings"):
         corners_from_curbs(nodes, ways, "fixture")

@@ -107,7 +107,8 @@ def test_pedestrians_round_trip_and_toml(tmp_path):
     spec = load_spec("skew60")
     assert ScenarioSpec.from_dict(spec.to_dict()) == spec
     f = tmp_path / "s.toml"
-    f.write_text('angle_deg = 70.0\n[pedestrians]\nmodel = "striping"\n[demand]\ncurb2_share = 0.3\ndecision_m = [2, 9]\n')
+    f.write_text('angle_deg = 70.0\n[pedestrians]\nmodel = "striping"\n'
+                 '[demand]\ncurb2_share = 0.3\ndecision_m = [2, 9]\n')
     s = load_spec(f)
     assert s.pedestrians == replace(Pedestrians(), model="striping") and s.demand.decision_m == (2, 9)
     assert "--pedestrian.striping.stripe-width" in s.pedestrians.sumo_options()

@@ -69,7 +69,8 @@ def test_cli_robustness(tmp_path, capsys):
     assert main(["robustness", "--model", "knn", "--scene", str(scene), "--out", str(tmp_path / "r"),
                  "--kinds", "shift", "--draws", "1", "--quiet"]) == 0
     out = capsys.readouterr().out
-    assert "knn is worse than cv in window FDE from: shift" in out and (tmp_path / "r" / "robustness_summary.csv").exists()
+    assert "knn is worse than cv in window FDE from: shift" in out
+    assert (tmp_path / "r" / "robustness_summary.csv").exists()
     assert main(["robustness", "--model", "knn", "--scene", str(scene), "--out", str(tmp_path / "r"),
                  "--kinds", "tilt"]) == 2
 

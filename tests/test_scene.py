@@ -201,7 +201,8 @@ def test_manoeuvre_vocabulary_and_old_words():
     assert set(FIRST_MANOEUVRE) == set(ROUTES) and set(FIRST_MANOEUVRE.values()) - {None} == set(MANOEUVRES)
     assert label_manoeuvre(np.array([[1.0, 1.0], [1.0, -2.0]])) == "cross1"
     assert type(label_manoeuvre(np.array([[1.0, 1.0]]))) is str  # plain strings in tables and files
-    assert [parse_manoeuvre(w) for w in ("turn", "straight", "stay", "CROSS2")] == ["cross1", "cross2", "none", "cross2"]
+    assert ([parse_manoeuvre(w) for w in ("turn", "straight", "stay", "CROSS2")]
+            == ["cross1", "cross2", "none", "cross2"])
     with pytest.raises(ValueError, match="unknown manoeuvre 'left'; expected one of cross1, cross2, none"):
         parse_manoeuvre("left")
     old = ScenarioSpec.from_dict({"demand": {"route_mix": {"continue": 0.35, "cross_one": 0.45, "cross_both": 0.15,

@@ -36,7 +36,8 @@ def clean_tracks(df: pd.DataFrame, where: str, *, line_no=None) -> tuple[pd.Data
     Dropped (each counted, first file lines named): an empty or non-numeric time or position,
     a repeated time within a track (the first row is kept), and tracks left with one sample.
     Rows are then sorted by track and time. ``line_no``: the file line of each row (default:
-    row index + 2, one header line)."""
+    row index + 2, one header line).
+    """
     df = df.reset_index(drop=True)
     lines = np.arange(len(df)) + 2 if line_no is None else np.asarray(line_no)
     dropped: dict = {}
@@ -78,7 +79,8 @@ def dropped_summary(dropped: dict) -> str:
 def save_imported(scene: Scene, folder, *, fmt: str = "parquet", force: bool = False) -> Scene:
     """Write an imported scene like :func:`tasnsc.save_scene`, but load the written files back
     with :func:`tasnsc.load_scene` before they take ``folder``'s place: a scene the loader
-    refuses is never written (SceneError naming the file, row and field). Returns the loaded scene."""
+    refuses is never written (SceneError naming the file, row and field). Returns the loaded scene.
+    """
     if fmt not in ("parquet", "csv"):
         raise ValueError(f"fmt: expected 'parquet' or 'csv', got {fmt!r}")
     folder = check_output_dir(folder, force=force)

@@ -24,15 +24,18 @@ from . import clean_tracks
 
 
 def read_tracks_csv(tracks_csv, *, track_col: str = "track_id", t_col: str = "t", x_col: str = "x",
-                    y_col: str = "y", time_scale: float = 1.0) -> tuple[pd.DataFrame, int]:
-    """A tracks CSV as the common track table (track_id, t, x, y), and the number of rows dropped."""
+                    y_col: str = "y", time_scale: float = 1.0) -> tuple[pd.DataFrame, dict]:
+    """A tracks CSV as the common track table (track_id, t, x, y), and the rows dropped: reason ->
+    their count and first file lines (see :func:`tasnsc.adapters.clean_tracks`).
+    """
     tracks_csv = Path(tracks_csv)
     if not tracks_csv.exists():
         raise SceneError(f"{tracks_csv}: no such tracks file")
     try:
         raw = pd.read_csv(tracks_csv)
     except pd.errors.EmptyDataError:
-        raise SceneError(f"{tracks_csv}: empty file; expected a header with columns {track_col}, {t_col}, {x_col}, {y_col}") from None
+        raise SceneError(f"{tracks_csv}: empty file; expected a header with columns "
+                         f"{track_col}, {t_col}, {x_col}, {y_col}") from None
     for role, col, opt in (("track id", track_col, "--track-col"), ("time", t_col, "--t-col"),
                            ("x", x_col, "--x-col"), ("y", y_col, "--y-col")):
         if col not in raw.columns:
@@ -43,7 +46,8 @@ def read_tracks_csv(tracks_csv, *, track_col: str = "track_id", t_col: str = "t"
         i = int(missing_id.argmax())
         raise SceneError(f"{tracks_csv}: line {i + 2} (data row {i}): column {track_col!r} is empty or NaN "
                          f"({int(missing_id.sum())} such rows); expected a track id on every row")
-    df = pd.DataFrame({"track_id": raw[track_col].astype(str), "t": pd.to_numeric(raw[t_col], errors="coerce") * time_scale,
+    df = pd.DataFrame({"track_id": raw[track_col].astype(str),
+                       "t": pd.to_numeric(raw[t_col], errors="coerce") * time_scale,
                        "x": raw[x_col], "y": raw[y_col]})
     df, dropped = clean_tracks(df, str(tracks_csv))
     tracks = validate_tracks(df, str(tracks_csv))
@@ -55,7 +59,8 @@ def import_csv(tracks_csv, corners_json, *, track_col: str = "track_id", t_col: 
                bad_tracks: str = "refuse") -> Scene:
     """Read ``tracks_csv`` and ``corners_json``; ``time_scale`` converts the time column to s (0.001 for ms).
 
-    The tracks are checked as a scene folder's are (:func:`tasnsc.validation.check_tracks`, ``bad_tracks``)."""
+    The tracks are checked as a scene folder's are (:func:`tasnsc.validation.check_tracks`, ``bad_tracks``).
+    """
     tracks_csv, corners_json = Path(tracks_csv), Path(corners_json)
     if not tracks_csv.exists():
         raise SceneError(f"{tracks_csv}: no such tracks file")

@@ -42,11 +42,14 @@ class Run:
 
     @property
     def length(self) -> float:
+        """Arc length of the run along the chain (m)."""
         return self.s1 - self.s0
 
 
 @dataclass
 class KerbCorner:
+    """A corner of a kerb chain: the point where two straight runs' lines meet, and its curbs."""
+
     point: np.ndarray
     curbs: tuple[np.ndarray, np.ndarray]  # unit, pointing from the corner along each run
     runs: tuple[Run, Run]
@@ -66,7 +69,8 @@ def resample(pts: np.ndarray, step_m: float) -> tuple[np.ndarray, np.ndarray]:
 def curvature(pts: np.ndarray, step_m: float, half_window_m: float) -> np.ndarray:
     """Unsigned heading change per metre (deg/m) at each of the evenly spaced points ``pts``:
     the turn between the chord from ``half_window_m`` before to the point and the chord from it
-    to ``half_window_m`` after, divided by the half window (shorter near the ends)."""
+    to ``half_window_m`` after, divided by the half window (shorter near the ends).
+    """
     n = len(pts)
     h = max(1, int(round(half_window_m / step_m)))
     i = np.arange(n)
@@ -83,7 +87,8 @@ def curvature(pts: np.ndarray, step_m: float, half_window_m: float) -> np.ndarra
     return out
 
 
-def _trim(s: np.ndarray, pts: np.ndarray, max_dev_m: float, min_pts: int) -> tuple[int, int, np.ndarray, np.ndarray, float]:
+def _trim(s: np.ndarray, pts: np.ndarray, max_dev_m: float,
+          min_pts: int) -> tuple[int, int, np.ndarray, np.ndarray, float]:
     """Drop end points (the worse end first) until all points are within ``max_dev_m`` of their line."""
     lo, hi = 0, len(pts)
     while True:
@@ -125,9 +130,11 @@ def _turn_deg(d1: np.ndarray, d2: np.ndarray) -> float:
     return float(np.degrees(np.arctan2(d1[0] * d2[1] - d1[1] * d2[0], d1 @ d2)))
 
 
-def corners_of_chain(pts: np.ndarray, *, min_angle: float = 30.0, max_angle: float = 150.0, **run_kw) -> list[KerbCorner]:
+def corners_of_chain(pts: np.ndarray, *, min_angle: float = 30.0, max_angle: float = 150.0,
+                     **run_kw) -> list[KerbCorner]:
     """Corners of one kerb chain: consecutive straight runs that turn by a corner angle in
-    ``[min_angle, max_angle]`` deg (smaller turns are kinks of one kerb, larger ones spikes)."""
+    ``[min_angle, max_angle]`` deg (smaller turns are kinks of one kerb, larger ones spikes).
+    """
     runs = straight_runs(pts, **run_kw)
     out = []
     for r1, r2 in zip(runs[:-1], runs[1:]):
@@ -146,16 +153,19 @@ def corners_of_chain(pts: np.ndarray, *, min_angle: float = 30.0, max_angle: flo
 def fillet_gap(near: tuple[float, float], angle_deg: float) -> float:
     """How far the corner point of two straight kerbs lies from a circular fillet tangent to them
     at the nearer of the runs' ends (m): ``t tan(a/2) (1/sin(a/2) - 1)``; a fillet that starts
-    further in lies closer."""
+    further in lies closer.
+    """
     half = np.radians(angle_deg) / 2
     t = min(near)
     return float(t * np.tan(half) * (1 / np.sin(half) - 1))
 
 
-def arm_direction(run: Run, lines: list[np.ndarray], *, search_m: float = 20.0, max_deg: float = 20.0) -> tuple[float | None, float]:
+def arm_direction(run: Run, lines: list[np.ndarray], *, search_m: float = 20.0,
+                  max_deg: float = 20.0) -> tuple[float | None, float]:
     """Axial direction (deg, 0..180) of the lane markings beside a kerb run: segments of
     ``lines`` within ``search_m`` of the run and within ``max_deg`` of its direction, weighted
-    by length; and their total length (m). None when there are none."""
+    by length; and their total length (m). None when there are none.
+    """
     kerb = LineString(run.pts)
     th0 = np.degrees(np.arctan2(run.direction[1], run.direction[0])) % 180.0
     acc, total = np.zeros(2), 0.0
@@ -178,6 +188,7 @@ def arm_direction(run: Run, lines: list[np.ndarray], *, search_m: float = 20.0, 
 
 
 def axial_diff(a_deg: float, b_deg: float) -> float:
+    """Angle (deg, 0..90) between the axial directions ``a_deg`` and ``b_deg`` (taken mod 180)."""
     return float(abs((a_deg - b_deg + 90.0) % 180.0 - 90.0))
 
 
@@ -193,13 +204,17 @@ def check_corner(kc: KerbCorner, chain: np.ndarray, lines: list[np.ndarray], *, 
       refused beyond ``refuse_arm_deg`` (a fillet taken for a curb).
 
     ``labels``: the curb number of each run in the corner as saved (curbs are relabelled by the
-    handedness rule); the per-curb measures are listed in that order."""
+    handedness rule); the per-curb measures are listed in that order.
+    """
     dist = float(LineString(chain).distance(Point(kc.point)))
     gap = fillet_gap(kc.near, kc.angle_deg)
     order = sorted(range(2), key=lambda i: labels[i])
+    arm_deg: list[float | None] = []
+    curb_vs_arm_deg: list[float | None] = []
     meas = {"angle_deg": round(kc.angle_deg, 2), "distance_from_kerb_m": round(dist, 2),
             "fillet_gap_m": round(gap, 2), "run_lengths_m": [round(kc.runs[i].length, 1) for i in order],
-            "fillet_ends_m": [round(kc.near[i], 1) for i in order], "arm_deg": [], "curb_vs_arm_deg": []}
+            "fillet_ends_m": [round(kc.near[i], 1) for i in order], "arm_deg": arm_deg,
+            "curb_vs_arm_deg": curb_vs_arm_deg}
     warns, refuse = [], []
     if not plausible[0] <= kc.angle_deg <= plausible[1]:
         warns.append(f"angle {kc.angle_deg:.1f} deg is outside the plausible {plausible[0]:g}-{plausible[1]:g} deg")
@@ -211,12 +226,12 @@ def check_corner(kc: KerbCorner, chain: np.ndarray, lines: list[np.ndarray], *, 
         th = np.degrees(np.arctan2(run.direction[1], run.direction[0])) % 180.0
         if arm is None:
             warns.append(f"curb {k}: no lane markings within 20 m to check its direction against")
-            meas["arm_deg"].append(None)
-            meas["curb_vs_arm_deg"].append(None)
+            arm_deg.append(None)
+            curb_vs_arm_deg.append(None)
             continue
         diff = axial_diff(th, arm)
-        meas["arm_deg"].append(round(arm, 2))
-        meas["curb_vs_arm_deg"].append(round(diff, 2))
+        arm_deg.append(round(arm, 2))
+        curb_vs_arm_deg.append(round(diff, 2))
         msg = (f"curb {k} (straight run of {run.length:.1f} m, heading {th:.1f} deg) is {diff:.1f} deg off the lane "
                f"markings beside it ({arm:.1f} deg)")
         if diff > refuse_arm_deg:

@@ -23,10 +23,11 @@ before the video). On the sample data they disagree by 30 s (Changchun) and 90 s
 step onto crosswalks on green most consistently; the timestamps win on both samples (Chongqing's
 four pedestrian lights, which switch together, then explain its crossings and its vehicle lights
 do not, as a scramble phase should). The choice and the scores go to ``scene.json``
-(``light_clock``). The state before the first row is unknown (no row is written for it). States: 0 red, 1 green, 3 yellow. Which
-light governs which crosswalk is not in the data: each crosswalk takes the light under which the
-largest share of walkers stepped onto it (walkers wait at red), among lights with a share of at
-least 0.6; the chosen mapping and the shares are written to ``scene.json`` (``signal_mapping``).
+(``light_clock``). The state before the first row is unknown (no row is written for it).
+States: 0 red, 1 green, 3 yellow. Which light governs which crosswalk is not in the data: each
+crosswalk takes the light under which the largest share of walkers stepped onto it (walkers
+wait at red), among lights with a share of at least 0.6; the chosen mapping and the shares are
+written to ``scene.json`` (``signal_mapping``).
 """
 
 from __future__ import annotations
@@ -61,12 +62,12 @@ def read_map(path: Path) -> tuple[dict, list[dict]]:
     for n in root.iter("node"):
         try:
             ids.append(n.get("id"))
-            lon.append(float(n.get("lon")))
-            lat.append(float(n.get("lat")))
-        except (TypeError, ValueError):
+            lon.append(float(n.get("lon", "")))  # a missing attribute is refused like a non-number
+            lat.append(float(n.get("lat", "")))
+        except ValueError:
             raise SceneError(f"{path}: node {n.get('id')!r}: expected numeric lat and lon") from None
-    e, nn = tr.transform(np.array(lon), np.array(lat))
-    nodes = {i: (float(a - e0), float(b - n0)) for i, a, b in zip(ids, e, nn)}
+    east, north = tr.transform(np.array(lon), np.array(lat))
+    nodes = {i: (float(a - e0), float(b - n0)) for i, a, b in zip(ids, east, north)}
     ways = []
     for w in root.iter("way"):
         tags = {t.get("k"): t.get("v") for t in w.iter("tag")}
@@ -108,7 +109,8 @@ def _chains(ways: list[dict]) -> list[list[dict]]:
 
 def kerb_polylines(nodes: dict, curbs: list[dict], join_m: float = 0.5) -> list[tuple[list[str], np.ndarray]]:
     """Curb ways joined into chains, at shared nodes and then at ends closer than ``join_m``:
-    ``[(way ids, points (n, 2)), ...]``."""
+    ``[(way ids, points (n, 2)), ...]``.
+    """
     lines = []
     for chain in _chains(curbs):
         ids = [n for k, w in enumerate(chain) for n in (w["nodes"] if k == 0 else w["nodes"][1:])]
@@ -146,7 +148,8 @@ def corners_from_curbs(nodes: dict, ways: list[dict], where: str, min_run_m: flo
     """Corners from the ``type=curbstone`` ways of a lanelet2 map (see :mod:`tasnsc.adapters.kerbs`):
     the corners, ids counter-clockwise around their centroid from east, and per corner the
     checks' measures and warnings. A corner that fails a hard check is refused (SceneError
-    naming it); soft failures warn (:class:`CornerWarning`)."""
+    naming it); soft failures warn (:class:`CornerWarning`).
+    """
     curbs = [w for w in ways if w["tags"].get("type") == "curbstone"]
     if not curbs:
         raise SceneError(f"{where}: no ways tagged type=curbstone; expected the curbs of the intersection")
@@ -169,7 +172,8 @@ def corners_from_curbs(nodes: dict, ways: list[dict], where: str, min_run_m: flo
         labels = (1, 2) if np.allclose(corner0.curb1, kc.curbs[0]) else (2, 1)
         meas, warns, refuse = kerbs.check_corner(kc, pts, lines, labels=labels)
         meas["ways"] = way_ids
-        name = f"{where}: corner {cid} at ({kc.point[0]:.1f}, {kc.point[1]:.1f}) from curbstone ways {', '.join(way_ids)}"
+        name = (f"{where}: corner {cid} at ({kc.point[0]:.1f}, {kc.point[1]:.1f}) "
+                f"from curbstone ways {', '.join(way_ids)}")
         refused += [f"{name}: {m}" for m in refuse]
         for m in warns:
             warnings.warn(f"{name}: {m}", CornerWarning, stacklevel=2)
@@ -186,13 +190,17 @@ def corners_from_curbs(nodes: dict, ways: list[dict], where: str, min_run_m: flo
 
 
 def crossings_from_zebras(nodes: dict, ways: list[dict]) -> list[Crossing]:
+    """Crosswalks from the ``type=zebra`` ways of a lanelet2 map: the two parallel, close borders
+    of one crosswalk paired; the centreline runs midway between them, the polygon joins their ends.
+    """
     zebras = []
     for w in ways:
         if w["tags"].get("type") == "zebra":
             pts = np.array([nodes[n] for n in w["nodes"]])
             c, d = fit_line(pts)
             zebras.append((pts[[0, -1]], c, d))
-    used, out = set(), []
+    used: set[int] = set()
+    out: list[Crossing] = []
     for i, (ends_i, ci, di) in enumerate(zebras):
         if i in used:
             continue
@@ -220,8 +228,9 @@ def crossings_from_zebras(nodes: dict, ways: list[dict]) -> list[Crossing]:
 def crossings_between_corners(corners: list[Corner], offset: float = 3.0, half_width: float = 3.0) -> list[Crossing]:
     """One crosswalk per road where the map has none: from ``offset`` m along a corner's curb 1 to
     ``offset`` m along the curb 2 of the neighbouring corner across that road (on the SinD samples
-    walkers cross close to the corners), ``2 * half_width`` m wide."""
-    out = []
+    walkers cross close to the corners), ``2 * half_width`` m wide.
+    """
+    out: list[Crossing] = []
     for ci in corners:
         best, best_j = np.inf, None
         for cj in corners:
@@ -247,7 +256,8 @@ def read_lights(path: Path, clock: str = "timestamp", dropped: dict | None = Non
 
     Rows whose time is empty or not a number are dropped, and empty state cells skipped; both are
     counted in ``dropped`` (reason -> rows and first file lines) when given. A state other than
-    0, 1 or 3 is refused with its row named."""
+    0, 1 or 3 is refused with its row named.
+    """
     from . import note_dropped
 
     if clock not in ("timestamp", "frames"):
@@ -290,7 +300,8 @@ def read_lights(path: Path, clock: str = "timestamp", dropped: dict | None = Non
                 prev = st
     if not rows:
         raise SceneError(f"{path}: no row with a numeric {tcol} and a light state")
-    return pd.DataFrame(rows, columns=["t", "signal", "state"]).sort_values(["t", "signal"], kind="stable").reset_index(drop=True)
+    out = pd.DataFrame(rows, columns=["t", "signal", "state"])
+    return out.sort_values(["t", "signal"], kind="stable").reset_index(drop=True)
 
 
 def _entries(tracks: Scene, crossing: Crossing) -> list[float]:
@@ -315,7 +326,8 @@ def _entries(tracks: Scene, crossing: Crossing) -> list[float]:
 
 def map_signals(scene: Scene, min_share: float = 0.6) -> tuple[list[Crossing], dict]:
     """Tie each crosswalk to the light under whose green most walkers stepped onto it; only
-    pedestrian lights compete when the file has any."""
+    pedestrian lights compete when the file has any.
+    """
     mapping, crossings = {}, []
     lights = sorted(set(scene.signals["signal"])) if scene.signals is not None else []
     if any(s.startswith("ped") for s in lights):
@@ -328,9 +340,10 @@ def map_signals(scene: Scene, min_share: float = 0.6) -> tuple[list[Crossing], d
             known = st != None  # noqa: E711 - object array of str/None
             if known.sum() >= 3:
                 shares[sid] = float(np.mean(st[known] == "green"))
-        best = max(shares, key=shares.get) if shares else None
+        best = max(shares, key=shares.__getitem__) if shares else None
         chosen = best if best is not None and shares[best] >= min_share else None
-        mapping[x.id] = {"signal": chosen, "entries": len(times), "green_share": {k: round(v, 3) for k, v in shares.items()}}
+        mapping[x.id] = {"signal": chosen, "entries": len(times),
+                         "green_share": {k: round(v, 3) for k, v in shares.items()}}
         crossings.append(Crossing(x.id, x.centreline, chosen, x.polygon))
     return crossings, mapping
 
@@ -341,17 +354,20 @@ def import_sind(src, name: str | None = None, clock: str = "auto") -> Scene:
     tpath, lpath, mpath = src / "Ped_smoothed_tracks.csv", src / "Traffic_Lights.csv", src / "map.osm"
     for p in (tpath, lpath, mpath):
         if not p.exists():
-            raise SceneError(f"{p}: missing; a SinD folder holds Ped_smoothed_tracks.csv, Traffic_Lights.csv and map.osm")
+            raise SceneError(f"{p}: missing; a SinD folder holds Ped_smoothed_tracks.csv, Traffic_Lights.csv "
+                             f"and map.osm")
     try:
         raw = pd.read_csv(tpath)
     except pd.errors.EmptyDataError:
-        raise SceneError(f"{tpath}: empty file; expected a header track_id, frame_id, timestamp_ms, agent_type, x, y, ...") from None
+        raise SceneError(f"{tpath}: empty file; expected a header track_id, frame_id, timestamp_ms, agent_type, "
+                         f"x, y, ...") from None
     for col in ("track_id", "timestamp_ms", "x", "y"):
         if col not in raw.columns:
-            raise SceneError(f"{tpath}: missing column {col!r}; expected track_id, frame_id, timestamp_ms, agent_type, x, y, ...")
+            raise SceneError(f"{tpath}: missing column {col!r}; expected track_id, frame_id, timestamp_ms, "
+                             f"agent_type, x, y, ...")
     if "agent_type" in raw.columns:
         raw = raw[raw["agent_type"].astype(str).str.lower() == "pedestrian"]
-    dropped = {tpath.name: {}, lpath.name: {}}
+    dropped: dict[str, dict] = {tpath.name: {}, lpath.name: {}}
     tracks, dropped[tpath.name] = clean_tracks(
         pd.DataFrame({"track_id": raw["track_id"], "t": pd.to_numeric(raw["timestamp_ms"], errors="coerce") / 1000.0,
                       "x": raw["x"], "y": raw["y"]}), str(tpath), line_no=raw.index.to_numpy() + 2)
@@ -363,7 +379,7 @@ def import_sind(src, name: str | None = None, clock: str = "auto") -> Scene:
                   {"source_folder": src.name, "projection": "EPSG:32631 relative to (0, 0)"})
     clocks = ("timestamp", "frames") if clock == "auto" else (clock,)
     fits = {}
-    light_drops = {}
+    light_drops: dict[str, dict] = {}
     for ck in clocks:
         light_drops[ck] = {}
         scene.signals = read_lights(lpath, ck, light_drops[ck])

@@ -1,0 +1,170 @@
+"""Argument types, limits and output checks shared by the ``tasnsc`` subcommands."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from experiments.models import (
+    MODELS,
+)
+
+
+def parse_params(pairs, path=None) -> dict:
+    """Model parameters from ``--params FILE`` (JSON object) and ``--param name=value`` (JSON values;
+    bare words are strings); ``--param`` wins."""
+
+    out = {}
+    if path:
+        try:
+            out = json.loads(Path(path).read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise ValueError(f"--params {path}: {e}") from None
+        if not isinstance(out, dict):
+            raise ValueError(f"--params {path}: expected a JSON object {{name: value}}")
+    for pair in pairs or []:
+        name, eq, value = pair.partition("=")
+        if not eq or not name.strip():
+            raise ValueError(f"--param {pair!r}: expected NAME=VALUE")
+        out[name.strip()] = param_value(value)
+    return out
+
+
+def param_value(text: str):
+    """A parameter value from the command line: JSON (numbers, true/false, null, lists), else the string."""
+
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text.strip()
+
+#: ceilings of the command line's numbers: beyond them a run would take hours or mean nothing
+MAX_WINDOW_S = 60.0
+MAX_TRACKS = 100_000
+MAX_PEDS_PER_HOUR = 36_000.0  # the scenario spec's ceiling (scenarios.spec)
+MAX_DURATION_S = 86_400.0
+
+
+def number(lo=None, hi=None, *, integer: bool = False, lo_open: bool = False, hi_open: bool = False,
+           unit: str = ""):
+    """An argparse type: a finite int or float in the stated range; the error names the range."""
+    lb = "(" if lo_open else "["
+    rb = ")" if hi_open else "]"
+    f = (lambda v: str(int(v))) if integer else (lambda v: f"{v:g}")
+    if lo is not None and hi is not None:
+        rng = f"in {lb}{f(lo)}, {f(hi)}{rb}"
+    elif lo is not None:
+        rng = f"{'>' if lo_open else '>='} {f(lo)}"
+    else:
+        rng = f"{'<' if hi_open else '<='} {f(hi)}"
+    what = f"{'an integer' if integer else 'a number'} {rng}{' ' + unit if unit else ''}"
+
+    def parse(text: str):
+        import math
+
+        try:
+            v = int(text) if integer else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        ok = math.isfinite(v)
+        if ok and lo is not None:
+            ok = v > lo if lo_open else v >= lo
+        if ok and hi is not None:
+            ok = v < hi if hi_open else v <= hi
+        if not ok:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text}")
+        return v
+
+    parse.__name__ = "int" if integer else "float"  # argparse names the type in some messages
+    parse.expected = what
+    return parse
+
+
+def number_list(lo=None, hi=None, *, integer: bool = False, lo_open: bool = False, unit: str = ""):
+    """An argparse type: comma-separated numbers, each checked like :func:`number`."""
+    one = number(lo, hi, integer=integer, lo_open=lo_open, unit=unit)
+
+    def parse(text: str):
+        vals = [one(v.strip()) for v in text.split(",") if v.strip()]
+        if not vals:
+            raise argparse.ArgumentTypeError(f"expected comma-separated values, got {text!r}")
+        return vals
+
+    parse.expected = f"each {one.expected.removeprefix('a ').removeprefix('an ')}"
+    return parse
+
+
+def _help_ranges(parser: argparse.ArgumentParser) -> None:
+    """Append each numeric option's accepted range to its help text."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sp in action.choices.values():
+                _help_ranges(sp)
+        elif getattr(action.type, "expected", None) and action.help:
+            action.help = f"{action.help}; {action.type.expected}"
+
+
+SEED = number(0, 2**31 - 1, integer=True)
+COUNT = number(1, integer=True)
+
+
+def check_out_folder(path, what: str = "--out") -> Path:
+    """An output folder we may write files into: not a file, and writable (checked before any work)."""
+    import os
+
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{what} {path}: is a file, not a folder; choose another output folder (nothing was written)")
+    probe = path
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ValueError(f"{what} {path}: {probe} is a file, so no folder can be made there; "
+                         "choose another output folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ValueError(f"{what} {path}: cannot write in {probe} (permission denied); choose another output folder")
+    return path
+
+
+def check_out_file(path, what: str = "--out", suffixes=None) -> Path:
+    """An output file: not a folder, with one of ``suffixes`` (if given), in a writable folder."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{what} {path}: is a folder; expected a file name"
+                         + (f" ending in {' or '.join(suffixes)}" if suffixes else ""))
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise ValueError(f"{what} {path}: expected a file name ending in {' or '.join(suffixes)}, "
+                         f"got {path.suffix or 'no extension'}")
+    check_out_folder(path.parent, what=f"{what} {path}: folder")
+    return path
+
+
+PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
+
+
+def model_list(text, default=None) -> tuple:
+    """``--models a,b,c`` as a tuple; each name is checked (unknown names list the available ones)."""
+
+    if not text:
+        return tuple(default or MODELS)
+    names = tuple(m.strip() for m in text.split(",") if m.strip())
+    if not names:
+        raise ValueError("--models: expected a comma-separated list of model names")
+    from experiments.plugins import is_builtin, resolve_class
+
+    for m in names:
+        if not is_builtin(m):
+            resolve_class(m)
+    return names
+
+
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows ``(default: X)`` once: not when the help already states the default, nor for None/False."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if ("default" in text or action.required or action.default is None or action.default is False
+                or action.default == argparse.SUPPRESS):
+            return text
+        return super()._get_help_string(action)
