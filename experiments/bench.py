@@ -86,9 +86,10 @@ def bench_simulation(peds_per_hour: float = 6500.0, duration_s: float = 600.0, r
     for r in range(repeats):
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
-            net, tracks, signals, walkers = simmod.run(spec.with_overrides(seed=r), Path(tmp), progress=False)
+            rec = simmod.run(spec.with_overrides(seed=r), Path(tmp), progress=False)
+            tracks = rec.tracks
             walls.append(time.perf_counter() - t0)
-            loops.append(simmod.run.last_timing["loop_s"])
+            loops.append(rec.timing.loop_s)
         per_t = tracks.groupby("t").size()
         present.append(float(per_t[per_t.index > duration_s / 2].median()))
         trajs.append(tracks["track_id"].nunique())

@@ -18,15 +18,17 @@ class SumoNotFound(RuntimeError):
 
 @lru_cache(maxsize=None)
 def sumo_home() -> str:
-    """``SUMO_HOME`` of the ``eclipse-sumo`` package (imported before libsumo, which would point
-    ``SUMO_HOME`` at a data-only folder)."""
+    """Folder of the ``eclipse-sumo`` package (``bin/`` holds its binaries); read-only.
+
+    The binaries are passed to SUMO by path (:func:`binary`), so nothing here writes
+    ``os.environ``. Importing the ``sumo`` package sets ``SUMO_HOME`` itself when it is unset
+    (libsumo reads its data files there); it is imported before libsumo, whose own import would
+    otherwise point ``SUMO_HOME`` at a data-only folder."""
     try:
         import sumo  # noqa: F401  (the eclipse-sumo wheel)
     except ImportError:
         raise SumoNotFound(f"the eclipse-sumo package is not installed; {INSTALL_HINT}") from None
-    home = getattr(sumo, "SUMO_HOME", None) or os.path.dirname(sumo.__file__)
-    os.environ["SUMO_HOME"] = home
-    return home
+    return getattr(sumo, "SUMO_HOME", None) or os.path.dirname(sumo.__file__)
 
 
 @lru_cache(maxsize=None)

@@ -1,0 +1,80 @@
+"""The environment's predictions: ask the predictor for the selected walkers, score them later.
+
+Each prediction's best path is kept until its horizon has passed, then compared with what the
+walker did (ADE and FDE, m).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+
+from tasnsc.scene import WALK_VALUE
+
+
+def load_predictor(arg):
+    """The env's ``predictor`` argument as a predictor: None, ``"cv"`` (constant velocity), a model
+    file (str or Path) or a fitted predictor object."""
+    if arg is None:
+        return None
+    if isinstance(arg, str) and arg == "cv":
+        from tasnsc.baselines import ConstantVelocity
+
+        return ConstantVelocity()
+    if isinstance(arg, (str, Path)):
+        from tasnsc.modelfile import read_model
+
+        return read_model(arg)
+    return arg
+
+
+class PredictionLog:
+    """Predictions of ``predictor`` on the corners of ``net``; ``obs_steps`` samples observed
+    (a young track is padded by holding its first position), ``horizon_s`` predicted."""
+
+    def __init__(self, predictor, net, obs_steps: int, horizon_s: float):
+        self.predictor, self.net, self.obs_steps, self.horizon_s = predictor, net, obs_steps, horizon_s
+        self._corner_pts = np.array([c.point for c in net.corners])
+        self.pending: deque = deque()  # (t due, walker id, best path (H, 2))
+
+    def predict(self, hist: dict, sel: list[str], signals: dict[str, str], t: float, info: dict):
+        """Predictions (one per walker id in ``sel``) from the histories ``hist`` at time ``t`` (s);
+        None without a predictor or walkers. Sets ``info["prediction_latency_s"]``."""
+        if self.predictor is None or not sel:
+            return None
+        obs_list, corners, walk = [], [], []
+        for pid in sel:
+            h = np.asarray(hist[pid])[-self.obs_steps:]
+            if len(h) < self.obs_steps:
+                h = np.vstack([np.repeat(h[:1], self.obs_steps - len(h), axis=0), h])
+            obs_list.append(h)
+            c = self.net.corners[int(np.argmin(np.hypot(*(self._corner_pts - h[-1]).T)))]
+            corners.append(c)
+            walk.append(np.array([WALK_VALUE[signals.get(f"ped_{cid}", "red")] if cid is not None else 0.0
+                                  for cid in (c.crossing1, c.crossing2)]))
+        t0 = time.perf_counter()
+        preds = self.predictor.predict_batch(obs_list, corners, walk)
+        info["prediction_latency_s"] = time.perf_counter() - t0
+        for pid, p in zip(sel, preds):
+            self.pending.append((t + self.horizon_s, pid, p.paths[int(np.argmax(p.weights))]))
+        return preds
+
+    def score(self, hist: dict, t: float, info: dict) -> None:
+        """``info["prediction_ade_m"]`` / ``["prediction_fde_m"]`` of predictions whose horizon ended at ``t``."""
+        ades, fdes = [], []
+        while self.pending and self.pending[0][0] <= t + 1e-9:
+            _, pid, best = self.pending.popleft()
+            h = hist.get(pid)
+            if h is None:
+                continue
+            actual = np.asarray(h)[-(len(best)):]
+            if len(actual) < len(best):
+                continue
+            ades.append(float(np.linalg.norm(actual - best, axis=1).mean()))
+            fdes.append(float(np.linalg.norm(actual[-1] - best[-1])))
+        if ades:
+            info["prediction_ade_m"] = float(np.mean(ades))
+            info["prediction_fde_m"] = float(np.mean(fdes))
