@@ -2,11 +2,17 @@
 
 - ``ignore``: drive to the cruise speed whatever the walkers do;
 - ``brake-cv``: brake while a constant-velocity prediction conflicts with the ego's path;
-- ``brake-tasnsc``: the same with TASNSC predictions.
+- ``brake-tasnsc``: the same with TASNSC predictions;
+- ``creep-cv`` / ``creep-tasnsc``: brake for a conflict too, but drive at the fastest of the cruise
+  and a creeping speed whose extrapolated path is conflict-free (so it creeps forward once the
+  predicted conflict at a crawl clears), and never park on its own crosswalk: there only a walker
+  in the way now stops it.
 
 A conflict is a walker within ``conflict_m`` of the ego's next 2 s of travel now, or a predicted
 walker position (paths with weight >= ``min_weight``) within ``conflict_m`` of where the ego will
-be at the same time, the ego extrapolated along its heading at its current speed.
+be at the same time, the ego extrapolated along its heading at its current speed (the creeping
+planners: at the speed they consider). Planners are called with the observation and the step's
+``info``; they answer with the env's normalised action (``sim.env_layout.accel_to_action``).
 """
 
 from __future__ import annotations
@@ -18,58 +24,111 @@ import pandas as pd
 
 from .io import write_json_atomic, write_text_atomic
 
-CRUISE = 9.0
+CRUISE = 9.0  # m/s
+CREEP = 2.0  # m/s, the creeping planners' crawl
+BRAKE_MS2 = -5.0  # m/s^2, the braking planners' stop
+SPEED_GAIN_S = 1.5  # s, acceleration = (target speed - speed) / this, within -3..2 m/s^2
+STOPPED_MS = 0.3  # m/s, an ego this slow on its crosswalk is standing on it
+
+
+def _accel(target_ms: float, v: float) -> float:
+    return float(np.clip((target_ms - v) / SPEED_GAIN_S, -3.0, 2.0))
 
 
 class Planner:
+    """Cruise, and (``use_predictions``) brake while :meth:`conflict` says so."""
+
     def __init__(self, env, use_predictions: bool, conflict_m: float = 3.0, min_weight: float = 0.15):
-        base = env.unwrapped
-        self.n, self.k, self.p = base.max_peds, base.n_paths, base.path_points
-        self.per = 5 + self.k * self.p * 2 + self.k
+        from sim.env_layout import accel_to_action
+
+        self.layout = env.unwrapped.layout
         self.use, self.conflict_m, self.min_weight = use_predictions, conflict_m, min_weight
-        self.times = np.arange(1, self.p + 1) * (5.0 / self.p)
+        p = self.layout.path_points
+        self.times = np.arange(1, p + 1) * (5.0 / p)
+        self.action = accel_to_action
+
+    def in_the_way(self, obs: np.ndarray) -> bool:
+        """A walker within ``conflict_m`` of the ego's next 2 s of travel (at least 3 m) now."""
+        o = self.layout.unpack(obs)
+        v, heading = float(o["ego"][2]), o["ego"][3:5]
+        ahead = heading[None, :] * np.linspace(0.0, max(v * 2.0, 3.0), 6)[:, None]  # relative to the ego
+        rel = o["rel"][o["mask"] > 0.5]
+        return bool(len(rel) and (np.linalg.norm(ahead[None] - rel[:, None], axis=2) < self.conflict_m).any())
+
+    def predicted_conflict(self, obs: np.ndarray, speed: float | None = None) -> bool:
+        """A predicted walker position near where the ego will be, driving at ``speed`` (default: its own)."""
+        o = self.layout.unpack(obs)
+        v = float(o["ego"][2]) if speed is None else speed
+        ego_future = o["ego"][3:5][None, :] * (v * self.times)[:, None]  # (p, 2), relative to the ego
+        on = o["mask"] > 0.5
+        paths, w = o["paths"][on], o["weights"][on]  # (n, k, p, 2), (n, k)
+        near = (np.linalg.norm(paths - ego_future, axis=-1) < self.conflict_m).any(axis=-1)  # (n, k)
+        return bool((near & (w >= self.min_weight)).any())
 
     def conflict(self, obs: np.ndarray) -> bool:
-        v, heading = obs[2], obs[3:5]
-        ego_future = heading[None, :] * (v * self.times)[:, None]  # (p, 2), relative to the ego
-        ahead = heading[None, :] * np.linspace(0.0, max(v * 2.0, 3.0), 6)[:, None]  # the next 2 s, >= 3 m
-        for i in range(self.n):
-            b = 6 + i * self.per
-            if obs[b] < 0.5:
-                continue
-            if (np.linalg.norm(ahead - obs[b + 1:b + 3], axis=1) < self.conflict_m).any():
-                return True  # someone is in the way now
-            paths = obs[b + 5:b + 5 + self.k * self.p * 2].reshape(self.k, self.p, 2)
-            w = obs[b + 5 + self.k * self.p * 2:b + self.per]
-            for path, wt in zip(paths, w):
-                if wt >= self.min_weight and (np.linalg.norm(path - ego_future, axis=1) < self.conflict_m).any():
-                    return True
-        return False
+        return self.in_the_way(obs) or self.predicted_conflict(obs)
 
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
+    def __call__(self, obs: np.ndarray, info: dict | None = None) -> np.ndarray:
         v = float(obs[2])
         if self.use and self.conflict(obs):
-            return np.array([-5.0], np.float32)
-        return np.array([np.clip((CRUISE - v) / 1.5, -3.0, 2.0)], np.float32)
+            return self.action(BRAKE_MS2)
+        return self.action(_accel(CRUISE, v))
+
+
+class CreepPlanner(Planner):
+    """Stops for a walker in the way; otherwise drives at the fastest of ``CRUISE`` and ``creep_ms``
+    whose predicted future is conflict-free, and stops only if neither is, except on its own
+    crosswalk (``info["on_crosswalk"]``), where it creeps on to clear it rather than stand there."""
+
+    def __init__(self, env, use_predictions: bool = True, creep_ms: float = CREEP, **kw):
+        super().__init__(env, use_predictions, **kw)
+        self.creep_ms = creep_ms
+
+    def __call__(self, obs: np.ndarray, info: dict | None = None) -> np.ndarray:
+        v = float(obs[2])
+        if self.in_the_way(obs):
+            return self.action(BRAKE_MS2)
+        if not self.use:
+            return self.action(_accel(CRUISE, v))
+        for target in (CRUISE, self.creep_ms):
+            if not self.predicted_conflict(obs, speed=max(target, 0.1)):
+                return self.action(_accel(target, v))
+        if info is not None and info.get("on_crosswalk"):
+            return self.action(_accel(self.creep_ms, v))
+        return self.action(BRAKE_MS2 if v > self.creep_ms else _accel(0.0, v))
+
+
+#: the study's planners: name -> (predictor: None, "cv" or "tasnsc" for the study's model; planner class; uses predictions)
+PLANNERS = {"ignore": (None, Planner, False), "brake-cv": ("cv", Planner, True),
+            "brake-tasnsc": ("tasnsc", Planner, True), "creep-cv": ("cv", CreepPlanner, True),
+            "creep-tasnsc": ("tasnsc", CreepPlanner, True)}
 
 
 def run_episode(env, planner: Planner, seed: int, near_miss_m: float = 1.5) -> dict:
+    """One seeded episode; the row of ``episodes.csv`` (times in s, distances in m)."""
+    from sim.world import DT
+
     obs, info = env.reset(seed=seed)
     min_d, lat, steps, ret = float("inf"), [], 0, 0.0
     ades = []
+    on_crosswalk = stood_on_crosswalk = 0
     while True:
-        obs, r, term, trunc, info = env.step(planner(obs))
+        obs, r, term, trunc, info = env.step(planner(obs, info))
         steps += 1
         ret += r
         min_d = min(min_d, info["min_distance_m"])
         lat.append(info.get("prediction_latency_s", 0.0))
         if info["prediction_ade_m"] is not None:
             ades.append(info["prediction_ade_m"])
+        if info.get("on_crosswalk"):
+            on_crosswalk += 1
+            stood_on_crosswalk += bool(obs[2] < STOPPED_MS)
         if term or trunc:
             break
     return {"seed": seed, "collision": info["collisions"] > 0, "contacts_while_stopped": info["contacts_while_stopped"],
             "near_miss": min_d < near_miss_m, "min_distance_m": min_d,
-            "cleared": info["cleared"], "time_to_clear_s": steps * 0.1 if info["cleared"] else float("nan"),
+            "cleared": info["cleared"], "time_to_clear_s": steps * DT if info["cleared"] else float("nan"),
+            "time_on_crosswalk_s": on_crosswalk * DT, "time_stopped_on_crosswalk_s": stood_on_crosswalk * DT,
             "return": ret, "steps": steps, "median_prediction_latency_ms": 1e3 * float(np.median(lat)),
             "prediction_ade_m": float(np.mean(ades)) if ades else float("nan")}
 
@@ -92,8 +151,8 @@ def train_default_model(out: Path, scenario: str = "orthogonal", duration_s: flo
 def planner_study(out: Path, *, episodes: int = 30, model: Path | None = None, scenario: str = "orthogonal",
                   time_limit_s: float = 40.0, progress: bool = True, env_kwargs: dict | None = None,
                   models=()) -> pd.DataFrame:
-    """Scripted planners over seeded episodes: ignore walkers, brake on CV conflicts, brake on
-    TASNSC conflicts, and one braking planner per extra model in ``models`` (built-in names or
+    """Scripted planners over seeded episodes: every planner of :data:`PLANNERS` (ignore walkers,
+    brake on CV / TASNSC conflicts, creep on CV / TASNSC conflicts), and one braking planner per extra model in ``models`` (built-in names or
     plugins, ``module.path:Class``), each fitted here on the same simulated training run."""
     import gymnasium as gym
 
@@ -102,7 +161,8 @@ def planner_study(out: Path, *, episodes: int = 30, model: Path | None = None, s
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     model = Path(model) if model else train_default_model(out, scenario)
-    setups = {"ignore": (None, False), "brake-cv": ("cv", True), "brake-tasnsc": (str(model), True)}
+    predictors = {None: None, "cv": "cv", "tasnsc": str(model)}
+    setups = {name: (predictors[pred], cls, use) for name, (pred, cls, use) in PLANNERS.items()}
     if models:
         from experiments.models import make_model
         from tasnsc import load_scene
@@ -112,12 +172,12 @@ def planner_study(out: Path, *, episodes: int = 30, model: Path | None = None, s
             train_default_model(out, scenario)
         train = [load_scene(scene)]
         for m in models:
-            setups[f"brake-{m}"] = (make_model(m, 0).fit(train), True)
+            setups[f"brake-{m}"] = (make_model(m, 0).fit(train), Planner, True)
     rows = []
-    for name, (pred, use) in setups.items():
+    for name, (pred, cls, use) in setups.items():
         env = gym.make("tasnsc/PedestrianCrossing-v0", scenario=scenario, predictor=pred, time_limit_s=time_limit_s,
                        **(env_kwargs or {}))
-        planner = Planner(env, use)
+        planner = cls(env, use)
         it = range(episodes)
         if progress:
             from tqdm import tqdm
@@ -131,22 +191,26 @@ def planner_study(out: Path, *, episodes: int = 30, model: Path | None = None, s
     df = pd.DataFrame(rows)
     df["stopped_contact"] = df["contacts_while_stopped"] > 0
     write_text_atomic(out / "episodes.csv", df.to_csv(index=False))
+    df["stood_on_crosswalk"] = df["time_stopped_on_crosswalk_s"] >= 1.0
     summary = df.groupby("planner", sort=False).agg(
         episodes=("seed", "size"), collisions=("collision", "sum"), contacts=("stopped_contact", "sum"),
         near_misses=("near_miss", "sum"),
         min_distance_m=("min_distance_m", "median"), cleared=("cleared", "sum"),
-        time_to_clear_s=("time_to_clear_s", "median"), prediction_ms=("median_prediction_latency_ms", "median"),
+        time_to_clear_s=("time_to_clear_s", "median"), time_on_crosswalk_s=("time_on_crosswalk_s", "mean"),
+        stood_on_crosswalk=("stood_on_crosswalk", "sum"), prediction_ms=("median_prediction_latency_ms", "median"),
         prediction_ade_m=("prediction_ade_m", "mean")).reset_index()
     write_text_atomic(out / "planners.csv", summary.to_csv(index=False))
     lines = ["| planner | episodes | collisions (ego moving) | walkers touched the stopped ego | near misses (< 1.5 m) | "
-             "median min distance m | cleared | median time to clear s | prediction ms | prediction ADE m |",
-             "|" + "---|" * 10]
+             "median min distance m | cleared | median time to clear s | mean time on crosswalk s | "
+             "stood >= 1 s on crosswalk | prediction ms | prediction ADE m |",
+             "|" + "---|" * 12]
     for r in summary.itertuples():
         lines.append(f"| {r.planner} | {r.episodes} | {r.collisions} | {r.contacts} | {r.near_misses} | {r.min_distance_m:.2f} | "
-                     f"{r.cleared} | {r.time_to_clear_s:.1f} | {r.prediction_ms:.2f} | {r.prediction_ade_m:.2f} |")
+                     f"{r.cleared} | {r.time_to_clear_s:.1f} | {r.time_on_crosswalk_s:.1f} | {r.stood_on_crosswalk} | "
+                     f"{r.prediction_ms:.2f} | {r.prediction_ade_m:.2f} |")
     write_text_atomic(out / "planners.md", "\n".join(lines) + "\n")
     _plot(df, out / "planners.png")
-    write_json_atomic(out / "config.json", {"episodes": episodes, "model": str(model), "models": list(models),
+    write_json_atomic(out / "config.json", {"episodes": episodes, "planners": list(setups), "model": str(model), "models": list(models),
                                             "scenario": scenario,
                                             "time_limit_s": time_limit_s, "env_kwargs": env_kwargs or {}})
     return summary

@@ -236,7 +236,7 @@ class PedestrianCrossingEnv(gym.Env):
         walkers = np.array([h[-1] for h in self._hist.values()]) if self._hist else None
         return draw_frame(self._net, ego_xy=None if st is None else st[0], heading=None if st is None else st[1],
                           walkers=walkers, paths=self._drawn_paths,
-                          extent_m=self.visible_m)
+                          extent_m=self.scenario.arm_length)
 
     def close(self):
         if self._session is not None:

@@ -8,6 +8,8 @@ on an exception inside its ``with`` block, and when it is garbage-collected uncl
     with SumoSession(args, holder="scene recording") as session:
         session.ls.simulationStep()
 
+(``with session:`` after an explicit ``session.start()`` also closes it on exit.)
+
 A long-lived holder (the gymnasium environment) calls :meth:`start`, :meth:`restart` (a fast
 ``libsumo.load`` of new arguments) and :meth:`close` itself.
 """
@@ -103,7 +105,8 @@ class SumoSession:
                 _open = None
 
     def __enter__(self) -> "SumoSession":
-        return self.start()
+        """Start the session (unless :meth:`start` already did) and close it when the block ends."""
+        return self if self.is_open else self.start()
 
     def __exit__(self, *exc) -> None:
         self.close()

@@ -166,10 +166,10 @@ def test_same_seed_gives_byte_identical_tracks(tmp_path):
 
 
 def test_interrupted_run_leaves_no_scene_folder(tmp_path, monkeypatch):
-    import sim.simulate as simmod
+    from sim.signals import SignalController
 
     calls = {"n": 0}
-    orig = simmod.SignalController.apply
+    orig = SignalController.apply
 
     def interrupt(self, t):
         calls["n"] += 1
@@ -177,7 +177,7 @@ def test_interrupted_run_leaves_no_scene_folder(tmp_path, monkeypatch):
             raise KeyboardInterrupt
         return orig(self, t)
 
-    monkeypatch.setattr(simmod.SignalController, "apply", interrupt)
+    monkeypatch.setattr(SignalController, "apply", interrupt)
     with pytest.raises(KeyboardInterrupt):
         simulate(load_spec("orthogonal").with_overrides(duration_s=60.0), tmp_path / "scene", progress=False)
     assert list(tmp_path.iterdir()) == []
@@ -237,3 +237,98 @@ def test_zero_walkers_is_an_error_and_writes_nothing(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "no walker was recorded in 5 s" in err and "nothing was written" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["empty.toml"]
+
+
+# -- session, signal plan and World (issue 12) ------------------------------------------------
+
+
+def _small_world(tmp_path, duration_s=70.0):
+    from sim.world import World
+
+    base = load_spec("orthogonal")
+    spec = base.with_overrides(duration_s=duration_s, seed=3, demand=Demand(**{**base.demand.__dict__, "peds_per_hour": 600.0}))
+    return World(spec, network.build(spec, tmp_path / "net"), tmp_path)
+
+
+def test_one_session_per_process_and_closed_on_an_exception(tmp_path):
+    from sim import session
+    from sim.session import SumoBusyError, SumoSession
+
+    world = _small_world(tmp_path)
+    with pytest.raises(RuntimeError, match="boom"):
+        with SumoSession(world.sumo_args(), holder="unit test") as s:
+            assert session.current() is s
+            with pytest.raises(SumoBusyError, match="one simulation per process and a unit test in this process holds it"):
+                SumoSession(world.sumo_args(), holder="other").start()
+            with pytest.raises(SumoBusyError, match="already running"):
+                s.start()
+            raise RuntimeError("boom")
+    assert session.current() is None and not s.is_open
+    s.close()  # idempotent
+    with SumoSession(world.sumo_args()) as s2:  # free again after the exception
+        world.attach(s2).step()
+        assert world.t == pytest.approx(0.1)
+    assert session.current() is None
+
+
+def test_the_recorder_refuses_while_an_env_holds_the_simulation(tmp_path):
+    import gymnasium as gym
+
+    import sim
+    from sim.session import SumoBusyError
+    from sim.simulate import run
+
+    env = gym.make(sim.ENV_ID, time_limit_s=3.0, warmup_s=1.0, max_peds=2)
+    try:
+        env.reset(seed=0)
+        with pytest.raises(SumoBusyError, match="PedestrianCrossingEnv in this process holds it"):
+            run(load_spec("orthogonal").with_overrides(duration_s=5.0), tmp_path, progress=False)
+        env.step(np.zeros(1, np.float32))  # the env's run is untouched
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("t,veh,ped", [
+    (0.0, ["G", "r"], ["red", "green"]), (13.9, ["G", "r"], ["red", "green"]), (14.0, ["G", "r"], ["red", "yellow"]),
+    (21.9, ["G", "r"], ["red", "yellow"]), (22.0, ["G", "r"], ["red", "red"]), (24.9, ["G", "r"], ["red", "red"]),
+    (25.0, ["y", "r"], ["red", "red"]), (27.9, ["y", "r"], ["red", "red"]), (28.0, ["r", "r"], ["red", "red"]),
+    (30.0, ["r", "G"], ["green", "red"]), (44.0, ["r", "G"], ["yellow", "red"]), (52.0, ["r", "G"], ["red", "red"]),
+    (55.0, ["r", "y"], ["red", "red"]), (58.0, ["r", "r"], ["red", "red"]), (60.0, ["G", "r"], ["red", "green"]),
+])
+def test_signal_plan_phase_boundaries(t, veh, ped):
+    """The default plan (60 s cycle, walk 14 s, flash 8 s, yellow 3 s, all-red 2 s): walkers over
+    road B walk while road A's vehicles have green, and vice versa."""
+    from scenarios.spec import SignalPlan
+    from sim.signals import plan_phase
+
+    assert plan_phase(SignalPlan(), t) == (veh, ped)
+
+
+def test_sumo_signals_walk_flash_and_dont_walk_at_the_plan_times(tmp_path):
+    from sim.session import SumoSession
+
+    world = _small_world(tmp_path)
+    sumo_walk = {}  # (crossing lane, t) -> SUMO's character for its link
+    with SumoSession(world.sumo_args()) as s:
+        world.attach(s)
+        ped_links = [(i, k[2]) for i, k in enumerate(world.controller.kind) if k[0] == "ped"]
+        while world.t < 61.0:
+            t = world.t
+            world.step()
+            state = s.ls.trafficlight.getRedYellowGreenState("C")
+            for i, lane in ped_links:
+                sumo_walk[lane, t] = state[i]
+    assert len(ped_links) == 4
+    changes = {}
+    for t, sig, st in world.signal_rows:  # a change of any signal writes a row for each
+        if not changes.get(sig) or changes[sig][-1][1] != st:
+            changes.setdefault(sig, []).append((t, st))
+    for lane, road in ((lane, world.net.crossing_arm[lane] % 2) for _, lane in ped_links):
+        if road == 1:  # walks first
+            assert changes[f"ped_{lane}"] == [(0.0, "green"), (14.0, "yellow"), (22.0, "red"), (60.0, "green")]
+        else:
+            assert changes[f"ped_{lane}"] == [(0.0, "red"), (30.0, "green"), (44.0, "yellow"), (52.0, "red")]
+        walk = (0.0, 13.9) if road == 1 else (30.0, 43.9)
+        assert sumo_walk[lane, walk[0]] == sumo_walk[lane, walk[1]] == "G"  # SUMO shows only the walk as green
+        for t in (walk[1] + 0.1, walk[1] + 8.0, walk[1] + 10.0):
+            assert sumo_walk[lane, round(t, 1)] == "r", (lane, t)
