@@ -33,11 +33,8 @@ walked into the stopped ego; SUMO's walkers do not avoid it), ``prediction_ade_m
 the walkers did; None when none ended), ``n_pedestrians``, ``sim_time_s``, ``scene_seed``, and
 after a step ``cleared`` and ``on_crosswalk`` (the ego's footprint overlaps its crosswalk).
 
-Rendering: ``render_mode="rgb_array"`` draws the junction (lanes, walking areas, crosswalks),
-walkers, the ego and the predicted paths into an ``(480, 480, 3)`` uint8 array.
-
-SUMO's own junction logic would make the ego yield to walkers: the ego's speed mode is 0, so
-what happens is down to the planner, and collisions are measured geometrically.
+``render_mode="rgb_array"``: the junction, walkers, ego and predicted paths, ``(480, 480, 3)`` uint8.
+The ego's speed mode is 0 (SUMO would make it yield): the planner decides, collisions are geometric.
 
 Guarantees: an action that is not one finite number (shape ``(1,)``) raises
 :class:`InvalidAction` and leaves the episode as it was; libsumo runs one simulation per
@@ -203,6 +200,12 @@ class PedestrianCrossingEnv(gym.Env):
             reward -= HARD_BRAKE_PENALTY * (abs(accel_ms2) - HARD_BRAKE_MS2)
         return float(reward)
 
+    def _episode_end(self, cleared: bool, collided: bool, elapsed_s: float) -> tuple[bool, bool]:
+        """(terminated, truncated): terminated when the ego cleared the junction or hit a walker,
+        else truncated once ``time_limit_s`` has passed (to float rounding of the 0.1 s steps)."""
+        terminated = bool(cleared or collided)
+        return terminated, bool(not terminated and elapsed_s >= self.time_limit_s - 1e-9)
+
     def step(self, action):
         if self._session is None or not self._session.is_open:
             raise gym.error.ResetNeeded("step() called before reset() or after close(); call reset() first")
@@ -220,8 +223,7 @@ class PedestrianCrossingEnv(gym.Env):
         reward = self._reward(progress, collided, info["min_distance_m"], a)
         cleared = (not ego_alive) or (ls.vehicle.getRoadID("ego") == self._exit
                                       and ls.vehicle.getLanePosition("ego") > EXIT_CLEAR_M)
-        terminated = bool(cleared or collided)
-        truncated = bool(not terminated and self._elapsed >= self.time_limit_s - 1e-9)
+        terminated, truncated = self._episode_end(cleared, collided, self._elapsed)
         info["cleared"] = bool(cleared)
         return obs, reward, terminated, truncated, info
 

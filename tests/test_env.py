@@ -174,6 +174,15 @@ def test_reward_values():
     assert r(0.0, False, 10.0, -6.0) == pytest.approx(-0.05 * 3.0)
 
 
+def test_termination_values():
+    end = gym_env.PedestrianCrossingEnv(time_limit_s=4.0)._episode_end
+    assert end(cleared=True, collided=False, elapsed_s=1.0) == (True, False)
+    assert end(cleared=False, collided=True, elapsed_s=1.0) == (True, False)
+    assert end(cleared=False, collided=True, elapsed_s=4.0) == (True, False)  # a collision ends, not a truncation
+    assert end(cleared=False, collided=False, elapsed_s=3.9) == (False, False)
+    assert end(cleared=False, collided=False, elapsed_s=sum([0.1] * 40)) == (False, True)  # 3.9999999999999996 s
+
+
 def test_a_step_reward_is_progress_minus_the_hard_braking_cost():
     env = make(predictor="cv", near_miss_m=0.0)  # no near-miss term
     try:
