@@ -105,9 +105,15 @@ PLANNERS = {"ignore": (None, Planner, False), "brake-cv": ("cv", Planner, True),
 
 
 def run_episode(env, planner: Planner, seed: int, near_miss_m: float = 1.5) -> dict:
-    """One seeded episode; the row of ``episodes.csv`` (times in s, distances in m)."""
+    """One seeded episode; the row of ``episodes.csv`` (times in s, distances in m). ``planner`` is
+    called as ``planner(obs, info)``, or ``planner(obs)`` if it takes one argument."""
+    import inspect
+
     from sim.world import DT
 
+    if len(inspect.signature(planner).parameters) < 2:
+        act = planner
+        planner = lambda obs, info: act(obs)  # noqa: E731
     obs, info = env.reset(seed=seed)
     min_d, lat, steps, ret = float("inf"), [], 0, 0.0
     ades = []
