@@ -6,7 +6,7 @@
 - ``creep-cv`` / ``creep-tasnsc``: brake for a conflict too, but drive at the fastest of the cruise
   and a creeping speed whose extrapolated path is conflict-free (so it creeps forward once the
   predicted conflict at a crawl clears), and never park on its own crosswalk: there only a walker
-  in the way now stops it.
+  in the lane it sweeps next stops it.
 
 A conflict is a walker within ``conflict_m`` of the ego's next 2 s of travel now, or a predicted
 walker position (paths with weight >= ``min_weight``) within ``conflict_m`` of where the ego will
@@ -29,6 +29,9 @@ CREEP = 2.0  # m/s, the creeping planners' crawl
 BRAKE_MS2 = -5.0  # m/s^2, the braking planners' stop
 SPEED_GAIN_S = 1.5  # s, acceleration = (target speed - speed) / this, within -3..2 m/s^2
 STOPPED_MS = 0.3  # m/s, an ego this slow on its crosswalk is standing on it
+CROSSWALK_AHEAD_M = 4.0  # m ahead of the front bumper: the creeping planners' lane on their crosswalk
+CROSSWALK_BEHIND_M = 0.5  # m behind the front bumper that still counts as in front
+CROSSWALK_MARGIN_M = 1.2  # m beside the ego's sides
 
 
 def _accel(target_ms: float, v: float) -> float:
@@ -78,15 +81,30 @@ class Planner:
 class CreepPlanner(Planner):
     """Stops for a walker in the way; otherwise drives at the fastest of ``CRUISE`` and ``creep_ms``
     whose predicted future is conflict-free, and stops only if neither is, except on its own
-    crosswalk (``info["on_crosswalk"]``), where it creeps on to clear it rather than stand there."""
+    crosswalk (``info["on_crosswalk"]``), where it creeps on to clear it rather than stand there:
+    there a walker is in the way only inside the lane the ego sweeps next (``CROSSWALK_AHEAD_M``
+    ahead of the front bumper, ``CROSSWALK_MARGIN_M`` beside the ego), not anywhere within
+    ``conflict_m``, or walkers passing around the standing ego would hold it there."""
 
     def __init__(self, env, use_predictions: bool = True, creep_ms: float = CREEP, **kw):
         super().__init__(env, use_predictions, **kw)
         self.creep_ms = creep_ms
 
+    def in_the_way(self, obs: np.ndarray, info: dict | None = None) -> bool:
+        if info is None or not info.get("on_crosswalk"):
+            return super().in_the_way(obs)
+        from sim.ego import EGO_WIDTH
+
+        o = self.layout.unpack(obs)
+        heading = o["ego"][3:5]
+        rel = o["rel"][o["mask"] > 0.5]
+        lon, lat = rel @ heading, rel @ np.array([-heading[1], heading[0]])
+        return bool(((lon > -CROSSWALK_BEHIND_M) & (lon < CROSSWALK_AHEAD_M)
+                     & (np.abs(lat) < EGO_WIDTH / 2 + CROSSWALK_MARGIN_M)).any())
+
     def __call__(self, obs: np.ndarray, info: dict | None = None) -> np.ndarray:
         v = float(obs[2])
-        if self.in_the_way(obs):
+        if self.in_the_way(obs, info):
             return self.action(BRAKE_MS2)
         if not self.use:
             return self.action(_accel(CRUISE, v))
