@@ -87,7 +87,8 @@ def netconvert(spec: ScenarioSpec, folder: Path) -> Path:
            "--tls.default-type", "static", "--no-warnings", "true", "--xml-validation", "never"]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode != 0 or not out.exists():
-        raise NetworkError(f"netconvert failed (exit {res.returncode}) for scenario {spec.name!r}:\n{res.stderr.strip()}")
+        raise NetworkError(f"netconvert failed (exit {res.returncode}) for scenario {spec.name!r}:\n"
+                           f"{res.stderr.strip()}")
     return out
 
 
@@ -149,7 +150,8 @@ def measure(spec: ScenarioSpec, net_file: Path) -> Network:
         poly = strip_polygon(shape[0], shape[-1], width / 2)
         crossings.append(Crossing(lane_id, tuple(map(tuple, shape.tolist())), f"ped_{lane_id}",
                                   tuple(tuple(p) for p in np.round(poly, 4).tolist())))
-    corners = [_with_zone(c, crossings, reach[k], spec.crossing_width) for k, c in enumerate(assign_crossings(corners, crossings))]
+    corners = [_with_zone(c, crossings, reach[k], spec.crossing_width)
+               for k, c in enumerate(assign_crossings(corners, crossings))]
     return Network(net_file, corners, crossings, crossing_arm, outline, lanes)
 
 
