@@ -1,50 +1,39 @@
 """Corners estimated from tracks alone, for recordings that come without a map.
 
 TASNSC needs each corner's point and its two curb directions. Without a map they are read off
-the walkers:
+the walkers' straight walking lines (:mod:`tasnsc.walking_lines`), classified around the
+junction centre:
 
-1. **Walking lines.** Moving samples (speed above :data:`tasnsc.predictor.MOVING_SPEED`) vote in a
-   Hough space of (heading mod 180 deg, perpendicular offset), weighted by the distance walked.
-   The strongest line is taken, refined by a total-least-squares fit of its inliers, its inliers
-   are removed, and so on. Each line is split into segments where the walkers leave gaps.
-2. **Crosswalks.** Around the junction centre, crosswalks run *tangentially* (they ring the
-   junction), sidewalks along the arms run *radially*; a diagonal crossing runs through the
-   centre. The tangential segments walked by enough distinct walkers are the crosswalks.
-3. **Corners.** Going round the centre, each pair of neighbouring crosswalks shares a corner.
-   Each crosswalk crosses its road at a right angle (netconvert builds them so, and the SinD
-   crosswalks are), so the road (and its curb) runs perpendicular to the crosswalk, away from the
-   centre. The curb passes through the crosswalk's end on the corner's side (where the walkers'
-   straight run over the road ends); the corner point is where the two curbs meet.
+1. **Sidewalks** (first choice). Lines pointing away from the centre (*radial*) are bundled into
+   arms (lines within :data:`ARM_DEG`; arms walked less than :data:`MIN_ARM_SHARE` of the busiest
+   are corner short-cuts and dropped); the centre is the least-squares point of the arms' lines.
+   The curb of a sidewalk is its walkers' edge towards the road (the :data:`KERB_PCT` percentile
+   of their lateral offsets); the curbs of neighbouring arms meet at the corner, and the curbs
+   point along the arms.
+2. **Crosswalks** (when the walkers keep to the crosswalks and few walk along the arms, as on the
+   SinD samples). Lines running round the centre (*tangential*) ring the junction; each pair of
+   neighbouring crosswalks shares a corner. Each crosswalk crosses its road at a right angle
+   (netconvert builds them so, and the SinD crosswalks are), so the curb runs perpendicular to the
+   crosswalk, away from the centre, through the crosswalk's end on the corner's side (where the
+   walkers' straight run ends); the corner point is where the two curbs meet.
 
-Stated assumptions, and where they fail: crosswalks perpendicular to their road (a skewed
-zebra tilts the curb by its skew); a crosswalk end is where walkers stop walking straight (on
-recordings where walkers cut the corner from one crosswalk to the next without a sidewalk
-stretch, the end lands a few metres inside the block). ``tasnsc corners --scene`` reports the
+Stated assumptions, and where they fail: arms straight near the junction; for the crosswalk
+method, crosswalks perpendicular to their road (a skewed zebra tilts the curb by its skew) and a
+crosswalk end where the walkers stop walking straight (where walkers cut from one crosswalk to
+the next, the end lands a few metres inside the block). ``tasnsc corners --scene`` reports the
 errors against a scene's known corners.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pandas as pd
-from scipy.ndimage import gaussian_filter
 from scipy.optimize import linear_sum_assignment
 
 from .geometry import line_intersection
-from .predictor import MOVING_SPEED
 from .scene import Corner, Crossing, SceneError
+from .walking_lines import Segment, moving_samples, walking_segments
 
-#: Hough bins: heading (deg) and offset (m); inlier band around a line.
-THETA_BIN_DEG = 1.0
-RHO_BIN_M = 0.25
-INLIER_DEG = 6.0
-INLIER_M = 0.75
-#: A segment ends where its walkers leave a gap longer than this along the line (m).
-GAP_M = 2.5
-#: A segment's ends: these percentiles of its walkers' positions along it.
-END_PCT = 5.0
 #: Arms: radial lines within this of each other (deg); sidewalk half-band (m); kerb percentile.
 ARM_DEG = 20.0
 SIDEWALK_M = 2.5
@@ -53,118 +42,6 @@ KERB_PCT = 0.5
 MIN_ARM_SHARE = 0.2
 #: Tangential: a segment's direction is within this of perpendicular to the centre's ray (deg).
 TANGENTIAL_DEG = 40.0
-
-
-@dataclass(frozen=True)
-class Segment:
-    """A straight stretch walked by several walkers: centre, unit direction, extent, support."""
-
-    centre: np.ndarray
-    direction: np.ndarray
-    s0: float  # along-line extent of the inliers, m (centre at 0)
-    s1: float
-    n_tracks: int
-    weight: float  # metres walked along it
-
-    def end(self, k: int) -> np.ndarray:
-        """End ``k`` of the segment ``(2,)``: 0 at ``s0``, 1 at ``s1`` along its direction."""
-        return self.centre + (self.s0 if k == 0 else self.s1) * self.direction
-
-    @property
-    def length(self) -> float:
-        """Along-line extent of the segment (m)."""
-        return self.s1 - self.s0
-
-
-def _moving_samples(tracks: pd.DataFrame, step_s: float):
-    """Positions, unit headings, step lengths and track indices of moving samples every ``step_s``."""
-    pos, head, w, tid = [], [], [], []
-    for k, (_, g) in enumerate(tracks.sort_values(["track_id", "t"]).groupby("track_id", sort=False)):
-        t = g["t"].to_numpy(float)
-        p = g[["x", "y"]].to_numpy(float)
-        if len(t) < 3 or t[-1] - t[0] < 2 * step_s:
-            continue
-        grid = np.arange(t[0], t[-1] + 1e-9, step_s)
-        q = np.column_stack([np.interp(grid, t, p[:, 0]), np.interp(grid, t, p[:, 1])])
-        d = np.diff(q, axis=0)
-        step = np.hypot(d[:, 0], d[:, 1])
-        ok = step / step_s > MOVING_SPEED
-        if not ok.any():
-            continue
-        pos.append(0.5 * (q[:-1] + q[1:])[ok])
-        head.append(d[ok] / step[ok, None])
-        w.append(step[ok])
-        tid.append(np.full(int(ok.sum()), k))
-    if not pos:
-        return np.empty((0, 2)), np.empty((0, 2)), np.empty(0), np.empty(0, int)
-    return np.concatenate(pos), np.concatenate(head), np.concatenate(w), np.concatenate(tid)
-
-
-def _axial_mean(theta: np.ndarray, weights: np.ndarray) -> float:
-    """Mean of headings modulo 180 deg (doubled-angle average)."""
-    z = np.sum(weights * np.exp(2j * theta))
-    return float(np.mod(np.angle(z) / 2, np.pi))
-
-
-def _weighted_median(v: np.ndarray, weights: np.ndarray) -> float:
-    o = np.argsort(v)
-    c = np.cumsum(weights[o])
-    return float(v[o][np.searchsorted(c, 0.5 * c[-1])])
-
-
-def walking_segments(pos, head, w, tid, *, max_lines: int = 24, min_tracks: int = 3,
-                     min_length: float = 4.0) -> list[Segment]:
-    """Hough-detected straight walking stretches, strongest first."""
-    theta = np.mod(np.arctan2(head[:, 1], head[:, 0]), np.pi)
-    left = np.ones(len(pos), bool)
-    total = float(w.sum())
-    n_th = int(round(180 / THETA_BIN_DEG))
-    segments: list[Segment] = []
-    for _ in range(max_lines):
-        if left.sum() < 10:
-            break
-        th, p, ww = theta[left], pos[left], w[left]
-        rho = -p[:, 0] * np.sin(th) + p[:, 1] * np.cos(th)
-        lo, hi = float(rho.min()) - 1.0, float(rho.max()) + 1.0
-        n_rho = max(2, int(np.ceil((hi - lo) / RHO_BIN_M)))
-        h, _, _ = np.histogram2d(th, rho, bins=[n_th, n_rho], range=[[0, np.pi], [lo, hi]], weights=ww)
-        h = gaussian_filter(h, sigma=(2.0, 2.0), mode=("wrap", "constant"))
-        i, j = np.unravel_index(int(np.argmax(h)), h.shape)
-        if h[i, j] <= 0 or ww.sum() < 0.01 * total:
-            break
-        th0: float = (i + 0.5) * np.pi / n_th
-        rho0: float = lo + (j + 0.5) * (hi - lo) / n_rho
-        idx = np.flatnonzero(left)
-        inl = np.zeros(len(pos), bool)
-        for _ in range(3):  # refit on the inliers of the current line
-            nrm = np.array([-np.sin(th0), np.cos(th0)])
-            dth = np.abs((theta[idx] - th0 + np.pi / 2) % np.pi - np.pi / 2)
-            near = (dth < np.radians(INLIER_DEG)) & (np.abs(pos[idx] @ nrm - rho0) < INLIER_M)
-            inl[:] = False
-            inl[idx[near]] = True
-            if near.sum() < 5:
-                break
-            th0 = _axial_mean(theta[inl], w[inl])
-            rho0 = _weighted_median(pos[inl] @ np.array([-np.sin(th0), np.cos(th0)]), w[inl])
-        if inl.sum() < 5:
-            left[idx[np.abs(pos[idx] @ np.array([-np.sin(th0), np.cos(th0)]) - rho0) < INLIER_M]] = False
-            continue
-        left &= ~inl
-        d = np.array([np.cos(th0), np.sin(th0)])
-        base = rho0 * np.array([-np.sin(th0), np.cos(th0)])
-        s = (pos[inl] - base) @ d
-        order = np.argsort(s)
-        s_sorted, t_sorted, w_sorted = s[order], tid[inl][order], w[inl][order]
-        cuts = np.flatnonzero(np.diff(s_sorted) > GAP_M) + 1
-        for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(s_sorted)]):
-            ss = s_sorted[a:b]
-            n_tr = len(np.unique(t_sorted[a:b]))
-            lo_s, hi_s = (float(v) for v in np.percentile(ss, [END_PCT, 100 - END_PCT]))
-            if n_tr < min_tracks or hi_s - lo_s < min_length:
-                continue
-            mid = 0.5 * (lo_s + hi_s)
-            segments.append(Segment(base + mid * d, d, lo_s - mid, hi_s - mid, n_tr, float(w_sorted[a:b].sum())))
-    return segments
 
 
 def _turn_sign(a: np.ndarray, b: np.ndarray) -> float:
@@ -191,7 +68,7 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
     if n_corners < 1:
         raise SceneError(f"{where}: n_corners is {n_corners}; expected >= 1")
     n_walkers = int(tracks["track_id"].nunique())
-    pos, head, w, tid = _moving_samples(tracks, step_s)
+    pos, head, w, tid = moving_samples(tracks, step_s)
     need = max(n_corners, 2)
     if len(pos) < 50:
         raise SceneError(f"{where}: found {n_walkers} walkers with {len(pos)} moving samples; "
@@ -412,4 +289,4 @@ def corners_json(corners: list[Corner], crossings: list[Crossing], report: dict,
     return out
 
 
-__all__ = ["Segment", "walking_segments", "estimate_corners", "corner_errors", "corners_json"]
+__all__ = ["estimate_corners", "corner_errors", "corners_json"]
