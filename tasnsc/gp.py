@@ -302,7 +302,9 @@ class FlowGrid:
         return out
 
     def _pack(self):
-        if self._flat is None:
+        if self._flat is None and not self._tables:  # nothing tabulated yet (tables are built on demand)
+            self._offsets, self._flat, self._m = np.zeros(0, int), np.zeros((0, 3)), np.zeros((0, 5))
+        elif self._flat is None:
             sizes = [t.shape[0] * t.shape[1] for t in self._tables]
             self._offsets = np.r_[0, np.cumsum(sizes)[:-1]].astype(int)
             self._flat = np.concatenate([t.reshape(-1, 3) for t in self._tables])

@@ -267,7 +267,7 @@ class _PatternPredictor(Predictor):
         self.objective_ = res.objective
         self._build_successors()
         self._table = None
-        self._flow_table()
+        self._flow_table(prebuild=self.exemplars_ is None)
         self.fitted_ = True
         return self
 
@@ -379,12 +379,18 @@ class _PatternPredictor(Predictor):
                                    speed if self.keep_speed else None))
         return tuple(np.concatenate(x) for x in zip(*parts))
 
-    def _flow_table(self):
-        """The tabulated mean flow (None when disabled or when inputs vary along a path)."""
+    def _flow_table(self, prebuild: bool = True):
+        """The tabulated mean flow (None when disabled or when inputs vary along a path).
+
+        ``prebuild``: tabulate every pattern now; else each (pattern, context) table is built when
+        a path first needs it (exemplar paths use the flow only for patterns without exemplars).
+        """
         if self.flow_grid_cell <= 0 or self.use_curb_distance:
             return None
         if getattr(self, "_table", None) is None or self._table.stack is not self.fields_:
             self._table = FlowGrid(self.fields_, self.flow_grid_cell)
+            if not prebuild:
+                return self._table
             ctx = None
             if self.use_signal:  # tabulate the steady signal states up front
                 combos = np.array([[a, b] for a in (0.0, 0.5, 1.0) for b in (0.0, 0.5, 1.0)])
@@ -426,7 +432,7 @@ class _PatternPredictor(Predictor):
                                            len(self.patterns_), k=self.exemplar_k)
         self._build_successors()
         self._table = None
-        self._flow_table()
+        self._flow_table(prebuild=self.exemplars_ is None)
 
 
 class ASNSC(_PatternPredictor):
