@@ -266,7 +266,7 @@ class _PatternPredictor(Predictor):
         self.n_train_trajectories_ = len(trajs)
         self.objective_ = res.objective
         self._build_successors()
-        self._table = None
+        self._table: FlowGrid | None = None
         self._flow_table(prebuild=self.exemplars_ is None)
         self.fitted_ = True
         return self
@@ -387,19 +387,19 @@ class _PatternPredictor(Predictor):
         """
         if self.flow_grid_cell <= 0 or self.use_curb_distance:
             return None
-        if getattr(self, "_table", None) is None or self._table.stack is not self.fields_:
-            self._table = FlowGrid(self.fields_, self.flow_grid_cell)
+        table: FlowGrid | None = getattr(self, "_table", None)
+        if table is None or table.stack is not self.fields_:
+            table = FlowGrid(self.fields_, self.flow_grid_cell)
+            self._table = table
             if not prebuild:
-                return self._table
-            ctx = None
+                return table
             if self.use_signal:  # tabulate the steady signal states up front
                 combos = np.array([[a, b] for a in (0.0, 0.5, 1.0) for b in (0.0, 0.5, 1.0)])
                 pats = np.repeat(np.arange(len(self.fields_)), len(combos))
-                ctx = np.tile(combos, (len(self.fields_), 1))
-                self._table.ids(pats, ctx)
+                table.ids(pats, np.tile(combos, (len(self.fields_), 1)))
             else:
-                self._table.ids(np.arange(len(self.fields_)), ctx)
-        return self._table
+                table.ids(np.arange(len(self.fields_)), None)
+        return table
 
     # -- persistence ---------------------------------------------------------------------------
     def _state(self):
