@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import sparse
 from scipy.ndimage import gaussian_filter
 
 
@@ -140,20 +141,43 @@ def used_cells(trajs, grid: Grid, dt: float, *, min_speed: float = 0.2, blur: fl
 
 
 def raster_matrix(trajs, grid: Grid, dt: float, *, min_speed: float = 0.2, blur: float = 1.0
-                  ) -> tuple[np.ndarray, np.ndarray]:
+                  ) -> tuple[sparse.csr_matrix, np.ndarray]:
     """Raster vectors of all trajectories, restricted to the cells any of them uses [ours]:
     ``(n, 3 * m)`` with the channels ``[hx; hy; m]`` of the ``m`` used cells, and those cells.
 
     The dropped cells are zero in every data vector, so atoms stay zero there and learning on
     the compressed matrix is exact; it needs a fraction of the memory (most of a corner's
-    region is road no walker uses). Filled row by row: one matrix, no list of full vectors.
+    region is road no walker uses). Rows are sparse (CSR): each walker's blurred raster covers a
+    band of the region, and the matrix of 20,000 walkers would otherwise take a gigabyte.
     """
     cells = used_cells(trajs, grid, dt, min_speed=min_speed, blur=blur)
     cols = np.concatenate([cells, grid.n_cells + cells, 2 * grid.n_cells + cells])
-    X = np.zeros((len(trajs), len(cols)))
-    for i, q in enumerate(trajs):
-        X[i] = raster_vector(q, grid, dt, min_speed=min_speed, blur=blur)[cols]
+    data, indices, indptr = [], [], [0]
+    for q in trajs:  # sparse rows: a walker's blurred raster covers a band, not the whole region
+        v = raster_vector(q, grid, dt, min_speed=min_speed, blur=blur)[cols]
+        nz = np.flatnonzero(v).astype(np.int32)
+        data.append(v[nz])
+        indices.append(nz)
+        indptr.append(indptr[-1] + len(nz))
+    X = sparse.csr_matrix((np.concatenate(data) if data else np.zeros(0),
+                           np.concatenate(indices) if indices else np.zeros(0, np.int32), np.array(indptr)),
+                          shape=(len(trajs), len(cols)))
     return X, cells
+
+
+def dense_rows(X, rows) -> np.ndarray:
+    """Rows of a dense or sparse matrix as a dense array."""
+    out = X[rows]
+    return out.toarray() if sparse.issparse(out) else np.asarray(out)
+
+
+def row_norms_squared(X) -> np.ndarray:
+    """``|x_i|^2`` per row of a dense or sparse matrix."""
+    if sparse.issparse(X):  # in blocks of rows: no squared copy of the whole matrix
+        X = X.tocsr()
+        return np.concatenate([np.asarray(X[a:a + 4096].multiply(X[a:a + 4096]).sum(axis=1)).ravel()
+                               for a in range(0, X.shape[0], 4096)] or [np.zeros(0)])
+    return np.einsum("ij,ij->i", X, X)
 
 
 def expand_atoms(D: np.ndarray, cells: np.ndarray, n_cells: int) -> np.ndarray:
@@ -191,7 +215,7 @@ def project_cone(D: np.ndarray, n_cells: int) -> np.ndarray:
     return D
 
 
-def encode(X: np.ndarray, D: np.ndarray, lam: float, *, init: np.ndarray | None = None,
+def encode(X: np.ndarray | sparse.csr_matrix, D: np.ndarray, lam: float, *, init: np.ndarray | None = None,
            max_iter: int = 2000, tol: float = 1e-8) -> np.ndarray:
     """Non-negative codes minimising ``0.5 |x - a D|^2 + lam |a|_1`` for each row of X.
 
@@ -202,7 +226,7 @@ def encode(X: np.ndarray, D: np.ndarray, lam: float, *, init: np.ndarray | None 
     times its largest code (at least 1) in a sweep; ``init`` warm-starts from earlier codes.
     """
     G = D @ D.T
-    B = X @ D.T
+    B = np.asarray(X @ D.T)
     n, k = B.shape
     A = np.zeros((n, k)) if init is None else np.array(init, dtype=float, copy=True)
     diag = np.diag(G).copy()
@@ -225,7 +249,8 @@ def encode(X: np.ndarray, D: np.ndarray, lam: float, *, init: np.ndarray | None 
 
 def _row_residuals(X: np.ndarray, A: np.ndarray, D: np.ndarray, *, squared: bool = False) -> np.ndarray:
     """``|x_i - a_i D|`` per row, as ``|x|^2 - 2 a.(x D^T) + a (D D^T) a^T``: no ``(n, P)`` temporary."""
-    r2 = np.einsum("ij,ij->i", X, X) - 2.0 * np.einsum("ik,ik->i", A, X @ D.T) + np.einsum("ik,kl,il->i", A, D @ D.T, A)
+    XD = np.asarray(X @ D.T)
+    r2 = row_norms_squared(X) - 2.0 * np.einsum("ik,ik->i", A, XD) + np.einsum("ik,kl,il->i", A, D @ D.T, A)
     r2 = np.maximum(r2, 0.0)
     return r2 if squared else np.sqrt(r2)
 
@@ -240,7 +265,7 @@ class DictionaryResult:
     n_iter: int
 
 
-def learn_dictionary(X: np.ndarray, n_atoms: int, lam: float, n_cells: int, *, max_iter: int = 30,
+def learn_dictionary(X: np.ndarray | sparse.csr_matrix, n_atoms: int, lam: float, n_cells: int, *, max_iter: int = 30,
                      tol: float = 1e-6, min_users: int = 2, seed: int = 0) -> DictionaryResult:
     """Alternate non-negative lasso codes and block-coordinate atom updates with cone projection.
 
@@ -248,14 +273,14 @@ def learn_dictionary(X: np.ndarray, n_atoms: int, lam: float, n_cells: int, *, m
     trajectory during the first half of the iterations and dropped at the end.
     """
     rng = np.random.default_rng(seed)
-    n = len(X)
+    n = X.shape[0]
     k = int(min(n_atoms, n))
-    D = project_cone(X[rng.choice(n, size=k, replace=False)], n_cells)
+    D = project_cone(dense_rows(X, rng.choice(n, size=k, replace=False)), n_cells)
     objective = []
     A = encode(X, D, lam)
     it = 0
     for it in range(1, max_iter + 1):
-        B = X.T @ A  # (P, K)
+        B = np.asarray(X.T @ A)  # (P, K)
         C = A.T @ A  # (K, K)
         for j in range(k):
             if C[j, j] < 1e-12:
@@ -269,7 +294,7 @@ def learn_dictionary(X: np.ndarray, n_atoms: int, lam: float, n_cells: int, *, m
             if len(dead):
                 resid = _row_residuals(X, A, D)
                 worst = np.argsort(-resid)[:len(dead)]
-                D[dead] = project_cone(X[worst], n_cells)
+                D[dead] = project_cone(dense_rows(X, worst), n_cells)
                 A = encode(X, D, lam)
         obj = 0.5 * float(_row_residuals(X, A, D, squared=True).sum()) + lam * float(A.sum())
         objective.append(obj)

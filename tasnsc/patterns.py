@@ -44,7 +44,8 @@ class _PatternPredictor(Predictor):
     transitions and segments of ``min_run_s``; GP flows on at most ``max_points`` inputs
     (``gp_optimise``, ``gp_noise_floor``); scoring by ``likelihood_weight``, ``lik_stride_s``,
     ``density_stride_s``, ``density_bandwidth`` / ``density_cell`` (m); paths: ``max_paths``
-    above ``min_weight``, ``path_mode`` (``"exemplar"`` or ``"flow"``), ``exemplar_k``,
+    above ``min_weight``, ``path_mode`` (``"exemplar"`` or ``"flow"``), ``exemplar_k`` neighbours
+    among at most ``exemplar_max`` windows per pattern,
     ``support_threshold``, ``flow_grid_cell`` (m, 0: exact), ``keep_speed``, ``keep_stationary``;
     coverage fallback ``coverage`` below ``coverage_log_density``; context ``use_signal`` and
     ``use_curb_distance``; ``horizon_s`` and ``dt`` (s); ``seed``.
@@ -75,6 +76,7 @@ class _PatternPredictor(Predictor):
         "keep_speed": ["boolean"],
         "path_mode": [StrOptions(set(PATH_MODES))],
         "exemplar_k": [Interval(Integral, 1, None, closed="left")],
+        "exemplar_max": [Interval(Integral, 1, None, closed="left")],
         "flow_grid_cell": [Interval(Real, 0, None, closed="left")],
         "keep_stationary": ["boolean", None],
         "horizon_s": [POSITIVE_S],
@@ -92,7 +94,8 @@ class _PatternPredictor(Predictor):
                  max_paths: int = 6, min_weight: float = 0.01, support_threshold: float = 0.1,
                  density_bandwidth: float = 0.2, density_cell: float = 0.2, coverage: bool = True,
                  coverage_log_density: float = -9.0, keep_speed: bool = True, path_mode: str = "exemplar",
-                 exemplar_k: int = 12, flow_grid_cell: float = 0.25, keep_stationary: bool | None = None,
+                 exemplar_k: int = 12, exemplar_max: int = 20000, flow_grid_cell: float = 0.25,
+                 keep_stationary: bool | None = None,
                  horizon_s: float = 5.0, dt: float = 0.1, use_signal: bool = False,
                  use_curb_distance: bool = False, max_iter: int = 30, seed: int = 0):
         self.n_atoms = n_atoms
@@ -118,6 +121,7 @@ class _PatternPredictor(Predictor):
         self.keep_speed = keep_speed
         self.path_mode = path_mode
         self.exemplar_k = exemplar_k
+        self.exemplar_max = exemplar_max
         self.flow_grid_cell = flow_grid_cell
         self.keep_stationary = keep_stationary
         self.horizon_s = horizon_s
@@ -202,7 +206,7 @@ class _PatternPredictor(Predictor):
             lo, hi = np.array((roi[0],) * 2), np.array((roi[1],) * 2)
             grid = asnsc.Grid.covering(lo, hi, self.cell)
         X, cells = asnsc.raster_matrix([q for q, _ in trajs], grid, self.dt, blur=self.blur)
-        used = np.linalg.norm(X, axis=1) > 0
+        used = asnsc.row_norms_squared(X) > 0
         trajs = [t for t, u in zip(trajs, used) if u]
         X = X[used]
         self.n_skipped_stationary_ = int((~used).sum())
@@ -260,7 +264,8 @@ class _PatternPredictor(Predictor):
             H = int(round(self.horizon_s / self.dt))
             stride = max(1, int(round(EXEMPLAR_STRIDE_S / self.dt)))
             index = {k: i for i, k in enumerate(keys)}
-            ex = exemplar_windows(trajs, labels, index, self._exemplar_offsets(), H, stride)
+            ex = exemplar_windows(trajs, labels, index, self._exemplar_offsets(), H, stride,
+                                  max_per_pattern=self.exemplar_max, seed=self.seed)
             ex_X, ex_F, ex_pat = ex
             self.exemplars_ = ExemplarBank(ex_X, ex_F, ex_pat, self._exemplar_offsets(), len(keys), k=self.exemplar_k)
         self.n_train_trajectories_ = len(trajs)

@@ -89,24 +89,41 @@ def window_features(q: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     return q[:, idx].reshape(len(q), -1)
 
 
-def exemplar_windows(trajs, labels, key_index, offsets: np.ndarray, H: int, stride: int):
+def exemplar_windows(trajs, labels, key_index, offsets: np.ndarray, H: int, stride: int, *,
+                     max_per_pattern: int | None = None, seed: int = 0):
     """Training windows of the pattern predictors' exemplar paths: positions at ``offsets`` samples
     back from each window end ``(w, m * 2)``, futures as displacements ``(w, H, 2)``, and the pattern
     of each window end ``(w,)``; windows end every ``stride`` samples of each trajectory.
+
+    ``max_per_pattern``: keep at most this many windows of a pattern (a seeded random subset,
+    chosen before any window is built, so memory stays bounded on large training sets).
     """
     back = int(offsets[0])
-    feats, futs, pats = [], [], []
-    for (q, _), lab in zip(trajs, labels):
+    picks = []  # (trajectory, window ends, their patterns): small integer arrays first
+    for i, ((q, _), lab) in enumerate(zip(trajs, labels)):
         ends = np.arange(back, len(q) - H, stride)
         if len(ends) == 0:
             continue
         p = window_pattern_labels(lab, key_index)[ends]
-        ends, p = ends[p >= 0], p[p >= 0]
-        if len(ends) == 0:
-            continue
+        if (p >= 0).any():
+            picks.append((i, ends[p >= 0], p[p >= 0]))
+    if not picks:
+        return np.zeros((0, 2 * len(offsets))), np.zeros((0, H, 2), np.float32), np.zeros(0, int)
+    if max_per_pattern is not None:
+        all_p = np.concatenate([p for _, _, p in picks])
+        keep = np.ones(len(all_p), bool)
+        rng = np.random.default_rng(seed)
+        for pat in np.unique(all_p):
+            idx = np.flatnonzero(all_p == pat)
+            if len(idx) > max_per_pattern:
+                keep[idx] = False
+                keep[rng.choice(idx, size=max_per_pattern, replace=False)] = True
+        split = np.cumsum([len(p) for _, _, p in picks])[:-1]
+        picks = [(i, e[k], p[k]) for (i, e, p), k in zip(picks, np.split(keep, split)) if k.any()]
+    feats, futs, pats = [], [], []
+    for i, ends, p in picks:
+        q = trajs[i][0]
         feats.append(q[ends[:, None] - offsets[None, :]].reshape(len(ends), -1))
         futs.append((q[ends[:, None] + np.arange(1, H + 1)[None, :]] - q[ends][:, None, :]).astype(np.float32))
         pats.append(p)
-    if not feats:
-        return np.zeros((0, 2 * len(offsets))), np.zeros((0, H, 2), np.float32), np.zeros(0, int)
     return np.concatenate(feats), np.concatenate(futs), np.concatenate(pats)
