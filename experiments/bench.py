@@ -65,37 +65,34 @@ def bench_predict(n_train: int = 400, n_test: int = 300, train_sizes=(1000,), se
     return results
 
 
-_MEMORY_CHILD = """
-import json, resource, sys, time
-from experiments.models import make_model
-from tasnsc.synthetic import make_intersection
-n, model, seed = int(sys.argv[1]), sys.argv[2], int(sys.argv[3])
-scene = make_intersection(90.0, n, seed=seed)
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-t0 = time.perf_counter()
-make_model(model, seed).fit(scene)
-fit_s = time.perf_counter() - t0
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps({"fit_s": fit_s, "peak_mb": peak / 1024, "before_fit_mb": base / 1024}))
-"""
+def _fit_peak_memory(n: int, model: str, seed: int) -> dict:
+    """In a fresh (spawned) process: fit ``model`` on ``n`` synthetic trajectories; peak RSS in MB."""
+    import resource
+
+    from experiments.models import make_model
+    from tasnsc.synthetic import make_intersection
+
+    scene = make_intersection(90.0, n, seed=seed)
+    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    t0 = time.perf_counter()
+    make_model(model, seed).fit(scene)
+    fit_s = time.perf_counter() - t0
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return {"fit_s": fit_s, "peak_mb": peak / 1024, "before_fit_mb": base / 1024}
 
 
 def bench_memory(sizes=(1000, 5000, 20000), models=("tasnsc",), seed: int = 0) -> list[dict]:
     """Peak resident memory of fitting each model on ``sizes`` synthetic trajectories, each fit in a
     fresh Python process (Linux ``ru_maxrss``; the scene itself is included, reported apart)."""
-    import json
-    import subprocess
-    import sys
+    import multiprocessing
 
     rows = []
+    ctx = multiprocessing.get_context("spawn")  # a fresh interpreter per fit: its own peak
     for model in models:
         for n in sizes:
             print(f"fitting {model} on {n} trajectories in a fresh process ...", flush=True)
-            r = subprocess.run([sys.executable, "-c", _MEMORY_CHILD, str(n), model, str(seed)],
-                               capture_output=True, text=True)
-            if r.returncode != 0:
-                raise RuntimeError(f"bench memory: {model} on {n} trajectories failed:\n{r.stderr[-2000:]}")
-            row = {"model": model, "trajectories": n, **json.loads(r.stdout.strip().splitlines()[-1])}
+            with ctx.Pool(1) as pool:
+                row = {"model": model, "trajectories": n, **pool.apply(_fit_peak_memory, (n, model, seed))}
             rows.append(row)
             print(f"{model:10s} {n:6d} trajectories: fit {row['fit_s']:7.1f} s, peak {row['peak_mb']:7.0f} MB "
                   f"(scene and imports {row['before_fit_mb']:.0f} MB)", flush=True)

@@ -120,11 +120,9 @@ def cmd_corners(args) -> int:
 
     from .io import write_json_atomic
 
-    out = Path(args.out)
+    out = check_out_file(args.out)
     if out.exists() and not args.force:
         raise SystemExit(f"error: {out} exists; pass --force to replace it")
-    if out.exists() and out.is_dir():
-        raise SystemExit(f"error: --out {out} is a folder; expected a JSON file name")
     truth, dt = None, None
     if args.scene:
         from tasnsc import load_scene

@@ -3,7 +3,6 @@ check-predictor."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from experiments.cliargs import (
@@ -181,13 +180,9 @@ def cmd_robustness(args) -> int:
     models.setdefault("cv", ConstantVelocity())
     estimated = None
     if args.corners:
-        from tasnsc.scene import SceneError, parse_corners
+        from tasnsc.adapters.csv import read_corners_file
 
-        try:
-            meta = json.loads(Path(args.corners).read_text())
-        except (OSError, json.JSONDecodeError) as e:
-            raise SceneError(f"{args.corners}: cannot read the corners file: {e}") from None
-        estimated = parse_corners(meta.get("corners") if isinstance(meta, dict) else meta, str(args.corners))
+        estimated = read_corners_file(args.corners)[0]
     summary = robustness(models, scene, out, kinds=kinds, draws=args.draws, seed=args.seed, progress=not args.quiet,
                          estimated=estimated)
     print(summary.to_string(index=False, float_format=lambda v: f"{v:.2f}"))

@@ -247,10 +247,12 @@ def encode(X: np.ndarray | sparse.csr_matrix, D: np.ndarray, lam: float, *, init
     return A
 
 
-def _row_residuals(X: np.ndarray, A: np.ndarray, D: np.ndarray, *, squared: bool = False) -> np.ndarray:
-    """``|x_i - a_i D|`` per row, as ``|x|^2 - 2 a.(x D^T) + a (D D^T) a^T``: no ``(n, P)`` temporary."""
+def _row_residuals(X, A: np.ndarray, D: np.ndarray, x2: np.ndarray, *, squared: bool = False) -> np.ndarray:
+    """``|x_i - a_i D|`` per row, as ``|x|^2 - 2 a.(x D^T) + a (D D^T) a^T``: no ``(n, P)`` temporary.
+    ``x2``: :func:`row_norms_squared` of X (constant over a fit).
+    """
     XD = np.asarray(X @ D.T)
-    r2 = row_norms_squared(X) - 2.0 * np.einsum("ik,ik->i", A, XD) + np.einsum("ik,kl,il->i", A, D @ D.T, A)
+    r2 = x2 - 2.0 * np.einsum("ik,ik->i", A, XD) + np.einsum("ik,kl,il->i", A, D @ D.T, A)
     r2 = np.maximum(r2, 0.0)
     return r2 if squared else np.sqrt(r2)
 
@@ -277,6 +279,7 @@ def learn_dictionary(X: np.ndarray | sparse.csr_matrix, n_atoms: int, lam: float
     k = int(min(n_atoms, n))
     D = project_cone(dense_rows(X, rng.choice(n, size=k, replace=False)), n_cells)
     objective = []
+    x2 = row_norms_squared(X)
     A = encode(X, D, lam)
     it = 0
     for it in range(1, max_iter + 1):
@@ -292,11 +295,11 @@ def learn_dictionary(X: np.ndarray | sparse.csr_matrix, n_atoms: int, lam: float
         if it <= max_iter // 2:
             dead = np.flatnonzero(users < min_users)
             if len(dead):
-                resid = _row_residuals(X, A, D)
+                resid = _row_residuals(X, A, D, x2)
                 worst = np.argsort(-resid)[:len(dead)]
                 D[dead] = project_cone(dense_rows(X, worst), n_cells)
                 A = encode(X, D, lam)
-        obj = 0.5 * float(_row_residuals(X, A, D, squared=True).sum()) + lam * float(A.sum())
+        obj = 0.5 * float(_row_residuals(X, A, D, x2, squared=True).sum()) + lam * float(A.sum())
         objective.append(obj)
         if len(objective) > 1 and abs(objective[-2] - obj) <= tol * max(abs(objective[-2]), 1e-12):
             break

@@ -31,6 +31,7 @@ import pandas as pd
 from scipy.optimize import linear_sum_assignment
 
 from .geometry import line_intersection
+from .metrics import angle_between
 from .scene import Corner, Crossing, SceneError
 from .walking_lines import Segment, moving_samples, walking_segments
 
@@ -73,18 +74,9 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
     if len(pos) < 50:
         raise SceneError(f"{where}: found {n_walkers} walkers with {len(pos)} moving samples; "
                          f"too few to estimate corners (expected walkers crossing at least {need} crosswalks)")
-    centre = np.median(pos, axis=0)
-    tang: list[Segment] = []
-    for _ in range(2):  # the centre of the crosswalk ring, then the ring again around it
-        keep = _tangential_samples(pos, head, centre)
-        segs = walking_segments(pos[keep], head[keep], w[keep], tid[keep], min_tracks=min_tracks)
-        tang = _dedupe(sorted((s for s in segs if _is_tangential(s, centre)), key=lambda s: -s.weight))
-        if len(tang) < 2:
-            break
-        top = tang[:max(n_corners, 2)]
-        centre = np.average([s.centre for s in top], axis=0, weights=[s.weight for s in top])
     kw = {} if zone is None else {"zone": zone}
-    c_arm = np.median(pos, axis=0)
+    start = np.median(pos, axis=0)
+    c_arm = start
     for _ in range(3):  # the point the arms' sidewalks converge on, then the arms around it
         radial = ~_tangential_samples(pos, head, c_arm) & (np.hypot(*(pos - c_arm).T) > 2.0)
         found, c_next = _corners_from_sidewalks(pos[radial], head[radial], w[radial], tid[radial], c_arm, min_tracks)
@@ -98,6 +90,17 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
         report = {"method": "sidewalks", "walkers": n_walkers, "moving_samples": int(len(pos)),
                   "centre": [float(v) for v in c_arm]}
         return corners, [], report
+    # too few walkers along the arms: the crosswalk ring around the junction
+    centre = start
+    tang: list[Segment] = []
+    for _ in range(2):  # the centre of the crosswalk ring, then the ring again around it
+        keep = _tangential_samples(pos, head, centre)
+        segs = walking_segments(pos[keep], head[keep], w[keep], tid[keep], min_tracks=min_tracks)
+        tang = _dedupe(sorted((s for s in segs if _is_tangential(s, centre)), key=lambda s: -s.weight))
+        if len(tang) < 2:
+            break
+        top = tang[:max(n_corners, 2)]
+        centre = np.average([s.centre for s in top], axis=0, weights=[s.weight for s in top])
     ring_n = n_corners if n_corners > 2 else n_corners + 1
     if len(tang) < min(ring_n, need):
         raise SceneError(f"{where}: found {n_walkers} walkers and {len(tang)} crosswalk lines walked by at least "
@@ -268,15 +271,11 @@ def corner_errors(estimated: list[Corner], truth: list[Corner]) -> pd.DataFrame:
     rows = []
     for i, j in zip(*linear_sum_assignment(d)):
         t, e = truth[i], estimated[j]
-        curb = max(_angle_between(t.curb1, e.curb1), _angle_between(t.curb2, e.curb2))
+        curb = float(max(angle_between(np.asarray(t.curb1), np.asarray(e.curb1)),
+                         angle_between(np.asarray(t.curb2), np.asarray(e.curb2))))
         rows.append({"corner": t.id, "estimate": e.id, "point_m": float(d[i, j]),
                      "angle_deg": abs(t.frame.angle_deg - e.frame.angle_deg), "curb_deg": curb})
     return pd.DataFrame(rows)
-
-
-def _angle_between(u, v) -> float:
-    u, v = np.asarray(u, float), np.asarray(v, float)
-    return float(np.degrees(np.arccos(np.clip(u @ v / (np.linalg.norm(u) * np.linalg.norm(v)), -1, 1))))
 
 
 def corners_json(corners: list[Corner], crossings: list[Crossing], report: dict, *, dt: float | None = None) -> dict:

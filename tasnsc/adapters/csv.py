@@ -54,6 +54,24 @@ def read_tracks_csv(tracks_csv, *, track_col: str = "track_id", t_col: str = "t"
     return tracks, dropped
 
 
+def read_corners_file(path) -> tuple[list, list, dict]:
+    """A corners file (a list of corners, or an object with ``corners`` and optional ``crossings``,
+    ``dt``, ``name``): its corners, crossings and the whole object.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise SceneError(f"{path}: no such corners file")
+    try:
+        meta = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise SceneError(f"{path}: invalid JSON: {e}") from None
+    if isinstance(meta, list):
+        meta = {"corners": meta}
+    if not isinstance(meta, dict):
+        raise SceneError(f"{path}: expected a list of corners or an object with 'corners'")
+    return parse_corners(meta.get("corners"), str(path)), parse_crossings(meta.get("crossings"), str(path)), meta
+
+
 def import_csv(tracks_csv, corners_json, *, track_col: str = "track_id", t_col: str = "t", x_col: str = "x",
                y_col: str = "y", time_scale: float = 1.0, name: str | None = None,
                bad_tracks: str = "refuse") -> Scene:
@@ -68,16 +86,7 @@ def import_csv(tracks_csv, corners_json, *, track_col: str = "track_id", t_col: 
         raise SceneError(f"{corners_json}: no such corners file")
     tracks, dropped = read_tracks_csv(tracks_csv, track_col=track_col, t_col=t_col, x_col=x_col, y_col=y_col,
                                       time_scale=time_scale)
-    try:
-        meta = json.loads(corners_json.read_text())
-    except json.JSONDecodeError as e:
-        raise SceneError(f"{corners_json}: invalid JSON: {e}") from None
-    if isinstance(meta, list):
-        meta = {"corners": meta}
-    if not isinstance(meta, dict):
-        raise SceneError(f"{corners_json}: expected a list of corners or an object with 'corners'")
-    corners = parse_corners(meta.get("corners"), str(corners_json))
-    crossings = parse_crossings(meta.get("crossings"), str(corners_json))
+    corners, crossings, meta = read_corners_file(corners_json)
     try:
         dt = float(meta.get("dt", 0.1))
     except (TypeError, ValueError):
