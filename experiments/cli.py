@@ -169,7 +169,7 @@ def build_parser() -> argparse.ArgumentParser:
     be.set_defaults(func=cmd_bench_env)
     bm = bsub.add_parser("memory", help="peak memory of a fit on 1,000 to 20,000 synthetic trajectories "
                          "(a fresh process per fit)", formatter_class=fmt)
-    bm.add_argument("--sizes", type=number_list(1, 10**6, integer=True), default=(1000, 5000, 20000),
+    bm.add_argument("--sizes", type=number_list(1, 10**6, integer=True), default="1000,5000,20000",
                     help="training set sizes (trajectories), comma-separated")
     bm.add_argument("--models", default="tasnsc", metavar="LIST", help="comma-separated model names")
     bm.add_argument("--seed", type=SEED, default=0, help="seed of the synthetic scenes and the models")

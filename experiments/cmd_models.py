@@ -168,6 +168,11 @@ def cmd_robustness(args) -> int:
             raise ValueError(f"--kinds: unknown kind {k!r}; expected some of {', '.join(KINDS)}")
         kinds[k] = KINDS[k]
     scene, _ = split_scene(load_scene(args.scene), args.split, args.test_frac, args.split_seed)
+    estimated = None
+    if args.corners:
+        from tasnsc.adapters.csv import read_corners_file
+
+        estimated = read_corners_file(args.corners)[0]
     models = {}
     for spec in args.model:
         if is_model_file(spec):
@@ -178,11 +183,6 @@ def cmd_robustness(args) -> int:
                                               split_seed=args.split_seed)
             print(f"trained {spec} in this process on the train split of {src} (not cached)")
     models.setdefault("cv", ConstantVelocity())
-    estimated = None
-    if args.corners:
-        from tasnsc.adapters.csv import read_corners_file
-
-        estimated = read_corners_file(args.corners)[0]
     summary = robustness(models, scene, out, kinds=kinds, draws=args.draws, seed=args.seed, progress=not args.quiet,
                          estimated=estimated)
     print(summary.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
