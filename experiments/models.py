@@ -15,7 +15,8 @@ def make_model(name: str, seed: int = 0, params: dict | None = None):
 
     makers = {"tasnsc": lambda: TASNSC(seed=seed),
               "tasnsc-signal": lambda: TASNSC(use_signal=True, seed=seed),
-              "tasnsc-paper": lambda: TASNSC(coverage=False, keep_speed=False, path_mode="flow", seed=seed),
+              "tasnsc-paper": lambda: TASNSC(coverage=False, keep_speed=False, path_mode="flow", cv_weight=0.0,
+                                             seed=seed),
               "asnsc": lambda: ASNSC(seed=seed),
               "knn": lambda: CurbsideKNN(seed=seed),
               "cv": lambda: ConstantVelocity()}

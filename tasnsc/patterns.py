@@ -18,11 +18,11 @@ from numpy.typing import ArrayLike
 from sklearn.utils._param_validation import Interval, StrOptions
 
 from . import asnsc
-from .baselines import POSITIVE_S, fallback_prediction
+from .baselines import POSITIVE_S, extrapolate, fallback_prediction
 from .frame import IDENTITY, CurbsideFrame
 from .gp import FlowFieldStack, FlowGrid, NoPatternError, fit_flow_field, hyperparameter_report
 from .predictor import MOVING_SPEED, Prediction, Predictor, as_scene_list, check_roi, observed_speed, with_defaults
-from .rollout import ExemplarBank, integrate
+from .rollout import ALIGN_MODES, ExemplarBank, integrate
 from .scene import Corner, Scene
 from .scoring import PositionDensity, pattern_log_weights, window_points
 from .training import corner_visits, default_roi, exemplar_windows, transition_samples, window_offsets
@@ -45,13 +45,18 @@ class _PatternPredictor(Predictor):
     (``gp_optimise``, ``gp_noise_floor``); scoring by ``likelihood_weight``, ``lik_stride_s``,
     ``density_stride_s``, ``density_bandwidth`` / ``density_cell`` (m); paths: ``max_paths``
     above ``min_weight``, ``path_mode`` (``"exemplar"`` or ``"flow"``), ``exemplar_k`` neighbours
-    among at most ``exemplar_max`` windows per pattern,
+    among at most ``exemplar_max`` windows per pattern, fitted to the walker by ``exemplar_align``
+    (``"none"``, ``"pace"``, ``"heading"``); ``cv_weight``, the weight of a constant-velocity path
+    in the mixture (``"auto"``: fitted by held-out likelihood on the training windows),
     ``support_threshold``, ``flow_grid_cell`` (m, 0: exact), ``keep_speed``, ``keep_stationary``;
     coverage fallback ``coverage`` below ``coverage_log_density``; context ``use_signal`` and
     ``use_curb_distance``; ``horizon_s`` and ``dt`` (s); ``seed``.
     """
 
     frame_mode = "scene"
+    #: values of parameters added since the model file format was fixed, for files that lack them
+    #: (their predictions stay as they were)
+    _legacy_params = {"exemplar_align": "none", "cv_weight": 0.0}
     _parameter_constraints: dict = {
         "n_atoms": [Interval(Integral, 1, None, closed="left")],
         "lam": [Interval(Real, 0, None, closed="left")],
@@ -77,6 +82,8 @@ class _PatternPredictor(Predictor):
         "path_mode": [StrOptions(set(PATH_MODES))],
         "exemplar_k": [Interval(Integral, 1, None, closed="left")],
         "exemplar_max": [Interval(Integral, 1, None, closed="left")],
+        "exemplar_align": [StrOptions(set(ALIGN_MODES))],
+        "cv_weight": [StrOptions({"auto"}), Interval(Real, 0, 1, closed="both")],
         "flow_grid_cell": [Interval(Real, 0, None, closed="left")],
         "keep_stationary": ["boolean", None],
         "horizon_s": [POSITIVE_S],
@@ -94,7 +101,8 @@ class _PatternPredictor(Predictor):
                  max_paths: int = 6, min_weight: float = 0.01, support_threshold: float = 0.1,
                  density_bandwidth: float = 0.2, density_cell: float = 0.2, coverage: bool = True,
                  coverage_log_density: float = -9.0, keep_speed: bool = True, path_mode: str = "exemplar",
-                 exemplar_k: int = 12, exemplar_max: int = 20000, flow_grid_cell: float = 0.25,
+                 exemplar_k: int = 12, exemplar_max: int = 20000, exemplar_align: str = "heading",
+                 cv_weight: float | str = "auto", flow_grid_cell: float = 0.25,
                  keep_stationary: bool | None = None,
                  horizon_s: float = 5.0, dt: float = 0.1, use_signal: bool = False,
                  use_curb_distance: bool = False, max_iter: int = 30, seed: int = 0):
@@ -122,6 +130,8 @@ class _PatternPredictor(Predictor):
         self.path_mode = path_mode
         self.exemplar_k = exemplar_k
         self.exemplar_max = exemplar_max
+        self.exemplar_align = exemplar_align
+        self.cv_weight = cv_weight
         self.flow_grid_cell = flow_grid_cell
         self.keep_stationary = keep_stationary
         self.horizon_s = horizon_s
@@ -170,18 +180,30 @@ class _PatternPredictor(Predictor):
             return float(self.roi[0]), float(self.roi[1])
         return default_roi(scenes)
 
-    def _trajectories(self, scenes: list[Scene], roi) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Training trajectories in the learning frame with their GP inputs: ``[(q, z), ...]``."""
+    def _trajectories(self, scenes: list[Scene], roi,
+                      visits: list | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Training trajectories in the learning frame with their GP inputs: ``[(q, z), ...]``.
+
+        ``visits``: a list to receive, per trajectory, ``(tail, sin_a, signal)``: where its walker
+        went next (up to one horizon of positions after it left the region, same frame; exemplar
+        futures are then not only those of walkers who stayed inside [ours]), the sine of its
+        corner's angle and its walk signals (``(n, 2)`` or None).
+        """
         out = []
         min_len = max(3, int(round(2.0 / self.dt)))
+        H = int(round(self.horizon_s / self.dt))
         for sc in scenes:
             sc = sc.resampled(self.dt)
             if self.frame_mode == "scene":
                 out += [(tr.xy, self._features(tr.xy, 1.0, None)) for tr in sc.track_list]
+                if visits is not None:
+                    visits += [(np.zeros((0, 2)), 1.0, None)] * len(sc.track_list)
                 continue
             for tr, corner, a, b, q in corner_visits(sc, roi, min_len):
                 sig = sc.walk_signal(corner, tr.t[a:b]) if self.use_signal else None
                 out.append((q[a:b], self._features(q[a:b], np.sin(corner.frame.alpha), sig)))
+                if visits is not None:
+                    visits.append((q[b:b + H].copy(), float(np.sin(corner.frame.alpha)), sig))
         return out
 
     # -- fitting -------------------------------------------------------------------------------
@@ -193,7 +215,8 @@ class _PatternPredictor(Predictor):
         self._check_params()
         scenes = as_scene_list(scenes)
         roi = self._roi(scenes)
-        trajs = self._trajectories(scenes, roi)
+        visits: list = []
+        trajs = self._trajectories(scenes, roi, visits)
         if len(trajs) < 3:
             raise ValueError(f"fit: found {len(trajs)} training trajectories in {[s.name for s in scenes]}; "
                              "expected at least 3")
@@ -208,6 +231,7 @@ class _PatternPredictor(Predictor):
         X, cells = asnsc.raster_matrix([q for q, _ in trajs], grid, self.dt, blur=self.blur)
         used = asnsc.row_norms_squared(X) > 0
         trajs = [t for t, u in zip(trajs, used) if u]
+        visits = [t for t, u in zip(visits, used) if u]
         X = X[used]
         self.n_skipped_stationary_ = int((~used).sum())
         if len(trajs) < 3:
@@ -264,17 +288,81 @@ class _PatternPredictor(Predictor):
             H = int(round(self.horizon_s / self.dt))
             stride = max(1, int(round(EXEMPLAR_STRIDE_S / self.dt)))
             index = {k: i for i, k in enumerate(keys)}
-            ex = exemplar_windows(trajs, labels, index, self._exemplar_offsets(), H, stride,
-                                  max_per_pattern=self.exemplar_max, seed=self.seed)
-            ex_X, ex_F, ex_pat = ex
-            self.exemplars_ = ExemplarBank(ex_X, ex_F, ex_pat, self._exemplar_offsets(), len(keys), k=self.exemplar_k)
+            ex_X, ex_F, ex_pat, ex_traj, ex_end = exemplar_windows(
+                trajs, labels, index, self._exemplar_offsets(), H, stride, max_per_pattern=self.exemplar_max,
+                seed=self.seed, tails=[v[0] for v in visits])
+            self.exemplars_ = self._bank(ex_X, ex_F, ex_pat, traj=ex_traj)
         self.n_train_trajectories_ = len(trajs)
         self.objective_ = res.objective
         self._build_successors()
         self._table: FlowGrid | None = None
         self._flow_table(prebuild=self.exemplars_ is None)
         self.fitted_ = True
+        self.cv_weight_ = 0.0
+        if self.cv_weight == "auto":
+            if self.exemplars_ is not None:
+                self.cv_weight_ = self._fit_cv_weight(trajs, visits, ex_traj, ex_end)
+        else:
+            self.cv_weight_ = float(self.cv_weight)
+        if self.exemplars_ is not None:
+            self.exemplars_._traj = None  # fit-time only
         return self
+
+    def _bank(self, X, F, pat, traj=None) -> ExemplarBank:
+        return ExemplarBank(X, F, pat, self._exemplar_offsets(), len(self.patterns_), k=self.exemplar_k,
+                            align=self.exemplar_align, dt=self.dt, traj=traj)
+
+    def _fit_cv_weight(self, trajs, visits, ex_traj, ex_end, n_max: int = 1000) -> float:
+        """Weight of the constant-velocity path in the mixture [ours]: the maximum-likelihood mixing
+        weight (EM) of "model" and "constant velocity" for the true positions 1, 3 and 5 s ahead
+        (:func:`tasnsc.metrics.mixture_nll`'s spreads) on up to ``n_max`` training windows, each
+        predicted without its own trajectory's futures. A scene where the learned futures do not
+        carry over between walkers gets a heavy constant-velocity path; one where they do, a light one.
+        """
+        from .metrics import NLL_TIMES_S, nll_sigma
+
+        H = int(round(self.horizon_s / self.dt))
+        back = int(self._exemplar_offsets()[0])
+        rng = np.random.default_rng(self.seed)
+        pick = np.sort(rng.choice(len(ex_end), min(n_max, len(ex_end)), replace=False)) if len(ex_end) else []
+        qwin, truth, sin_a, sig, traj = [], [], [], [], []
+        for j in pick:
+            i, e = int(ex_traj[j]), int(ex_end[j])
+            q = trajs[i][0] if len(visits[i][0]) == 0 else np.concatenate([trajs[i][0], visits[i][0]])
+            qwin.append(q[e - back:e + 1])
+            truth.append(q[e + 1:e + 1 + H])
+            sin_a.append(visits[i][1])
+            sig.append(None if visits[i][2] is None else visits[i][2][e])
+            traj.append(i)
+        if not qwin:
+            return 0.0
+        standing = np.array([observed_speed(q, self.dt) < MOVING_SPEED for q in qwin])
+        paths, weights, owner, fallback = self._predict_curb(
+            qwin, np.array(sin_a), None if not self.use_signal else np.array(sig, float), standing,
+            exclude=np.array(traj))
+        steps = [int(round(t / self.dt)) - 1 for t in NLL_TIMES_S if int(round(t / self.dt)) <= H]
+        truth = np.stack(truth)  # (n, H, 2)
+        cv = np.stack([extrapolate(q, self.horizon_s, self.dt) for q in qwin])
+        lm, lc = [], []
+        for st in steps:
+            s2 = nll_sigma((st + 1) * self.dt) ** 2
+            d2 = ((paths[:, st] - truth[owner, st]) ** 2).sum(-1)
+            dens = weights * np.exp(-0.5 * d2 / s2) / (2 * np.pi * s2)
+            lm.append(np.bincount(owner, dens, minlength=len(qwin)))
+            lc.append(np.exp(-0.5 * ((cv[:, st] - truth[:, st]) ** 2).sum(-1) / s2) / (2 * np.pi * s2))
+        pm, pc = np.concatenate(lm), np.concatenate(lc)
+        ok = np.tile(~fallback, len(steps))
+        pm, pc = np.maximum(pm[ok], 1e-300), np.maximum(pc[ok], 1e-300)
+        if len(pm) == 0:
+            return 0.0
+        w = 0.5
+        for _ in range(200):
+            r = w * pc / (w * pc + (1 - w) * pm)
+            w_new = float(r.mean())
+            if abs(w_new - w) < 1e-6:
+                break
+            w = w_new
+        return float(np.clip(w_new, 0.0, 1.0))
 
     def _build_successors(self):
         """For each pattern (i -> j), the patterns (j -> k), k != j, and their probabilities."""
@@ -296,29 +384,55 @@ class _PatternPredictor(Predictor):
             return []
         corners = [None] * S if corners is None else list(corners)
         frames = [self._frame(c) for c in corners]
+        obs = [np.asarray(o, float) for o in obs_list]
         sin_a = np.array([np.sin(f.alpha) for f in frames])
         sig = None
         if self.use_signal:
             sig = np.array([np.zeros(2) if signals is None or signals[s] is None else np.asarray(signals[s], float)
                             for s in range(S)])
+        standing = np.array([observed_speed(o, self.dt) < MOVING_SPEED for o in obs])
+        qwin = [f.to_curb(o) for f, o in zip(frames, obs)]
+        paths, weights, owner, fallback = self._predict_curb(qwin, sin_a, sig, standing)
+        # back to the world frame, then per walker: the max_paths heaviest paths, renormalised
+        basis = np.stack([f.basis for f in frames])
+        origin = np.array([f.point for f in frames])
+        world = np.einsum("pij,phj->phi", basis[owner], paths) + origin[owner][:, None, :]
+        srt = np.lexsort((-weights, owner))
+        world, weights, owner = world[srt], weights[srt], owner[srt]
+        bounds = np.searchsorted(owner, np.arange(S + 1))
+        w_cv = getattr(self, "cv_weight_", 0.0)
+        out = []
+        for s in range(S):
+            if fallback[s]:
+                out.append(fallback_prediction(obs[s], self.horizon_s, self.dt))
+                continue
+            lo, hi = bounds[s], min(bounds[s + 1], bounds[s] + self.max_paths)
+            p_s, w_s = world[lo:hi], weights[lo:hi] / weights[lo:hi].sum()
+            if w_cv > 0:  # [ours] constant velocity as one more expert of the mixture
+                p_s = np.concatenate([p_s, extrapolate(obs[s], self.horizon_s, self.dt)[None]])
+                w_s = np.r_[w_s * (1.0 - w_cv), w_cv]
+            out.append(Prediction(p_s, w_s))
+        return out
+
+    def _predict_curb(self, qwin: list[np.ndarray], sin_a: np.ndarray, sig: np.ndarray | None,
+                      standing: np.ndarray, *, exclude: np.ndarray | None = None):
+        """Prediction in the learning frame: paths ``(m, H, 2)``, weights and owners (walker index)
+        of windows ``qwin`` (learning frame), and which walkers fall back (their paths are unused).
+
+        ``exclude``: per walker, a training trajectory not to take exemplar futures from.
+        """
+        S = len(qwin)
         stride = max(1, int(round(self.lik_stride_s / self.dt)))
         dstride = max(1, int(round(self.density_stride_s / self.dt)))
         ps, pcounts = [], []
         zs, vs, counts, order = [], [], [], []
-        qwin = [None] * S
-        last_q = np.zeros((S, 2))
-        speed = np.zeros(S)  # in the learning frame, for the path's pace
-        standing = np.array([observed_speed(np.asarray(o, float), self.dt) < MOVING_SPEED for o in obs_list])
+        last_q = np.array([q[-1] for q in qwin])
+        speed = np.array([observed_speed(q, self.dt) for q in qwin])  # in the learning frame, for the path's pace
         by_len: dict[int, list[int]] = {}
-        for s, obs in enumerate(obs_list):
-            by_len.setdefault(len(np.asarray(obs)), []).append(s)
-        for members in by_len.values():  # walkers with equal windows are handled together
-            obs = np.stack([np.asarray(obs_list[s], float) for s in members])  # (s, n, 2)
-            q = np.stack([frames[s].to_curb(o) for s, o in zip(members, obs)])
-            last_q[members] = q[:, -1]
-            for s_, q_ in zip(members, q):
-                qwin[s_] = q_
-            speed[members] = [observed_speed(o, self.dt) for o in q]
+        for s, q in enumerate(qwin):
+            by_len.setdefault(len(q), []).append(s)
+        for members in by_len.values():  # walkers with equal windows are scored together
+            q = np.stack([qwin[s] for s in members])  # (s, n, 2)
             pts, vel = window_points(q, stride, self.dt)
             z = self._features(pts, sin_a[members][:, None], None if sig is None else sig[members][:, None, :])
             zs.append(z.reshape(-1, z.shape[-1]))
@@ -349,25 +463,11 @@ class _PatternPredictor(Predictor):
         wk = np.where(keep, wk, 0.0)
         wk /= np.maximum(wk.sum(axis=1, keepdims=True), 1e-300)
         owner_grid = np.broadcast_to(np.arange(S)[:, None], top.shape)
-        paths, weights, owner = self._paths(top[keep], wk[keep], owner_grid[keep], qwin, last_q, sin_a, sig, speed)
-        # back to the world frame, then per walker: the max_paths heaviest paths, renormalised
-        basis = np.stack([f.basis for f in frames])
-        origin = np.array([f.point for f in frames])
-        world = np.einsum("pij,phj->phi", basis[owner], paths) + origin[owner][:, None, :]
-        srt = np.lexsort((-weights, owner))
-        world, weights, owner = world[srt], weights[srt], owner[srt]
-        bounds = np.searchsorted(owner, np.arange(S + 1))
-        out = []
-        for s in range(S):
-            if fallback[s]:
-                out.append(fallback_prediction(np.asarray(obs_list[s], float), self.horizon_s, self.dt))
-                continue
-            lo, hi = bounds[s], min(bounds[s + 1], bounds[s] + self.max_paths)
-            w_s = weights[lo:hi]
-            out.append(Prediction(world[lo:hi], w_s / w_s.sum()))
-        return out
+        paths, weights, owner = self._paths(top[keep], wk[keep], owner_grid[keep], qwin, last_q, sin_a, sig, speed,
+                                            exclude)
+        return paths, weights, owner, fallback
 
-    def _paths(self, pat, w, owner, qwin, last_q, sin_a, sig, speed):
+    def _paths(self, pat, w, owner, qwin, last_q, sin_a, sig, speed, exclude=None):
         """Paths in the learning frame for (pattern, weight, owner) triples: exemplar paths where the
         pattern has exemplars, else (and with ``path_mode="flow"``) the integrated GP mean flow.
         """
@@ -377,7 +477,7 @@ class _PatternPredictor(Predictor):
         feats = np.zeros((len(qwin), bank.X.shape[1]))
         for s in np.unique(owner):
             feats[s] = bank.describe(qwin[s])
-        got, missing = bank.paths(pat, w, owner, feats, last_q)
+        got, missing = bank.paths(pat, w, owner, feats, last_q, exclude)
         parts = [] if got is None else [got]
         if len(missing):
             parts.append(integrate(self, pat[missing], w[missing], owner[missing], last_q, sin_a, sig,
@@ -411,7 +511,7 @@ class _PatternPredictor(Predictor):
         g = self.grid_
         f = self.fields_
         meta = {"grid": [g.x0, g.y0, g.cell, g.nx, g.ny], "n_train_trajectories": self.n_train_trajectories_,
-                "roi": list(self.roi_)}
+                "roi": list(self.roi_), "cv_weight": self.cv_weight_}
         arrays = {"atoms": self.atoms_, "transitions": self.transitions_, "patterns": self.patterns_,
                   "log_prior": self.log_prior_, "f_X": f.X, "f_alpha": f.alpha, "f_Kinv": f.Kinv,
                   "f_inv_ls": f.inv_ls, "f_sf2": f.sf2, "f_sn2": f.sn2, "f_mu": f.mu, "f_n_points": f.n_points}
@@ -433,8 +533,8 @@ class _PatternPredictor(Predictor):
         self.density_ = PositionDensity.from_state(meta["density"], a["density"]) if "density" in meta else None
         self.exemplars_ = None
         if "ex_X" in a:
-            self.exemplars_ = ExemplarBank(a["ex_X"], a["ex_F"], a["ex_pat"], self._exemplar_offsets(),
-                                           len(self.patterns_), k=self.exemplar_k)
+            self.exemplars_ = self._bank(a["ex_X"], a["ex_F"], a["ex_pat"])
+        self.cv_weight_ = float(meta.get("cv_weight", 0.0))
         self._build_successors()
         self._table = None
         self._flow_table(prebuild=self.exemplars_ is None)

@@ -225,7 +225,7 @@ def load_model(path) -> Predictor:
         raise ValueError(f"{path}: model file version {header.get('version')}; this tasnsc reads version "
                          f"{MODEL_VERSION}. Retrain the model with this version (tasnsc train ...)")
     cls = _model_class(header, path)
-    model = cls(**header["params"])
+    model = cls(**{**getattr(cls, "_legacy_params", {}), **header["params"]})
     model._set_state(header["meta"], arrays)
     model.fitted_ = True
     return model

@@ -83,27 +83,76 @@ def branch(successors, leaving, pat, w, owner):
     return np.array(new_pat), np.array(new_w), owner[rows], rows
 
 
+ALIGN_MODES = ("none", "pace", "heading")
+#: largest turn (rad) by which ``align="heading"`` rotates a neighbour's future
+MAX_ALIGN_TURN = np.radians(30.0)
+#: speed (m/s) below which a heading is not trusted for alignment
+ALIGN_MIN_SPEED = 0.2
+
+
+def align_futures(fut: np.ndarray, X_nb: np.ndarray, feats: np.ndarray, offsets: np.ndarray, mode: str,
+                  dt: float) -> np.ndarray:
+    """Neighbours' futures ``(r, k, H, 2)`` brought to each walker's own motion [ours].
+
+    ``X_nb`` ``(r, k, 2m)`` are the neighbours' window descriptions, ``feats`` ``(r, 2m)`` the
+    walkers' (positions ``offsets`` steps of ``dt`` s back); velocities are taken over the last
+    three sample points (the last second with the default description).
+    ``"pace"``: each future is scaled by the walker's speed over the neighbour's (clipped to
+    0.5..2); ``"heading"``: also rotated by the turn from the neighbour's heading to the walker's
+    (at most ``MAX_ALIGN_TURN``; none where either is slower than ``ALIGN_MIN_SPEED``), so a future
+    is used as a change relative to the walker's own motion. ``"none"``: unchanged.
+    """
+    if mode == "none" or len(offsets) < 3:
+        return fut
+    m = len(offsets)
+    span_s = float(offsets[-3] - offsets[-1]) * dt  # the last three sample points
+    xn = X_nb.reshape(X_nb.shape[0], X_nb.shape[1], m, 2)
+    xw = feats.reshape(feats.shape[0], 1, m, 2)
+    vn = (xn[:, :, -1] - xn[:, :, -3]) / span_s
+    vw = (xw[:, :, -1] - xw[:, :, -3]) / span_s
+    sn, sw = np.linalg.norm(vn, axis=-1), np.linalg.norm(vw, axis=-1)
+    out = fut * np.clip(sw / np.maximum(sn, 1e-9), 0.5, 2.0)[..., None, None]
+    if mode == "heading":
+        turn = np.arctan2(vw[..., 1], vw[..., 0]) - np.arctan2(vn[..., 1], vn[..., 0])
+        turn = (turn + np.pi) % (2 * np.pi) - np.pi
+        slow = (sn < ALIGN_MIN_SPEED) | (sw < ALIGN_MIN_SPEED)
+        turn = np.where(slow, 0.0, np.clip(turn, -MAX_ALIGN_TURN, MAX_ALIGN_TURN))
+        c, s = np.cos(turn)[..., None], np.sin(turn)[..., None]
+        x, y = out[..., 0], out[..., 1]
+        out = np.stack([c * x - s * y, s * x + c * y], axis=-1)
+    return out
+
+
 class ExemplarBank:
     """Exemplar paths [ours]: for a walker and a chosen motion pattern, the futures of the nearest
     training windows *of that pattern* (positions every ``offsets`` samples back, in the learning
     frame), grouped by where they end. Keeps the walker's own offset, pace, stops and waits,
     which the GP mean flow averages away; the pattern weights still come from the scoring.
+    ``align`` (see :func:`align_futures`) fits each future to the walker's pace and heading;
+    ``traj`` (training trajectory of each window, fit only) lets a fit predict its own windows
+    without their own futures (``exclude``).
     """
 
     def __init__(self, X: np.ndarray, F: np.ndarray, pat: np.ndarray, offsets: np.ndarray, n_patterns: int,
-                 k: int = 8, group_m: float = 1.5, max_groups: int = 3):
+                 k: int = 8, group_m: float = 1.5, max_groups: int = 3, align: str = "none", dt: float = 0.1,
+                 traj: np.ndarray | None = None):
         self.X, self.F, self.pat, self.offsets = X, F, pat, np.asarray(offsets, int)
-        self.k, self.group_m, self.max_groups = k, group_m, max_groups
+        self.k, self.group_m, self.max_groups, self.align, self.dt = k, group_m, max_groups, align, dt
         self.members = [np.flatnonzero(pat == p) for p in range(n_patterns)]
         # brute-force search per pattern (a few thousand windows each): no per-call library overhead
         self._Xp = [X[m] for m in self.members]
         self._Xp2 = [(x * x).sum(1) for x in self._Xp]
+        self._traj = None if traj is None else [traj[m] for m in self.members]
 
-    def nearest(self, p: int, feats: np.ndarray) -> np.ndarray:
-        """Indices (into the pattern's members) of the ``k`` nearest exemplars of each feature row."""
+    def nearest(self, p: int, feats: np.ndarray, exclude: np.ndarray | None = None) -> np.ndarray:
+        """Indices (into the pattern's members) of the ``k`` nearest exemplars of each feature row
+        (``exclude``: per row, a training trajectory whose windows are not candidates).
+        """
         X, X2 = self._Xp[p], self._Xp2[p]
         k = min(self.k, len(X))
         d2 = X2[None, :] - 2.0 * feats @ X.T
+        if exclude is not None and self._traj is not None:
+            d2 = np.where(self._traj[p][None, :] == exclude[:, None], np.inf, d2)
         if k < len(X):
             nb = np.argpartition(d2, k - 1, axis=1)[:, :k]
         else:
@@ -117,9 +166,10 @@ class ExemplarBank:
 
         return window_features(q[None], self.offsets)[0]
 
-    def paths(self, pat, w, owner, feats, last_q):
+    def paths(self, pat, w, owner, feats, last_q, exclude=None):
         """Paths ``(m', H, 2)`` (learning frame), weights and owners for (pattern, weight, owner)
         triples; a pattern without exemplars returns None in its slot of ``missing``.
+        ``exclude``: per walker, a training trajectory not to take futures from.
         """
         from .knn import group_futures_batch
 
@@ -130,8 +180,11 @@ class ExemplarBank:
             if len(self.members[p]) == 0:
                 missing += rows.tolist()
                 continue
-            nb = self.nearest(p, feats[owner[rows]])  # (r, k)
+            f = feats[owner[rows]]
+            nb = self.nearest(p, f, None if exclude is None else exclude[owner[rows]])  # (r, k)
             fut = self.F[self.members[p][nb]]
+            if self.align != "none":
+                fut = align_futures(fut, self._Xp[p][nb], f, self.offsets, self.align, self.dt)
             if nb.shape[1] == self.k:  # grouped together below: one call for all patterns
                 full_rows.append(rows)
                 full_fut.append(fut)
@@ -150,3 +203,4 @@ class ExemplarBank:
         if not out_p:
             return None, np.array(missing, int)
         return (np.concatenate(out_p), np.concatenate(out_w), np.concatenate(out_o)), np.array(missing, int)
+

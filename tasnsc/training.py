@@ -90,25 +90,31 @@ def window_features(q: np.ndarray, offsets: np.ndarray) -> np.ndarray:
 
 
 def exemplar_windows(trajs, labels, key_index, offsets: np.ndarray, H: int, stride: int, *,
-                     max_per_pattern: int | None = None, seed: int = 0):
+                     max_per_pattern: int | None = None, seed: int = 0, tails=None):
     """Training windows of the pattern predictors' exemplar paths: positions at ``offsets`` samples
-    back from each window end ``(w, m * 2)``, futures as displacements ``(w, H, 2)``, and the pattern
-    of each window end ``(w,)``; windows end every ``stride`` samples of each trajectory.
+    back from each window end ``(w, m * 2)``, futures as displacements ``(w, H, 2)``, the pattern
+    of each window end, its trajectory and its end sample ``(w,)``; windows end every ``stride``
+    samples of each trajectory.
 
     ``max_per_pattern``: keep at most this many windows of a pattern (a seeded random subset,
     chosen before any window is built, so memory stays bounded on large training sets).
+    ``tails``: per trajectory, the positions that followed it (``(t_i, 2)``, may be empty): a
+    window's future may run into them, so windows near the region's edge are not only those of
+    walkers who turned back.
     """
     back = int(offsets[0])
+    tails = [np.zeros((0, 2))] * len(trajs) if tails is None else tails
     picks = []  # (trajectory, window ends, their patterns): small integer arrays first
-    for i, ((q, _), lab) in enumerate(zip(trajs, labels)):
-        ends = np.arange(back, len(q) - H, stride)
+    for i, ((q, _), lab, tail) in enumerate(zip(trajs, labels, tails)):
+        ends = np.arange(back, min(len(q), len(q) + len(tail) - H), stride)
         if len(ends) == 0:
             continue
         p = window_pattern_labels(lab, key_index)[ends]
         if (p >= 0).any():
             picks.append((i, ends[p >= 0], p[p >= 0]))
     if not picks:
-        return np.zeros((0, 2 * len(offsets))), np.zeros((0, H, 2), np.float32), np.zeros(0, int)
+        return (np.zeros((0, 2 * len(offsets))), np.zeros((0, H, 2), np.float32), np.zeros(0, int),
+                np.zeros(0, int), np.zeros(0, int))
     if max_per_pattern is not None:
         all_p = np.concatenate([p for _, _, p in picks])
         keep = np.ones(len(all_p), bool)
@@ -122,8 +128,10 @@ def exemplar_windows(trajs, labels, key_index, offsets: np.ndarray, H: int, stri
         picks = [(i, e[k], p[k]) for (i, e, p), k in zip(picks, np.split(keep, split)) if k.any()]
     feats, futs, pats = [], [], []
     for i, ends, p in picks:
-        q = trajs[i][0]
+        q = trajs[i][0] if len(tails[i]) == 0 else np.concatenate([trajs[i][0], tails[i]])
         feats.append(q[ends[:, None] - offsets[None, :]].reshape(len(ends), -1))
         futs.append((q[ends[:, None] + np.arange(1, H + 1)[None, :]] - q[ends][:, None, :]).astype(np.float32))
         pats.append(p)
-    return np.concatenate(feats), np.concatenate(futs), np.concatenate(pats)
+    traj = np.concatenate([np.full(len(e), i) for i, e, _ in picks])
+    ends = np.concatenate([e for _, e, _ in picks])
+    return np.concatenate(feats), np.concatenate(futs), np.concatenate(pats), traj, ends
