@@ -324,13 +324,15 @@ class _PatternPredictor(Predictor):
         H = int(round(self.horizon_s / self.dt))
         back = int(self._exemplar_offsets()[0])
         rng = np.random.default_rng(self.seed)
-        pick = np.sort(rng.choice(len(ex_end), min(n_max, len(ex_end)), replace=False)) if len(ex_end) else []
-        qwin, truth, sin_a, sig, traj = [], [], [], [], []
+        pick = np.sort(rng.choice(len(ex_end), min(n_max, len(ex_end)), replace=False))
+        qwin: list[np.ndarray] = []
+        futures: list[np.ndarray] = []
+        sin_a, sig, traj = [], [], []
         for j in pick:
             i, e = int(ex_traj[j]), int(ex_end[j])
             q = trajs[i][0] if len(visits[i][0]) == 0 else np.concatenate([trajs[i][0], visits[i][0]])
             qwin.append(q[e - back:e + 1])
-            truth.append(q[e + 1:e + 1 + H])
+            futures.append(q[e + 1:e + 1 + H])
             sin_a.append(visits[i][1])
             sig.append(None if visits[i][2] is None else visits[i][2][e])
             traj.append(i)
@@ -341,7 +343,7 @@ class _PatternPredictor(Predictor):
             qwin, np.array(sin_a), None if not self.use_signal else np.array(sig, float), standing,
             exclude=np.array(traj))
         steps = [int(round(t / self.dt)) - 1 for t in NLL_TIMES_S if int(round(t / self.dt)) <= H]
-        truth = np.stack(truth)  # (n, H, 2)
+        truth = np.stack(futures)  # (n, H, 2)
         cv = np.stack([extrapolate(q, self.horizon_s, self.dt) for q in qwin])
         lm, lc = [], []
         for st in steps:
