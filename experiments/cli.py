@@ -42,6 +42,7 @@ from experiments.cmd_models import (
 )
 from experiments.cmd_studies import (
     cmd_bench,
+    cmd_bench_datasets,
     cmd_bench_env,
     cmd_bench_memory,
     cmd_bench_quality,
@@ -208,6 +209,23 @@ def build_parser() -> argparse.ArgumentParser:
     param_opts(bq)
     bq.add_argument("--quiet", action="store_true", help="no progress bar")
     bq.set_defaults(func=cmd_bench_quality)
+
+    bd = bsub.add_parser("datasets", formatter_class=fmt,
+                         help="every model on every dataset: synthetic 90/60 corners and the scene folders given; "
+                              "events and windows (accuracy, top-1, fixed heading, ADE, FDE, NLL), latency")
+    bd.add_argument("--scene", action="append", default=None, metavar="NAME=DIR[:TEST_DIR]",
+                    help="a dataset: one scene folder (seeded 85/15 split by track), or train and test folders; "
+                         "repeatable")
+    bd.add_argument("--models", default=None, metavar="LIST",
+                    help="comma-separated model names (default: tasnsc,tasnsc-paper,asnsc,knn,cv)")
+    bd.add_argument("--tracks", type=number(3, MAX_TRACKS, integer=True), default=400,
+                    help="training tracks per synthetic scene (test scenes: half)")
+    bd.add_argument("--no-synthetic", action="store_true", help="leave out the synthetic corners")
+    bd.add_argument("--seed", type=SEED, default=0, help="seed of the models and of the splits")
+    bd.add_argument("--out", default=None, metavar="FILE.md", help="also write the table here (and FILE.csv)")
+    bd.add_argument("--force", action="store_true", help="replace --out if it exists")
+    bd.add_argument("--quiet", action="store_true", help="no progress bar")
+    bd.set_defaults(func=cmd_bench_datasets)
 
     sc = sub.add_parser("scenarios", help="list the built-in scenario presets", formatter_class=fmt)
     sc.set_defaults(func=cmd_scenarios)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from experiments.cliargs import (
+    check_out_file,
     check_out_folder,
     model_list,
     parse_params,
@@ -104,4 +105,32 @@ def cmd_bench_env(args) -> int:
     from experiments.bench import bench_env
 
     bench_env(model=args.model, peds=args.peds, steps=args.steps)
+    return 0
+
+
+def cmd_bench_datasets(args) -> int:
+    from experiments.bench_datasets import bench_datasets, parse_dataset, scene_dataset, synthetic_datasets, to_markdown
+    from tasnsc.atomic import atomic_write
+
+    out = check_out_file(args.out, suffixes=(".md",)) if args.out else None
+    if out is not None and out.exists() and not args.force:
+        raise SystemExit(f"error: {out} exists; pass --force to replace it")
+    try:
+        given = [parse_dataset(t) for t in args.scene or []]
+    except ValueError as e:
+        raise SystemExit(f"error: {e}") from None
+    models = model_list(args.models, ("tasnsc", "tasnsc-paper", "asnsc", "knn", "cv"))
+    datasets = [] if args.no_synthetic else synthetic_datasets(args.tracks)
+    datasets += [scene_dataset(name, a, b, args.seed) for name, a, b in given]
+    if not datasets:
+        raise SystemExit("error: no datasets: give --scene NAME=DIR, or drop --no-synthetic")
+    df = bench_datasets(datasets, models, seed=args.seed, progress=not args.quiet)
+    md = to_markdown(df)
+    print(md, end="")
+    if out is not None:
+        with atomic_write(out) as f:
+            f.write(md)
+        with atomic_write(out.with_suffix(".csv")) as f:
+            df.to_csv(f, index=False)
+        print(f"wrote {out} and {out.with_suffix('.csv')}")
     return 0

@@ -15,7 +15,7 @@ OFFSETS = window_offsets(2.5, 0.5, 0.1)  # 25, 20, ..., 0 steps back
 SIND = Path(__file__).resolve().parents[2] / "shared" / "data" / "sind"
 
 
-def _window(speed, heading_deg, n=len(OFFSETS)):
+def _window(speed, heading_deg):
     """Description of a straight walk at ``speed`` m/s: positions 0.5 s apart, the last at the origin."""
     h = np.radians(heading_deg)
     t = -0.1 * OFFSETS.astype(float)
