@@ -50,6 +50,8 @@ def cmd_train(args) -> int:
                       f"length scale at its lower / upper end, {r['noise_at_floor']} at the noise floor)")
     if counts and counts["stationary_skipped"]:
         extra += f" ({counts['stationary_skipped']} stationary trajectories skipped)"
+    if getattr(model, "cv_weight_", 0.0) > 0:
+        extra += f"; constant-velocity path weight {model.cv_weight_:.2f}"
     print(f"trained {args.model} in {time.perf_counter() - t0:.1f} s{extra} -> {args.out}")
     return 0
 
