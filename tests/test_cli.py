@@ -63,3 +63,25 @@ def test_tune_reports_a_grid(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:  # argparse rejects it with its usage line
         main(["tune", "--scene", str(scene), "--model", "cv"])
     assert e.value.code == 2
+
+
+def test_bench_datasets_table(tmp_path, capsys):
+    """One row per model and dataset; a train:test pair; the table file is written once, then kept."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(["synth", "--tracks", "60", "--seed", "1", "--out", str(a)]) == 0
+    assert main(["synth", "--tracks", "40", "--angle", "60", "--seed", "2", "--out", str(b)]) == 0
+    out = tmp_path / "t.md"
+    args = ["bench", "datasets", "--no-synthetic", "--models", "knn,cv", "--scene", f"a={a}",
+            "--scene", f"a2b={a}:{b}", "--out", str(out), "--quiet"]
+    assert main(args) == 0
+    table = out.read_text().splitlines()
+    assert len(table) == 2 + 4 and table[2].startswith("| a | knn |") and table[5].startswith("| a2b | cv |")
+    assert out.with_suffix(".csv").exists()
+    import pytest
+
+    with pytest.raises(SystemExit, match="exists; pass --force"):
+        main(args)
+    with pytest.raises(SystemExit, match="not a scene folder"):
+        main(["bench", "datasets", "--no-synthetic", "--scene", f"x={tmp_path / 'nope'}"])
+    with pytest.raises(SystemExit, match="expected NAME=DIR"):
+        main(["bench", "datasets", "--no-synthetic", "--scene", str(a)])
