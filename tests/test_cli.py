@@ -2,6 +2,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from experiments.cli import main
 
 
@@ -77,8 +79,6 @@ def test_bench_datasets_table(tmp_path, capsys):
     table = out.read_text().splitlines()
     assert len(table) == 2 + 4 and table[2].startswith("| a | knn |") and table[5].startswith("| a2b | cv |")
     assert out.with_suffix(".csv").exists()
-    import pytest
-
     with pytest.raises(SystemExit, match="exists; pass --force"):
         main(args)
     with pytest.raises(SystemExit, match="not a scene folder"):
