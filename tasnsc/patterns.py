@@ -312,7 +312,7 @@ class _PatternPredictor(Predictor):
         return ExemplarBank(X, F, pat, self._exemplar_offsets(), len(self.patterns_), k=self.exemplar_k,
                             align=self.exemplar_align, dt=self.dt, traj=traj)
 
-    def _fit_cv_weight(self, trajs, visits, ex_traj, ex_end, n_max: int = 1000) -> float:
+    def _fit_cv_weight(self, trajs, visits, ex_traj, ex_end, n_max: int = 500) -> float:
         """Weight of the constant-velocity path in the mixture [ours]: the maximum-likelihood mixing
         weight (EM) of "model" and "constant velocity" for the true positions 1, 3 and 5 s ahead
         (:func:`tasnsc.metrics.mixture_nll`'s spreads) on up to ``n_max`` training windows, each
