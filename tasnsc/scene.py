@@ -23,6 +23,7 @@ This module holds the types. The rest lives beside it and is re-exported here, s
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -124,10 +125,28 @@ class Scene:
     @cached_property
     def track_list(self) -> list[Track]:
         """The tracks one per walker, in the order they first appear in ``tracks``."""
-        out = []
-        for tid, g in self.tracks.groupby("track_id", sort=False):
-            out.append(Track(str(tid), g["t"].to_numpy(float), g[["x", "y"]].to_numpy(float)))
-        return out
+        return list(self._build_tracks())
+
+    def _build_tracks(self) -> Iterator[Track]:
+        """The tracks of :attr:`track_list` (its cached list when there is one), built without caching it.
+
+        One stable sort of the rows by walker (in order of first appearance, rows kept in order; a
+        NaN id is left out, as ``groupby`` does), the times and positions of each walker then views
+        into one copy of the columns: no per-walker sub-tables.
+        """
+        if "track_list" in self.__dict__:
+            yield from self.__dict__["track_list"]
+            return
+        codes, uniques = pd.factorize(self.tracks["track_id"], sort=False)
+        order = np.argsort(codes, kind="stable")
+        order = order[codes[order] >= 0]
+        t = self.tracks["t"].to_numpy(float)[order]
+        xy = self.tracks[["x", "y"]].to_numpy(float)[order]
+        bounds = np.searchsorted(codes[order], np.arange(len(uniques) + 1))
+        del order, codes
+        for k, tid in enumerate(uniques):
+            a, b = bounds[k], bounds[k + 1]
+            yield Track(str(tid), t[a:b], xy[a:b])
 
     def corner(self, corner_id: str) -> Corner:
         """Corner ``corner_id`` of this scene; KeyError naming the known ids."""
@@ -185,21 +204,35 @@ class Scene:
         return out
 
     # -- transforms --------------------------------------------------------------------------
-    def resampled(self, dt: float) -> Scene:
-        """Tracks linearly interpolated onto a fixed step ``dt`` (s), grid at multiples of dt."""
+    def resampled_tracks(self, dt: float) -> Iterator[Track]:
+        """The tracks of :meth:`resampled`, one at a time (no table built, the tracks not cached)."""
         if not dt > 0:
             raise ValueError(f"dt: expected > 0 s, got {dt}")
-        parts = []
-        for tr in self.track_list:
+        for tr in self._build_tracks():
             t0 = np.ceil(tr.t[0] / dt - 1e-9) * dt
             grid = np.round(np.arange(t0, tr.t[-1] + 1e-9, dt), 9)
             if len(grid) < 2:
                 continue
-            parts.append(pd.DataFrame({
-                "track_id": tr.id, "t": grid,
-                "x": np.interp(grid, tr.t, tr.xy[:, 0]), "y": np.interp(grid, tr.t, tr.xy[:, 1]),
-            }))
-        tracks = pd.concat(parts, ignore_index=True) if parts else self.tracks.iloc[:0][["track_id", "t", "x", "y"]]
+            xy = np.empty((len(grid), 2))
+            xy[:, 0] = np.interp(grid, tr.t, tr.xy[:, 0])
+            xy[:, 1] = np.interp(grid, tr.t, tr.xy[:, 1])
+            yield Track(tr.id, grid, xy)
+
+    def resampled(self, dt: float) -> Scene:
+        """Tracks linearly interpolated onto a fixed step ``dt`` (s), grid at multiples of dt."""
+        ids, lens, ts, xys = [], [], [], []
+        for tr in self.resampled_tracks(dt):
+            ids.append(tr.id)
+            lens.append(len(tr.t))
+            ts.append(tr.t)
+            xys.append(tr.xy)
+        if ids:
+            xy = np.concatenate(xys)
+            del xys
+            tracks = pd.DataFrame({"track_id": np.repeat(np.array(ids, dtype=object), lens), "t": np.concatenate(ts),
+                                   "x": xy[:, 0], "y": xy[:, 1]})
+        else:
+            tracks = self.tracks.iloc[:0][["track_id", "t", "x", "y"]]
         return Scene(self.name, tracks, self.corners, self.crossings, self.signals, dt, self.source, dict(self.meta))
 
     def subset(self, track_ids) -> Scene:

@@ -109,7 +109,7 @@ def make_intersection(angle_deg: float = 90.0, n_tracks: int = 300, *, seed: int
 
     parts, t_start = [], 0.0
     ids = [c.id for c in corners]
-    for k in range(n_tracks):
+    for _ in range(n_tracks):
         t_start += rng.exponential(1.0 / arrival_rate)
         g = geo[ids[rng.integers(4)]]
         arm = rng.integers(2)  # 0: arrive along road A's sidewalk, 1: along road B's
@@ -165,8 +165,14 @@ def make_intersection(angle_deg: float = 90.0, n_tracks: int = 300, *, seed: int
         pos = gaussian_filter1d(pos, sigma=max(0.6 / (speed * dt), 1.0), axis=0, mode="nearest")
         pos = pos + rng.normal(0, noise, pos.shape)
         t_grid = np.round(np.ceil(t_start / dt) * dt + np.arange(len(s_grid)) * dt, 6)
-        parts.append(pd.DataFrame({"track_id": f"p{k:05d}", "t": t_grid, "x": pos[:, 0], "y": pos[:, 1],
-                                   "route": route}))
-    tracks = pd.concat(parts, ignore_index=True)
-    return Scene(name or f"synthetic-{angle_deg:g}", tracks[["track_id", "t", "x", "y"]], corners, crossings,
+        parts.append((t_grid, pos))
+    # one table built from the columns at the end (no per-walker tables: on 20,000 walkers those
+    # left hundreds of MB of freed heap behind)
+    lens = [len(t) for t, _ in parts]
+    t_all = np.concatenate([t for t, _ in parts])
+    pos_all = np.concatenate([p for _, p in parts])
+    del parts
+    tracks = pd.DataFrame({"track_id": np.repeat(np.array([f"p{k:05d}" for k in range(n_tracks)], dtype=object), lens),
+                           "t": t_all, "x": pos_all[:, 0], "y": pos_all[:, 1]})
+    return Scene(name or f"synthetic-{angle_deg:g}", tracks, corners, crossings,
                  signals, dt, "synthetic", {"angle_deg": angle_deg, "seed": seed, "cue": cue})

@@ -47,6 +47,28 @@ def test_resample():
     assert np.allclose(b["y"], [1.0, 2.0, 3.0, 4.0])
 
 
+def test_track_list_interleaved_rows_and_resampled_tracks():
+    """Rows of walkers interleaved: tracks in order of first appearance, rows kept in order (as a
+    groupby gives them); resampled_tracks gives resampled's tracks and caches nothing."""
+    tracks = pd.DataFrame({"track_id": ["b", "a", "b", "a", "c", "b"], "t": [0.0, 0.05, 0.1, 0.25, 1.0, 0.2],
+                           "x": [0.0, 1.0, 1.0, 2.0, 5.0, 2.0], "y": [0.0, 0.0, 0.5, 0.0, 1.0, 1.0]})
+    sc = Scene("mix", tracks, tiny_scene().corners)
+    expected = [(str(k), g["t"].to_numpy(), g[["x", "y"]].to_numpy())
+                for k, g in tracks.groupby("track_id", sort=False)]
+    fresh = Scene("mix", tracks, sc.corners)
+    res = list(fresh.resampled_tracks(0.1))
+    assert "track_list" not in fresh.__dict__
+    got = sc.track_list
+    assert [t.id for t in got] == ["b", "a", "c"]
+    for (tid, t, xy), tr in zip(expected, got):
+        assert tid == tr.id and np.array_equal(t, tr.t) and np.array_equal(xy, tr.xy)
+    table = sc.resampled(0.1).tracks
+    assert [t.id for t in res] == ["b", "a"]  # "c" has one sample: no grid of two points
+    assert np.array_equal(np.concatenate([t.t for t in res]), table["t"].to_numpy())
+    assert np.array_equal(np.concatenate([t.xy for t in res]), table[["x", "y"]].to_numpy())
+    assert table["track_id"].tolist() == ["b"] * 3 + ["a"] * 2
+
+
 def write(tmp_path, tracks=None, meta=None, signals=None):
     d = tmp_path / "scene"
     d.mkdir(exist_ok=True)
