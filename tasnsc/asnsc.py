@@ -140,8 +140,8 @@ def used_cells(trajs, grid: Grid, dt: float, *, min_speed: float = 0.2, blur: fl
     return np.flatnonzero(mask)
 
 
-def raster_matrix(trajs, grid: Grid, dt: float, *, min_speed: float = 0.2, blur: float = 1.0
-                  ) -> tuple[sparse.csr_matrix, np.ndarray]:
+def raster_matrix(trajs, grid: Grid, dt: float, *, min_speed: float = 0.2, blur: float = 1.0,
+                  block: int = 1024) -> tuple[sparse.csr_matrix, np.ndarray]:
     """Raster vectors of all trajectories, restricted to the cells any of them uses [ours]:
     ``(n, 3 * m)`` with the channels ``[hx; hy; m]`` of the ``m`` used cells, and those cells.
 
@@ -149,19 +149,39 @@ def raster_matrix(trajs, grid: Grid, dt: float, *, min_speed: float = 0.2, blur:
     the compressed matrix is exact; it needs a fraction of the memory (most of a corner's
     region is road no walker uses). Rows are sparse (CSR): each walker's blurred raster covers a
     band of the region, and the matrix of 20,000 walkers would otherwise take a gigabyte.
+
+    Memory: the rows are gathered ``block`` trajectories at a time into one array per block, and
+    the blocks are copied into the matrix's arrays one by one, each freed once copied, so the
+    matrix is not held twice.
     """
+    trajs = trajs if isinstance(trajs, list) else list(trajs)
     cells = used_cells(trajs, grid, dt, min_speed=min_speed, blur=blur)
     cols = np.concatenate([cells, grid.n_cells + cells, 2 * grid.n_cells + cells])
-    data, indices, indptr = [], [], [0]
-    for q in trajs:  # sparse rows: a walker's blurred raster covers a band, not the whole region
-        v = raster_vector(q, grid, dt, min_speed=min_speed, blur=blur)[cols]
-        nz = np.flatnonzero(v).astype(np.int32)
-        data.append(v[nz])
-        indices.append(nz)
-        indptr.append(indptr[-1] + len(nz))
-    X = sparse.csr_matrix((np.concatenate(data) if data else np.zeros(0),
-                           np.concatenate(indices) if indices else np.zeros(0, np.int32), np.array(indptr)),
-                          shape=(len(trajs), len(cols)))
+    blocks: list[tuple[np.ndarray, np.ndarray]] = []
+    counts = np.zeros(len(trajs), np.int64)
+    for a in range(0, len(trajs), block):  # sparse rows: a walker's blurred raster covers a band, not the region
+        data, indices = [], []
+        for i in range(a, min(a + block, len(trajs))):
+            v = raster_vector(trajs[i], grid, dt, min_speed=min_speed, blur=blur)[cols]
+            nz = np.flatnonzero(v).astype(np.int32)
+            data.append(v[nz])
+            indices.append(nz)
+            counts[i] = len(nz)
+        blocks.append((np.concatenate(data), np.concatenate(indices)))
+    indptr = np.r_[0, np.cumsum(counts)]
+    nnz = int(indptr[-1])
+    # np.empty pages become resident only when written, so filling block by block (and freeing
+    # each block) keeps the peak near one copy of the matrix
+    all_data, all_indices = np.empty(nnz), np.empty(nnz, np.int32)
+    pos = 0
+    blocks.reverse()
+    while blocks:
+        d, ix = blocks.pop()
+        all_data[pos:pos + len(d)] = d
+        all_indices[pos:pos + len(d)] = ix
+        pos += len(d)
+        del d, ix
+    X = sparse.csr_matrix((all_data, all_indices, indptr), shape=(len(trajs), len(cols)))
     return X, cells
 
 

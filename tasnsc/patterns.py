@@ -193,15 +193,18 @@ class _PatternPredictor(Predictor):
         min_len = max(3, int(round(2.0 / self.dt)))
         H = int(round(self.horizon_s / self.dt))
         for sc in scenes:
-            sc = sc.resampled(self.dt)
+            tracks = sc.resampled_tracks(self.dt)  # one at a time: no resampled table (the signals are sc's)
             if self.frame_mode == "scene":
-                out += [(tr.xy, self._features(tr.xy, 1.0, None)) for tr in sc.track_list]
+                xys = [tr.xy for tr in tracks]
+                out += [(xy, xy) for xy in xys]  # no context in the scene frame: z is q
                 if visits is not None:
-                    visits += [(np.zeros((0, 2)), 1.0, None)] * len(sc.track_list)
+                    visits += [(np.zeros((0, 2)), 1.0, None)] * len(xys)
                 continue
-            for tr, corner, a, b, q in corner_visits(sc, roi, min_len):
+            for tr, corner, a, b, q in corner_visits(sc, roi, min_len, tracks):
                 sig = sc.walk_signal(corner, tr.t[a:b]) if self.use_signal else None
-                out.append((q[a:b], self._features(q[a:b], np.sin(corner.frame.alpha), sig)))
+                qv = q[a:b]  # GP inputs: with context, the features; else the positions themselves (no copy)
+                contextual = self.use_signal or self.use_curb_distance
+                out.append((qv, self._features(qv, np.sin(corner.frame.alpha), sig) if contextual else qv))
                 if visits is not None:
                     visits.append((q[b:b + H].copy(), float(np.sin(corner.frame.alpha)), sig))
         return out
@@ -230,9 +233,10 @@ class _PatternPredictor(Predictor):
             grid = asnsc.Grid.covering(lo, hi, self.cell)
         X, cells = asnsc.raster_matrix([q for q, _ in trajs], grid, self.dt, blur=self.blur)
         used = asnsc.row_norms_squared(X) > 0
-        trajs = [t for t, u in zip(trajs, used) if u]
-        visits = [t for t, u in zip(visits, used) if u]
-        X = X[used]
+        if not used.all():  # (a row selection copies the matrix: only when there is something to drop)
+            trajs = [t for t, u in zip(trajs, used) if u]
+            visits = [t for t, u in zip(visits, used) if u]
+            X = X[used]
         self.n_skipped_stationary_ = int((~used).sum())
         if len(trajs) < 3:
             raise ValueError(f"fit: {len(trajs)} moving training trajectories in {[s.name for s in scenes]} "

@@ -20,12 +20,14 @@ def default_roi(scenes: list[Scene]) -> tuple[float, float]:
     return -lo, 30.0
 
 
-def corner_visits(scene: Scene, roi: tuple[float, float], min_len: int):
+def corner_visits(scene: Scene, roi: tuple[float, float], min_len: int, tracks=None):
     """Each visit of a track to a corner's region of interest: ``(track, corner, a, b, q)``, with
     ``q`` the whole track in that corner's curbside frame and ``a:b`` the visit. Only visits that
     come near the corner count, so other corners' walkers stay out [ours].
+
+    ``tracks``: the tracks to use (any iterable, e.g. :meth:`Scene.resampled_tracks`), else the scene's.
     """
-    for tr in scene.track_list:
+    for tr in scene.track_list if tracks is None else tracks:
         for corner in scene.corners:
             q = corner.frame.to_curb(tr.xy)
             inside = ((q >= roi[0]) & (q <= roi[1])).all(axis=1)
@@ -126,12 +128,19 @@ def exemplar_windows(trajs, labels, key_index, offsets: np.ndarray, H: int, stri
                 keep[rng.choice(idx, size=max_per_pattern, replace=False)] = True
         split = np.cumsum([len(p) for _, _, p in picks])[:-1]
         picks = [(i, e[k], p[k]) for (i, e, p), k in zip(picks, np.split(keep, split)) if k.any()]
-    feats, futs, pats = [], [], []
-    for i, ends, p in picks:
+    # the outputs are allocated once and filled per trajectory: no list of pieces beside them
+    total = sum(len(e) for _, e, _ in picks)
+    feats = np.empty((total, 2 * len(offsets)))
+    futs = np.empty((total, H, 2), np.float32)
+    steps = np.arange(1, H + 1)[None, :]
+    pos = 0
+    for i, ends, _ in picks:
         q = trajs[i][0] if len(tails[i]) == 0 else np.concatenate([trajs[i][0], tails[i]])
-        feats.append(q[ends[:, None] - offsets[None, :]].reshape(len(ends), -1))
-        futs.append((q[ends[:, None] + np.arange(1, H + 1)[None, :]] - q[ends][:, None, :]).astype(np.float32))
-        pats.append(p)
+        k = len(ends)
+        feats[pos:pos + k] = q[ends[:, None] - offsets[None, :]].reshape(k, -1)
+        futs[pos:pos + k] = q[ends[:, None] + steps] - q[ends][:, None, :]  # cast to float32 on assignment
+        pos += k
+    pats = np.concatenate([p for _, _, p in picks])
     traj = np.concatenate([np.full(len(e), i) for i, e, _ in picks])
     ends = np.concatenate([e for _, e, _ in picks])
-    return np.concatenate(feats), np.concatenate(futs), np.concatenate(pats), traj, ends
+    return feats, futs, pats, traj, ends
