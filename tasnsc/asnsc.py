@@ -193,10 +193,10 @@ def dense_rows(X, rows) -> np.ndarray:
 
 def row_norms_squared(X) -> np.ndarray:
     """``|x_i|^2`` per row of a dense or sparse matrix."""
-    if sparse.issparse(X):  # in blocks of rows: no squared copy of the whole matrix
+    if sparse.issparse(X):  # in blocks of rows: no squared copy of the whole matrix (each block is copied twice)
         X = X.tocsr()
-        return np.concatenate([np.asarray(X[a:a + 4096].multiply(X[a:a + 4096]).sum(axis=1)).ravel()
-                               for a in range(0, X.shape[0], 4096)] or [np.zeros(0)])
+        return np.concatenate([np.asarray(X[a:a + 512].multiply(X[a:a + 512]).sum(axis=1)).ravel()
+                               for a in range(0, X.shape[0], 512)] or [np.zeros(0)])
     return np.einsum("ij,ij->i", X, X)
 
 

@@ -263,8 +263,10 @@ class _PatternPredictor(Predictor):
         fields, positions = [], []
         keep_still = self.use_signal if self.keep_stationary is None else self.keep_stationary
         for n, key in enumerate(keys):
-            Z = np.concatenate([s[0] for s in samples[key]])
-            V = np.concatenate([s[1] for s in samples[key]])
+            pairs = samples.pop(key)  # (the velocities go once no pattern holds them: memory)
+            Z = np.concatenate([s[0] for s in pairs])
+            V = np.concatenate([s[1] for s in pairs])
+            del pairs
             positions.append(Z[:, :2])
             if not keep_still:  # [ours] without context the mean of "wait" and "go" is neither
                 moving = np.linalg.norm(V, axis=1) > MOVING_SPEED
@@ -273,6 +275,7 @@ class _PatternPredictor(Predictor):
             fields.append(fit_flow_field(Z, V, max_points=self.max_points, length_bounds=bounds[:d],
                                          initial_length=init[:d], optimise=self.gp_optimise,
                                          noise_floor=self.gp_noise_floor, seed=self.seed + n))
+        del samples  # the transitions below min_support
         counts = np.array([T[k] for k in keys], float)
         self.roi_ = roi
         self.grid_ = grid
@@ -287,6 +290,7 @@ class _PatternPredictor(Predictor):
         if self.density_bandwidth > 0:
             cell = max(self.density_cell, float(np.max(hi - lo)) / 600.0)  # bounded memory on wide scenes
             self.density_ = PositionDensity.fit(positions, lo, hi, bandwidth=self.density_bandwidth, cell=cell)
+        del positions  # fit-time only: every pattern's training positions
         self.exemplars_ = None
         if self.path_mode == "exemplar":
             H = int(round(self.horizon_s / self.dt))
@@ -296,6 +300,7 @@ class _PatternPredictor(Predictor):
                 trajs, labels, index, self._exemplar_offsets(), H, stride, max_per_pattern=self.exemplar_max,
                 seed=self.seed, tails=[v[0] for v in visits])
             self.exemplars_ = self._bank(ex_X, ex_F, ex_pat, traj=ex_traj)
+        del labels  # the segmentations: no longer needed (memory)
         self.n_train_trajectories_ = len(trajs)
         self.objective_ = res.objective
         self._build_successors()
