@@ -107,7 +107,8 @@ def make_intersection(angle_deg: float = 90.0, n_tracks: int = 300, *, seed: int
         crossings.append(Crossing(f"xB{'N' if sa > 0 else 'S'}", ends_b, "pB"))
     corners = assign_crossings(corners, crossings)
 
-    parts, t_start = [], 0.0
+    t_start = 0.0
+    rows, n_rows, lens = np.empty((1 << 16, 3)), 0, []  # (t, x, y) of all walkers, filled in order
     ids = [c.id for c in corners]
     for _ in range(n_tracks):
         t_start += rng.exponential(1.0 / arrival_rate)
@@ -165,14 +166,19 @@ def make_intersection(angle_deg: float = 90.0, n_tracks: int = 300, *, seed: int
         pos = gaussian_filter1d(pos, sigma=max(0.6 / (speed * dt), 1.0), axis=0, mode="nearest")
         pos = pos + rng.normal(0, noise, pos.shape)
         t_grid = np.round(np.ceil(t_start / dt) * dt + np.arange(len(s_grid)) * dt, 6)
-        parts.append((t_grid, pos))
-    # one table built from the columns at the end (no per-walker tables: on 20,000 walkers those
-    # left hundreds of MB of freed heap behind)
-    lens = [len(t) for t, _ in parts]
-    t_all = np.concatenate([t for t, _ in parts])
-    pos_all = np.concatenate([p for _, p in parts])
-    del parts
+        m = len(t_grid)
+        if n_rows + m > len(rows):  # grow by doubling (few large copies, nothing left on the heap)
+            grown = np.empty((max(2 * len(rows), n_rows + m), 3))
+            grown[:n_rows] = rows[:n_rows]
+            rows = grown
+        rows[n_rows:n_rows + m, 0] = t_grid
+        rows[n_rows:n_rows + m, 1:] = pos
+        n_rows += m
+        lens.append(m)
+    # one table built from the columns at the end: no per-walker tables or arrays kept (on 20,000
+    # walkers those left hundreds of MB of freed heap behind)
     tracks = pd.DataFrame({"track_id": np.repeat(np.array([f"p{k:05d}" for k in range(n_tracks)], dtype=object), lens),
-                           "t": t_all, "x": pos_all[:, 0], "y": pos_all[:, 1]})
+                           "t": rows[:n_rows, 0], "x": rows[:n_rows, 1], "y": rows[:n_rows, 2]}, copy=True)
+    del rows
     return Scene(name or f"synthetic-{angle_deg:g}", tracks, corners, crossings,
                  signals, dt, "synthetic", {"angle_deg": angle_deg, "seed": seed, "cue": cue})
