@@ -140,8 +140,8 @@ def used_cells(trajs, grid: Grid, dt: float, *, min_speed: float = 0.2, blur: fl
     return np.flatnonzero(mask)
 
 
-def raster_matrix(trajs, grid: Grid, dt: float, *, min_speed: float = 0.2, blur: float = 1.0,
-                  block: int = 1024) -> tuple[sparse.csr_matrix, np.ndarray]:
+def raster_matrix(trajs, grid: Grid, dt: float, *, min_speed: float = 0.2, blur: float = 1.0
+                  ) -> tuple[sparse.csr_matrix, np.ndarray]:
     """Raster vectors of all trajectories, restricted to the cells any of them uses [ours]:
     ``(n, 3 * m)`` with the channels ``[hx; hy; m]`` of the ``m`` used cells, and those cells.
 
@@ -150,38 +150,31 @@ def raster_matrix(trajs, grid: Grid, dt: float, *, min_speed: float = 0.2, blur:
     region is road no walker uses). Rows are sparse (CSR): each walker's blurred raster covers a
     band of the region, and the matrix of 20,000 walkers would otherwise take a gigabyte.
 
-    Memory: the rows are gathered ``block`` trajectories at a time into one array per block, and
-    the blocks are copied into the matrix's arrays one by one, each freed once copied, so the
-    matrix is not held twice.
+    Memory: the rows are written straight into the matrix's arrays, grown in place by 1/8 when
+    full (``ndarray.resize``: a ``realloc``, which moves no data for a large array) and cut to
+    size at the end, so the matrix is never held twice (a list of rows plus their concatenation
+    would be).
     """
-    trajs = trajs if isinstance(trajs, list) else list(trajs)
     cells = used_cells(trajs, grid, dt, min_speed=min_speed, blur=blur)
     cols = np.concatenate([cells, grid.n_cells + cells, 2 * grid.n_cells + cells])
-    blocks: list[tuple[np.ndarray, np.ndarray]] = []
-    counts = np.zeros(len(trajs), np.int64)
-    for a in range(0, len(trajs), block):  # sparse rows: a walker's blurred raster covers a band, not the region
-        data, indices = [], []
-        for i in range(a, min(a + block, len(trajs))):
-            v = raster_vector(trajs[i], grid, dt, min_speed=min_speed, blur=blur)[cols]
-            nz = np.flatnonzero(v).astype(np.int32)
-            data.append(v[nz])
-            indices.append(nz)
-            counts[i] = len(nz)
-        blocks.append((np.concatenate(data), np.concatenate(indices)))
-    indptr = np.r_[0, np.cumsum(counts)]
-    nnz = int(indptr[-1])
-    # np.empty pages become resident only when written, so filling block by block (and freeing
-    # each block) keeps the peak near one copy of the matrix
-    all_data, all_indices = np.empty(nnz), np.empty(nnz, np.int32)
-    pos = 0
-    blocks.reverse()
-    while blocks:
-        d, ix = blocks.pop()
-        all_data[pos:pos + len(d)] = d
-        all_indices[pos:pos + len(d)] = ix
-        pos += len(d)
-        del d, ix
-    X = sparse.csr_matrix((all_data, all_indices, indptr), shape=(len(trajs), len(cols)))
+    cap = 1 << 16
+    data, indices = np.empty(cap), np.empty(cap, np.int32)
+    indptr = np.zeros(len(trajs) + 1, np.int64)
+    nnz = 0
+    for i, q in enumerate(trajs):  # sparse rows: a walker's blurred raster covers a band, not the whole region
+        v = raster_vector(q, grid, dt, min_speed=min_speed, blur=blur)[cols]
+        nz = np.flatnonzero(v)
+        if nnz + len(nz) > cap:
+            cap = max(cap + cap // 8, nnz + len(nz))
+            data.resize(cap, refcheck=False)
+            indices.resize(cap, refcheck=False)
+        data[nnz:nnz + len(nz)] = v[nz]
+        indices[nnz:nnz + len(nz)] = nz
+        nnz += len(nz)
+        indptr[i + 1] = nnz
+    data.resize(nnz, refcheck=False)
+    indices.resize(nnz, refcheck=False)
+    X = sparse.csr_matrix((data, indices, indptr), shape=(len(trajs), len(cols)))
     return X, cells
 
 

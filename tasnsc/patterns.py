@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from numbers import Integral, Real
+from typing import cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -33,6 +34,21 @@ PATH_MODES = ("exemplar", "flow")
 POSITION_LENGTH_BOUNDS = (0.5, 30.0)
 POSITIVE = Interval(Real, 0, None, closed="neither")
 EXEMPLAR_SAMPLE_S, EXEMPLAR_OBS_S, EXEMPLAR_STRIDE_S = 0.5, 2.5, 0.5  # window description of exemplar paths
+
+
+class _Positions(Sequence):
+    """Each pattern's training positions ``(n_p, 2)``, concatenated from its sample inputs only when
+    asked for (fit-time memory: all patterns' positions are never held at once).
+    """
+
+    def __init__(self, parts: list[list[np.ndarray]]):
+        self.parts = parts
+
+    def __len__(self) -> int:
+        return len(self.parts)
+
+    def __getitem__(self, p):
+        return np.concatenate(self.parts[p])[:, :2]
 
 
 class _PatternPredictor(Predictor):
@@ -266,8 +282,8 @@ class _PatternPredictor(Predictor):
             pairs = samples.pop(key)  # (the velocities go once no pattern holds them: memory)
             Z = np.concatenate([s[0] for s in pairs])
             V = np.concatenate([s[1] for s in pairs])
+            positions.append([s[0] for s in pairs])  # views: concatenated one pattern at a time for the density
             del pairs
-            positions.append(Z[:, :2])
             if not keep_still:  # [ours] without context the mean of "wait" and "go" is neither
                 moving = np.linalg.norm(V, axis=1) > MOVING_SPEED
                 if moving.sum() >= 5:
@@ -289,7 +305,8 @@ class _PatternPredictor(Predictor):
         self.density_ = None
         if self.density_bandwidth > 0:
             cell = max(self.density_cell, float(np.max(hi - lo)) / 600.0)  # bounded memory on wide scenes
-            self.density_ = PositionDensity.fit(positions, lo, hi, bandwidth=self.density_bandwidth, cell=cell)
+            lazy = cast("list[np.ndarray]", _Positions(positions))  # (fit only takes its len and iterates it)
+            self.density_ = PositionDensity.fit(lazy, lo, hi, bandwidth=self.density_bandwidth, cell=cell)
         del positions  # fit-time only: every pattern's training positions
         self.exemplars_ = None
         if self.path_mode == "exemplar":
