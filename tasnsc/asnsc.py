@@ -149,19 +149,32 @@ def raster_matrix(trajs, grid: Grid, dt: float, *, min_speed: float = 0.2, blur:
     the compressed matrix is exact; it needs a fraction of the memory (most of a corner's
     region is road no walker uses). Rows are sparse (CSR): each walker's blurred raster covers a
     band of the region, and the matrix of 20,000 walkers would otherwise take a gigabyte.
+
+    Memory: the rows are written straight into the matrix's arrays, grown in place by 1/8 when
+    full (``ndarray.resize``: a ``realloc``, which moves no data for a large array) and cut to
+    size at the end, so the matrix is never held twice (a list of rows plus their concatenation
+    would be).
     """
     cells = used_cells(trajs, grid, dt, min_speed=min_speed, blur=blur)
     cols = np.concatenate([cells, grid.n_cells + cells, 2 * grid.n_cells + cells])
-    data, indices, indptr = [], [], [0]
-    for q in trajs:  # sparse rows: a walker's blurred raster covers a band, not the whole region
+    cap = 1 << 16
+    data, indices = np.empty(cap), np.empty(cap, np.int32)
+    indptr = np.zeros(len(trajs) + 1, np.int64)
+    nnz = 0
+    for i, q in enumerate(trajs):  # sparse rows: a walker's blurred raster covers a band, not the whole region
         v = raster_vector(q, grid, dt, min_speed=min_speed, blur=blur)[cols]
-        nz = np.flatnonzero(v).astype(np.int32)
-        data.append(v[nz])
-        indices.append(nz)
-        indptr.append(indptr[-1] + len(nz))
-    X = sparse.csr_matrix((np.concatenate(data) if data else np.zeros(0),
-                           np.concatenate(indices) if indices else np.zeros(0, np.int32), np.array(indptr)),
-                          shape=(len(trajs), len(cols)))
+        nz = np.flatnonzero(v)
+        if nnz + len(nz) > cap:
+            cap = max(cap + cap // 8, nnz + len(nz))
+            data.resize(cap, refcheck=False)
+            indices.resize(cap, refcheck=False)
+        data[nnz:nnz + len(nz)] = v[nz]
+        indices[nnz:nnz + len(nz)] = nz
+        nnz += len(nz)
+        indptr[i + 1] = nnz
+    data.resize(nnz, refcheck=False)
+    indices.resize(nnz, refcheck=False)
+    X = sparse.csr_matrix((data, indices, indptr), shape=(len(trajs), len(cols)))
     return X, cells
 
 
@@ -173,10 +186,10 @@ def dense_rows(X, rows) -> np.ndarray:
 
 def row_norms_squared(X) -> np.ndarray:
     """``|x_i|^2`` per row of a dense or sparse matrix."""
-    if sparse.issparse(X):  # in blocks of rows: no squared copy of the whole matrix
+    if sparse.issparse(X):  # in blocks of rows: no squared copy of the whole matrix (each block is copied twice)
         X = X.tocsr()
-        return np.concatenate([np.asarray(X[a:a + 4096].multiply(X[a:a + 4096]).sum(axis=1)).ravel()
-                               for a in range(0, X.shape[0], 4096)] or [np.zeros(0)])
+        return np.concatenate([np.asarray(X[a:a + 512].multiply(X[a:a + 512]).sum(axis=1)).ravel()
+                               for a in range(0, X.shape[0], 512)] or [np.zeros(0)])
     return np.einsum("ij,ij->i", X, X)
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from numbers import Integral, Real
+from typing import cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -33,6 +34,21 @@ PATH_MODES = ("exemplar", "flow")
 POSITION_LENGTH_BOUNDS = (0.5, 30.0)
 POSITIVE = Interval(Real, 0, None, closed="neither")
 EXEMPLAR_SAMPLE_S, EXEMPLAR_OBS_S, EXEMPLAR_STRIDE_S = 0.5, 2.5, 0.5  # window description of exemplar paths
+
+
+class _Positions(Sequence):
+    """Each pattern's training positions ``(n_p, 2)``, concatenated from its sample inputs only when
+    asked for (fit-time memory: all patterns' positions are never held at once).
+    """
+
+    def __init__(self, parts: list[list[np.ndarray]]):
+        self.parts = parts
+
+    def __len__(self) -> int:
+        return len(self.parts)
+
+    def __getitem__(self, p):
+        return np.concatenate(self.parts[p])[:, :2]
 
 
 class _PatternPredictor(Predictor):
@@ -193,15 +209,18 @@ class _PatternPredictor(Predictor):
         min_len = max(3, int(round(2.0 / self.dt)))
         H = int(round(self.horizon_s / self.dt))
         for sc in scenes:
-            sc = sc.resampled(self.dt)
+            tracks = sc.resampled_tracks(self.dt)  # one at a time: no resampled table (the signals are sc's)
             if self.frame_mode == "scene":
-                out += [(tr.xy, self._features(tr.xy, 1.0, None)) for tr in sc.track_list]
+                xys = [tr.xy for tr in tracks]
+                out += [(xy, xy) for xy in xys]  # no context in the scene frame: z is q
                 if visits is not None:
-                    visits += [(np.zeros((0, 2)), 1.0, None)] * len(sc.track_list)
+                    visits += [(np.zeros((0, 2)), 1.0, None)] * len(xys)
                 continue
-            for tr, corner, a, b, q in corner_visits(sc, roi, min_len):
+            for tr, corner, a, b, q in corner_visits(sc, roi, min_len, tracks):
                 sig = sc.walk_signal(corner, tr.t[a:b]) if self.use_signal else None
-                out.append((q[a:b], self._features(q[a:b], np.sin(corner.frame.alpha), sig)))
+                qv = q[a:b]  # GP inputs: with context, the features; else the positions themselves (no copy)
+                contextual = self.use_signal or self.use_curb_distance
+                out.append((qv, self._features(qv, np.sin(corner.frame.alpha), sig) if contextual else qv))
                 if visits is not None:
                     visits.append((q[b:b + H].copy(), float(np.sin(corner.frame.alpha)), sig))
         return out
@@ -230,9 +249,10 @@ class _PatternPredictor(Predictor):
             grid = asnsc.Grid.covering(lo, hi, self.cell)
         X, cells = asnsc.raster_matrix([q for q, _ in trajs], grid, self.dt, blur=self.blur)
         used = asnsc.row_norms_squared(X) > 0
-        trajs = [t for t, u in zip(trajs, used) if u]
-        visits = [t for t, u in zip(visits, used) if u]
-        X = X[used]
+        if not used.all():  # (a row selection copies the matrix: only when there is something to drop)
+            trajs = [t for t, u in zip(trajs, used) if u]
+            visits = [t for t, u in zip(visits, used) if u]
+            X = X[used]
         self.n_skipped_stationary_ = int((~used).sum())
         if len(trajs) < 3:
             raise ValueError(f"fit: {len(trajs)} moving training trajectories in {[s.name for s in scenes]} "
@@ -259,9 +279,11 @@ class _PatternPredictor(Predictor):
         fields, positions = [], []
         keep_still = self.use_signal if self.keep_stationary is None else self.keep_stationary
         for n, key in enumerate(keys):
-            Z = np.concatenate([s[0] for s in samples[key]])
-            V = np.concatenate([s[1] for s in samples[key]])
-            positions.append(Z[:, :2])
+            pairs = samples.pop(key)  # (the velocities go once no pattern holds them: memory)
+            Z = np.concatenate([s[0] for s in pairs])
+            V = np.concatenate([s[1] for s in pairs])
+            positions.append([s[0] for s in pairs])  # views: concatenated one pattern at a time for the density
+            del pairs
             if not keep_still:  # [ours] without context the mean of "wait" and "go" is neither
                 moving = np.linalg.norm(V, axis=1) > MOVING_SPEED
                 if moving.sum() >= 5:
@@ -269,6 +291,7 @@ class _PatternPredictor(Predictor):
             fields.append(fit_flow_field(Z, V, max_points=self.max_points, length_bounds=bounds[:d],
                                          initial_length=init[:d], optimise=self.gp_optimise,
                                          noise_floor=self.gp_noise_floor, seed=self.seed + n))
+        del samples  # the transitions below min_support
         counts = np.array([T[k] for k in keys], float)
         self.roi_ = roi
         self.grid_ = grid
@@ -282,7 +305,9 @@ class _PatternPredictor(Predictor):
         self.density_ = None
         if self.density_bandwidth > 0:
             cell = max(self.density_cell, float(np.max(hi - lo)) / 600.0)  # bounded memory on wide scenes
-            self.density_ = PositionDensity.fit(positions, lo, hi, bandwidth=self.density_bandwidth, cell=cell)
+            lazy = cast("list[np.ndarray]", _Positions(positions))  # (fit only takes its len and iterates it)
+            self.density_ = PositionDensity.fit(lazy, lo, hi, bandwidth=self.density_bandwidth, cell=cell)
+        del positions  # fit-time only: every pattern's training positions
         self.exemplars_ = None
         if self.path_mode == "exemplar":
             H = int(round(self.horizon_s / self.dt))
@@ -292,6 +317,7 @@ class _PatternPredictor(Predictor):
                 trajs, labels, index, self._exemplar_offsets(), H, stride, max_per_pattern=self.exemplar_max,
                 seed=self.seed, tails=[v[0] for v in visits])
             self.exemplars_ = self._bank(ex_X, ex_F, ex_pat, traj=ex_traj)
+        del labels  # the segmentations: no longer needed (memory)
         self.n_train_trajectories_ = len(trajs)
         self.objective_ = res.objective
         self._build_successors()
