@@ -64,6 +64,14 @@ def extrapolate(obs: np.ndarray, horizon_s: float, dt: float, window_s: float = 
     return obs[-1] + (np.arange(1, H + 1)[:, None] * dt) * v
 
 
+def extrapolate_batch(obs: np.ndarray, horizon_s: float, dt: float, window_s: float = 1.0) -> np.ndarray:
+    """:func:`extrapolate` for windows of one length ``(s, n, 2)`` at once: ``(s, H, 2)`` (the same numbers)."""
+    H = int(round(horizon_s / dt))
+    n = min(obs.shape[1] - 1, max(1, int(round(window_s / dt))))
+    v = (obs[:, -1] - obs[:, -1 - n]) / (n * dt) if n > 0 else np.zeros((len(obs), 2))
+    return obs[:, -1][:, None, :] + (np.arange(1, H + 1)[:, None] * dt)[None] * v[:, None, :]
+
+
 def fallback_prediction(obs: np.ndarray, horizon_s: float, dt: float) -> Prediction:
     """The coverage fallback: a constant-velocity path (a standing walker stays), marked as such."""
     return Prediction(extrapolate(np.asarray(obs, float), horizon_s, dt)[None], np.ones(1), fallback=True)

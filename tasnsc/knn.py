@@ -160,29 +160,65 @@ class CurbsideKNN(Predictor):
         self._build()
 
 
+#: sets of futures up to which :func:`group_futures_batch` groups in plain Python (fewer, cheaper steps)
+SMALL_BATCH = 16
+
+
+def _greedy_groups(near: np.ndarray) -> np.ndarray:
+    """Group labels ``(R, k)`` of :func:`group_futures`'s greedy pass for ``R`` sets at once, one step
+    per group: in each set the first ungrouped future opens group g and takes every ungrouped one
+    near it (``near`` ``(R, k, k)``).
+    """
+    R, k = near.shape[:2]
+    group = np.full((R, k), -1)
+    free = np.ones((R, k), bool)
+    rows = np.arange(R)
+    g = 0
+    while True:
+        i = free.argmax(axis=1)  # first ungrouped future of each set (0 in a set with none)
+        if not free[rows, i].any():
+            break
+        take = free & near[rows, i]  # nothing in a set with no ungrouped future
+        group[take] = g
+        free &= ~take
+        free[rows, i] = False  # opened, even if it is not near itself (NaN end)
+        g += 1
+    return group
+
+
+def _greedy_groups_one(near: list[list[bool]]) -> list[int]:
+    """:func:`_greedy_groups` of one set, ``near`` as nested lists ``k x k``."""
+    group = [-1] * len(near)
+    g = 0
+    for i, row in enumerate(near):
+        if group[i] >= 0:
+            continue
+        for j, close in enumerate(row):
+            if close and group[j] < 0:
+                group[j] = g
+        g += 1
+    return group
+
+
 def group_futures_batch(fut: np.ndarray, radius: float, max_paths: int) -> tuple[np.ndarray, np.ndarray]:
     """:func:`group_futures` for ``R`` sets at once: futures ``(R, k, H, 2)`` (nearest first) ->
     paths ``(R, G, H, 2)`` and weights ``(R, G)`` (``G = min(k, max_paths)``; unused slots weigh 0).
     """
     R, k = fut.shape[:2]
-    ends = fut[:, :, -1]  # (R, k, 2)
-    near = np.linalg.norm(ends[:, :, None] - ends[:, None, :], axis=-1) <= radius  # (R, k, k)
-    group = np.full((R, k), -1)
-    n_groups = np.zeros(R, int)
+    ex, ey = fut[:, :, -1, 0], fut[:, :, -1, 1]  # end points (R, k)
+    dx, dy = ex[:, :, None] - ex[:, None, :], ey[:, :, None] - ey[:, None, :]
+    near = np.sqrt(dx * dx + dy * dy) <= radius  # (R, k, k); the numbers of np.linalg.norm, fewer calls
     rows = np.arange(R)
-    for i in range(k):  # the same greedy pass as group_futures, for all sets together
-        opens = group[:, i] < 0
-        take = opens[:, None] & (group < 0) & near[:, i]
-        group = np.where(take, n_groups[:, None], group)
-        n_groups += opens
-    onehot = group[:, :, None] == np.arange(k)[None, None, :]  # (R, k, g)
-    counts = onehot.sum(axis=1).astype(float)  # (R, g)
-    sums = np.matmul(onehot.transpose(0, 2, 1).astype(fut.dtype), fut.reshape(R, k, -1))  # (R, g, H * 2)
-    means = sums.reshape(R, k, *fut.shape[2:]) / np.maximum(counts, 1)[:, :, None, None]
+    group = _greedy_groups(near) if R > SMALL_BATCH else np.array(
+        [_greedy_groups_one(nr) for nr in near.tolist()], int).reshape(R, k)
+    grouped = group >= 0
+    counts = np.bincount((rows[:, None] * k + group)[grouped], minlength=R * k).reshape(R, k).astype(float)
     G = min(k, max_paths)
     order = np.argsort(-counts, axis=1, kind="stable")[:, :G]
-    w = np.take_along_axis(counts, order, axis=1)
-    paths = means[rows[:, None], order]
+    w = counts[rows[:, None], order]
+    onehot = group[:, None, :] == order[:, :, None]  # (R, G, k): the kept groups only
+    sums = np.matmul(onehot.astype(fut.dtype), fut.reshape(R, k, -1))  # (R, G, H * 2)
+    paths = sums.reshape(R, G, *fut.shape[2:]) / np.maximum(w, 1)[:, :, None, None]
     return paths, w / w.sum(axis=1, keepdims=True)
 
 

@@ -18,14 +18,23 @@ from numpy.typing import ArrayLike
 from sklearn.utils._param_validation import Interval, StrOptions
 
 from . import asnsc
-from .baselines import POSITIVE_S, extrapolate, fallback_prediction
-from .frame import IDENTITY, CurbsideFrame
+from .baselines import POSITIVE_S, extrapolate, extrapolate_batch
+from .frame import IDENTITY, CurbsideFrame, FrameStack
 from .gp import FlowFieldStack, FlowGrid, NoPatternError, fit_flow_field, hyperparameter_report
-from .predictor import MOVING_SPEED, Prediction, Predictor, as_scene_list, check_roi, observed_speed, with_defaults
+from .predictor import (
+    MOVING_SPEED,
+    Prediction,
+    Predictor,
+    as_scene_list,
+    check_roi,
+    observed_speed,
+    observed_speeds,
+    with_defaults,
+)
 from .rollout import ALIGN_MODES, ExemplarBank, integrate
 from .scene import Corner, Scene
 from .scoring import PositionDensity, pattern_log_weights, window_points
-from .training import corner_visits, default_roi, exemplar_windows, transition_samples, window_offsets
+from .training import corner_visits, default_roi, exemplar_windows, transition_samples, window_features, window_offsets
 
 PATH_MODES = ("exemplar", "flow")
 #: GP length-scale range over position (m): up to the size of a corner's region, so that a flow
@@ -33,6 +42,20 @@ PATH_MODES = ("exemplar", "flow")
 POSITION_LENGTH_BOUNDS = (0.5, 30.0)
 POSITIVE = Interval(Real, 0, None, closed="neither")
 EXEMPLAR_SAMPLE_S, EXEMPLAR_OBS_S, EXEMPLAR_STRIDE_S = 0.5, 2.5, 0.5  # window description of exemplar paths
+
+
+def length_groups(windows: Sequence[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Windows ``(n_i, 2)`` grouped by length, in order of first appearance: ``[(indices, (s, n, 2)), ...]``."""
+    by_len: dict[int, list[int]] = {}
+    for s, q in enumerate(windows):
+        by_len.setdefault(len(q), []).append(s)
+    if len(by_len) == 1:
+        return [(np.arange(len(windows)), np.stack(windows))]
+    return [(np.array(m), np.stack([windows[s] for s in m])) for m in by_len.values()]
+
+
+def _cat(parts: list[np.ndarray]) -> np.ndarray:
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
 
 class _PatternPredictor(Predictor):
@@ -340,7 +363,7 @@ class _PatternPredictor(Predictor):
             return 0.0
         standing = np.array([observed_speed(q, self.dt) < MOVING_SPEED for q in qwin])
         paths, weights, owner, fallback = self._predict_curb(
-            qwin, np.array(sin_a), None if not self.use_signal else np.array(sig, float), standing,
+            length_groups(qwin), np.array(sin_a), None if not self.use_signal else np.array(sig, float), standing,
             exclude=np.array(traj))
         steps = [int(round(t / self.dt)) - 1 for t in NLL_TIMES_S if int(round(t / self.dt)) <= H]
         truth = np.stack(futures)  # (n, H, 2)
@@ -385,56 +408,79 @@ class _PatternPredictor(Predictor):
         if S == 0:
             return []
         corners = [None] * S if corners is None else list(corners)
-        frames = [self._frame(c) for c in corners]
+        frames = FrameStack.of([self._frame(c) for c in corners])
         obs = [np.asarray(o, float) for o in obs_list]
-        sin_a = np.array([np.sin(f.alpha) for f in frames])
         sig = None
         if self.use_signal:
             sig = np.array([np.zeros(2) if signals is None or signals[s] is None else np.asarray(signals[s], float)
                             for s in range(S)])
-        standing = np.array([observed_speed(o, self.dt) < MOVING_SPEED for o in obs])
-        qwin = [f.to_curb(o) for f, o in zip(frames, obs)]
-        paths, weights, owner, fallback = self._predict_curb(qwin, sin_a, sig, standing)
+        # walkers whose windows have one length are handled together (world -> learning frame,
+        # speeds, constant-velocity paths), with the same arithmetic as one by one
+        H = int(round(self.horizon_s / self.dt))
+        standing = np.empty(S, bool)
+        cv = np.empty((S, H, 2))
+        wins = []
+        for members, o in length_groups(obs):
+            standing[members] = observed_speeds(o, self.dt) < MOVING_SPEED
+            cv[members] = extrapolate_batch(o, self.horizon_s, self.dt)
+            wins.append((members, frames.to_curb(o, members)))
+        paths, weights, owner, fallback = self._predict_curb(wins, frames.sin_alpha, sig, standing)
         # back to the world frame, then per walker: the max_paths heaviest paths, renormalised
-        basis = np.stack([f.basis for f in frames])
-        origin = np.array([f.point for f in frames])
-        world = np.einsum("pij,phj->phi", basis[owner], paths) + origin[owner][:, None, :]
+        world = np.einsum("pij,phj->phi", frames.bases[owner], paths) + frames.points[owner][:, None, :]
         srt = np.lexsort((-weights, owner))
+        sorted_owner = owner[srt]
+        bounds = np.searchsorted(sorted_owner, np.arange(S + 1))
+        srt = srt[np.arange(len(srt)) - bounds[sorted_owner] < self.max_paths]
         world, weights, owner = world[srt], weights[srt], owner[srt]
         bounds = np.searchsorted(owner, np.arange(S + 1))
+        n_paths = np.diff(bounds)
+        has = n_paths > 0  # walkers that do not fall back (each has a path)
+        rank = np.arange(len(owner)) - bounds[owner]
+        padded = np.zeros((S, self.max_paths))  # row sums of the zero-padded weights: bit for bit each slice's sum
+        padded[owner, rank] = weights
+        total = padded.sum(axis=1)
         w_cv = getattr(self, "cv_weight_", 0.0)
+        weights = weights / total[owner]
+        extra = int(w_cv > 0)  # [ours] constant velocity as one more expert of the mixture
+        ends = np.cumsum(n_paths + extra * has)
+        starts = ends - n_paths - extra * has
+        all_p = np.empty((int(ends[-1]), H, 2))
+        all_w = np.empty(int(ends[-1]))
+        dest = starts[owner] + rank
+        all_p[dest] = world
+        if extra:
+            all_w[dest] = weights * (1.0 - w_cv)
+            cv_rows = ends[has] - 1
+            all_p[cv_rows] = cv[has]
+            all_w[cv_rows] = w_cv
+        else:
+            all_w[dest] = weights
         out = []
         for s in range(S):
-            if fallback[s]:
-                out.append(fallback_prediction(obs[s], self.horizon_s, self.dt))
-                continue
-            lo, hi = bounds[s], min(bounds[s + 1], bounds[s] + self.max_paths)
-            p_s, w_s = world[lo:hi], weights[lo:hi] / weights[lo:hi].sum()
-            if w_cv > 0:  # [ours] constant velocity as one more expert of the mixture
-                p_s = np.concatenate([p_s, extrapolate(obs[s], self.horizon_s, self.dt)[None]])
-                w_s = np.r_[w_s * (1.0 - w_cv), w_cv]
-            out.append(Prediction(p_s, w_s))
+            if fallback[s] or not has[s]:
+                out.append(Prediction(cv[s:s + 1], np.ones(1), fallback=True))
+            else:
+                out.append(Prediction(all_p[starts[s]:ends[s]], all_w[starts[s]:ends[s]]))
         return out
 
-    def _predict_curb(self, qwin: list[np.ndarray], sin_a: np.ndarray, sig: np.ndarray | None,
+    def _predict_curb(self, wins: list[tuple[np.ndarray, np.ndarray]], sin_a: np.ndarray, sig: np.ndarray | None,
                       standing: np.ndarray, *, exclude: np.ndarray | None = None):
         """Prediction in the learning frame: paths ``(m, H, 2)``, weights and owners (walker index)
-        of windows ``qwin`` (learning frame), and which walkers fall back (their paths are unused).
+        of the windows ``wins`` (learning frame, :func:`length_groups`: walker indices and their
+        windows of one length, stacked), and which walkers fall back (their paths are unused).
 
         ``exclude``: per walker, a training trajectory not to take exemplar futures from.
         """
-        S = len(qwin)
+        S = len(sin_a)
         stride = max(1, int(round(self.lik_stride_s / self.dt)))
         dstride = max(1, int(round(self.density_stride_s / self.dt)))
         ps, pcounts = [], []
-        zs, vs, counts, order = [], [], [], []
-        last_q = np.array([q[-1] for q in qwin])
-        speed = np.array([observed_speed(q, self.dt) for q in qwin])  # in the learning frame, for the path's pace
-        by_len: dict[int, list[int]] = {}
-        for s, q in enumerate(qwin):
-            by_len.setdefault(len(q), []).append(s)
-        for members in by_len.values():  # walkers with equal windows are scored together
-            q = np.stack([qwin[s] for s in members])  # (s, n, 2)
+        zs, vs, counts = [], [], []
+        last_q = np.empty((S, 2))
+        speed = np.empty(S)  # in the learning frame, for the path's pace
+        for members, q in wins:  # walkers with equal windows are scored together
+            last_q[members] = q[:, -1]
+            speed[members] = observed_speeds(q, self.dt)
             pts, vel = window_points(q, stride, self.dt)
             z = self._features(pts, sin_a[members][:, None], None if sig is None else sig[members][:, None, :])
             zs.append(z.reshape(-1, z.shape[-1]))
@@ -443,14 +489,12 @@ class _PatternPredictor(Predictor):
             didx = np.arange(q.shape[1] - 1, -1, -dstride)[::-1]
             ps.append(q[:, didx].reshape(-1, 2))
             pcounts.append(np.full(len(members), len(didx)))
-            order += members
-        rows = np.array(order)
+        rows = np.concatenate([m for m, _ in wins])
         w = np.empty((S, len(self.log_prior_)))
         last_density = np.empty(S)
         w[rows], last_density[rows] = pattern_log_weights(self.fields_, self.density_, self.log_prior_,
-                                                            np.concatenate(zs), np.concatenate(vs),
-                                                            np.concatenate(counts), self.likelihood_weight,
-                                                            np.concatenate(ps), np.concatenate(pcounts))
+                                                            _cat(zs), _cat(vs), _cat(counts), self.likelihood_weight,
+                                                            _cat(ps), _cat(pcounts))
         fallback = np.zeros(S, bool)
         if self.coverage:
             fallback = standing | (last_density < self.coverage_log_density)
@@ -458,32 +502,33 @@ class _PatternPredictor(Predictor):
                 fallback |= ((last_q < self.roi_[0]) | (last_q > self.roi_[1])).any(axis=1)
         k = min(self.max_paths, w.shape[1])
         top = np.argsort(-w, axis=1)[:, :k]  # (S, k)
-        wk = np.take_along_axis(w, top, axis=1)
+        wk = w[np.arange(S)[:, None], top]
         keep = wk >= self.min_weight
         keep[:, 0] = True
         keep &= ~fallback[:, None]
         wk = np.where(keep, wk, 0.0)
         wk /= np.maximum(wk.sum(axis=1, keepdims=True), 1e-300)
-        owner_grid = np.broadcast_to(np.arange(S)[:, None], top.shape)
-        paths, weights, owner = self._paths(top[keep], wk[keep], owner_grid[keep], qwin, last_q, sin_a, sig, speed,
-                                            exclude)
+        owner = np.nonzero(keep)[0]
+        paths, weights, owner = self._paths(top[keep], wk[keep], owner, wins, last_q, sin_a, sig, speed, exclude)
         return paths, weights, owner, fallback
 
-    def _paths(self, pat, w, owner, qwin, last_q, sin_a, sig, speed, exclude=None):
+    def _paths(self, pat, w, owner, wins, last_q, sin_a, sig, speed, exclude=None):
         """Paths in the learning frame for (pattern, weight, owner) triples: exemplar paths where the
         pattern has exemplars, else (and with ``path_mode="flow"``) the integrated GP mean flow.
         """
         bank = self.exemplars_
         if bank is None or len(pat) == 0:
             return integrate(self, pat, w, owner, last_q, sin_a, sig, speed if self.keep_speed else None)
-        feats = np.zeros((len(qwin), bank.X.shape[1]))
-        for s in np.unique(owner):
-            feats[s] = bank.describe(qwin[s])
+        feats = np.empty((len(last_q), bank.X.shape[1]))
+        for members, q in wins:
+            feats[members] = window_features(q, bank.offsets)
         got, missing = bank.paths(pat, w, owner, feats, last_q, exclude)
+        if not len(missing):
+            assert got is not None  # every pattern had exemplars
+            return got
         parts = [] if got is None else [got]
-        if len(missing):
-            parts.append(integrate(self, pat[missing], w[missing], owner[missing], last_q, sin_a, sig,
-                                   speed if self.keep_speed else None))
+        parts.append(integrate(self, pat[missing], w[missing], owner[missing], last_q, sin_a, sig,
+                               speed if self.keep_speed else None))
         return tuple(np.concatenate(x) for x in zip(*parts))
 
     def _flow_table(self, prebuild: bool = True):

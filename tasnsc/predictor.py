@@ -68,6 +68,15 @@ def observed_speed(obs: np.ndarray, dt: float, window_s: float = 1.0) -> float:
     return float(np.hypot(*(obs[-1] - obs[-1 - n])) / (n * dt)) if n > 0 else 0.0
 
 
+def observed_speeds(obs: np.ndarray, dt: float, window_s: float = 1.0) -> np.ndarray:
+    """:func:`observed_speed` of windows of one length ``(s, n, 2)`` at once: ``(s,)`` (the same numbers)."""
+    n = min(obs.shape[1] - 1, max(1, int(round(window_s / dt))))
+    if n <= 0:
+        return np.zeros(len(obs))
+    d = obs[:, -1] - obs[:, -1 - n]
+    return np.hypot(d[:, 0], d[:, 1]) / (n * dt)
+
+
 def check_roi(owner: str, roi) -> None:
     """A region of interest is None or ``(lo, hi)`` in m with ``lo < hi``; else ValueError naming it."""
     if roi is None:
@@ -123,6 +132,8 @@ class Predictor(BaseEstimator, ABC):
 
     def _check_fitted(self) -> None:
         """Raise :class:`~sklearn.exceptions.NotFittedError` unless the model is fitted."""
+        if self.__dict__.get("fitted_") is True and not hasattr(self, "__sklearn_is_fitted__"):
+            return  # what check_is_fitted would find (a fitted attribute), without its scan of vars()
         check_is_fitted(self, msg=f"this {type(self).__name__} is not fitted yet; call fit(scenes) first")
 
     @abstractmethod

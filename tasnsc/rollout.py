@@ -110,17 +110,26 @@ def align_futures(fut: np.ndarray, X_nb: np.ndarray, feats: np.ndarray, offsets:
     xw = feats.reshape(feats.shape[0], 1, m, 2)
     vn = (xn[:, :, -1] - xn[:, :, -3]) / span_s
     vw = (xw[:, :, -1] - xw[:, :, -3]) / span_s
-    sn, sw = np.linalg.norm(vn, axis=-1), np.linalg.norm(vw, axis=-1)
-    out = fut * np.clip(sw / np.maximum(sn, 1e-9), 0.5, 2.0)[..., None, None]
+    sn, sw = _norm2(vn), _norm2(vw)
+    out = fut * np.minimum(np.maximum(sw / np.maximum(sn, 1e-9), 0.5), 2.0)[..., None, None]
     if mode == "heading":
         turn = np.arctan2(vw[..., 1], vw[..., 0]) - np.arctan2(vn[..., 1], vn[..., 0])
         turn = (turn + np.pi) % (2 * np.pi) - np.pi
         slow = (sn < ALIGN_MIN_SPEED) | (sw < ALIGN_MIN_SPEED)
-        turn = np.where(slow, 0.0, np.clip(turn, -MAX_ALIGN_TURN, MAX_ALIGN_TURN))
+        turn = np.where(slow, 0.0, np.minimum(np.maximum(turn, -MAX_ALIGN_TURN), MAX_ALIGN_TURN))
         c, s = np.cos(turn)[..., None], np.sin(turn)[..., None]
         x, y = out[..., 0], out[..., 1]
-        out = np.stack([c * x - s * y, s * x + c * y], axis=-1)
+        rot = np.empty_like(out)
+        np.subtract(c * x, s * y, out=rot[..., 0])
+        np.add(s * x, c * y, out=rot[..., 1])
+        out = rot
     return out
+
+
+def _norm2(v: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(v, axis=-1)`` of 2-vectors ``(..., 2)``, the same numbers with fewer calls."""
+    x, y = v[..., 0], v[..., 1]
+    return np.sqrt(x * x + y * y)
 
 
 class ExemplarBank:
@@ -157,8 +166,8 @@ class ExemplarBank:
             nb = np.argpartition(d2, k - 1, axis=1)[:, :k]
         else:
             nb = np.broadcast_to(np.arange(len(X)), (len(feats), len(X)))
-        order = np.argsort(np.take_along_axis(d2, nb, axis=1), axis=1)
-        return np.take_along_axis(nb, order, axis=1)
+        r = np.arange(len(feats))[:, None]
+        return nb[r, np.argsort(d2[r, nb], axis=1)]
 
     def describe(self, q: np.ndarray) -> np.ndarray:
         """Feature row of one window ``(n, 2)`` (see :func:`tasnsc.training.window_features`)."""
@@ -174,33 +183,36 @@ class ExemplarBank:
         from .knn import group_futures_batch
 
         missing: list[int] = []
-        full_rows, full_fut, batches = [], [], []
+        full_rows, full_idx, batches = [], [], []
         for p in np.unique(pat):
             rows = np.flatnonzero(pat == p)
-            if len(self.members[p]) == 0:
+            members = self.members[p]
+            if len(members) == 0:
                 missing += rows.tolist()
                 continue
-            f = feats[owner[rows]]
-            nb = self.nearest(p, f, None if exclude is None else exclude[owner[rows]])  # (r, k)
-            fut = self.F[self.members[p][nb]]
-            if self.align != "none":
-                fut = align_futures(fut, self._Xp[p][nb], f, self.offsets, self.align, self.dt)
+            nb = self.nearest(p, feats[owner[rows]], None if exclude is None else exclude[owner[rows]])  # (r, k)
             if nb.shape[1] == self.k:  # grouped together below: one call for all patterns
                 full_rows.append(rows)
-                full_fut.append(fut)
+                full_idx.append(members[nb])
             else:
-                batches.append((rows, fut))
+                batches.append((rows, members[nb]))
         if full_rows:
-            batches.insert(0, (np.concatenate(full_rows), np.concatenate(full_fut)))
+            batches.insert(0, (_cat(full_rows), _cat(full_idx)))
         out_p, out_w, out_o = [], [], []
-        for rows, fut in batches:
-            paths, share = group_futures_batch(fut.astype(float), self.group_m, self.max_groups)
+        for rows, idx in batches:  # idx: the neighbours (bank rows) of each row, nearest first
+            fut = self.F[idx]
+            if self.align != "none":
+                fut = align_futures(fut, self.X[idx], feats[owner[rows]], self.offsets, self.align, self.dt)
+            paths, share = group_futures_batch(np.asarray(fut, float), self.group_m, self.max_groups)
             keep = share > 0
-            r_idx = np.broadcast_to(np.arange(len(rows))[:, None], share.shape)[keep]
-            out_p.append(paths[keep] + last_q[owner[rows[r_idx]]][:, None, :])
+            who = owner[rows[np.nonzero(keep)[0]]]
+            out_p.append(paths[keep] + last_q[who][:, None, :])
             out_w.append((w[rows][:, None] * share)[keep])
-            out_o.append(owner[rows[r_idx]])
+            out_o.append(who)
         if not out_p:
             return None, np.array(missing, int)
-        return (np.concatenate(out_p), np.concatenate(out_w), np.concatenate(out_o)), np.array(missing, int)
+        return (_cat(out_p), _cat(out_w), _cat(out_o)), np.array(missing, int)
 
+
+def _cat(parts: list[np.ndarray]) -> np.ndarray:
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
