@@ -21,6 +21,10 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 from .asnsc import robust_bounds
 
 _FAR = 1e6  # padding points sit this far away, so their kernel value is exactly 0
+#: kernel values below exp(LOG_KERNEL_CUTOFF) (2e-22) of the signal variance count as 0 in
+#: :meth:`FlowFieldStack.kernel_rows`: a training point that far away moves a mean velocity or a
+#: variance by less than 1e-18 (weights of at most ~1e2), and half the exponentials are not computed
+LOG_KERNEL_CUTOFF = -50.0
 
 
 @dataclass
@@ -96,6 +100,19 @@ def _kernel(A: np.ndarray, B: np.ndarray, inv_ls: np.ndarray, sf2: float) -> np.
     return sf2 * np.exp(-0.5 * np.einsum("ijk,ijk->ij", d, d))
 
 
+def _sum_last(a: np.ndarray) -> np.ndarray:
+    """``a.sum(-1)`` over a short last axis (up to 8): the same numbers (NumPy adds a short axis in
+    order), without the reduction machinery.
+    """
+    d = a.shape[-1]
+    if d > 8 or d == 0:
+        return a.sum(-1)
+    out = a[..., 0].copy() if d == 1 else a[..., 0] + a[..., 1]
+    for j in range(2, d):
+        out += a[..., j]
+    return out
+
+
 class NoPatternError(ValueError):
     """No motion pattern to build flow fields for (too little data for the model's thresholds)."""
 
@@ -134,12 +151,14 @@ class FlowFieldStack:
     def __len__(self) -> int:
         return len(self.sf2)
 
-    def _scaled(self, key, inv_ls: np.ndarray, dims) -> tuple[np.ndarray, np.ndarray]:
-        """Training inputs scaled by ``inv_ls`` and their squared norms, cached per ``key``."""
+    def _scaled(self, key, inv_ls: np.ndarray, dims) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Training inputs scaled by ``inv_ls``, transposed ``(P, d, n)``, and half their squared
+        norms ``(P, 1, n)``, cached per ``key`` (with ``inv_ls`` as ``(P, 1, d)``).
+        """
         cache = self.__dict__.setdefault("_cache", {})
         if key not in cache:
             Xs = self.X[:, :, dims] * inv_ls[:, None, :]
-            cache[key] = (Xs, (Xs * Xs).sum(-1))
+            cache[key] = (Xs.transpose(0, 2, 1), (0.5 * (Xs * Xs).sum(-1))[:, None, :], inv_ls[:, None, :])
         return cache[key]
 
     def _log_kernel(self, z: np.ndarray, inv_ls: np.ndarray, dims=slice(None), key="gp") -> np.ndarray:
@@ -148,11 +167,11 @@ class FlowFieldStack:
         Expanded as ``z.x - |z|^2/2 - |x|^2/2`` with one matrix product and in-place updates:
         this is memory-bound, so fewer passes over the ``(P, m, n)`` block is what counts.
         """
-        Xs, Xs2 = self._scaled(key, inv_ls, dims)
-        Zs = z[None, :, dims] * inv_ls[:, None, :]  # (P, m, d)
-        e = np.matmul(Zs, Xs.transpose(0, 2, 1))
-        e -= 0.5 * (Zs * Zs).sum(-1)[:, :, None]
-        e -= 0.5 * Xs2[:, None, :]
+        XsT, half_Xs2, inv = self._scaled(key, inv_ls, dims)
+        Zs = z[None, :, dims] * inv  # (P, m, d)
+        e = np.matmul(Zs, XsT)
+        e -= (0.5 * _sum_last(Zs * Zs))[:, :, None]
+        e -= half_Xs2
         return np.minimum(e, 0.0, out=e)
 
     def _kinv32(self) -> np.ndarray:
@@ -163,19 +182,23 @@ class FlowFieldStack:
 
     def kernel_rows(self, z: np.ndarray) -> np.ndarray:
         """Kernel of points ``z`` ``(m, d)`` against every pattern's data: ``(P, m, n)``."""
-        k = np.exp(self._log_kernel(z, self.inv_ls))
+        e = self._log_kernel(z, self.inv_ls)
+        k = np.zeros(e.shape)
+        np.exp(e, out=k, where=e > LOG_KERNEL_CUTOFF)  # the exponential is most of the cost
         k *= self.sf2[:, None, None]
         return k
 
     def loglik(self, z: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Gaussian log-likelihood of velocities ``v`` ``(m, 2)`` at inputs ``z`` ``(m, d)`` per pattern: ``(P, m)``."""
         k = self.kernel_rows(z)
-        mean = np.matmul(k, self.alpha) + self.mu[:, None, :]
+        mean = np.matmul(k, self.alpha)
+        mean += self.mu[:, None, :]
         # the variance term is the costly one: single precision is plenty for a likelihood
         k32 = k.astype(np.float32)
         quad = (np.matmul(k32, self._kinv32()) * k32).sum(-1, dtype=np.float64)
         var = np.maximum(self.sf2[:, None] - quad, 0.0) + self.sn2[:, None]
-        r2 = np.sum((v[None] - mean) ** 2, axis=-1)
+        dx, dy = v[:, 0] - mean[..., 0], v[:, 1] - mean[..., 1]
+        r2 = dx * dx + dy * dy  # the numbers of np.sum((v - mean) ** 2, axis=-1), fewer calls
         return -0.5 * r2 / var - np.log(2 * np.pi * var)
 
     def log_density(self, pos: np.ndarray, bandwidth: float) -> np.ndarray:

@@ -11,6 +11,7 @@ gets the constant-velocity path, marked ``fallback`` (``coverage=False``: the pu
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import lru_cache
 from numbers import Integral, Real
 
 import numpy as np
@@ -52,6 +53,12 @@ def length_groups(windows: Sequence[np.ndarray]) -> list[tuple[np.ndarray, np.nd
     if len(by_len) == 1:
         return [(np.arange(len(windows)), np.stack(windows))]
     return [(np.array(m), np.stack([windows[s] for s in m])) for m in by_len.values()]
+
+
+@lru_cache(maxsize=64)
+def _density_index(n: int, stride: int) -> np.ndarray:
+    """Samples of a window of ``n`` scored by the position density: every ``stride`` back from the last."""
+    return np.arange(n - 1, -1, -stride)[::-1]
 
 
 def _cat(parts: list[np.ndarray]) -> np.ndarray:
@@ -188,6 +195,8 @@ class _PatternPredictor(Predictor):
 
         ``sin_a`` (sine of the corner angle) and ``signal`` broadcast against ``q[..., :1]``.
         """
+        if not (self.use_signal or self.use_curb_distance):
+            return q
         parts = [q]
         if self.use_signal:
             s = np.zeros(q.shape[:-1] + (2,)) if signal is None else np.broadcast_to(signal, q.shape[:-1] + (2,))
@@ -408,7 +417,7 @@ class _PatternPredictor(Predictor):
         if S == 0:
             return []
         corners = [None] * S if corners is None else list(corners)
-        frames = FrameStack.of([self._frame(c) for c in corners])
+        frames, fi = self._frame_stack(corners)
         obs = [np.asarray(o, float) for o in obs_list]
         sig = None
         if self.use_signal:
@@ -423,10 +432,11 @@ class _PatternPredictor(Predictor):
         for members, o in length_groups(obs):
             standing[members] = observed_speeds(o, self.dt) < MOVING_SPEED
             cv[members] = extrapolate_batch(o, self.horizon_s, self.dt)
-            wins.append((members, frames.to_curb(o, members)))
-        paths, weights, owner, fallback = self._predict_curb(wins, frames.sin_alpha, sig, standing)
+            wins.append((members, frames.to_curb(o, fi[members])))
+        paths, weights, owner, fallback = self._predict_curb(wins, frames.sin_alpha[fi], sig, standing)
         # back to the world frame, then per walker: the max_paths heaviest paths, renormalised
-        world = np.einsum("pij,phj->phi", frames.bases[owner], paths) + frames.points[owner][:, None, :]
+        fo = fi[owner]
+        world = np.einsum("pij,phj->phi", frames.bases[fo], paths) + frames.points[fo][:, None, :]
         srt = np.lexsort((-weights, owner))
         sorted_owner = owner[srt]
         bounds = np.searchsorted(sorted_owner, np.arange(S + 1))
@@ -463,6 +473,21 @@ class _PatternPredictor(Predictor):
                 out.append(Prediction(all_p[starts[s]:ends[s]], all_w[starts[s]:ends[s]]))
         return out
 
+    def _frame_stack(self, corners: list[Corner | None]) -> tuple[FrameStack, np.ndarray]:
+        """The distinct frames of ``corners`` stacked (kept for the next call with the same ones) and
+        each walker's row in the stack.
+        """
+        rows: dict[CurbsideFrame, int] = {}
+        fi = np.array([rows.setdefault(self._frame(c), len(rows)) for c in corners])
+        key = tuple(rows)
+        cache = self.__dict__.setdefault("_frame_stacks", {})
+        stack = cache.get(key)
+        if stack is None:
+            if len(cache) >= 64:
+                cache.clear()
+            stack = cache[key] = FrameStack.of(key)
+        return stack, fi
+
     def _predict_curb(self, wins: list[tuple[np.ndarray, np.ndarray]], sin_a: np.ndarray, sig: np.ndarray | None,
                       standing: np.ndarray, *, exclude: np.ndarray | None = None):
         """Prediction in the learning frame: paths ``(m, H, 2)``, weights and owners (walker index)
@@ -486,7 +511,7 @@ class _PatternPredictor(Predictor):
             zs.append(z.reshape(-1, z.shape[-1]))
             vs.append(vel.reshape(-1, 2))
             counts.append(np.full(len(members), pts.shape[1]))
-            didx = np.arange(q.shape[1] - 1, -1, -dstride)[::-1]
+            didx = _density_index(q.shape[1], dstride)
             ps.append(q[:, didx].reshape(-1, 2))
             pcounts.append(np.full(len(members), len(didx)))
         rows = np.concatenate([m for m, _ in wins])

@@ -150,7 +150,8 @@ class ExemplarBank:
         self.members = [np.flatnonzero(pat == p) for p in range(n_patterns)]
         # brute-force search per pattern (a few thousand windows each): no per-call library overhead
         self._Xp = [X[m] for m in self.members]
-        self._Xp2 = [(x * x).sum(1) for x in self._Xp]
+        self._Xp2 = [(x * x).sum(1)[None, :] for x in self._Xp]
+        self._Xp_2T = [(2.0 * x).T for x in self._Xp]  # 2 x^T: exactly twice the products, one step less
         self._traj = None if traj is None else [traj[m] for m in self.members]
 
     def nearest(self, p: int, feats: np.ndarray, exclude: np.ndarray | None = None) -> np.ndarray:
@@ -159,7 +160,7 @@ class ExemplarBank:
         """
         X, X2 = self._Xp[p], self._Xp2[p]
         k = min(self.k, len(X))
-        d2 = X2[None, :] - 2.0 * feats @ X.T
+        d2 = X2 - feats @ self._Xp_2T[p]  # |x|^2 - 2 f.x
         if exclude is not None and self._traj is not None:
             d2 = np.where(self._traj[p][None, :] == exclude[:, None], np.inf, d2)
         if k < len(X):
@@ -184,7 +185,7 @@ class ExemplarBank:
 
         missing: list[int] = []
         full_rows, full_idx, batches = [], [], []
-        for p in np.unique(pat):
+        for p in sorted(set(pat.tolist())):
             rows = np.flatnonzero(pat == p)
             members = self.members[p]
             if len(members) == 0:

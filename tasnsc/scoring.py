@@ -10,6 +10,8 @@ routes is about a metre, so the bandwidth has to be well under that (chosen by v
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from scipy.ndimage import gaussian_filter
 
@@ -49,17 +51,21 @@ class PositionDensity:
         """Log density ``(P, m)`` of positions ``(m, 2)`` under each pattern (bilinear; floor outside)."""
         P, ny, nx = self.log_density.shape
         f = (np.asarray(pos, float) - self.origin) / self.cell
-        inside = (f[:, 0] >= 0) & (f[:, 0] <= nx - 1) & (f[:, 1] >= 0) & (f[:, 1] <= ny - 1)
-        f = np.clip(f, 0.0, [nx - 1.000001, ny - 1.000001])
-        i = f.astype(int)
-        r = f - i
-        flat = self.log_density.reshape(P, -1)
-        base = i[:, 1] * nx + i[:, 0]
-        g00, g01, g10, g11 = flat[:, base], flat[:, base + 1], flat[:, base + nx], flat[:, base + nx + 1]
-        x, y = r[:, 0], r[:, 1]
+        fx, fy = f[:, 0], f[:, 1]
+        inside = (fx >= 0) & (fx <= nx - 1) & (fy >= 0) & (fy <= ny - 1)
+        fx = np.minimum(np.maximum(fx, 0.0), nx - 1.000001)  # np.clip's numbers
+        fy = np.minimum(np.maximum(fy, 0.0), ny - 1.000001)
+        ix, iy = fx.astype(int), fy.astype(int)
+        x, y = fx - ix, fy - iy
+        base = iy * nx + ix
+        m = len(base)
+        g = self.log_density.reshape(P, -1)[:, np.concatenate([base, base + 1, base + nx, base + nx + 1])]
+        g00, g01, g10, g11 = g[:, :m], g[:, m:2 * m], g[:, 2 * m:3 * m], g[:, 3 * m:]
         top = g00 + x * (g01 - g00)
         out = top + y * (g10 + x * (g11 - g10) - top)
-        return np.where(inside[None, :], out, np.float32(np.log(DENSITY_FLOOR))).astype(float)
+        if inside.all():
+            return out
+        return np.where(inside[None, :], out, np.float32(np.log(DENSITY_FLOOR)))
 
     def state(self) -> tuple[list, np.ndarray]:
         """JSON metadata and the log density array, for the model file."""
@@ -75,13 +81,20 @@ def window_points(q: np.ndarray, stride: int, dt: float) -> tuple[np.ndarray, np
     """Midpoints ``(s, m, 2)`` and velocities of a batch of windows ``q`` ``(s, n, 2)``, taken every
     ``stride`` samples back from the last one.
     """
-    n = q.shape[1]
+    a, b, span = _point_index(q.shape[1], stride)
+    qa, qb = q[:, a], q[:, b]
+    pts = 0.5 * (qb + qa)
+    vel = (qb - qa) / (span * dt)
+    return pts, vel
+
+
+@lru_cache(maxsize=64)
+def _point_index(n: int, stride: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For :func:`window_points`: start and end samples of each step, and its length ``(1, m, 1)``."""
     idx = np.arange(n - 1, -1, -stride)[::-1]
     if len(idx) < 2:
         idx = np.array([0, n - 1])
-    pts = 0.5 * (q[:, idx[1:]] + q[:, idx[:-1]])
-    vel = (q[:, idx[1:]] - q[:, idx[:-1]]) / (np.diff(idx)[None, :, None] * dt)
-    return pts, vel
+    return idx[:-1], idx[1:], np.diff(idx)[None, :, None]
 
 
 def pattern_log_weights(fields: FlowFieldStack, density: PositionDensity | None, log_prior: np.ndarray,
@@ -97,13 +110,13 @@ def pattern_log_weights(fields: FlowFieldStack, density: PositionDensity | None,
     variance a lot). The score is the mean GP log-likelihood plus the mean log density.
     """
     ll = fields.loglik(z, v)  # (P, sum m)
-    starts = np.r_[0, np.cumsum(counts)[:-1]]
+    starts = np.cumsum(counts) - counts
     mean_ll = np.add.reduceat(ll, starts, axis=1) / counts
     last_density = np.full(len(counts), np.inf)
     if density is not None:
         if pos is None or pos_counts is None:  # the GP inputs' positions
             pos, pos_counts = z[:, :2], counts
-        dstarts = np.r_[0, np.cumsum(pos_counts)[:-1]]
+        dstarts = np.cumsum(pos_counts) - pos_counts
         dens = density(pos)
         mean_ll = mean_ll + np.add.reduceat(dens, dstarts, axis=1) / pos_counts
         last_density = dens[:, dstarts + pos_counts - 1].max(axis=0)
