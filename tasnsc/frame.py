@@ -171,7 +171,7 @@ class FrameStack:
         owner = np.arange(len(a)) if owner is None else np.asarray(owner)
         if a.ndim < 2 or a.shape[-1] != 2 or len(owner) != len(a):
             raise ValueError(f"expected positions (m, ..., 2) and m owners, got {a.shape} and {len(owner)}")
-        return a.reshape(len(a), -1, 2), owner
+        return a.reshape(len(a), int(np.prod(a.shape[1:-1])), 2), owner  # (also when m is 0)
 
     def to_curb(self, p, owner=None) -> np.ndarray:
         """World positions ``(m, ..., 2)`` -> curbside ``(m, ..., 2)``; row ``i`` in frame ``owner[i]``
@@ -185,9 +185,15 @@ class FrameStack:
     def to_world(self, q, owner=None) -> np.ndarray:
         """Curbside positions ``(m, ..., 2)`` -> world ``(m, ..., 2)``; row ``i`` in frame ``owner[i]``."""
         q3, owner = self._rows(q, owner)
-        # einsum: bit for bit the batched map the pattern predictors used before this method (the
-        # last bit may differ from CurbsideFrame.to_world's matmul)
-        p = np.einsum("pij,pnj->pni", self.bases[owner], q3) + self.points[owner][:, None, :]
+        # bit for bit np.einsum("pij,pnj->pni", bases, q) + points, the batched map the pattern
+        # predictors used before this method, several times faster (the last bit may differ from
+        # CurbsideFrame.to_world's matmul)
+        b = self.bases[owner][:, None]  # (m, 1, 2, 2)
+        x, y = q3[..., 0], q3[..., 1]
+        p = np.empty(q3.shape)
+        p[..., 0] = b[..., 0, 0] * x + b[..., 0, 1] * y
+        p[..., 1] = b[..., 1, 0] * x + b[..., 1, 1] * y
+        p += self.points[owner][:, None, :]
         return p.reshape(np.shape(q))
 
     def curb_distances(self, q, owner=None) -> np.ndarray:

@@ -9,6 +9,7 @@ set is cached, so prediction is matrix-vector work. Fields are stacked into padd
 
 from __future__ import annotations
 
+import threading
 import warnings
 from dataclasses import dataclass
 
@@ -100,6 +101,40 @@ def _kernel(A: np.ndarray, B: np.ndarray, inv_ls: np.ndarray, sf2: float) -> np.
     return sf2 * np.exp(-0.5 * np.einsum("ijk,ijk->ij", d, d))
 
 
+class _Workspace:
+    """Arrays kept from call to call for large temporaries, one per name (the last shape asked
+    for): a fresh large array costs page faults on every call, often more than the arithmetic.
+    Arrays over ``max_bytes`` are not kept (memory held between calls stays bounded).
+    """
+
+    def __init__(self, max_bytes: int = 16 << 20):
+        self._arrays: dict[str, np.ndarray] = {}
+        self.max_bytes = max_bytes
+
+    def get(self, name: str, shape: tuple, dtype) -> np.ndarray:
+        a = self._arrays.get(name)
+        if a is None or a.shape != shape or a.dtype != dtype:
+            a = np.empty(shape, dtype)
+            if a.nbytes <= self.max_bytes:
+                self._arrays[name] = a
+            else:
+                self._arrays.pop(name, None)
+        return a
+
+
+class _ThreadWorkspaces(threading.local):
+    """One :class:`_Workspace` per thread (predictions from several threads do not share memory)."""
+
+    def __init__(self):
+        self.work = _Workspace()
+
+    def get(self) -> _Workspace:
+        return self.work
+
+
+_WORK = _ThreadWorkspaces()
+
+
 def _sum_last(a: np.ndarray) -> np.ndarray:
     """``a.sum(-1)`` over a short last axis (up to 8): the same numbers (NumPy adds a short axis in
     order), without the reduction machinery.
@@ -161,15 +196,17 @@ class FlowFieldStack:
             cache[key] = (Xs.transpose(0, 2, 1), (0.5 * (Xs * Xs).sum(-1))[:, None, :], inv_ls[:, None, :])
         return cache[key]
 
-    def _log_kernel(self, z: np.ndarray, inv_ls: np.ndarray, dims=slice(None), key="gp") -> np.ndarray:
+    def _log_kernel(self, z: np.ndarray, inv_ls: np.ndarray, dims=slice(None), key="gp",
+                    out: np.ndarray | None = None) -> np.ndarray:
         """``-0.5 * |(z - x) / l|^2`` for points ``z`` ``(m, d)`` against every pattern's data: ``(P, m, n)``.
 
         Expanded as ``z.x - |z|^2/2 - |x|^2/2`` with one matrix product and in-place updates:
         this is memory-bound, so fewer passes over the ``(P, m, n)`` block is what counts.
+        ``out``: an array ``(P, m, n)`` to write into.
         """
         XsT, half_Xs2, inv = self._scaled(key, inv_ls, dims)
         Zs = z[None, :, dims] * inv  # (P, m, d)
-        e = np.matmul(Zs, XsT)
+        e = np.matmul(Zs, XsT, out=out)
         e -= (0.5 * _sum_last(Zs * Zs))[:, :, None]
         e -= half_Xs2
         return np.minimum(e, 0.0, out=e)
@@ -180,22 +217,36 @@ class FlowFieldStack:
             cache["kinv32"] = self.Kinv.astype(np.float32)
         return cache["kinv32"]
 
-    def kernel_rows(self, z: np.ndarray) -> np.ndarray:
-        """Kernel of points ``z`` ``(m, d)`` against every pattern's data: ``(P, m, n)``."""
-        e = self._log_kernel(z, self.inv_ls)
-        k = np.zeros(e.shape)
-        np.exp(e, out=k, where=e > LOG_KERNEL_CUTOFF)  # the exponential is most of the cost
+    def kernel_rows(self, z: np.ndarray, work: _Workspace | None = None) -> np.ndarray:
+        """Kernel of points ``z`` ``(m, d)`` against every pattern's data: ``(P, m, n)``.
+
+        ``work``: where to take the result's (and the temporaries') memory from (the result is
+        then overwritten by the next call with the same workspace).
+        """
+        shape = (len(self), len(z), self.X.shape[1])
+        e = self._log_kernel(z, self.inv_ls, out=None if work is None else work.get("e", shape, np.float64))
+        big = np.greater(e, LOG_KERNEL_CUTOFF, out=None if work is None else work.get("big", shape, np.bool_))
+        if work is None:
+            k = np.zeros(shape)
+        else:
+            k = work.get("k", shape, np.float64)
+            k.fill(0.0)
+        np.exp(e, out=k, where=big)  # the exponential is most of the cost
         k *= self.sf2[:, None, None]
         return k
 
     def loglik(self, z: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Gaussian log-likelihood of velocities ``v`` ``(m, 2)`` at inputs ``z`` ``(m, d)`` per pattern: ``(P, m)``."""
-        k = self.kernel_rows(z)
+        work = _WORK.get()  # the large temporaries reuse memory from call to call (no fresh pages)
+        k = self.kernel_rows(z, work)
         mean = np.matmul(k, self.alpha)
         mean += self.mu[:, None, :]
         # the variance term is the costly one: single precision is plenty for a likelihood
-        k32 = k.astype(np.float32)
-        quad = (np.matmul(k32, self._kinv32()) * k32).sum(-1, dtype=np.float64)
+        k32 = work.get("k32", k.shape, np.float32)
+        np.copyto(k32, k)  # k.astype(np.float32)
+        kk = np.matmul(k32, self._kinv32(), out=work.get("kk", k.shape, np.float32))
+        kk *= k32
+        quad = kk.sum(-1, dtype=np.float64)
         var = np.maximum(self.sf2[:, None] - quad, 0.0) + self.sn2[:, None]
         dx, dy = v[:, 0] - mean[..., 0], v[:, 1] - mean[..., 1]
         r2 = dx * dx + dy * dy  # the numbers of np.sum((v - mean) ** 2, axis=-1), fewer calls

@@ -435,8 +435,7 @@ class _PatternPredictor(Predictor):
             wins.append((members, frames.to_curb(o, fi[members])))
         paths, weights, owner, fallback = self._predict_curb(wins, frames.sin_alpha[fi], sig, standing)
         # back to the world frame, then per walker: the max_paths heaviest paths, renormalised
-        fo = fi[owner]
-        world = np.einsum("pij,phj->phi", frames.bases[fo], paths) + frames.points[fo][:, None, :]
+        world = frames.to_world(paths, fi[owner])
         srt = np.lexsort((-weights, owner))
         sorted_owner = owner[srt]
         bounds = np.searchsorted(sorted_owner, np.arange(S + 1))
