@@ -22,10 +22,11 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 from .asnsc import robust_bounds
 
 _FAR = 1e6  # padding points sit this far away, so their kernel value is exactly 0
-#: kernel values below exp(LOG_KERNEL_CUTOFF) (2e-22) of the signal variance count as 0 in
-#: :meth:`FlowFieldStack.kernel_rows`: a training point that far away moves a mean velocity or a
-#: variance by less than 1e-18 (weights of at most ~1e2), and half the exponentials are not computed
-LOG_KERNEL_CUTOFF = -50.0
+#: :meth:`FlowFieldStack.kernel_rows` skips the exponential below this log kernel value, where it is
+#: exactly 0 in double precision anyway (it underflows below about -745.13): the same numbers, with
+#: fewer exponentials. (A larger cutoff would skip many more, but the float32 variance term turns
+#: even 1e-22 changes of the kernel into 1e-9 changes of pattern weights now and then.)
+LOG_KERNEL_CUTOFF = -746.0
 
 
 @dataclass
