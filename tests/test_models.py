@@ -112,14 +112,14 @@ def _transfer(seeds, n_train=250):
 
 
 def test_transfer_target():
-    """TASNSC trained at 90 deg and tested at 60 deg is within 2.5 points of TASNSC trained and
-    tested at 60 deg; ASNSC trained at 90 deg is clearly worse at 60 deg (synthetic corners whose
-    behaviour is fixed in curbside coordinates, the paper's assumption). One training draw; the
-    three-draw version on 250 training tracks is ``-m slow`` (measured 83.8% vs 82.4%, draws within
-    0.6 points). One small draw here: 150 training tracks per angle (measured 84.2% vs 84.8%, ASNSC
-    48.2%, constant velocity 58.5%)."""
+    """TASNSC trained at 90 deg and tested at 60 deg is within 2 points of TASNSC trained and
+    tested at 60 deg (the issue's target); ASNSC trained at 90 deg is clearly worse at 60 deg
+    (synthetic corners whose behaviour is fixed in curbside coordinates, the paper's assumption).
+    One small draw here: 150 training tracks per angle (measured 81.9% vs 83.7%, ASNSC 47.7%,
+    constant velocity 58.5%); the three-draw version on 250 training tracks is ``-m slow``
+    (measured 83.3% vs 81.8%, TASNSC's draws within 2.0 points of each other)."""
     t90, t60, a90, cv, acc = _transfer(seeds=1, n_train=150)
-    assert abs(t90 - t60) <= 2.5, acc
+    assert abs(t90 - t60) <= 2.0, acc
     assert a90 < t90 - 15.0, acc
     assert t90 > cv + 10.0, (acc, cv)
 
