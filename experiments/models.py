@@ -92,11 +92,12 @@ def fit_model(model, scenes):
 
 
 def is_model_file(spec: str) -> bool:
-    """Whether ``--model`` names a model file (anything path-like) rather than a model name or plugin."""
+    """Whether ``--model`` names a model file (anything path-like) rather than a model name or plugin.
+    A bare name that is also a folder here (``tasnsc`` in the project's own folder) is a name."""
     from pathlib import Path
 
     p = Path(spec)
-    return p.exists() or p.suffix == ".npz" or "/" in spec or "\\" in spec
+    return (p.exists() and not p.is_dir()) or p.suffix == ".npz" or "/" in spec or "\\" in spec
 
 
 def fit_on_train_split(model, scene_dir, *, test_frac: float = 0.15, split_seed: int = 0,

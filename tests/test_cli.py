@@ -85,3 +85,13 @@ def test_bench_datasets_table(tmp_path, capsys):
         main(["bench", "datasets", "--no-synthetic", "--scene", f"x={tmp_path / 'nope'}"])
     with pytest.raises(SystemExit, match="expected NAME=DIR"):
         main(["bench", "datasets", "--no-synthetic", "--scene", str(a)])
+
+
+def test_a_model_name_is_not_taken_for_a_folder_of_that_name(tmp_path, monkeypatch):
+    """``--model tasnsc`` run from the project's own folder (which holds the package folder tasnsc/)."""
+    from experiments.models import is_model_file
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "tasnsc").mkdir()
+    (tmp_path / "m.bin").write_text("x")
+    assert not is_model_file("tasnsc") and is_model_file("./tasnsc") and is_model_file("m.bin")
