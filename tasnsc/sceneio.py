@@ -101,6 +101,18 @@ def parse_crossings(items, where: str) -> list[Crossing]:
 
 
 
+def read_json(path: Path, missing: str):
+    """The JSON value in ``path``; a :class:`SceneError` naming the file when it is absent
+    (``missing``: what to say) or not JSON.
+    """
+    if not path.exists():
+        raise SceneError(f"{path}: {missing}")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise SceneError(f"{path}: invalid JSON: {e}") from None
+
+
 def load_scene(folder, *, bad_tracks: str = "refuse") -> Scene:
     """Load and validate a scene folder (``tracks.parquet|csv``, ``signals.csv``, ``scene.json``).
 
@@ -113,12 +125,7 @@ def load_scene(folder, *, bad_tracks: str = "refuse") -> Scene:
     if not folder.is_dir():
         raise SceneError(f"{folder}: not a scene folder (expected a directory with scene.json and tracks)")
     meta_path = folder / "scene.json"
-    if not meta_path.exists():
-        raise SceneError(f"{meta_path}: missing; expected scene.json with name, dt, corners")
-    try:
-        meta = json.loads(meta_path.read_text())
-    except json.JSONDecodeError as e:
-        raise SceneError(f"{meta_path}: invalid JSON: {e}") from None
+    meta = read_json(meta_path, "missing; expected scene.json with name, dt, corners")
     if not isinstance(meta, dict):
         raise SceneError(f"{meta_path}: expected a JSON object")
     corners = parse_corners(meta.get("corners"), str(meta_path))

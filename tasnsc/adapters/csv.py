@@ -10,7 +10,6 @@ first file lines named); everything else is validated exactly as a scene folder 
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +17,7 @@ import pandas as pd
 
 from ..geometry import assign_crossings
 from ..scene import Scene, SceneError
-from ..sceneio import parse_corners, parse_crossings
+from ..sceneio import parse_corners, parse_crossings, read_json
 from ..validation import check_tracks, validate_tracks
 from . import clean_tracks
 
@@ -59,12 +58,7 @@ def read_corners_file(path) -> tuple[list, list, dict]:
     ``dt``, ``name``): its corners, crossings and the whole object.
     """
     path = Path(path)
-    if not path.exists():
-        raise SceneError(f"{path}: no such corners file")
-    try:
-        meta = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise SceneError(f"{path}: invalid JSON: {e}") from None
+    meta = read_json(path, "no such corners file")
     if isinstance(meta, list):
         meta = {"corners": meta}
     if not isinstance(meta, dict):
