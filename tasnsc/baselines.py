@@ -56,20 +56,19 @@ class ConstantVelocity(Predictor):
                            np.ones(1)) for obs in obs_list]
 
 
-def extrapolate(obs: np.ndarray, horizon_s: float, dt: float, window_s: float = 1.0) -> np.ndarray:
-    """Constant-velocity path ``(H, 2)`` from an observed window ``(n, 2)`` at ``dt``."""
-    H = int(round(horizon_s / dt))
-    n = min(len(obs) - 1, max(1, int(round(window_s / dt))))
-    v = (obs[-1] - obs[-1 - n]) / (n * dt) if n > 0 else np.zeros(2)
-    return obs[-1] + (np.arange(1, H + 1)[:, None] * dt) * v
-
-
 def extrapolate_batch(obs: np.ndarray, horizon_s: float, dt: float, window_s: float = 1.0) -> np.ndarray:
-    """:func:`extrapolate` for windows of one length ``(s, n, 2)`` at once: ``(s, H, 2)`` (the same numbers)."""
+    """Constant-velocity paths ``(s, H, 2)`` of windows of one length ``(s, n, 2)`` at ``dt``: the
+    mean velocity of the last ``window_s`` extrapolated.
+    """
     H = int(round(horizon_s / dt))
     n = min(obs.shape[1] - 1, max(1, int(round(window_s / dt))))
     v = (obs[:, -1] - obs[:, -1 - n]) / (n * dt) if n > 0 else np.zeros((len(obs), 2))
     return obs[:, -1][:, None, :] + (np.arange(1, H + 1)[:, None] * dt)[None] * v[:, None, :]
+
+
+def extrapolate(obs: np.ndarray, horizon_s: float, dt: float, window_s: float = 1.0) -> np.ndarray:
+    """Constant-velocity path ``(H, 2)`` from an observed window ``(n, 2)`` at ``dt``."""
+    return extrapolate_batch(np.asarray(obs)[None], horizon_s, dt, window_s)[0]
 
 
 def fallback_prediction(obs: np.ndarray, horizon_s: float, dt: float) -> Prediction:

@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike
 from sklearn.utils._param_validation import Interval, StrOptions
 
 from . import asnsc
-from .baselines import POSITIVE_S, extrapolate, extrapolate_batch
+from .baselines import POSITIVE_S, extrapolate_batch
 from .frame import IDENTITY, CurbsideFrame, FrameStack
 from .gp import FlowFieldStack, FlowGrid, NoPatternError, fit_flow_field, hyperparameter_report
 from .predictor import (
@@ -29,11 +29,10 @@ from .predictor import (
     Predictor,
     as_scene_list,
     check_roi,
-    observed_speed,
     observed_speeds,
     with_defaults,
 )
-from .rollout import ALIGN_MODES, ExemplarBank, integrate
+from .rollout import ALIGN_MODES, ExemplarBank, concat, integrate
 from .scene import Corner, Scene
 from .scoring import PositionDensity, pattern_log_weights, window_points
 from .training import corner_visits, default_roi, exemplar_windows, transition_samples, window_features, window_offsets
@@ -75,10 +74,6 @@ def length_groups(windows: Sequence[np.ndarray]) -> list[tuple[np.ndarray, np.nd
 def _density_index(n: int, stride: int) -> np.ndarray:
     """Samples of a window of ``n`` scored by the position density: every ``stride`` back from the last."""
     return np.arange(n - 1, -1, -stride)[::-1]
-
-
-def _cat(parts: list[np.ndarray]) -> np.ndarray:
-    return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
 
 class _PatternPredictor(Predictor):
@@ -396,13 +391,17 @@ class _PatternPredictor(Predictor):
             traj.append(i)
         if not qwin:
             return 0.0
-        standing = np.array([observed_speed(q, self.dt) < MOVING_SPEED for q in qwin])
+        wins = length_groups(qwin)  # all of one length (the exemplar description's)
+        standing = np.empty(len(qwin), bool)
+        cv = np.empty((len(qwin), H, 2))
+        for members, q in wins:
+            standing[members] = observed_speeds(q, self.dt) < MOVING_SPEED
+            cv[members] = extrapolate_batch(q, self.horizon_s, self.dt)
         paths, weights, owner, fallback = self._predict_curb(
-            length_groups(qwin), np.array(sin_a), None if not self.use_signal else np.array(sig, float), standing,
+            wins, np.array(sin_a), None if not self.use_signal else np.array(sig, float), standing,
             exclude=np.array(traj))
         steps = [int(round(t / self.dt)) - 1 for t in NLL_TIMES_S if int(round(t / self.dt)) <= H]
         truth = np.stack(futures)  # (n, H, 2)
-        cv = np.stack([extrapolate(q, self.horizon_s, self.dt) for q in qwin])
         lm, lc = [], []
         for st in steps:
             s2 = nll_sigma((st + 1) * self.dt) ** 2
@@ -543,8 +542,8 @@ class _PatternPredictor(Predictor):
         w = np.empty((S, len(self.log_prior_)))
         last_density = np.empty(S)
         w[rows], last_density[rows] = pattern_log_weights(self.fields_, self.density_, self.log_prior_,
-                                                            _cat(zs), _cat(vs), _cat(counts), self.likelihood_weight,
-                                                            _cat(ps), _cat(pcounts))
+                                                            concat(zs), concat(vs), concat(counts),
+                                                            self.likelihood_weight, concat(ps), concat(pcounts))
         fallback = np.zeros(S, bool)
         if self.coverage:
             fallback = standing | (last_density < self.coverage_log_density)

@@ -62,19 +62,18 @@ def as_scene_list(scenes) -> list[Scene]:
     return scenes
 
 
-def observed_speed(obs: np.ndarray, dt: float, window_s: float = 1.0) -> float:
-    """Mean speed (m/s) over the last ``window_s`` of an observed window ``(n, 2)``."""
-    n = min(len(obs) - 1, max(1, int(round(window_s / dt))))
-    return float(np.hypot(*(obs[-1] - obs[-1 - n])) / (n * dt)) if n > 0 else 0.0
-
-
 def observed_speeds(obs: np.ndarray, dt: float, window_s: float = 1.0) -> np.ndarray:
-    """:func:`observed_speed` of windows of one length ``(s, n, 2)`` at once: ``(s,)`` (the same numbers)."""
+    """Mean speeds (m/s) over the last ``window_s`` of windows of one length ``(s, n, 2)``: ``(s,)``."""
     n = min(obs.shape[1] - 1, max(1, int(round(window_s / dt))))
     if n <= 0:
         return np.zeros(len(obs))
     d = obs[:, -1] - obs[:, -1 - n]
     return np.hypot(d[:, 0], d[:, 1]) / (n * dt)
+
+
+def observed_speed(obs: np.ndarray, dt: float, window_s: float = 1.0) -> float:
+    """Mean speed (m/s) over the last ``window_s`` of an observed window ``(n, 2)``."""
+    return float(observed_speeds(np.asarray(obs)[None], dt, window_s)[0])
 
 
 def check_roi(owner: str, roi) -> None:

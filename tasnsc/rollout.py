@@ -170,12 +170,6 @@ class ExemplarBank:
         r = np.arange(len(feats))[:, None]
         return nb[r, np.argsort(d2[r, nb], axis=1)]
 
-    def describe(self, q: np.ndarray) -> np.ndarray:
-        """Feature row of one window ``(n, 2)`` (see :func:`tasnsc.training.window_features`)."""
-        from .training import window_features
-
-        return window_features(q[None], self.offsets)[0]
-
     def paths(self, pat, w, owner, feats, last_q, exclude=None):
         """Paths ``(m', H, 2)`` (learning frame), weights and owners for (pattern, weight, owner)
         triples; a pattern without exemplars returns None in its slot of ``missing``.
@@ -198,7 +192,7 @@ class ExemplarBank:
             else:
                 batches.append((rows, members[nb]))
         if full_rows:
-            batches.insert(0, (_cat(full_rows), _cat(full_idx)))
+            batches.insert(0, (concat(full_rows), concat(full_idx)))
         out_p, out_w, out_o = [], [], []
         for rows, idx in batches:  # idx: the neighbours (bank rows) of each row, nearest first
             fut = self.F[idx]
@@ -212,8 +206,9 @@ class ExemplarBank:
             out_o.append(who)
         if not out_p:
             return None, np.array(missing, int)
-        return (_cat(out_p), _cat(out_w), _cat(out_o)), np.array(missing, int)
+        return (concat(out_p), concat(out_w), concat(out_o)), np.array(missing, int)
 
 
-def _cat(parts: list[np.ndarray]) -> np.ndarray:
+def concat(parts: list[np.ndarray]) -> np.ndarray:
+    """``np.concatenate(parts)``, without a copy when there is one part."""
     return parts[0] if len(parts) == 1 else np.concatenate(parts)
