@@ -35,7 +35,15 @@ from .predictor import (
 from .rollout import ALIGN_MODES, ExemplarBank, concat, integrate
 from .scene import Corner, Scene
 from .scoring import PositionDensity, pattern_log_weights, window_points
-from .training import corner_visits, default_roi, exemplar_windows, transition_samples, window_features, window_offsets
+from .training import (
+    corner_visits,
+    default_roi,
+    exemplar_windows,
+    transition_samples,
+    window_features,
+    window_offsets,
+    with_tail,
+)
 
 PATH_MODES = ("exemplar", "flow")
 #: GP length-scale range over position (m): up to the size of a corner's region, so that a flow
@@ -381,9 +389,11 @@ class _PatternPredictor(Predictor):
         qwin: list[np.ndarray] = []
         futures: list[np.ndarray] = []
         sin_a, sig, traj = [], [], []
-        for j in pick:
+        i_q, q = -1, np.zeros((0, 2))
+        for j in pick:  # sorted: the windows of one trajectory come together
             i, e = int(ex_traj[j]), int(ex_end[j])
-            q = trajs[i][0] if len(visits[i][0]) == 0 else np.concatenate([trajs[i][0], visits[i][0]])
+            if i != i_q:
+                i_q, q = i, with_tail(trajs[i][0], visits[i][0])
             qwin.append(q[e - back:e + 1])
             futures.append(q[e + 1:e + 1 + H])
             sin_a.append(visits[i][1])

@@ -91,6 +91,11 @@ def window_features(q: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     return q[:, idx].reshape(len(q), -1)
 
 
+def with_tail(q: np.ndarray, tail: np.ndarray) -> np.ndarray:
+    """A visit's positions followed by what came after it (no copy without a tail)."""
+    return q if len(tail) == 0 else np.concatenate([q, tail])
+
+
 def exemplar_windows(trajs, labels, key_index, offsets: np.ndarray, H: int, stride: int, *,
                      max_per_pattern: int | None = None, seed: int = 0, tails=None):
     """Training windows of the pattern predictors' exemplar paths: positions at ``offsets`` samples
@@ -135,7 +140,7 @@ def exemplar_windows(trajs, labels, key_index, offsets: np.ndarray, H: int, stri
     steps = np.arange(1, H + 1)[None, :]
     pos = 0
     for i, ends, _ in picks:
-        q = trajs[i][0] if len(tails[i]) == 0 else np.concatenate([trajs[i][0], tails[i]])
+        q = with_tail(trajs[i][0], tails[i])
         k = len(ends)
         feats[pos:pos + k] = q[ends[:, None] - offsets[None, :]].reshape(k, -1)
         futs[pos:pos + k] = q[ends[:, None] + steps] - q[ends][:, None, :]  # cast to float32 on assignment
