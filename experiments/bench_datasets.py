@@ -47,7 +47,8 @@ def scene_dataset(name: str, train_dir: Path, test_dir: Path | None, seed: int =
     if test_dir is not None:
         return name, load_scene(train_dir), load_scene(test_dir)
     sc = load_scene(train_dir)
-    return name, split_scene(sc, "train", 0.15, seed)[0], split_scene(sc, "test", 0.15, seed)[0]
+    train, split = split_scene(sc, "train", 0.15, seed)
+    return name, train, sc.subset(split["test"])
 
 
 def bench_datasets(datasets, models=("tasnsc", "tasnsc-paper", "asnsc", "knn", "cv"), *, seed: int = 0,
