@@ -2,8 +2,9 @@
 
 Each task is a plain function of a JSON-able dict and writes its result atomically to the path
 the dict names. A task has a *key*: a hash of everything that determines its result (its kind
-and arguments, the keys or contents of what it reads, and the versions of the code and
-libraries that compute it). The key is stored with the result (``task_key`` in an evaluation's
+and arguments, the keys or contents of what it reads, the versions of the libraries that
+compute it, and a digest of the project's own source files that do, so an edited checkout does
+not reuse results of the code before the edit). The key is stored with the result (``task_key`` in an evaluation's
 JSON and in a scene's ``scene.json``; a ``.task.json`` file beside a model file), and a task is
 skipped only when the stored key equals its own, so a rerun with other parameters redoes what
 they change and an interrupted study resumes where it stopped. The same functions run on the
@@ -16,7 +17,7 @@ import hashlib
 import json
 import time
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache, lru_cache
 from pathlib import Path
 
 from .io import write_json_atomic
@@ -24,6 +25,9 @@ from .io import write_json_atomic
 #: bump when a task's code changes what it writes, so old results are redone
 TASK_FORMAT = 1
 _CODE_PACKAGES = ("tasnsc", "numpy", "scipy", "scikit-learn", "pandas", "eclipse-sumo", "libsumo")
+#: the project's packages whose source a task's result depends on, by task kind
+_SOURCE_PACKAGES = {"simulate": ("tasnsc", "sim", "scenarios")}
+_SOURCE_DEFAULT = ("tasnsc", "experiments")
 
 
 @dataclass(frozen=True)
@@ -62,12 +66,32 @@ def code_versions() -> dict:
     return dict(_code_versions())
 
 
+@cache
+def source_digest(packages: tuple) -> str:
+    """Hash of the ``.py`` and ``.toml`` files of the project ``packages`` as imported (an editable
+    checkout or an installed copy): part of a task's key, so that editing the code without a
+    version bump redoes the results it computes instead of serving them stale."""
+    import importlib.util
+
+    h = hashlib.sha256()
+    for pkg in packages:
+        spec = importlib.util.find_spec(pkg)
+        roots = list(spec.submodule_search_locations or []) if spec else []
+        for root in map(Path, roots):
+            for f in sorted(f for f in root.rglob("*") if f.suffix in (".py", ".toml") and f.is_file()):
+                h.update(f"{pkg}/{f.relative_to(root).as_posix()}".encode())
+                h.update(f.read_bytes())
+    return h.hexdigest()[:32]
+
+
 def _hash(obj) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:32]
 
 
 def own_key(task: Task, dep_keys: list | None = None) -> str:
-    return _hash({"kind": task.kind, "args": task.args, "deps": dep_keys or [], "code": code_versions()})
+    source = source_digest(_SOURCE_PACKAGES.get(task.kind, _SOURCE_DEFAULT))
+    return _hash({"kind": task.kind, "args": task.args, "deps": dep_keys or [], "code": code_versions(),
+                  "source": source})
 
 
 def fingerprint(path) -> str:

@@ -197,3 +197,21 @@ def test_workers_die_with_a_killed_parent(tmp_path):
     while time.monotonic() < deadline and [w for w in workers if _alive(w)]:
         time.sleep(0.2)
     assert not [w for w in workers if _alive(w)]
+
+
+def test_an_edit_of_the_source_changes_task_keys(tmp_path, monkeypatch):
+    """Results are keyed on the project's source, not only its version: an edited checkout
+    (editable install, no version bump) redoes them instead of serving the old code's results."""
+    from experiments import tasks as T
+
+    pkg = tmp_path / "fakepkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("X = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setitem(T._SOURCE_PACKAGES, "simulate", ("fakepkg",))
+    task = Task("simulate", str(tmp_path / "scene"), {"spec": {}})
+    before = T.own_key(task)
+    assert T.own_key(task) == before  # stable while nothing changes
+    (pkg / "__init__.py").write_text("X = 2\n")
+    T.source_digest.cache_clear()
+    assert T.own_key(task) != before
