@@ -32,6 +32,7 @@ from experiments.cmd_data import (
     cmd_synth,
 )
 from experiments.cmd_models import (
+    cmd_calibrate,
     cmd_check_predictor,
     cmd_evaluate,
     cmd_models,
@@ -113,6 +114,23 @@ def build_parser() -> argparse.ArgumentParser:
     param_opts(t)
     split_opts(t, "train")
     t.set_defaults(func=cmd_train)
+
+    ca = sub.add_parser("calibrate", formatter_class=fmt,
+                        help="refit a TASNSC / ASNSC model's constant-velocity weight on tracks of the site it will "
+                             "predict at (its train split by default), leaving what it learned untouched")
+    ca.add_argument("--model", required=True, metavar="FILE", help="model file written by 'tasnsc train'")
+    ca.add_argument("--scene", action="append", required=True, metavar="DIR",
+                    help="scene folder of the target site (repeatable)")
+    ca.add_argument("--out", required=True, metavar="FILE", help="calibrated model file to write (.npz); "
+                    "not the --model file, and not an existing file unless --force")
+    ca.add_argument("--windows", type=number(1, 1_000_000, integer=True), default=2000,
+                    help="at most this many sliding windows (seeded draw)")
+    ca.add_argument("--tracks", type=number(1, MAX_TRACKS, integer=True), default=None,
+                    help="use only this many tracks of the split (seeded draw): how few the site needs")
+    ca.add_argument("--seed", type=SEED, default=0, help="seed of the window and track draws")
+    ca.add_argument("--force", action="store_true", help="replace an existing --out file")
+    split_opts(ca, "train")
+    ca.set_defaults(func=cmd_calibrate)
 
     e = sub.add_parser("evaluate", help="evaluate a model file on a scene; writes metrics.json",
                        formatter_class=fmt)

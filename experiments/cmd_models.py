@@ -1,5 +1,5 @@
-"""``tasnsc`` subcommands for predictors: train, evaluate, tune, robustness, plot-model, models,
-check-predictor."""
+"""``tasnsc`` subcommands for predictors: train, calibrate, evaluate, tune, robustness, plot-model,
+models, check-predictor."""
 
 from __future__ import annotations
 
@@ -53,6 +53,41 @@ def cmd_train(args) -> int:
     if getattr(model, "cv_weight_", 0.0) > 0:
         extra += f"; constant-velocity path weight {model.cv_weight_:.2f}"
     print(f"trained {args.model} in {time.perf_counter() - t0:.1f} s{extra} -> {args.out}")
+    return 0
+
+
+def cmd_calibrate(args) -> int:
+    import numpy as np
+
+    from tasnsc import load_scene
+    from tasnsc.calibration import calibrate_cv_weight
+    from tasnsc.modelfile import read_model
+
+    out = check_out_file(args.out, suffixes=(".npz",))
+    src = Path(args.model)
+    if not src.is_file():
+        raise ValueError(f"--model {args.model}: no such model file; expected one written by 'tasnsc train'")
+    if out.resolve() == src.resolve():
+        raise ValueError(f"--out {args.out}: is the --model file; write the calibrated model to a new file")
+    if out.exists() and not args.force:
+        raise ValueError(f"--out {args.out}: exists; choose a new file name or pass --force to replace it")
+    model = read_model(src)
+    if not hasattr(model, "cv_weight_"):
+        raise ValueError(f"--model {args.model}: a {type(model).__name__} model has no constant-velocity weight to "
+                         "calibrate; expected a TASNSC or ASNSC model file")
+    scenes = []
+    for d in args.scene:
+        sc, _ = split_scene(load_scene(d, bad_tracks=args.bad_tracks), args.split, args.test_frac, args.split_seed)
+        if args.tracks is not None:
+            ids = sc.tracks["track_id"].unique()
+            if len(ids) > args.tracks:
+                rng = np.random.default_rng(args.seed)
+                sc = sc.subset(sorted(rng.choice(ids, args.tracks, replace=False).tolist()))
+        scenes.append(sc)
+    info = calibrate_cv_weight(model, scenes, max_windows=args.windows, seed=args.seed)
+    model.save(out)
+    print(f"constant-velocity weight {info['before']:.2f} -> {info['cv_weight']:.2f}, fitted on {info['windows']} "
+          f"sliding windows of {info['tracks']} tracks ({args.split} split of {', '.join(args.scene)}) -> {out}")
     return 0
 
 

@@ -21,6 +21,7 @@ from sklearn.utils._param_validation import Interval, StrOptions
 
 from . import asnsc
 from .baselines import POSITIVE_S, extrapolate_batch
+from .calibration import em_mixing_weight, expert_densities
 from .frame import IDENTITY, CurbsideFrame, FrameStack
 from .gp import FlowFieldStack, FlowGrid, NoPatternError, fit_flow_field, hyperparameter_report
 from .predictor import (
@@ -385,8 +386,6 @@ class _PatternPredictor(Predictor):
         spread over window draws is a quarter of 500 windows'). A scene where the learned futures do not
         carry over between walkers gets a heavy constant-velocity path; one where they do, a light one.
         """
-        from .metrics import NLL_TIMES_S, nll_sigma
-
         H = int(round(self.horizon_s / self.dt))
         back = int(self._exemplar_offsets()[0])
         rng = np.random.default_rng(self.seed)
@@ -415,28 +414,9 @@ class _PatternPredictor(Predictor):
         paths, weights, owner, fallback = self._predict_curb(
             wins, np.array(sin_a), None if not self.use_signal else np.array(sig, float), standing,
             exclude=np.array(traj))
-        steps = [int(round(t / self.dt)) - 1 for t in NLL_TIMES_S if int(round(t / self.dt)) <= H]
-        truth = np.stack(futures)  # (n, H, 2)
-        lm, lc = [], []
-        for st in steps:
-            s2 = nll_sigma((st + 1) * self.dt) ** 2
-            d2 = ((paths[:, st] - truth[owner, st]) ** 2).sum(-1)
-            dens = weights * np.exp(-0.5 * d2 / s2) / (2 * np.pi * s2)
-            lm.append(np.bincount(owner, dens, minlength=len(qwin)))
-            lc.append(np.exp(-0.5 * ((cv[:, st] - truth[:, st]) ** 2).sum(-1) / s2) / (2 * np.pi * s2))
-        pm, pc = np.concatenate(lm), np.concatenate(lc)
-        ok = np.tile(~fallback, len(steps))
-        pm, pc = np.maximum(pm[ok], 1e-300), np.maximum(pc[ok], 1e-300)
-        if len(pm) == 0:
-            return 0.0
-        w = 0.5
-        for _ in range(200):
-            r = w * pc / (w * pc + (1 - w) * pm)
-            w_new = float(r.mean())
-            if abs(w_new - w) < 1e-6:
-                break
-            w = w_new
-        return float(np.clip(w_new, 0.0, 1.0))
+        pm, pc = expert_densities(paths, weights, owner, cv, np.stack(futures), self.dt)
+        ok = np.tile(~fallback, len(pm) // len(qwin))
+        return em_mixing_weight(pm[ok], pc[ok])
 
     def _build_successors(self):
         """For each pattern (i -> j), the patterns (j -> k), k != j, and their probabilities."""
@@ -623,6 +603,8 @@ class _PatternPredictor(Predictor):
         f = self.fields_
         meta = {"grid": [g.x0, g.y0, g.cell, g.nx, g.ny], "n_train_trajectories": self.n_train_trajectories_,
                 "roi": list(self.roi_), "cv_weight": self.cv_weight_}
+        if getattr(self, "calibration_", None):  # the weight was refitted on a target site (tasnsc.calibration)
+            meta["calibration"] = self.calibration_
         arrays = {"atoms": self.atoms_, "transitions": self.transitions_, "patterns": self.patterns_,
                   "log_prior": self.log_prior_, "f_X": f.X, "f_alpha": f.alpha, "f_Kinv": f.Kinv,
                   "f_inv_ls": f.inv_ls, "f_sf2": f.sf2, "f_sn2": f.sn2, "f_mu": f.mu, "f_n_points": f.n_points}
@@ -646,6 +628,7 @@ class _PatternPredictor(Predictor):
         if "ex_X" in a:
             self.exemplars_ = self._bank(a["ex_X"], a["ex_F"], a["ex_pat"])
         self.cv_weight_ = float(meta.get("cv_weight", 0.0))
+        self.calibration_ = meta.get("calibration")
         self._build_successors()
         self._table = None
         self._flow_table(prebuild=self.exemplars_ is None)
