@@ -26,6 +26,9 @@ from .tasks import Task
 
 LABELS = {"tasnsc": ("TASNSC", "N"), "tasnsc-signal": ("TASNSC", "Y"), "tasnsc-paper": ("TASNSC-paper", "N"),
           "asnsc": ("ASNSC", "N"), "knn": ("kNN", "N"), "cv": ("CV", "N")}
+#: study models whose transfers are also evaluated calibrated: the constant-velocity weight refitted
+#: on the target scene's train split (``tasnsc calibrate``; the test split is never used)
+CALIBRATED = ("tasnsc",)
 TABLE_COLUMNS = ["algorithm", "accuracy", "mhd", "time_s", "train", "test", "tr", "ade", "fde", "min_ade",
                  "min_fde", "n_samples", "accuracy_ci_lo", "accuracy_ci_hi", "win_accuracy", "win_ade",
                  "win_fde", "win_n", "fallback_share", "win_fallback_share", "top1", "nll_5s", "win_top1",
@@ -97,6 +100,19 @@ def study_tasks(scenes: dict[str, str], out: Path, models=MODELS, seed: int = 0,
                                                 "split_seed": split_seed, "min_test": 1, **extra},
                               (scenes[b],) + ((mfile,) if mfile else ()) + ((scenes[a],) if extra else ())))
             rows.append({"model": m, "train": a if m != "cv" else "-", "test": b, "result": res})
+        if m in CALIBRATED and cached:  # transfers with the CV weight refitted on the target's train split
+            for a, b in pairs:
+                if a == b:
+                    continue
+                src = str(out / "models" / f"{_safe(m)}-{a}-s{seed}.npz")
+                cal = str(out / "models" / f"{_safe(m)}-{a}-cal-{b}-s{seed}.npz")
+                train.append(Task("calibrate", cal, {"model_file": src, "scene": scenes[b], "split": "train",
+                                                     "split_seed": split_seed, "min_test": 1, "seed": seed},
+                                  (src, scenes[b])))
+                res = str(out / "results" / f"{_safe(m)}-{a}-cal-{b}-to-{b}-s{seed}.json")
+                evals.append(Task("evaluate", res, {"model_file": cal, "scene": scenes[b], "split": "test",
+                                                    "split_seed": split_seed, "min_test": 1}, (scenes[b], cal)))
+                rows.append({"model": m, "train": f"{a}, cal. {b}", "test": b, "result": res})
     return train, evals, rows
 
 
@@ -360,6 +376,19 @@ def real_study_tasks(real: dict[str, str], sources: dict[str, str], out: Path, m
             for b in targets:
                 res = ev(str(out / "results" / f"{_safe(m)}-{a}-to-{b}-all-s{seed}.json"), mfile, real[b], split="all")
                 groups.append({"model": m, "train": a, "test": b, "protocol": "all tracks", "results": [res]})
+                if m not in CALIBRATED:
+                    continue
+                results = []  # calibrated on the other folds of the target, tested on each fold once
+                for f in range(folds):
+                    cal = str(out / "models" / f"{_safe(m)}-{a}-all-cal-{b}-fold{f}of{folds}-s{seed}.npz")
+                    train.append(Task("calibrate", cal, {"model_file": mfile, "scene": real[b], "split": "train",
+                                                         "folds": folds, "fold": f, "split_seed": split_seed,
+                                                         "seed": seed}, (mfile, real[b])))
+                    res = out / "results" / f"{_safe(m)}-{a}-cal-{b}-to-{b}-fold{f}of{folds}-s{seed}.json"
+                    results.append(ev(str(res), cal, real[b], split="test", folds=folds, fold=f))
+                groups.append({"model": m, "train": f"{a}, cal. {b}", "test": b,
+                               "protocol": f"{folds}-fold by track, calibrated on the other folds",
+                               "results": results})
     return train, evals, groups
 
 

@@ -32,7 +32,7 @@ _SOURCE_DEFAULT = ("tasnsc", "experiments")
 
 @dataclass(frozen=True)
 class Task:
-    kind: str  # "simulate" | "train" | "evaluate"
+    kind: str  # "simulate" | "train" | "calibrate" | "evaluate"
     out: str  # the result this task writes (a folder or a file)
     args: dict = field(default_factory=dict)
     deps: tuple = ()  # outputs of other tasks this one reads
@@ -172,6 +172,20 @@ def run_task(task: dict) -> dict:
                   for d in a["scenes"]]
         fit_model(make_model(a["model"], a.get("seed", 0)), scenes)[0].save(out)
         write_json_atomic(_record_path(out), {"task_key": key, "task": task})
+    elif kind == "calibrate":
+        from experiments.models import MIN_TEST_TRACKS, split_scene
+        from tasnsc import load_scene
+        from tasnsc.calibration import calibrate_cv_weight
+        from tasnsc.modelfile import read_model
+
+        _record_path(out).unlink(missing_ok=True)
+        model = read_model(a["model_file"])
+        scene = split_scene(load_scene(a["scene"], bad_tracks=a.get("bad_tracks", "refuse")), a.get("split", "train"),
+                            a.get("test_frac", 0.15), a.get("split_seed", 0), folds=a.get("folds"),
+                            fold=a.get("fold"), min_test=a.get("min_test", MIN_TEST_TRACKS))[0]
+        calibrate_cv_weight(model, [scene], seed=a.get("seed", 0))
+        model.save(out)
+        write_json_atomic(_record_path(out), {"task_key": key, "task": task})
     elif kind == "evaluate":
         from experiments.models import MIN_TEST_TRACKS, fit_on_train_split, make_model, split_scene
         from tasnsc import ProtocolConfig, load_scene
@@ -208,5 +222,5 @@ def run_task(task: dict) -> dict:
             metrics["split"].update({"folds": a["folds"], "fold": a["fold"]})
         write_json_atomic(out, metrics)
     else:
-        raise ValueError(f"task kind: expected simulate, train or evaluate, got {kind!r}")
+        raise ValueError(f"task kind: expected simulate, train, calibrate or evaluate, got {kind!r}")
     return {"out": str(out), "skipped": False, "seconds": time.perf_counter() - t0, "key": key}

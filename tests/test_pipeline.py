@@ -36,6 +36,14 @@ def test_miniature_reproduce(tmp_path, models):
     assert len(expected) >= 9 and {r[0] for r in expected} >= {"ASNSC", "TASNSC", "kNN", "CV"}
     for row in expected:
         assert row in keys, row
+    if "tasnsc" in models:  # transfers again with the CV weight calibrated on the target's train split
+        for row in (("TASNSC", "A, cal. B", "B", "N"), ("TASNSC", "B, cal. A", "A", "N")):
+            assert row in keys, row
+        from tasnsc import load_model
+
+        cal = load_model(out / "models" / "tasnsc-A-cal-B-s0.npz")
+        assert cal.calibration_["windows"] > 0 and cal.calibration_["before"] == load_model(
+            out / "models" / "tasnsc-A-s0.npz").cv_weight_
     assert {(r.algorithm, r.tr) for r in table.itertuples()} == studied
     assert (table["n_samples"] > 0).all()
     assert ((table["accuracy"] >= 0) & (table["accuracy"] <= 100)).all()
@@ -96,6 +104,8 @@ def test_miniature_real_study(tmp_path, learned):
     assert ((df["win_accuracy_ci_lo"] <= df["win_accuracy"]) & (df["win_accuracy"] <= df["win_accuracy_ci_hi"])).all()
     same = df[(df["train"] == df["test"])]
     assert set(same["protocol"]) == {"2-fold by track"}
+    if learned == "tasnsc":  # transfers again, calibrated on the other folds of the target (scored as above)
+        assert {"changchun, cal. chongqing", "chongqing, cal. changchun", "SUMO-A, cal. changchun"} <= trains
     md = (out / "table.md").read_text()
     assert "tracks | windows" in md and "CI by track" in md
     for name in ("table.csv", "table.md", "config.json", "frames-changchun.png", "frames-chongqing.png",
