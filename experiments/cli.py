@@ -111,6 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "'tasnsc.predictors' (see 'tasnsc models')")
     t.add_argument("--out", required=True, metavar="FILE", help="model file to write (.npz)")
     t.add_argument("--seed", type=SEED, default=0, help="model seed")
+    t.add_argument("--force", action="store_true", help="replace an existing --out file")
     param_opts(t)
     split_opts(t, "train")
     t.set_defaults(func=cmd_train)

@@ -28,6 +28,8 @@ def cmd_train(args) -> int:
 
     check_out_file(args.out)
     model = make_model(args.model, args.seed, parse_params(args.param, args.params))
+    if Path(args.out).exists() and not args.force:
+        raise ValueError(f"--out {args.out}: exists; choose a new file name or pass --force to replace it")
     if not can_save(model):
         raise ValueError(f"--model {args.model}: {type(model).__name__} is not a tasnsc.Predictor, so it cannot be "
                          "written to a model file; evaluate it directly: tasnsc evaluate --model "

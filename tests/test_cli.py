@@ -59,6 +59,11 @@ def test_tune_reports_a_grid(tmp_path, capsys):
     from tasnsc import load_model
 
     assert load_model(model).n_neighbors == best["n_neighbors"]  # the chosen values go into the model file
+    before = model.read_bytes()
+    # never written over unasked
+    assert main(["train", "--scene", str(scene), "--model", "knn", "--out", str(model)]) == 2
+    assert "exists" in capsys.readouterr().err and model.read_bytes() == before
+    assert main(["train", "--scene", str(scene), "--model", "knn", "--out", str(model), "--force"]) == 0
     assert main(["train", "--scene", str(scene), "--model", "knn", "--param", "bogus=1", "--out", str(model)]) == 2
     import pytest
 
