@@ -9,6 +9,7 @@ path keeps the pattern's shape and its slowing down and speeding up, at the walk
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 
 def integrate(model, pat, w, owner, last_q, sin_a, sig, speed=None, speed_clip=(0.5, 2.0)):
@@ -96,7 +97,7 @@ def align_futures(fut: np.ndarray, X_nb: np.ndarray, feats: np.ndarray, offsets:
 
     ``X_nb`` ``(r, k, 2m)`` are the neighbours' window descriptions, ``feats`` ``(r, 2m)`` the
     walkers' (positions ``offsets`` steps of ``dt`` s back); velocities are taken over the last
-    three sample points (the last second with the default description).
+    three sample points (the last second with the default description, :func:`window_motion`).
     ``"pace"``: each future is scaled by the walker's speed over the neighbour's (clipped to
     0.5..2); ``"heading"``: also rotated by the turn from the neighbour's heading to the walker's
     (at most ``MAX_ALIGN_TURN``; none where either is slower than ``ALIGN_MIN_SPEED``), so a future
@@ -104,16 +105,30 @@ def align_futures(fut: np.ndarray, X_nb: np.ndarray, feats: np.ndarray, offsets:
     """
     if mode == "none" or len(offsets) < 3:
         return fut
+    sw, hw = window_motion(feats, offsets, dt)
+    return align_to_motion(fut, window_motion(X_nb, offsets, dt), (sw[:, None], hw[:, None]), mode)
+
+
+def window_motion(X: np.ndarray, offsets: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Speeds (m/s) and headings (rad) ``(...)`` of window descriptions ``X`` ``(..., 2m)`` (positions
+    ``offsets`` steps of ``dt`` s back): over the last three sample points (needs three or more).
+    """
     m = len(offsets)
-    span_s = float(offsets[-3] - offsets[-1]) * dt  # the last three sample points
-    xn = X_nb.reshape(X_nb.shape[0], X_nb.shape[1], m, 2)
-    xw = feats.reshape(feats.shape[0], 1, m, 2)
-    vn = (xn[:, :, -1] - xn[:, :, -3]) / span_s
-    vw = (xw[:, :, -1] - xw[:, :, -3]) / span_s
-    sn, sw = _norm2(vn), _norm2(vw)
+    span_s = float(offsets[-3] - offsets[-1]) * dt
+    x = X.reshape(*X.shape[:-1], m, 2)
+    v = (x[..., -1, :] - x[..., -3, :]) / span_s
+    return _norm2(v), np.arctan2(v[..., 1], v[..., 0])
+
+
+def align_to_motion(fut: np.ndarray, neighbours: tuple[np.ndarray, np.ndarray],
+                    walkers: tuple[np.ndarray, np.ndarray], mode: str) -> np.ndarray:
+    """:func:`align_futures` from the speeds and headings (:func:`window_motion`) of the neighbours
+    ``(r, k)`` and of the walkers (broadcasting against them, e.g. ``(r, 1)``).
+    """
+    (sn, hn), (sw, hw) = neighbours, walkers
     out = fut * np.minimum(np.maximum(sw / np.maximum(sn, 1e-9), 0.5), 2.0)[..., None, None]
     if mode == "heading":
-        turn = np.arctan2(vw[..., 1], vw[..., 0]) - np.arctan2(vn[..., 1], vn[..., 0])
+        turn = hw - hn
         turn = (turn + np.pi) % (2 * np.pi) - np.pi
         slow = (sn < ALIGN_MIN_SPEED) | (sw < ALIGN_MIN_SPEED)
         turn = np.where(slow, 0.0, np.minimum(np.maximum(turn, -MAX_ALIGN_TURN), MAX_ALIGN_TURN))
@@ -132,6 +147,12 @@ def _norm2(v: np.ndarray) -> np.ndarray:
     return np.sqrt(x * x + y * y)
 
 
+#: squared distances closer than this times the squared norms involved count as a tie when the
+#: k-d tree's exact distances stand in for :meth:`ExemplarBank.nearest`'s expanded ones
+#: (``|x|^2 - 2 f.x``, correct to about 1e-15 of those norms)
+TIE_RTOL = 1e-12
+
+
 class ExemplarBank:
     """Exemplar paths [ours]: for a walker and a chosen motion pattern, the futures of the nearest
     training windows *of that pattern* (positions every ``offsets`` samples back, in the learning
@@ -140,6 +161,10 @@ class ExemplarBank:
     ``align`` (see :func:`align_futures`) fits each future to the walker's pace and heading;
     ``traj`` (training trajectory of each window, fit only) lets a fit predict its own windows
     without their own futures (``exclude``).
+
+    Neighbours are found with one k-d tree (:class:`scipy.spatial.cKDTree`) over every pattern's
+    windows, each pattern displaced along one more axis by more than the windows' extent, so that
+    one query asks for the nearest windows of each row's own pattern (:meth:`neighbours`).
     """
 
     def __init__(self, X: np.ndarray, F: np.ndarray, pat: np.ndarray, offsets: np.ndarray, n_patterns: int,
@@ -148,15 +173,21 @@ class ExemplarBank:
         self.X, self.F, self.pat, self.offsets = X, F, pat, np.asarray(offsets, int)
         self.k, self.group_m, self.max_groups, self.align, self.dt = k, group_m, max_groups, align, dt
         self.members = [np.flatnonzero(pat == p) for p in range(n_patterns)]
-        # brute-force search per pattern (a few thousand windows each): no per-call library overhead
+        self._sizes = np.array([len(m) for m in self.members], int)
+        # brute-force search per pattern, for patterns under k windows and for fit-time exclusions
         self._Xp = [X[m] for m in self.members]
         self._Xp2 = [(x * x).sum(1)[None, :] for x in self._Xp]
         self._Xp_2T = [(2.0 * x).T for x in self._Xp]  # 2 x^T: exactly twice the products, one step less
         self._traj = None if traj is None else [traj[m] for m in self.members]
+        self._apart = 1.0 + 2.0 * np.sqrt(X.shape[1]) * float(np.ptp(X)) if len(X) else 1.0
+        self._tree = cKDTree(np.concatenate([X, (pat * self._apart)[:, None]], axis=1)) if len(X) else None
+        self._X2_max = float(max((x.max(initial=0.0) for x in self._Xp2), default=0.0))
+        # each window's own speed and heading, for aligning its future to a walker's
+        self._motion = window_motion(X, self.offsets, dt) if len(self.offsets) >= 3 else None
 
     def nearest(self, p: int, feats: np.ndarray, exclude: np.ndarray | None = None) -> np.ndarray:
         """Indices (into the pattern's members) of the ``k`` nearest exemplars of each feature row
-        (``exclude``: per row, a training trajectory whose windows are not candidates).
+        by brute force (``exclude``: per row, a training trajectory whose windows are not candidates).
         """
         X, X2 = self._Xp[p], self._Xp2[p]
         k = min(self.k, len(X))
@@ -170,6 +201,49 @@ class ExemplarBank:
         r = np.arange(len(feats))[:, None]
         return nb[r, np.argsort(d2[r, nb], axis=1)]
 
+    def neighbours(self, pat: np.ndarray, feats: np.ndarray, exclude: np.ndarray | None = None):
+        """The nearest exemplars (bank rows, nearest first) of each row's pattern ``pat`` for feature
+        rows ``feats``: batches ``[(rows, idx (r, k')), ...]`` (first every row whose pattern has
+        ``k`` windows or more, then one batch per pattern with fewer, rows in pattern order), and
+        the rows whose pattern has none. ``exclude``: per row, a training trajectory not to use.
+        """
+        order = np.argsort(pat, kind="stable")  # the rows of each pattern together, patterns in order
+        size = self._sizes[pat[order]]
+        batches = []
+        full = order[size >= self.k]
+        if len(full):
+            if exclude is None:
+                idx = self._query(pat[full], feats[full])
+            else:
+                idx = concat([self.members[p][self.nearest(p, feats[r], exclude[r])] for p, r in _runs(pat, full)])
+            batches.append((full, idx))
+        for p, rows in _runs(pat, order[(size > 0) & (size < self.k)]):
+            batches.append((rows, self.members[p][self.nearest(p, feats[rows], None if exclude is None
+                                                                else exclude[rows])]))
+        return batches, order[size == 0]
+
+    def _query(self, pat: np.ndarray, feats: np.ndarray) -> np.ndarray:
+        """The ``k`` nearest windows (bank rows) of each row's pattern ``pat`` (rows in pattern order,
+        each pattern with ``k`` windows or more) to feature rows ``feats``: those of :meth:`nearest`.
+
+        The tree's exact distances rank the windows as :meth:`nearest`'s expanded ones do except
+        where two are (nearly) equally far: the rows of a pattern where one row has such a tie
+        among its ``k + 1`` nearest, or is farther from its pattern than the patterns are apart,
+        are searched by :meth:`nearest` (the same ties broken the same way).
+        """
+        assert self._tree is not None  # there are windows
+        z = np.concatenate([feats, (pat * self._apart)[:, None]], axis=1)
+        dist, idx = self._tree.query(z, self.k + 1)
+        d2 = dist * dist
+        tol = TIE_RTOL * (self._X2_max + (feats * feats).sum(1))[:, None]
+        doubtful = ((np.diff(d2, axis=1) <= tol).any(axis=1)
+                    | (self.pat[idx[:, :self.k]] != pat[:, None]).any(axis=1))
+        idx = idx[:, :self.k]
+        for p in np.unique(pat[doubtful]).tolist():
+            mine = np.flatnonzero(pat == p)
+            idx[mine] = self.members[p][self.nearest(p, feats[mine])]
+        return idx
+
     def paths(self, pat, w, owner, feats, last_q, exclude=None):
         """Paths ``(m', H, 2)`` (learning frame), weights and owners for (pattern, weight, owner)
         triples; a pattern without exemplars returns None in its slot of ``missing``.
@@ -177,27 +251,17 @@ class ExemplarBank:
         """
         from .knn import group_futures_batch
 
-        missing: list[int] = []
-        full_rows, full_idx, batches = [], [], []
-        for p in sorted(set(pat.tolist())):
-            rows = np.flatnonzero(pat == p)
-            members = self.members[p]
-            if len(members) == 0:
-                missing += rows.tolist()
-                continue
-            nb = self.nearest(p, feats[owner[rows]], None if exclude is None else exclude[owner[rows]])  # (r, k)
-            if nb.shape[1] == self.k:  # grouped together below: one call for all patterns
-                full_rows.append(rows)
-                full_idx.append(members[nb])
-            else:
-                batches.append((rows, members[nb]))
-        if full_rows:
-            batches.insert(0, (concat(full_rows), concat(full_idx)))
+        batches, missing = self.neighbours(pat, feats[owner], None if exclude is None else exclude[owner])
+        walker = None
+        if self.align != "none" and self._motion is not None:
+            walker = window_motion(feats, self.offsets, self.dt)
         out_p, out_w, out_o = [], [], []
         for rows, idx in batches:  # idx: the neighbours (bank rows) of each row, nearest first
             fut = self.F[idx]
-            if self.align != "none":
-                fut = align_futures(fut, self.X[idx], feats[owner[rows]], self.offsets, self.align, self.dt)
+            if walker is not None and self._motion is not None:
+                who = owner[rows]
+                fut = align_to_motion(fut, (self._motion[0][idx], self._motion[1][idx]),
+                                      (walker[0][who][:, None], walker[1][who][:, None]), self.align)
             paths, share = group_futures_batch(np.asarray(fut, float), self.group_m, self.max_groups)
             keep = share > 0
             who = owner[rows[np.nonzero(keep)[0]]]
@@ -205,8 +269,17 @@ class ExemplarBank:
             out_w.append((w[rows][:, None] * share)[keep])
             out_o.append(who)
         if not out_p:
-            return None, np.array(missing, int)
-        return (concat(out_p), concat(out_w), concat(out_o)), np.array(missing, int)
+            return None, missing
+        return (concat(out_p), concat(out_w), concat(out_o)), missing
+
+
+def _runs(pat: np.ndarray, rows: np.ndarray):
+    """``(pattern, rows)`` for each run of one pattern in ``rows`` (ordered by pattern)."""
+    if len(rows) == 0:
+        return []
+    p = pat[rows]
+    cut = np.flatnonzero(p[1:] != p[:-1]) + 1
+    return zip(p[np.r_[0, cut]].tolist(), np.split(rows, cut))
 
 
 def concat(parts: list[np.ndarray]) -> np.ndarray:
