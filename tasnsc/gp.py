@@ -9,7 +9,6 @@ set is cached, so prediction is matrix-vector work. Fields are stacked into padd
 
 from __future__ import annotations
 
-import threading
 import warnings
 from dataclasses import dataclass
 
@@ -20,6 +19,7 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
 from .asnsc import robust_bounds
+from .workspace import Workspace, thread_workspace
 
 _FAR = 1e6  # padding points sit this far away, so their kernel value is exactly 0
 #: :meth:`FlowFieldStack.kernel_rows` skips the exponential below this log kernel value, where it is
@@ -100,40 +100,6 @@ def hyperparameter_report(stack: FlowFieldStack, length_bounds, noise_floor: flo
 def _kernel(A: np.ndarray, B: np.ndarray, inv_ls: np.ndarray, sf2: float) -> np.ndarray:
     d = (A[:, None, :] - B[None, :, :]) * inv_ls
     return sf2 * np.exp(-0.5 * np.einsum("ijk,ijk->ij", d, d))
-
-
-class _Workspace:
-    """Arrays kept from call to call for large temporaries, one per name (the last shape asked
-    for): a fresh large array costs page faults on every call, often more than the arithmetic.
-    Arrays over ``max_bytes`` are not kept (memory held between calls stays bounded).
-    """
-
-    def __init__(self, max_bytes: int = 16 << 20):
-        self._arrays: dict[str, np.ndarray] = {}
-        self.max_bytes = max_bytes
-
-    def get(self, name: str, shape: tuple, dtype) -> np.ndarray:
-        a = self._arrays.get(name)
-        if a is None or a.shape != shape or a.dtype != dtype:
-            a = np.empty(shape, dtype)
-            if a.nbytes <= self.max_bytes:
-                self._arrays[name] = a
-            else:
-                self._arrays.pop(name, None)
-        return a
-
-
-class _ThreadWorkspaces(threading.local):
-    """One :class:`_Workspace` per thread (predictions from several threads do not share memory)."""
-
-    def __init__(self):
-        self.work = _Workspace()
-
-    def get(self) -> _Workspace:
-        return self.work
-
-
-_WORK = _ThreadWorkspaces()
 
 
 def _sum_last(a: np.ndarray) -> np.ndarray:
@@ -218,7 +184,7 @@ class FlowFieldStack:
             cache["kinv32"] = self.Kinv.astype(np.float32)
         return cache["kinv32"]
 
-    def kernel_rows(self, z: np.ndarray, work: _Workspace | None = None) -> np.ndarray:
+    def kernel_rows(self, z: np.ndarray, work: Workspace | None = None) -> np.ndarray:
         """Kernel of points ``z`` ``(m, d)`` against every pattern's data: ``(P, m, n)``.
 
         ``work``: where to take the result's (and the temporaries') memory from (the result is
@@ -238,7 +204,7 @@ class FlowFieldStack:
 
     def loglik(self, z: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Gaussian log-likelihood of velocities ``v`` ``(m, 2)`` at inputs ``z`` ``(m, d)`` per pattern: ``(P, m)``."""
-        work = _WORK.get()  # the large temporaries reuse memory from call to call (no fresh pages)
+        work = thread_workspace()  # the large temporaries reuse memory from call to call (no fresh pages)
         k = self.kernel_rows(z, work)
         mean = np.matmul(k, self.alpha)
         mean += self.mu[:, None, :]

@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .workspace import Workspace, thread_workspace
+
 
 def integrate(model, pat, w, owner, last_q, sin_a, sig, speed=None, speed_clip=(0.5, 2.0)):
     """Paths ``(m, H, 2)`` in the learning frame, their weights and owners (walker index)."""
@@ -121,12 +123,20 @@ def window_motion(X: np.ndarray, offsets: np.ndarray, dt: float) -> tuple[np.nda
 
 
 def align_to_motion(fut: np.ndarray, neighbours: tuple[np.ndarray, np.ndarray],
-                    walkers: tuple[np.ndarray, np.ndarray], mode: str) -> np.ndarray:
+                    walkers: tuple[np.ndarray, np.ndarray], mode: str, work: Workspace | None = None) -> np.ndarray:
     """:func:`align_futures` from the speeds and headings (:func:`window_motion`) of the neighbours
     ``(r, k)`` and of the walkers (broadcasting against them, e.g. ``(r, 1)``).
+
+    ``work``: where to take the result's (and the temporaries') memory from (the result is then
+    overwritten by the next call with the same workspace).
     """
     (sn, hn), (sw, hw) = neighbours, walkers
-    out = fut * np.minimum(np.maximum(sw / np.maximum(sn, 1e-9), 0.5), 2.0)[..., None, None]
+
+    def buffer(name, shape):
+        return None if work is None else work.get(name, shape, np.float64)
+
+    scale = np.minimum(np.maximum(sw / np.maximum(sn, 1e-9), 0.5), 2.0)[..., None, None]
+    out = np.multiply(fut, scale, out=buffer("aligned", fut.shape))
     if mode == "heading":
         turn = hw - hn
         turn = (turn + np.pi) % (2 * np.pi) - np.pi
@@ -134,9 +144,13 @@ def align_to_motion(fut: np.ndarray, neighbours: tuple[np.ndarray, np.ndarray],
         turn = np.where(slow, 0.0, np.minimum(np.maximum(turn, -MAX_ALIGN_TURN), MAX_ALIGN_TURN))
         c, s = np.cos(turn)[..., None], np.sin(turn)[..., None]
         x, y = out[..., 0], out[..., 1]
-        rot = np.empty_like(out)
-        np.subtract(c * x, s * y, out=rot[..., 0])
-        np.add(s * x, c * y, out=rot[..., 1])
+        rot = buffer("rotated", out.shape)
+        rot = np.empty_like(out) if rot is None else rot
+        part = buffer("product", x.shape)
+        np.multiply(c, x, out=rot[..., 0])  # c x - s y
+        rot[..., 0] -= np.multiply(s, y, out=part)
+        np.multiply(s, x, out=rot[..., 1])  # s x + c y
+        rot[..., 1] += np.multiply(c, y, out=part)
         out = rot
     return out
 
@@ -235,13 +249,14 @@ class ExemplarBank:
         z = np.concatenate([feats, (pat * self._apart)[:, None]], axis=1)
         dist, idx = self._tree.query(z, self.k + 1)
         d2 = dist * dist
-        tol = TIE_RTOL * (self._X2_max + (feats * feats).sum(1))[:, None]
-        doubtful = ((np.diff(d2, axis=1) <= tol).any(axis=1)
-                    | (self.pat[idx[:, :self.k]] != pat[:, None]).any(axis=1))
+        tol = TIE_RTOL * (self._X2_max + (feats * feats).sum(1))
         idx = idx[:, :self.k]
-        for p in np.unique(pat[doubtful]).tolist():
-            mine = np.flatnonzero(pat == p)
-            idx[mine] = self.members[p][self.nearest(p, feats[mine])]
+        doubtful = (((d2[:, 1:] - d2[:, :-1]) <= tol[:, None]).any(axis=1)
+                    | (self.pat[idx] != pat[:, None]).any(axis=1))
+        if doubtful.any():
+            for p in np.unique(pat[doubtful]).tolist():
+                mine = np.flatnonzero(pat == p)
+                idx[mine] = self.members[p][self.nearest(p, feats[mine])]
         return idx
 
     def paths(self, pat, w, owner, feats, last_q, exclude=None):
@@ -261,7 +276,8 @@ class ExemplarBank:
             if walker is not None and self._motion is not None:
                 who = owner[rows]
                 fut = align_to_motion(fut, (self._motion[0][idx], self._motion[1][idx]),
-                                      (walker[0][who][:, None], walker[1][who][:, None]), self.align)
+                                      (walker[0][who][:, None], walker[1][who][:, None]), self.align,
+                                      work=thread_workspace())  # consumed below, before the next batch
             paths, share = group_futures_batch(np.asarray(fut, float), self.group_m, self.max_groups)
             keep = share > 0
             who = owner[rows[np.nonzero(keep)[0]]]
