@@ -15,6 +15,7 @@ It is affine, and rigid at ``alpha = 90 deg``. Velocities map with the linear pa
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -171,7 +172,7 @@ class FrameStack:
         owner = np.arange(len(a)) if owner is None else np.asarray(owner)
         if a.ndim < 2 or a.shape[-1] != 2 or len(owner) != len(a):
             raise ValueError(f"expected positions (m, ..., 2) and m owners, got {a.shape} and {len(owner)}")
-        return a.reshape(len(a), int(np.prod(a.shape[1:-1])), 2), owner  # (also when m is 0)
+        return a.reshape(len(a), math.prod(a.shape[1:-1]), 2), owner  # (also when m is 0)
 
     def to_curb(self, p, owner=None) -> np.ndarray:
         """World positions ``(m, ..., 2)`` -> curbside ``(m, ..., 2)``; row ``i`` in frame ``owner[i]``

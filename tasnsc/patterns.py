@@ -469,25 +469,26 @@ class _PatternPredictor(Predictor):
             cv[members] = extrapolate_batch(o, self.horizon_s, self.dt)
             wins.append((members, frames.to_curb(o, fi[members])))
         paths, weights, owner, fallback = self._predict_curb(wins, frames.sin_alpha[fi], sig, standing)
-        # back to the world frame, then per walker: the max_paths heaviest paths, renormalised
-        world = frames.to_world(paths, fi[owner])
+        # per walker: the max_paths heaviest paths (in order), back in the world frame, renormalised
         srt = np.lexsort((-weights, owner))
-        sorted_owner = owner[srt]
-        bounds = np.searchsorted(sorted_owner, np.arange(S + 1))
-        srt = srt[np.arange(len(srt)) - bounds[sorted_owner] < self.max_paths]
-        world, weights, owner = world[srt], weights[srt], owner[srt]
+        owner = owner[srt]
         bounds = np.searchsorted(owner, np.arange(S + 1))
-        n_paths = np.diff(bounds)
-        has = n_paths > 0  # walkers that do not fall back (each has a path)
         rank = np.arange(len(owner)) - bounds[owner]
+        top = rank < self.max_paths
+        srt, owner, rank = srt[top], owner[top], rank[top]
+        world = frames.to_world(paths[srt], fi[owner])
+        weights = weights[srt]
+        n_paths = np.minimum(bounds[1:] - bounds[:-1], self.max_paths)
+        has = n_paths > 0  # walkers that do not fall back (each has a path)
         padded = np.zeros((S, self.max_paths))  # row sums of the zero-padded weights: bit for bit each slice's sum
         padded[owner, rank] = weights
         total = padded.sum(axis=1)
         w_cv = getattr(self, "cv_weight_", 0.0)
         weights = weights / total[owner]
         extra = int(w_cv > 0)  # [ours] constant velocity as one more expert of the mixture
-        ends = np.cumsum(n_paths + extra * has)
-        starts = ends - n_paths - extra * has
+        size = n_paths + extra * has
+        ends = np.cumsum(size)
+        starts = ends - size
         all_p = np.empty((int(ends[-1]), H, 2))
         all_w = np.empty(int(ends[-1]))
         dest = starts[owner] + rank
@@ -536,10 +537,8 @@ class _PatternPredictor(Predictor):
         ps, pcounts = [], []
         zs, vs, counts = [], [], []
         last_q = np.empty((S, 2))
-        speed = np.empty(S)  # in the learning frame, for the path's pace
         for members, q in wins:  # walkers with equal windows are scored together
             last_q[members] = q[:, -1]
-            speed[members] = observed_speeds(q, self.dt)
             pts, vel = window_points(q, stride, self.dt)
             z = self._features(pts, sin_a[members][:, None], None if sig is None else sig[members][:, None, :])
             zs.append(z.reshape(-1, z.shape[-1]))
@@ -568,16 +567,16 @@ class _PatternPredictor(Predictor):
         wk = np.where(keep, wk, 0.0)
         wk /= np.maximum(wk.sum(axis=1, keepdims=True), 1e-300)
         owner = np.nonzero(keep)[0]
-        paths, weights, owner = self._paths(top[keep], wk[keep], owner, wins, last_q, sin_a, sig, speed, exclude)
+        paths, weights, owner = self._paths(top[keep], wk[keep], owner, wins, last_q, sin_a, sig, exclude)
         return paths, weights, owner, fallback
 
-    def _paths(self, pat, w, owner, wins, last_q, sin_a, sig, speed, exclude=None):
+    def _paths(self, pat, w, owner, wins, last_q, sin_a, sig, exclude=None):
         """Paths in the learning frame for (pattern, weight, owner) triples: exemplar paths where the
         pattern has exemplars, else (and with ``path_mode="flow"``) the integrated GP mean flow.
         """
         bank = self.exemplars_
         if bank is None or len(pat) == 0:
-            return integrate(self, pat, w, owner, last_q, sin_a, sig, speed if self.keep_speed else None)
+            return integrate(self, pat, w, owner, last_q, sin_a, sig, self._pace(wins, len(last_q)))
         feats = np.empty((len(last_q), bank.X.shape[1]))
         for members, q in wins:
             feats[members] = window_features(q, bank.offsets)
@@ -587,8 +586,17 @@ class _PatternPredictor(Predictor):
             return got
         parts = [] if got is None else [got]
         parts.append(integrate(self, pat[missing], w[missing], owner[missing], last_q, sin_a, sig,
-                               speed if self.keep_speed else None))
+                               self._pace(wins, len(last_q))))
         return tuple(np.concatenate(x) for x in zip(*parts))
+
+    def _pace(self, wins, S: int) -> np.ndarray | None:
+        """Each walker's speed in the learning frame, for the pace of its flow paths (``keep_speed``)."""
+        if not self.keep_speed:
+            return None
+        speed = np.empty(S)
+        for members, q in wins:
+            speed[members] = observed_speeds(q, self.dt)
+        return speed
 
     def _flow_table(self, prebuild: bool = True):
         """The tabulated mean flow (None when disabled or when inputs vary along a path).

@@ -50,17 +50,15 @@ class PositionDensity:
     def __call__(self, pos: np.ndarray) -> np.ndarray:
         """Log density ``(P, m)`` of positions ``(m, 2)`` under each pattern (bilinear; floor outside)."""
         P, ny, nx = self.log_density.shape
-        f = (np.asarray(pos, float) - self.origin) / self.cell
-        fx, fy = f[:, 0], f[:, 1]
-        inside = (fx >= 0) & (fx <= nx - 1) & (fy >= 0) & (fy <= ny - 1)
-        fx = np.minimum(np.maximum(fx, 0.0), nx - 1.000001)  # np.clip's numbers
-        fy = np.minimum(np.maximum(fy, 0.0), ny - 1.000001)
-        ix, iy = fx.astype(int), fy.astype(int)
-        x, y = fx - ix, fy - iy
-        base = iy * nx + ix
-        m = len(base)
-        g = self.log_density.reshape(P, -1)[:, np.concatenate([base, base + 1, base + nx, base + nx + 1])]
-        g00, g01, g10, g11 = g[:, :m], g[:, m:2 * m], g[:, 2 * m:3 * m], g[:, 3 * m:]
+        f = (np.asarray(pos, float) - self.origin) / self.cell  # (m, 2): fractional cells along x, y
+        inside = ((f >= 0) & (f <= np.array([nx - 1, ny - 1]))).all(axis=1)
+        f = np.minimum(np.maximum(f, 0.0), np.array([nx - 1.000001, ny - 1.000001]))  # np.clip's numbers
+        i = f.astype(int)
+        x, y = (f - i).T
+        base = i[:, 1] * nx + i[:, 0]
+        # the four cells around each position: (P, 4, m)
+        g = self.log_density.reshape(P, -1)[:, base + np.array([0, 1, nx, nx + 1])[:, None]]
+        g00, g01, g10, g11 = g[:, 0], g[:, 1], g[:, 2], g[:, 3]
         top = g00 + x * (g01 - g00)
         out = top + y * (g10 + x * (g11 - g10) - top)
         if inside.all():
