@@ -9,7 +9,9 @@ set is cached, so prediction is matrix-vector work. Fields are stacked into padd
 
 from __future__ import annotations
 
+import functools
 import warnings
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
@@ -115,6 +117,26 @@ def _sum_last(a: np.ndarray) -> np.ndarray:
     return out
 
 
+#: up to this many points a variance product is small enough that BLAS runs it on one thread anyway
+SMALL_POINTS = 32
+
+
+@functools.cache
+def _blas_controller():
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()  # (finds the loaded libraries once: slow)
+
+
+def single_thread_blas():
+    """A context in which BLAS runs on one thread (threadpoolctl). The products of prediction are
+    small (a few hundred rows): a second thread gains little and, whenever another process holds
+    a core, stalls each product for a time slice (prediction 10-20 times slower). The thread
+    count changes how BLAS splits a product, hence the last bits of single-precision results.
+    """
+    return _blas_controller().limit(limits=1, user_api="blas")
+
+
 class NoPatternError(ValueError):
     """No motion pattern to build flow fields for (too little data for the model's thresholds)."""
 
@@ -211,7 +233,8 @@ class FlowFieldStack:
         # the variance term is the costly one: single precision is plenty for a likelihood
         k32 = work.get("k32", k.shape, np.float32)
         np.copyto(k32, k)  # k.astype(np.float32)
-        kk = np.matmul(k32, self._kinv32(), out=work.get("kk", k.shape, np.float32))
+        with single_thread_blas() if len(z) > SMALL_POINTS else nullcontext():
+            kk = np.matmul(k32, self._kinv32(), out=work.get("kk", k.shape, np.float32))
         kk *= k32
         quad = kk.sum(-1, dtype=np.float64)
         var = np.maximum(self.sf2[:, None] - quad, 0.0) + self.sn2[:, None]

@@ -22,7 +22,14 @@ from sklearn.utils._param_validation import Interval, StrOptions
 from . import asnsc
 from .baselines import POSITIVE_S, extrapolate_batch
 from .frame import IDENTITY, CurbsideFrame, FrameStack
-from .gp import FlowFieldStack, FlowGrid, NoPatternError, fit_flow_field, hyperparameter_report
+from .gp import (
+    FlowFieldStack,
+    FlowGrid,
+    NoPatternError,
+    fit_flow_field,
+    hyperparameter_report,
+    single_thread_blas,
+)
 from .predictor import (
     MOVING_SPEED,
     Prediction,
@@ -266,6 +273,10 @@ class _PatternPredictor(Predictor):
 
     def fit(self, scenes) -> _PatternPredictor:
         """Learn the motion primitives and patterns of one scene or a list of scenes; returns ``self``."""
+        with single_thread_blas():  # the fit's products are small (see gp.single_thread_blas)
+            return self._fit(scenes)
+
+    def _fit(self, scenes) -> _PatternPredictor:
         self._check_params()
         scenes = as_scene_list(scenes)
         roi = self._roi(scenes)
