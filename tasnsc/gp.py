@@ -9,8 +9,9 @@ set is cached, so prediction is matrix-vector work. Fields are stacked into padd
 
 from __future__ import annotations
 
-import threading
+import functools
 import warnings
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +21,7 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
 from .asnsc import robust_bounds
+from .workspace import Workspace, thread_workspace
 
 _FAR = 1e6  # padding points sit this far away, so their kernel value is exactly 0
 #: :meth:`FlowFieldStack.kernel_rows` skips the exponential below this log kernel value, where it is
@@ -102,40 +104,6 @@ def _kernel(A: np.ndarray, B: np.ndarray, inv_ls: np.ndarray, sf2: float) -> np.
     return sf2 * np.exp(-0.5 * np.einsum("ijk,ijk->ij", d, d))
 
 
-class _Workspace:
-    """Arrays kept from call to call for large temporaries, one per name (the last shape asked
-    for): a fresh large array costs page faults on every call, often more than the arithmetic.
-    Arrays over ``max_bytes`` are not kept (memory held between calls stays bounded).
-    """
-
-    def __init__(self, max_bytes: int = 16 << 20):
-        self._arrays: dict[str, np.ndarray] = {}
-        self.max_bytes = max_bytes
-
-    def get(self, name: str, shape: tuple, dtype) -> np.ndarray:
-        a = self._arrays.get(name)
-        if a is None or a.shape != shape or a.dtype != dtype:
-            a = np.empty(shape, dtype)
-            if a.nbytes <= self.max_bytes:
-                self._arrays[name] = a
-            else:
-                self._arrays.pop(name, None)
-        return a
-
-
-class _ThreadWorkspaces(threading.local):
-    """One :class:`_Workspace` per thread (predictions from several threads do not share memory)."""
-
-    def __init__(self):
-        self.work = _Workspace()
-
-    def get(self) -> _Workspace:
-        return self.work
-
-
-_WORK = _ThreadWorkspaces()
-
-
 def _sum_last(a: np.ndarray) -> np.ndarray:
     """``a.sum(-1)`` over a short last axis (up to 8): the same numbers (NumPy adds a short axis in
     order), without the reduction machinery.
@@ -147,6 +115,26 @@ def _sum_last(a: np.ndarray) -> np.ndarray:
     for j in range(2, d):
         out += a[..., j]
     return out
+
+
+#: up to this many points a variance product is small enough that BLAS runs it on one thread anyway
+SMALL_POINTS = 32
+
+
+@functools.cache
+def _blas_controller():
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()  # (finds the loaded libraries once: slow)
+
+
+def single_thread_blas():
+    """A context in which BLAS runs on one thread (threadpoolctl). The products of prediction are
+    small (a few hundred rows): a second thread gains little and, whenever another process holds
+    a core, stalls each product for a time slice (prediction 10-20 times slower). The thread
+    count changes how BLAS splits a product, hence the last bits of single-precision results.
+    """
+    return _blas_controller().limit(limits=1, user_api="blas")
 
 
 class NoPatternError(ValueError):
@@ -218,7 +206,7 @@ class FlowFieldStack:
             cache["kinv32"] = self.Kinv.astype(np.float32)
         return cache["kinv32"]
 
-    def kernel_rows(self, z: np.ndarray, work: _Workspace | None = None) -> np.ndarray:
+    def kernel_rows(self, z: np.ndarray, work: Workspace | None = None) -> np.ndarray:
         """Kernel of points ``z`` ``(m, d)`` against every pattern's data: ``(P, m, n)``.
 
         ``work``: where to take the result's (and the temporaries') memory from (the result is
@@ -238,14 +226,15 @@ class FlowFieldStack:
 
     def loglik(self, z: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Gaussian log-likelihood of velocities ``v`` ``(m, 2)`` at inputs ``z`` ``(m, d)`` per pattern: ``(P, m)``."""
-        work = _WORK.get()  # the large temporaries reuse memory from call to call (no fresh pages)
+        work = thread_workspace()  # the large temporaries reuse memory from call to call (no fresh pages)
         k = self.kernel_rows(z, work)
         mean = np.matmul(k, self.alpha)
         mean += self.mu[:, None, :]
         # the variance term is the costly one: single precision is plenty for a likelihood
         k32 = work.get("k32", k.shape, np.float32)
         np.copyto(k32, k)  # k.astype(np.float32)
-        kk = np.matmul(k32, self._kinv32(), out=work.get("kk", k.shape, np.float32))
+        with single_thread_blas() if len(z) > SMALL_POINTS else nullcontext():
+            kk = np.matmul(k32, self._kinv32(), out=work.get("kk", k.shape, np.float32))
         kk *= k32
         quad = kk.sum(-1, dtype=np.float64)
         var = np.maximum(self.sf2[:, None] - quad, 0.0) + self.sn2[:, None]
