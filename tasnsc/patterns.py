@@ -63,6 +63,8 @@ EXEMPLAR_SAMPLE_S, EXEMPLAR_OBS_S, EXEMPLAR_STRIDE_S = 0.5, 2.5, 0.5  # window d
 #: validation splits its spread was 0.095 (SUMO A) and 0.045 (striping A) with 500, 0.024 and 0.020
 #: with 2,000, at about 0.5 s of fit time
 CV_WEIGHT_WINDOWS = 2000
+CV_WEIGHT_CHUNK = 100  # windows predicted at once while fitting it: the neighbour search of 20,000
+#: trajectories peaked at 1757 MB with 2,000 at once, 1437 MB with 250, 1386 MB with 100
 
 
 class _Positions(Sequence):
@@ -416,18 +418,24 @@ class _PatternPredictor(Predictor):
             traj.append(i)
         if not qwin:
             return 0.0
-        wins = length_groups(qwin)  # all of one length (the exemplar description's)
-        standing = np.empty(len(qwin), bool)
-        cv = np.empty((len(qwin), H, 2))
-        for members, q in wins:
-            standing[members] = observed_speeds(q, self.dt) < MOVING_SPEED
-            cv[members] = extrapolate_batch(q, self.horizon_s, self.dt)
-        paths, weights, owner, fallback = self._predict_curb(
-            wins, np.array(sin_a), None if not self.use_signal else np.array(sig, float), standing,
-            exclude=np.array(traj))
-        pm, pc = expert_densities(paths, weights, owner, cv, np.stack(futures), self.dt)
-        ok = np.tile(~fallback, len(pm) // len(qwin))
-        return em_mixing_weight(pm[ok], pc[ok])
+        pm_all, pc_all = [], []
+        for c in range(0, len(qwin), CV_WEIGHT_CHUNK):  # in chunks: the neighbour distances stay small
+            part = slice(c, c + CV_WEIGHT_CHUNK)
+            wins = length_groups(qwin[part])  # all of one length (the exemplar description's)
+            n = len(qwin[part])
+            standing = np.empty(n, bool)
+            cv = np.empty((n, H, 2))
+            for members, q in wins:
+                standing[members] = observed_speeds(q, self.dt) < MOVING_SPEED
+                cv[members] = extrapolate_batch(q, self.horizon_s, self.dt)
+            paths, weights, owner, fallback = self._predict_curb(
+                wins, np.array(sin_a[part]), None if not self.use_signal else np.array(sig[part], float), standing,
+                exclude=np.array(traj[part]))
+            pm, pc = expert_densities(paths, weights, owner, cv, np.stack(futures[part]), self.dt)
+            ok = np.tile(~fallback, len(pm) // n)
+            pm_all.append(pm[ok])
+            pc_all.append(pc[ok])
+        return em_mixing_weight(np.concatenate(pm_all), np.concatenate(pc_all))
 
     def _build_successors(self):
         """For each pattern (i -> j), the patterns (j -> k), k != j, and their probabilities."""
