@@ -4,8 +4,9 @@ Each task is a plain function of a JSON-able dict and writes its result atomical
 the dict names. A task has a *key*: a hash of everything that determines its result (its kind
 and arguments, the keys or contents of what it reads, the versions of the libraries that
 compute it, and a digest of the project's own source files that do, so an edited checkout does
-not reuse results of the code before the edit). The key is stored with the result (``task_key`` in an evaluation's
-JSON and in a scene's ``scene.json``; a ``.task.json`` file beside a model file), and a task is
+not reuse results of the code before the edit). The key is stored with the result
+(``task_key`` in an evaluation's JSON and in a scene's ``scene.json``; a ``.task.json`` file
+beside a model file), and a task is
 skipped only when the stored key equals its own, so a rerun with other parameters redoes what
 they change and an interrupted study resumes where it stopped. The same functions run on the
 local process pool and on Ray.

@@ -4,7 +4,7 @@ the training windows (:meth:`tasnsc.patterns.TASNSC.fit`) and afterwards on anot
 
 A fitted TASNSC mixes its own paths with the constant-velocity path, weight ``cv_weight_``. The
 fit chooses that weight on the training scene, so it cannot know how far the learned futures carry
-over to a site of another geometry (measured on the SUMO scenes: weight 0.03 when trained on A,
+over to a site of another geometry (measured on the SUMO scenes: weight 0.06 when trained on A,
 while on B the model's paths are worse than constant velocity's). Calibration refits only that one
 number on tracks recorded at the target site (for example its train split), by the same
 likelihood, and leaves everything learned untouched.
