@@ -1,4 +1,4 @@
-"""Independent tasks of a study: simulate, train, evaluate.
+"""Independent tasks of a study: simulate, train, calibrate, evaluate.
 
 Each task is a plain function of a JSON-able dict and writes its result atomically to the path
 the dict names. A task has a *key*: a hash of everything that determines its result (its kind
@@ -6,10 +6,9 @@ and arguments, the keys or contents of what it reads, the versions of the librar
 compute it, and a digest of the project's own source files that do, so an edited checkout does
 not reuse results of the code before the edit). The key is stored with the result
 (``task_key`` in an evaluation's JSON and in a scene's ``scene.json``; a ``.task.json`` file
-beside a model file), and a task is
-skipped only when the stored key equals its own, so a rerun with other parameters redoes what
-they change and an interrupted study resumes where it stopped. The same functions run on the
-local process pool and on Ray.
+beside a model file), and a task is skipped only when the stored key equals its own, so a rerun
+with other parameters redoes what they change and an interrupted study resumes where it
+stopped. The same functions run on the local process pool and on Ray.
 """
 
 from __future__ import annotations
