@@ -378,6 +378,7 @@ class _PatternPredictor(Predictor):
         self._flow_table(prebuild=self.exemplars_ is None)
         self.fitted_ = True
         self.cv_weight_ = 0.0
+        self.calibration_ = None  # (a refit forgets an earlier calibration, tasnsc.calibration)
         if self.cv_weight == "auto":
             if self.exemplars_ is not None:
                 self.cv_weight_ = self._fit_cv_weight(trajs, visits, ex_traj, ex_end)

@@ -71,3 +71,4 @@ def test_calibrate_command_writes_a_new_model_and_never_overwrites(tmp_path, fit
     assert main(["calibrate", "--model", str(knn), "--scene", str(scene), "--out", str(tmp_path / "k.npz")]) == 2
     assert "no constant-velocity weight" in capsys.readouterr().err
     assert json.loads(json.dumps(cal.calibration_))  # JSON-able as written to the header
+    assert cal.fit(make_intersection(90.0, 60, seed=7)).calibration_ is None  # a refit forgets it
