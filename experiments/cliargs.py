@@ -127,9 +127,12 @@ def check_out_folder(path, what: str = "--out") -> Path:
     return path
 
 
-def check_out_file(path, what: str = "--out", suffixes=None) -> Path:
-    """An output file: not a folder, with one of ``suffixes`` (if given), in a writable folder."""
+def check_out_file(path, what: str = "--out", suffixes=None, *, force: bool | None = None) -> Path:
+    """An output file: not a folder, with one of ``suffixes`` (if given), in a writable folder;
+    with ``force=False`` also not an existing file (``None``: not checked)."""
     path = Path(path)
+    if force is False and path.is_file():
+        raise ValueError(f"{what} {path}: exists; choose a new file name or pass --force to replace it")
     if path.is_dir():
         raise ValueError(f"{what} {path}: is a folder; expected a file name"
                          + (f" ending in {' or '.join(suffixes)}" if suffixes else ""))

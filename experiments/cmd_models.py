@@ -26,10 +26,8 @@ def cmd_train(args) -> int:
     from experiments.plugins import can_save
     from tasnsc import load_scene
 
-    check_out_file(args.out)
     model = make_model(args.model, args.seed, parse_params(args.param, args.params))
-    if Path(args.out).exists() and not args.force:
-        raise ValueError(f"--out {args.out}: exists; choose a new file name or pass --force to replace it")
+    check_out_file(args.out, force=args.force)
     if not can_save(model):
         raise ValueError(f"--model {args.model}: {type(model).__name__} is not a tasnsc.Predictor, so it cannot be "
                          "written to a model file; evaluate it directly: tasnsc evaluate --model "
@@ -65,14 +63,12 @@ def cmd_calibrate(args) -> int:
     from tasnsc.calibration import calibrate_cv_weight
     from tasnsc.modelfile import read_model
 
-    out = check_out_file(args.out, suffixes=(".npz",))
     src = Path(args.model)
     if not src.is_file():
         raise ValueError(f"--model {args.model}: no such model file; expected one written by 'tasnsc train'")
-    if out.resolve() == src.resolve():
+    if Path(args.out).resolve() == src.resolve():
         raise ValueError(f"--out {args.out}: is the --model file; write the calibrated model to a new file")
-    if out.exists() and not args.force:
-        raise ValueError(f"--out {args.out}: exists; choose a new file name or pass --force to replace it")
+    out = check_out_file(args.out, suffixes=(".npz",), force=args.force)
     model = read_model(src)
     if not hasattr(model, "cv_weight_"):
         raise ValueError(f"--model {args.model}: a {type(model).__name__} model has no constant-velocity weight to "
