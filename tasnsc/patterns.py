@@ -424,11 +424,7 @@ class _PatternPredictor(Predictor):
             part = slice(c, c + CV_WEIGHT_CHUNK)
             wins = length_groups(qwin[part])  # all of one length (the exemplar description's)
             n = len(qwin[part])
-            standing = np.empty(n, bool)
-            cv = np.empty((n, H, 2))
-            for members, q in wins:
-                standing[members] = observed_speeds(q, self.dt) < MOVING_SPEED
-                cv[members] = extrapolate_batch(q, self.horizon_s, self.dt)
+            standing, cv = self._standing_and_cv(wins, n)
             paths, weights, owner, fallback = self._predict_curb(
                 wins, np.array(sin_a[part]), None if not self.use_signal else np.array(sig[part], float), standing,
                 exclude=np.array(traj[part]))
@@ -466,13 +462,9 @@ class _PatternPredictor(Predictor):
         # walkers whose windows have one length are handled together (world -> learning frame,
         # speeds, constant-velocity paths), with the same arithmetic as one by one
         H = int(round(self.horizon_s / self.dt))
-        standing = np.empty(S, bool)
-        cv = np.empty((S, H, 2))
-        wins = []
-        for members, o in length_groups(obs):
-            standing[members] = observed_speeds(o, self.dt) < MOVING_SPEED
-            cv[members] = extrapolate_batch(o, self.horizon_s, self.dt)
-            wins.append((members, frames.to_curb(o, fi[members])))
+        groups = length_groups(obs)
+        standing, cv = self._standing_and_cv(groups, S)
+        wins = [(members, frames.to_curb(o, fi[members])) for members, o in groups]
         paths, weights, owner, fallback = self._predict_curb(wins, frames.sin_alpha[fi], sig, standing)
         # per walker: the max_paths heaviest paths (in order), back in the world frame, renormalised
         srt = np.lexsort((-weights, owner))
@@ -512,6 +504,18 @@ class _PatternPredictor(Predictor):
             else:
                 out.append(Prediction(all_p[starts[s]:ends[s]], all_w[starts[s]:ends[s]]))
         return out
+
+    def _standing_and_cv(self, groups: list[tuple[np.ndarray, np.ndarray]], S: int) -> tuple[np.ndarray, np.ndarray]:
+        """Which of ``S`` walkers stand (under ``MOVING_SPEED``) and their constant-velocity paths
+        ``(S, H, 2)``, from their windows grouped by length (:func:`length_groups`; any frame, the
+        map between frames being affine).
+        """
+        standing = np.empty(S, bool)
+        cv = np.empty((S, int(round(self.horizon_s / self.dt)), 2))
+        for members, q in groups:
+            standing[members] = observed_speeds(q, self.dt) < MOVING_SPEED
+            cv[members] = extrapolate_batch(q, self.horizon_s, self.dt)
+        return standing, cv
 
     def _frame_stack(self, corners: list[Corner | None]) -> tuple[FrameStack, np.ndarray]:
         """The distinct frames of ``corners`` stacked (kept for the next call with the same ones) and
