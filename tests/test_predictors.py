@@ -89,6 +89,19 @@ def test_batched_grouping_matches_the_single_one():
         assert np.allclose(bp[r, :len(w)], p)
 
 
+def test_small_batches_group_as_large_ones():
+    """Up to SMALL_BATCH sets are grouped by the plain-Python pass, more by the vectorised one: the same groups."""
+    from tasnsc.knn import SMALL_BATCH, group_futures, group_futures_batch
+
+    rng = np.random.default_rng(4)
+    fut = np.cumsum(rng.normal(0, 0.3, (SMALL_BATCH + 4, 12, 50, 2)), axis=2)
+    big_p, big_w = group_futures_batch(fut, 1.5, 4)
+    small_p, small_w = group_futures_batch(fut[:5], 1.5, 4)
+    assert np.array_equal(small_w, big_w[:5]) and np.array_equal(small_p, big_p[:5])
+    p, w = group_futures(fut[0], 1.5, 4)
+    assert np.allclose(small_w[0, :len(w)], w) and np.allclose(small_p[0, :len(w)], p)
+
+
 class _Field:
     """Two hand-made patterns in the learning frame: 0 walks +x with support while x < 2 m,
     1 walks +y everywhere; pattern 0's successor is 1 (probability 1)."""
