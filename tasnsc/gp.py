@@ -24,11 +24,6 @@ from .asnsc import robust_bounds
 from .workspace import Workspace, thread_workspace
 
 _FAR = 1e6  # padding points sit this far away, so their kernel value is exactly 0
-#: :meth:`FlowFieldStack.kernel_rows` skips the exponential below this log kernel value, where it is
-#: exactly 0 in double precision anyway (it underflows below about -745.13): the same numbers, with
-#: fewer exponentials. (A larger cutoff would skip many more, but the float32 variance term turns
-#: even 1e-22 changes of the kernel into 1e-9 changes of pattern weights now and then.)
-LOG_KERNEL_CUTOFF = -746.0
 
 
 @dataclass
@@ -200,46 +195,39 @@ class FlowFieldStack:
         e -= half_Xs2
         return np.minimum(e, 0.0, out=e)
 
-    def _kinv32(self) -> np.ndarray:
-        cache = self.__dict__.setdefault("_cache", {})
-        if "kinv32" not in cache:
-            cache["kinv32"] = self.Kinv.astype(np.float32)
-        return cache["kinv32"]
-
-    def kernel_rows(self, z: np.ndarray, work: Workspace | None = None) -> np.ndarray:
-        """Kernel of points ``z`` ``(m, d)`` against every pattern's data: ``(P, m, n)``.
-
-        ``work``: where to take the result's (and the temporaries') memory from (the result is
-        then overwritten by the next call with the same workspace).
+    def _single(self) -> tuple[np.ndarray, np.ndarray]:
+        """``sf2 * alpha`` ``(P, n, 2)`` and ``sf2^2 * Kinv`` ``(P, n, n)`` in single precision, for
+        :meth:`loglik` on the unscaled kernel ``exp(log kernel)`` (cached).
         """
-        shape = (len(self), len(z), self.X.shape[1])
-        e = self._log_kernel(z, self.inv_ls, out=None if work is None else work.get("e", shape, np.float64))
-        big = np.greater(e, LOG_KERNEL_CUTOFF, out=None if work is None else work.get("big", shape, np.bool_))
-        if work is None:
-            k = np.zeros(shape)
-        else:
-            k = work.get("k", shape, np.float64)
-            k.fill(0.0)
-        np.exp(e, out=k, where=big)  # the exponential is most of the cost
-        k *= self.sf2[:, None, None]
-        return k
+        cache = self.__dict__.setdefault("_cache", {})
+        if "single" not in cache:
+            s = self.sf2[:, None, None]
+            cache["single"] = ((self.alpha * s).astype(np.float32), (self.Kinv * (s * s)).astype(np.float32))
+        return cache["single"]
 
     def loglik(self, z: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Gaussian log-likelihood of velocities ``v`` ``(m, 2)`` at inputs ``z`` ``(m, d)`` per pattern: ``(P, m)``."""
+        """Gaussian log-likelihood of velocities ``v`` ``(m, 2)`` at inputs ``z`` ``(m, d)`` per pattern: ``(P, m)``.
+
+        The log kernel is computed in double precision (it is a difference of large terms), the
+        kernel, the mean and the variance product in single precision: plenty for a likelihood, and
+        the exponential and the products are most of the cost of prediction (float32 halves the
+        memory they move and lets the exponential vectorise). The fitted noise variance (0.02 and more
+        on the built-in scenes) keeps the variance away from the cancellation in ``sf2 - k Kinv k``.
+        """
         work = thread_workspace()  # the large temporaries reuse memory from call to call (no fresh pages)
-        k = self.kernel_rows(z, work)
-        mean = np.matmul(k, self.alpha)
-        mean += self.mu[:, None, :]
-        # the variance term is the costly one: single precision is plenty for a likelihood
-        k32 = work.get("k32", k.shape, np.float32)
-        np.copyto(k32, k)  # k.astype(np.float32)
+        shape = (len(self), len(z), self.X.shape[1])
+        e = self._log_kernel(z, self.inv_ls, out=work.get("e", shape, np.float64))
+        k = np.exp(e, out=work.get("k32", shape, np.float32), dtype=np.float32)  # 0 far from the data
+        alpha, kinv = self._single()
+        mean = np.matmul(k, alpha)
         with single_thread_blas() if len(z) > SMALL_POINTS else nullcontext():
-            kk = np.matmul(k32, self._kinv32(), out=work.get("kk", k.shape, np.float32))
-        kk *= k32
+            kk = np.matmul(k, kinv, out=work.get("kk", shape, np.float32))
+        kk *= k
         quad = kk.sum(-1, dtype=np.float64)
         var = np.maximum(self.sf2[:, None] - quad, 0.0) + self.sn2[:, None]
-        dx, dy = v[:, 0] - mean[..., 0], v[:, 1] - mean[..., 1]
-        r2 = dx * dx + dy * dy  # the numbers of np.sum((v - mean) ** 2, axis=-1), fewer calls
+        dx = v[:, 0] - mean[..., 0] - self.mu[:, None, 0]
+        dy = v[:, 1] - mean[..., 1] - self.mu[:, None, 1]
+        r2 = dx * dx + dy * dy
         return -0.5 * r2 / var - np.log(2 * np.pi * var)
 
     def log_density(self, pos: np.ndarray, bandwidth: float) -> np.ndarray:
