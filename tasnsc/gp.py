@@ -170,30 +170,36 @@ class FlowFieldStack:
     def __len__(self) -> int:
         return len(self.sf2)
 
-    def _scaled(self, key, inv_ls: np.ndarray, dims) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Training inputs scaled by ``inv_ls``, transposed ``(P, d, n)``, and half their squared
-        norms ``(P, 1, n)``, cached per ``key`` (with ``inv_ls`` as ``(P, 1, d)``).
+    def _scaled(self, key, inv_ls: np.ndarray, dims) -> tuple[np.ndarray, np.ndarray]:
+        """Training inputs scaled by ``inv_ls``, as ``(P, d + 2, n)`` rows ``x^T``, ones and
+        ``-|x|^2 / 2`` (for :meth:`_log_kernel`'s one product), cached per ``key``; with ``inv_ls``
+        as ``(P, 1, d)``.
         """
         cache = self.__dict__.setdefault("_cache", {})
         if key not in cache:
             Xs = self.X[:, :, dims] * inv_ls[:, None, :]
-            cache[key] = (Xs.transpose(0, 2, 1), (0.5 * (Xs * Xs).sum(-1))[:, None, :], inv_ls[:, None, :])
+            P, n = Xs.shape[:2]
+            cache[key] = (np.concatenate([Xs.transpose(0, 2, 1), np.ones((P, 1, n)),
+                                          (-0.5 * (Xs * Xs).sum(-1))[:, None, :]], axis=1), inv_ls[:, None, :])
         return cache[key]
 
     def _log_kernel(self, z: np.ndarray, inv_ls: np.ndarray, dims=slice(None), key="gp",
                     out: np.ndarray | None = None) -> np.ndarray:
         """``-0.5 * |(z - x) / l|^2`` for points ``z`` ``(m, d)`` against every pattern's data: ``(P, m, n)``.
 
-        Expanded as ``z.x - |z|^2/2 - |x|^2/2`` with one matrix product and in-place updates:
-        this is memory-bound, so fewer passes over the ``(P, m, n)`` block is what counts.
-        ``out``: an array ``(P, m, n)`` to write into.
+        Expanded as ``z.x - |z|^2/2 - |x|^2/2`` and computed as one matrix product of
+        ``[z, -|z|^2/2, 1]`` with ``[x, 1, -|x|^2/2]``: one pass over the ``(P, m, n)`` block, which is
+        what counts (it is memory-bound). Rounding can leave values a few 1e-13 above 0, which the
+        single-precision kernel of :meth:`loglik` does not see. ``out``: an array ``(P, m, n)`` to
+        write into.
         """
-        XsT, half_Xs2, inv = self._scaled(key, inv_ls, dims)
-        Zs = z[None, :, dims] * inv  # (P, m, d)
-        e = np.matmul(Zs, XsT, out=out)
-        e -= (0.5 * _sum_last(Zs * Zs))[:, :, None]
-        e -= half_Xs2
-        return np.minimum(e, 0.0, out=e)
+        A, inv = self._scaled(key, inv_ls, dims)
+        d = A.shape[1] - 2
+        Zb = np.empty((len(self), len(z), d + 2))
+        Zs = np.multiply(z[None, :, dims], inv, out=Zb[..., :d])  # (P, m, d)
+        Zb[..., d] = -0.5 * _sum_last(Zs * Zs)
+        Zb[..., d + 1] = 1.0
+        return np.matmul(Zb, A, out=out)
 
     def _single(self) -> tuple[np.ndarray, np.ndarray]:
         """``sf2 * alpha`` ``(P, n, 2)`` and ``sf2^2 * Kinv`` ``(P, n, n)`` in single precision, for
