@@ -21,7 +21,7 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
 from .asnsc import robust_bounds
-from .workspace import Workspace, thread_workspace
+from .workspace import thread_workspace
 
 _FAR = 1e6  # padding points sit this far away, so their kernel value is exactly 0
 

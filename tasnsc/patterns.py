@@ -112,14 +112,15 @@ class _PatternPredictor(Predictor):
     (``"none"``, ``"pace"``, ``"heading"``); ``cv_weight``, the weight of a constant-velocity path
     in the mixture (``"auto"``: fitted by held-out likelihood on the training windows),
     ``support_threshold``, ``flow_grid_cell`` (m, 0: exact), ``keep_speed``, ``keep_stationary``;
-    coverage fallback ``coverage`` below ``coverage_log_density``; context ``use_signal`` and
+    coverage fallback ``coverage`` where no pattern has at least ``coverage_log_density`` at the
+    walker's last position inside its highest-density region of ``coverage_mass``; context ``use_signal`` and
     ``use_curb_distance``; ``horizon_s`` and ``dt`` (s); ``seed``.
     """
 
     frame_mode = "scene"
     #: values of parameters added since the model file format was fixed, for files that lack them
     #: (their predictions stay as they were)
-    _legacy_params = {"exemplar_align": "none", "cv_weight": 0.0}
+    _legacy_params = {"exemplar_align": "none", "cv_weight": 0.0, "coverage_mass": 1.0}
     _parameter_constraints: dict = {
         "n_atoms": [Interval(Integral, 1, None, closed="left")],
         "lam": [Interval(Real, 0, None, closed="left")],
@@ -141,6 +142,7 @@ class _PatternPredictor(Predictor):
         "density_cell": [POSITIVE],
         "coverage": ["boolean"],
         "coverage_log_density": [Real],
+        "coverage_mass": [Interval(Real, 0, 1, closed="right")],
         "keep_speed": ["boolean"],
         "path_mode": [StrOptions(set(PATH_MODES))],
         "exemplar_k": [Interval(Integral, 1, None, closed="left")],
@@ -163,7 +165,8 @@ class _PatternPredictor(Predictor):
                  lik_stride_s: float = 0.6, density_stride_s: float = 0.2,
                  max_paths: int = 6, min_weight: float = 0.01, support_threshold: float = 0.1,
                  density_bandwidth: float = 0.2, density_cell: float = 0.2, coverage: bool = True,
-                 coverage_log_density: float = -9.0, keep_speed: bool = True, path_mode: str = "exemplar",
+                 coverage_log_density: float = -9.0, coverage_mass: float = 0.9, keep_speed: bool = True,
+                 path_mode: str = "exemplar",
                  exemplar_k: int = 12, exemplar_max: int = 20000, exemplar_align: str = "heading",
                  cv_weight: float | str = "auto", flow_grid_cell: float = 0.25,
                  keep_stationary: bool | None = None,
@@ -189,6 +192,7 @@ class _PatternPredictor(Predictor):
         self.density_cell = density_cell
         self.coverage = coverage
         self.coverage_log_density = coverage_log_density
+        self.coverage_mass = coverage_mass
         self.keep_speed = keep_speed
         self.path_mode = path_mode
         self.exemplar_k = exemplar_k
@@ -576,13 +580,14 @@ class _PatternPredictor(Predictor):
             pcounts.append(np.full(len(members), len(didx)))
         rows = np.concatenate([m for m, _ in wins])
         w = np.empty((S, len(self.log_prior_)))
-        last_density = np.empty(S)
-        w[rows], last_density[rows] = pattern_log_weights(self.fields_, self.density_, self.log_prior_,
-                                                            concat(zs), concat(vs), concat(counts),
-                                                            self.likelihood_weight, concat(ps), concat(pcounts))
+        support = np.empty(S)
+        w[rows], support[rows] = pattern_log_weights(self.fields_, self.density_, self.log_prior_,
+                                                       concat(zs), concat(vs), concat(counts),
+                                                       self.likelihood_weight, concat(ps), concat(pcounts),
+                                                       self._coverage_levels())
         fallback = np.zeros(S, bool)
         if self.coverage:
-            fallback = standing | (last_density < self.coverage_log_density)
+            fallback = standing | (support < 0.0)
             if self.frame_mode == "curbside":
                 fallback |= ((last_q < self.roi_[0]) | (last_q > self.roi_[1])).any(axis=1)
         k = min(self.max_paths, w.shape[1])
@@ -596,6 +601,15 @@ class _PatternPredictor(Predictor):
         owner = np.nonzero(keep)[0]
         paths, weights, owner = self._paths(top[keep], wk[keep], owner, wins, last_q, sin_a, sig, exclude)
         return paths, weights, owner, fallback
+
+    def _coverage_levels(self) -> np.ndarray | float:
+        """The log density ``(P,)`` a pattern needs at a walker's last position to cover it: at least
+        ``coverage_log_density``, and inside the pattern's highest-density region holding
+        ``coverage_mass`` of its training positions [ours].
+        """
+        if self.density_ is None:
+            return self.coverage_log_density
+        return np.maximum(self.density_.levels(self.coverage_mass), self.coverage_log_density)
 
     def _paths(self, pat, w, owner, wins, last_q, sin_a, sig, exclude=None):
         """Paths in the learning frame for (pattern, weight, owner) triples: exemplar paths where the

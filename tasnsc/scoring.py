@@ -65,6 +65,23 @@ class PositionDensity:
             return out
         return np.where(inside[None, :], out, np.float32(np.log(DENSITY_FLOOR)))
 
+    def levels(self, mass: float) -> np.ndarray:
+        """Each pattern's log density ``(P,)`` above which its highest-density region holds ``mass``
+        of its training positions (on the grid; ``-inf`` for ``mass`` 1): a position below it is
+        atypical for the pattern, whatever the pattern's extent (cached per ``mass``).
+        """
+        cache = self.__dict__.setdefault("_levels", {})
+        if mass not in cache:
+            if mass >= 1.0:
+                cache[mass] = np.full(len(self.log_density), -np.inf)
+            else:
+                g = np.sort(self.log_density.reshape(len(self.log_density), -1).astype(float), axis=1)
+                c = np.cumsum(np.exp(g), axis=1)
+                c /= c[:, -1:]  # the share of the pattern's mass in cells up to each, lowest first
+                i = np.array([np.searchsorted(row, 1.0 - mass) for row in c])
+                cache[mass] = g[np.arange(len(g)), np.minimum(i, g.shape[1] - 1)]
+        return cache[mass]
+
     def state(self) -> tuple[list, np.ndarray]:
         """JSON metadata and the log density array, for the model file."""
         return [float(self.origin[0]), float(self.origin[1]), self.cell, self.bandwidth], self.log_density
@@ -97,10 +114,12 @@ def _point_index(n: int, stride: int) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
 def pattern_log_weights(fields: FlowFieldStack, density: PositionDensity | None, log_prior: np.ndarray,
                         z: np.ndarray, v: np.ndarray, counts: np.ndarray, likelihood_weight: float,
-                        pos: np.ndarray | None = None, pos_counts: np.ndarray | None = None
-                        ) -> tuple[np.ndarray, np.ndarray]:
-    """Normalised pattern weights ``(S, P)`` of ``S`` walkers, and the largest log density at each
-    walker's last observed position ``(S,)``.
+                        pos: np.ndarray | None = None, pos_counts: np.ndarray | None = None,
+                        levels: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised pattern weights ``(S, P)`` of ``S`` walkers, and each walker's support ``(S,)``:
+    the largest margin, over patterns, of the log density at its last observed position above
+    the pattern's ``levels`` (``(P,)`` or one number; ``inf`` without a density). A walker with a
+    negative support is where no pattern is at home.
 
     ``z`` ``(sum m, d)`` and ``v`` ``(sum m, 2)`` hold the GP-scored points of the walkers one
     after the other, ``counts`` ``(S,)`` how many each; ``pos`` ``(sum m', 2)`` and ``pos_counts``
@@ -117,7 +136,7 @@ def pattern_log_weights(fields: FlowFieldStack, density: PositionDensity | None,
         dstarts = np.cumsum(pos_counts) - pos_counts
         dens = density(pos)
         mean_ll = mean_ll + np.add.reduceat(dens, dstarts, axis=1) / pos_counts
-        last_density = dens[:, dstarts + pos_counts - 1].max(axis=0)
+        last_density = (dens[:, dstarts + pos_counts - 1] - np.reshape(levels, (-1, 1))).max(axis=0)
     score = log_prior[None, :] + likelihood_weight * mean_ll.T  # (S, P)
     score -= score.max(axis=1, keepdims=True)
     w = np.exp(score)

@@ -84,25 +84,27 @@ def test_cv_weight_is_heavy_where_futures_do_not_carry_over(tmp_path):
 
 
 def test_files_without_the_new_parameters_keep_their_predictions(fitted_on_scene90, scene60, tmp_path):
-    """A model file written before ``exemplar_align`` and ``cv_weight`` existed loads with the
-    behaviour it had: no alignment, no constant-velocity expert."""
+    """A model file written before ``exemplar_align``, ``cv_weight`` and ``coverage_mass`` existed
+    loads with the behaviour it had: no alignment, no constant-velocity expert, the absolute
+    coverage level alone."""
     model = fitted_on_scene90("tasnsc")
     path = model.save(tmp_path / "m.npz")
     with np.load(path, allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files}
     header = json.loads(str(arrays["__header__"]))
-    for k in ("exemplar_align", "cv_weight"):
+    for k in ("exemplar_align", "cv_weight", "coverage_mass"):
         header["params"].pop(k)
     header["meta"].pop("cv_weight")
     arrays["__header__"] = np.array(json.dumps(header))
     np.savez(tmp_path / "old.npz", **arrays)
     old = load_model(tmp_path / "old.npz")
     assert old.exemplar_align == "none" and old.cv_weight == 0.0 and old.cv_weight_ == 0.0
+    assert old.coverage_mass == 1.0
     from tasnsc import entry_events
 
     ev = entry_events(scene60)[0][:10]
     corners = [scene60.corner(e.corner_id) for e in ev]
-    ref = load_model(path).set_params(exemplar_align="none")
+    ref = load_model(path).set_params(exemplar_align="none", coverage_mass=1.0)
     ref.exemplars_.align, ref.cv_weight_ = "none", 0.0
     for a, b in zip(old.predict_batch([e.obs for e in ev], corners), ref.predict_batch([e.obs for e in ev], corners)):
         assert np.allclose(a.paths, b.paths) and np.allclose(a.weights, b.weights)
