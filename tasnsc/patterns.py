@@ -113,7 +113,8 @@ class _PatternPredictor(Predictor):
     in the mixture (``"auto"``: fitted by held-out likelihood on the training windows),
     ``support_threshold``, ``flow_grid_cell`` (m, 0: exact), ``keep_speed``, ``keep_stationary``;
     coverage fallback ``coverage`` where no pattern has at least ``coverage_log_density`` at the
-    walker's last position inside its highest-density region of ``coverage_mass``; context ``use_signal`` and
+    walker's last position (and, with ``coverage_mass`` < 1, where it is inside no pattern's
+    highest-density region of that share); context ``use_signal`` and
     ``use_curb_distance``; ``horizon_s`` and ``dt`` (s); ``seed``.
     """
 
@@ -165,7 +166,7 @@ class _PatternPredictor(Predictor):
                  lik_stride_s: float = 0.6, density_stride_s: float = 0.2,
                  max_paths: int = 6, min_weight: float = 0.01, support_threshold: float = 0.1,
                  density_bandwidth: float = 0.2, density_cell: float = 0.2, coverage: bool = True,
-                 coverage_log_density: float = -9.0, coverage_mass: float = 0.9, keep_speed: bool = True,
+                 coverage_log_density: float = -9.0, coverage_mass: float = 1.0, keep_speed: bool = True,
                  path_mode: str = "exemplar",
                  exemplar_k: int = 12, exemplar_max: int = 20000, exemplar_align: str = "heading",
                  cv_weight: float | str = "auto", flow_grid_cell: float = 0.25,

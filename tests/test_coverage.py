@@ -38,7 +38,7 @@ def test_a_smaller_home_region_falls_back_more(model_and_windows):
         model.set_params(coverage_mass=mass)
         preds = model.predict_batch([s.obs for s in w], [test.corner(s.corner_id) for s in w])
         share[mass] = np.mean([p.fallback for p in preds])
-    model.set_params(coverage_mass=0.9)
+    model.set_params(coverage_mass=1.0)
     assert share[1.0] <= share[0.9] <= share[0.5]
     assert share[0.5] > share[1.0] + 0.05
 
