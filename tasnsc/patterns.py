@@ -84,6 +84,8 @@ class _Positions(Sequence):
 
 def length_groups(windows: Sequence[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
     """Windows ``(n_i, 2)`` grouped by length, in order of first appearance: ``[(indices, (s, n, 2)), ...]``."""
+    if len(windows) == 1:
+        return [(np.zeros(1, int), np.asarray(windows[0])[None])]
     by_len: dict[int, list[int]] = {}
     for s, q in enumerate(windows):
         by_len.setdefault(len(q), []).append(s)
