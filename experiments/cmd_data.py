@@ -120,9 +120,7 @@ def cmd_corners(args) -> int:
 
     from .io import write_json_atomic
 
-    out = check_out_file(args.out)
-    if out.exists() and not args.force:
-        raise SystemExit(f"error: {out} exists; pass --force to replace it")
+    out = check_out_file(args.out, force=args.force)
     truth, dt = None, None
     if args.scene:
         from tasnsc import load_scene

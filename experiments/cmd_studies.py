@@ -112,9 +112,7 @@ def cmd_bench_datasets(args) -> int:
     from experiments.bench_datasets import bench_datasets, parse_dataset, scene_dataset, synthetic_datasets, to_markdown
     from tasnsc.atomic import atomic_write
 
-    out = check_out_file(args.out, suffixes=(".md",)) if args.out else None
-    if out is not None and out.exists() and not args.force:
-        raise SystemExit(f"error: {out} exists; pass --force to replace it")
+    out = check_out_file(args.out, suffixes=(".md",), force=args.force) if args.out else None
     try:
         given = [parse_dataset(t) for t in args.scene or []]
     except ValueError as e:

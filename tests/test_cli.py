@@ -84,8 +84,9 @@ def test_bench_datasets_table(tmp_path, capsys):
     table = out.read_text().splitlines()
     assert len(table) == 2 + 4 and table[2].startswith("| a | knn |") and table[5].startswith("| a2b | cv |")
     assert out.with_suffix(".csv").exists()
-    with pytest.raises(SystemExit, match="exists; pass --force"):
-        main(args)
+    before = out.read_bytes()
+    assert main(args) == 2  # never written over unasked
+    assert "exists" in capsys.readouterr().err and out.read_bytes() == before
     with pytest.raises(SystemExit, match="not a scene folder"):
         main(["bench", "datasets", "--no-synthetic", "--scene", f"x={tmp_path / 'nope'}"])
     with pytest.raises(SystemExit, match="expected NAME=DIR"):

@@ -38,8 +38,9 @@ def test_cli_writes_a_corners_file_import_csv_reads(tmp_path, capsys):
     assert len(imported.corners) == 4
     angles = np.sort([c.frame.angle_deg for c in imported.corners])
     assert np.abs(angles - [75, 75, 105, 105]).max() < 1.0, angles
-    with pytest.raises(SystemExit, match="exists; pass --force"):
-        main(["corners", "--tracks", str(csv), "--t-col", "time", "--out", str(out)])
+    before = out.read_bytes()
+    assert main(["corners", "--tracks", str(csv), "--t-col", "time", "--out", str(out)]) == 2
+    assert "exists" in capsys.readouterr().err and out.read_bytes() == before
 
 
 def test_too_few_walkers_is_a_clear_error():
