@@ -84,8 +84,6 @@ class _Positions(Sequence):
 
 def length_groups(windows: Sequence[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
     """Windows ``(n_i, 2)`` grouped by length, in order of first appearance: ``[(indices, (s, n, 2)), ...]``."""
-    if len(windows) == 1:
-        return [(np.zeros(1, int), np.asarray(windows[0])[None])]
     by_len: dict[int, list[int]] = {}
     for s, q in enumerate(windows):
         by_len.setdefault(len(q), []).append(s)
@@ -473,8 +471,6 @@ class _PatternPredictor(Predictor):
         standing, cv = self._standing_and_cv(groups, S)
         wins = [(members, frames.to_curb(o, fi[members])) for members, o in groups]
         paths, weights, owner, fallback = self._predict_curb(wins, frames.sin_alpha[fi], sig, standing)
-        if S == 1:  # the arithmetic below for one walker, without the bookkeeping of many
-            return [self._one_prediction(paths, weights, bool(fallback[0]), cv[0], frames, fi)]
         # per walker: the max_paths heaviest paths (in order), back in the world frame, renormalised
         srt = np.lexsort((-weights, owner))
         owner = owner[srt]
@@ -513,22 +509,6 @@ class _PatternPredictor(Predictor):
             else:
                 out.append(Prediction(all_p[starts[s]:ends[s]], all_w[starts[s]:ends[s]]))
         return out
-
-    def _one_prediction(self, paths: np.ndarray, weights: np.ndarray, fallback: bool, cv: np.ndarray,
-                        frames: FrameStack, fi: np.ndarray) -> Prediction:
-        """:meth:`predict_batch`'s result for a single walker (the same numbers): its ``max_paths``
-        heaviest paths in the world frame, renormalised, with the constant-velocity expert.
-        """
-        if fallback or not len(weights):
-            return Prediction(cv[None], np.ones(1), fallback=True)
-        top = np.argsort(-weights, kind="stable")[:self.max_paths]
-        world = frames.to_world(paths[top], np.repeat(fi, len(top)))
-        w = weights[top]
-        w = w / w.sum()
-        w_cv = getattr(self, "cv_weight_", 0.0)
-        if w_cv > 0:
-            return Prediction(np.concatenate([world, cv[None]]), np.append(w * (1.0 - w_cv), w_cv))
-        return Prediction(world, w)
 
     def _standing_and_cv(self, groups: list[tuple[np.ndarray, np.ndarray]], S: int) -> tuple[np.ndarray, np.ndarray]:
         """Which of ``S`` walkers stand (under ``MOVING_SPEED``) and their constant-velocity paths
