@@ -9,7 +9,7 @@ from .models import ASNSC, TASNSC, ConstantVelocity, CurbsideKNN, Prediction, Pr
 from .protocol import ProtocolConfig, entry_events, sliding_windows, split_tracks
 from .scene import Corner, Crossing, Scene, SceneError, load_scene, save_scene
 
-__version__ = "0.2.3"
+__version__ = "0.2.4"
 
 __all__ = ["ASNSC", "TASNSC", "ConstantVelocity", "Corner", "CurbsideKNN", "Crossing", "CurbsideFrame", "Prediction",
            "Predictor",
