@@ -87,6 +87,8 @@ def branch(successors, leaving, pat, w, owner):
 
 
 ALIGN_MODES = ("none", "pace", "heading")
+#: largest turn (rad) by which ``align="heading"`` rotates a neighbour's future
+MAX_ALIGN_TURN = np.radians(30.0)
 #: speed (m/s) below which a heading is not trusted for alignment
 ALIGN_MIN_SPEED = 0.2
 
@@ -100,9 +102,8 @@ def align_futures(fut: np.ndarray, X_nb: np.ndarray, feats: np.ndarray, offsets:
     three sample points (the last second with the default description, :func:`window_motion`).
     ``"pace"``: each future is scaled by the walker's speed over the neighbour's (clipped to
     0.5..2); ``"heading"``: also rotated by the turn from the neighbour's heading to the walker's
-    (none where either is slower than ``ALIGN_MIN_SPEED``), so a future is used as a change
-    relative to the walker's own motion. The turn is not capped: on the validation splits of
-    every built-in scene a 30-degree cap cost 0.01-0.03 m of FDE and gained nothing. ``"none"``: unchanged.
+    (at most ``MAX_ALIGN_TURN``; none where either is slower than ``ALIGN_MIN_SPEED``), so a future
+    is used as a change relative to the walker's own motion. ``"none"``: unchanged.
     """
     if mode == "none" or len(offsets) < 3:
         return fut
@@ -135,7 +136,8 @@ def align_to_motion(fut: np.ndarray, neighbours: tuple[np.ndarray, np.ndarray],
     out = None if work is None else work.get("aligned", fut.shape, np.float64)
     if mode != "heading":
         return np.multiply(fut, scale[..., None, None], out=out)
-    turn = np.where((sn < ALIGN_MIN_SPEED) | (sw < ALIGN_MIN_SPEED), 0.0, hw - hn)
+    turn = np.minimum(np.maximum((hw - hn + np.pi) % (2 * np.pi) - np.pi, -MAX_ALIGN_TURN), MAX_ALIGN_TURN)
+    turn = np.where((sn < ALIGN_MIN_SPEED) | (sw < ALIGN_MIN_SPEED), 0.0, turn)
     factor = np.empty(turn.shape, np.complex128)  # scale * exp(i turn): one complex product per point
     np.multiply(scale, np.cos(turn), out=factor.real)
     np.multiply(scale, np.sin(turn), out=factor.imag)

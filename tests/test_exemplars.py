@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tasnsc import TASNSC, load_model
-from tasnsc.rollout import align_futures
+from tasnsc.rollout import MAX_ALIGN_TURN, align_futures
 from tasnsc.training import exemplar_windows, window_offsets
 
 OFFSETS = window_offsets(2.5, 0.5, 0.1)  # 25, 20, ..., 0 steps back
@@ -33,10 +33,8 @@ def test_align_pace_and_heading():
     assert np.allclose(pace[0, 0, -1], [7.5, 0.0])  # 1.5 m/s for 5 s, the neighbour's direction
     head = align_futures(fut, nb, walker, OFFSETS, "heading", 0.1)
     assert np.allclose(head[0, 0, -1], 7.5 * np.array([np.cos(np.radians(20)), np.sin(np.radians(20))]))
-    wide = align_futures(fut, nb, _window(1.0, 170.0), OFFSETS, "heading", 0.1)  # any turn, across +-180
-    assert np.allclose(wide[0, 0, -1], 5.0 * np.array([np.cos(np.radians(170)), np.sin(np.radians(170))]))
-    back = align_futures(fut, _window(1.0, 170.0)[None], _window(1.0, -170.0), OFFSETS, "heading", 0.1)
-    assert np.allclose(back[0, 0, -1], 5.0 * np.array([np.cos(np.radians(20)), np.sin(np.radians(20))]))
+    wide = align_futures(fut, nb, _window(1.0, 80.0), OFFSETS, "heading", 0.1)  # turns are clipped
+    assert np.isclose(np.arctan2(wide[0, 0, -1, 1], wide[0, 0, -1, 0]), MAX_ALIGN_TURN)
     slow = align_futures(fut, nb, _window(0.1, 80.0), OFFSETS, "heading", 0.1)  # a slow heading is not trusted
     assert np.allclose(slow[0, 0, -1], [2.5, 0.0])  # pace clipped at half the neighbour's, no turn
 
