@@ -170,21 +170,19 @@ class FlowFieldStack:
     def __len__(self) -> int:
         return len(self.sf2)
 
-    def _scaled(self, key, inv_ls: np.ndarray, dims) -> tuple[np.ndarray, np.ndarray]:
-        """Training inputs scaled by ``inv_ls``, as ``(P, d + 2, n)`` rows ``x^T``, ones and
-        ``-|x|^2 / 2`` (for :meth:`_log_kernel`'s one product), cached per ``key``; with ``inv_ls``
-        as ``(P, 1, d)``.
+    def _scaled(self) -> tuple[np.ndarray, np.ndarray]:
+        """Training inputs scaled by ``1 / length scale``, as ``(P, d + 2, n)`` rows ``x^T``, ones and
+        ``-|x|^2 / 2`` (for :meth:`_log_kernel`'s one product), and ``inv_ls`` as ``(P, 1, d)`` (cached).
         """
         cache = self.__dict__.setdefault("_cache", {})
-        if key not in cache:
-            Xs = self.X[:, :, dims] * inv_ls[:, None, :]
+        if "gp" not in cache:
+            Xs = self.X * self.inv_ls[:, None, :]
             P, n = Xs.shape[:2]
-            cache[key] = (np.concatenate([Xs.transpose(0, 2, 1), np.ones((P, 1, n)),
-                                          (-0.5 * (Xs * Xs).sum(-1))[:, None, :]], axis=1), inv_ls[:, None, :])
-        return cache[key]
+            cache["gp"] = (np.concatenate([Xs.transpose(0, 2, 1), np.ones((P, 1, n)),
+                                           (-0.5 * (Xs * Xs).sum(-1))[:, None, :]], axis=1), self.inv_ls[:, None, :])
+        return cache["gp"]
 
-    def _log_kernel(self, z: np.ndarray, inv_ls: np.ndarray, dims=slice(None), key="gp",
-                    out: np.ndarray | None = None) -> np.ndarray:
+    def _log_kernel(self, z: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """``-0.5 * |(z - x) / l|^2`` for points ``z`` ``(m, d)`` against every pattern's data: ``(P, m, n)``.
 
         Expanded as ``z.x - |z|^2/2 - |x|^2/2`` and computed as one matrix product of
@@ -193,10 +191,10 @@ class FlowFieldStack:
         single-precision kernel of :meth:`loglik` does not see. ``out``: an array ``(P, m, n)`` to
         write into.
         """
-        A, inv = self._scaled(key, inv_ls, dims)
+        A, inv = self._scaled()
         d = A.shape[1] - 2
         Zb = np.empty((len(self), len(z), d + 2))
-        Zs = np.multiply(z[None, :, dims], inv, out=Zb[..., :d])  # (P, m, d)
+        Zs = np.multiply(z[None], inv, out=Zb[..., :d])  # (P, m, d)
         Zb[..., d] = -0.5 * _sum_last(Zs * Zs)
         Zb[..., d + 1] = 1.0
         return np.matmul(Zb, A, out=out)
@@ -222,7 +220,7 @@ class FlowFieldStack:
         """
         work = thread_workspace()  # the large temporaries reuse memory from call to call (no fresh pages)
         shape = (len(self), len(z), self.X.shape[1])
-        e = self._log_kernel(z, self.inv_ls, out=work.get("e", shape, np.float64))
+        e = self._log_kernel(z, out=work.get("e", shape, np.float64))
         k = np.exp(e, out=work.get("k32", shape, np.float32), dtype=np.float32)  # 0 far from the data
         alpha, kinv = self._single()
         mean = np.matmul(k, alpha)
@@ -235,19 +233,6 @@ class FlowFieldStack:
         dy = v[:, 1] - mean[..., 1] - self.mu[:, None, 1]
         r2 = dx * dx + dy * dy
         return -0.5 * r2 / var - np.log(2 * np.pi * var)
-
-    def log_density(self, pos: np.ndarray, bandwidth: float) -> np.ndarray:
-        """Log kernel density of positions ``pos`` ``(m, 2)`` under each pattern's training positions: ``(P, m)``.
-
-        Makes the pattern likelihood generative in position too [ours]: the GP velocity
-        likelihood alone barely tells apart patterns that share a heading at the observed place.
-        """
-        inv = np.full((len(self), 2), 1.0 / bandwidth)
-        e = self._log_kernel(pos, inv, slice(0, 2), key=("density", bandwidth))
-        mx = e.max(axis=2, keepdims=True)
-        e -= mx
-        lse = np.log(np.exp(e, out=e).sum(axis=2)) + mx[..., 0]
-        return lse - np.log(self.n_points)[:, None] - np.log(2 * np.pi * bandwidth**2)
 
     def gather(self, b: np.ndarray) -> GatheredFields:
         """The fields of patterns ``b`` ``(m,)``, one per path, for repeated evaluation."""

@@ -33,8 +33,6 @@ def test_likelihood_prefers_the_matching_field():
     stack = FlowFieldStack.from_fields([east, north])
     ll = stack.loglik(np.zeros((3, 2)), np.tile([1.1, 0.1], (3, 1)))
     assert ll.shape == (2, 3) and np.all(ll[0] > ll[1])
-    dens = stack.log_density(np.array([[0.0, 0.0], [50.0, 0.0]]), 0.75)
-    assert dens[0, 0] > dens[0, 1]
 
 
 def test_padding_does_not_change_results():
