@@ -20,8 +20,67 @@ def _timeit(fn, repeats: int) -> np.ndarray:
     return np.array(out)
 
 
+#: the stages of a TASNSC / ASNSC prediction that ``bench predict --stages`` times: (module, attribute,
+#: label); a stage's time includes the stages inside it (indented)
+STAGES = (
+    ("tasnsc.patterns", "_PatternPredictor._standing_and_cv", "standing walkers, constant-velocity paths"),
+    ("tasnsc.frame", "FrameStack.to_curb", "world -> curbside"),
+    ("tasnsc.patterns", "_PatternPredictor._predict_curb", "prediction in the learning frame"),
+    ("tasnsc.patterns", "pattern_log_weights", "  pattern weights (scoring.pattern_log_weights)"),
+    ("tasnsc.gp", "FlowFieldStack.loglik", "    GP likelihood"),
+    ("tasnsc.scoring", "PositionDensity.__call__", "    position density"),
+    ("tasnsc.rollout", "ExemplarBank.paths", "  exemplar paths"),
+    ("tasnsc.rollout", "ExemplarBank.neighbours", "    neighbour search (k-d tree)"),
+    ("tasnsc.rollout", "align_to_motion", "    pace and heading alignment"),
+    ("tasnsc.knn", "group_futures_batch", "    grouping into paths"),
+    ("tasnsc.frame", "FrameStack.to_world", "curbside -> world"),
+)
+
+
+def stage_times(model, samples, corners) -> dict[str, float]:
+    """Median time (us) per single prediction of each of :data:`STAGES` (inclusive), and the
+    whole prediction's as ``"total"``, over ``samples`` (objects with ``obs``, ``corner_id`` and
+    ``signal``) predicted one by one. The stages are timed by wrapping them for the duration of
+    the call (the wrappers add about a microsecond each); they are restored afterwards.
+    """
+    import importlib
+
+    spent: dict[str, float] = {}
+    saved = []
+
+    def timed(fn, label):
+        def wrapper(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                spent[label] = spent.get(label, 0.0) + time.perf_counter() - t0
+        return wrapper
+
+    for mod, attr, label in STAGES:
+        owner = importlib.import_module(mod)
+        *path, name = attr.split(".")
+        for part in path:
+            owner = getattr(owner, part)
+        fn = owner.__dict__[name] if name in owner.__dict__ else getattr(owner, name)
+        saved.append((owner, name, fn))
+        setattr(owner, name, timed(fn, label))
+    rows = []
+    try:
+        for smp in samples:
+            spent.clear()
+            t0 = time.perf_counter()
+            model.predict(smp.obs, corners[smp.corner_id], smp.signal)
+            rows.append({"total": time.perf_counter() - t0, **spent})
+    finally:
+        for owner, name, fn in reversed(saved):
+            setattr(owner, name, fn)
+    labels = ["total"] + [label for _, _, label in STAGES]
+    return {k: 1e6 * float(np.median([r.get(k, 0.0) for r in rows])) for k in labels if any(k in r for r in rows)}
+
+
 def bench_predict(n_train: int = 400, n_test: int = 300, train_sizes=(1000,), seed: int = 0,
-                  batch: int = 50) -> dict:
+                  batch: int = 50, stages: bool = False) -> dict:
     from tasnsc import ASNSC, TASNSC, ConstantVelocity, CurbsideKNN, entry_events, sliding_windows
     from tasnsc.synthetic import make_intersection
 
@@ -54,6 +113,11 @@ def bench_predict(n_train: int = 400, n_test: int = 300, train_sizes=(1000,), se
         print(f"{name:14s} fit {fit_s:6.1f} s | single: median {r['single_median_ms']:.2f} ms, "
               f"p95 {r['single_p95_ms']:.2f} ms | batch of {batch}: median {r[f'batch{batch}_median_ms']:.2f} ms, "
               f"p95 {r[f'batch{batch}_p95_ms']:.2f} ms", flush=True)
+        if stages and name in ("tasnsc", "asnsc"):
+            r["stages_us"] = st = stage_times(model, events, corners)
+            print(f"  {name} single prediction by stage (median us, inclusive; the wrappers add ~1 us each):")
+            for label, us in st.items():
+                print(f"    {label:48s} {us:7.1f}")
     for n in train_sizes:
         big = make_intersection(90.0, n, seed=seed + 2)
         for name, model in (("tasnsc", TASNSC(seed=seed)), ("asnsc", ASNSC(seed=seed))):

@@ -166,6 +166,8 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--train-sizes", type=number(3, MAX_TRACKS, integer=True), nargs="*", default=[1000],
                     help="training-set sizes to time")
     bp.add_argument("--seed", type=SEED, default=0, help="seed of the synthetic scenes and the models")
+    bp.add_argument("--stages", action="store_true",
+                    help="also print where a single TASNSC / ASNSC prediction spends its time, stage by stage")
     bp.set_defaults(func=cmd_bench)
 
     bs = bsub.add_parser("sim", help="SUMO recording speed: simulated s per wall s, trajectories per s",

@@ -16,7 +16,7 @@ def cmd_bench(args) -> int:
     from experiments.bench import bench_predict
 
     bench_predict(n_train=args.n_train, n_test=args.n_test, train_sizes=args.train_sizes, seed=args.seed,
-                  batch=args.batch)
+                  batch=args.batch, stages=args.stages)
     return 0
 
 
