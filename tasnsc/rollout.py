@@ -127,7 +127,7 @@ def align_to_motion(fut: np.ndarray, neighbours: tuple[np.ndarray, np.ndarray],
     """:func:`align_futures` from the speeds and headings (:func:`window_motion`) of the neighbours
     ``(r, k)`` and of the walkers (broadcasting against them, e.g. ``(r, 1)``).
 
-    ``work``: where to take the result's (and the temporaries') memory from (the result is then
+    ``work``: where to take the result's memory from (the result is then
     overwritten by the next call with the same workspace).
     """
     (sn, hn), (sw, hw) = neighbours, walkers
