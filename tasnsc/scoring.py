@@ -90,7 +90,7 @@ class PositionDensity:
                 g = np.sort(self.log_density.reshape(len(self.log_density), -1).astype(float), axis=1)
                 c = np.cumsum(np.exp(g), axis=1)
                 c /= c[:, -1:]  # the share of the pattern's mass in cells up to each, lowest first
-                i = np.array([np.searchsorted(row, 1.0 - mass) for row in c])
+                i = (c < 1.0 - mass).sum(axis=1)  # each row's np.searchsorted(row, 1 - mass)
                 cache[mass] = g[np.arange(len(g)), np.minimum(i, g.shape[1] - 1)]
         return cache[mass]
 
@@ -141,15 +141,15 @@ def pattern_log_weights(fields: FlowFieldStack, density: PositionDensity | None,
     ll = fields.loglik(z, v)  # (P, sum m)
     starts = np.cumsum(counts) - counts
     mean_ll = np.add.reduceat(ll, starts, axis=1) / counts
-    last_density = np.full(len(counts), np.inf)
+    support = np.full(len(counts), np.inf)
     if density is not None:
         if pos is None or pos_counts is None:  # the GP inputs' positions
             pos, pos_counts = z[:, :2], counts
         dstarts = np.cumsum(pos_counts) - pos_counts
         dens = density(pos)
         mean_ll = mean_ll + np.add.reduceat(dens, dstarts, axis=1) / pos_counts
-        last_density = (dens[:, dstarts + pos_counts - 1] - np.reshape(levels, (-1, 1))).max(axis=0)
+        support = (dens[:, dstarts + pos_counts - 1] - np.reshape(levels, (-1, 1))).max(axis=0)
     score = log_prior[None, :] + likelihood_weight * mean_ll.T  # (S, P)
     score -= score.max(axis=1, keepdims=True)
     w = np.exp(score)
-    return w / w.sum(axis=1, keepdims=True), last_density
+    return w / w.sum(axis=1, keepdims=True), support
