@@ -457,8 +457,8 @@ class _PatternPredictor(Predictor):
         S = len(obs_list)
         if S == 0:
             return []
-        corners = [None] * S if corners is None else list(corners)
-        frames, fi = self._frame_stack(corners)
+        corner_list: list[Corner | None] = [None] * S if corners is None else list(corners)
+        frames, fi = self._frame_stack(corner_list)
         obs = [np.asarray(o, float) for o in obs_list]
         sig = None
         if self.use_signal:

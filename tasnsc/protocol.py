@@ -100,7 +100,7 @@ def entry_events(scene: Scene, cfg: ProtocolConfig = ProtocolConfig()) -> tuple[
             zone = block & (q[:, 0] <= r) & (q[:, 1] <= r)
             starts = np.flatnonzero(zone[1:] & ~zone[:-1] & block[:-1]) + 1
             last = -10**9
-            for i in starts:
+            for i in starts.tolist():
                 if zone[max(0, i - n_deb):i].any() or i - last < n_deb:
                     continue
                 last = int(i)
