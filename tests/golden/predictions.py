@@ -1,0 +1,114 @@
+"""Golden predictions: every built-in study model fitted on short versions of the quick scenes
+(SUMO ``paper_a`` and ``paper_b``, JuPedSim walkers) and on two synthetic corners, predicting for
+fixed test windows and corner events.
+
+The fingerprint of each prediction is its weights, its fallback flag, its number of paths and
+its paths projected on three fixed random directions (``(k, 3)``), so that any change of a path
+coordinate beyond 1e-12 m shows while the file stays small.
+
+Regenerate (only when a change is *meant* to move predictions, and say so in the commit)::
+
+    python -m tests.golden.predictions --write
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+GOLDEN = Path(__file__).with_name("predictions.npz")
+#: SUMO quick scenes, cut to a short run: enough tracks to train every model
+SUMO_DURATION_S = 240.0
+MODELS = ("tasnsc", "tasnsc-signal", "tasnsc-paper", "asnsc", "knn", "cv")
+N_SAMPLES = 40  # per scene and sample kind
+
+
+def sumo_scenes(folder: Path) -> dict:
+    """The quick scenes A and B, simulated (cut to ``SUMO_DURATION_S``) into ``folder``."""
+    from dataclasses import replace
+
+    from scenarios.spec import load_spec
+    from sim.simulate import simulate
+    from tasnsc import load_scene
+
+    out = {}
+    for key, name in (("A", "paper_a"), ("B", "paper_b")):
+        d = folder / key
+        if not (d / "scene.json").exists():
+            simulate(replace(load_spec(name), duration_s=SUMO_DURATION_S), d, progress=False)
+        out[key] = load_scene(d)
+    return out
+
+
+def synthetic_scenes() -> dict:
+    from tasnsc.synthetic import make_intersection
+
+    return {"S90": make_intersection(90.0, 120, seed=21), "S60": make_intersection(60.0, 90, seed=22)}
+
+
+def _samples(scene, cfg) -> list:
+    from tasnsc.protocol import entry_events, sliding_windows
+
+    ev = entry_events(scene, cfg)[0][:N_SAMPLES]
+    win = sliding_windows(scene, cfg)
+    step = max(1, len(win) // N_SAMPLES)
+    return ev + win[::step][:N_SAMPLES]
+
+
+def fingerprints(scenes: dict, train: str) -> dict[str, np.ndarray]:
+    """Arrays keyed ``model/test/field`` for every model fitted on ``train``'s train split."""
+    from experiments.models import make_model, split_scene
+    from tasnsc.protocol import ProtocolConfig
+
+    cfg = ProtocolConfig()
+    rng = np.random.default_rng(20261221)
+    fit_on = split_scene(scenes[train], "train", 0.15, 0)[0]
+    tests = {k: split_scene(sc, "test", 0.15, 0)[0] for k, sc in scenes.items()}
+    out: dict[str, np.ndarray] = {}
+    for name in MODELS:
+        model = make_model(name, 0).fit([fit_on])
+        for key, sc in tests.items():
+            sc = sc.resampled(model.dt)
+            samples = _samples(sc, cfg)
+            preds = model.predict_batch([s.obs for s in samples], [sc.corner(s.corner_id) for s in samples],
+                                        [s.signal for s in samples])
+            one = model.predict(samples[0].obs, sc.corner(samples[0].corner_id), samples[0].signal)
+            preds = [one] + preds  # a single call as well as the batch
+            p = f"{name}/{key}/"
+            out[p + "n_paths"] = np.array([len(q.weights) for q in preds])
+            out[p + "fallback"] = np.array([q.fallback for q in preds])
+            out[p + "weights"] = np.concatenate([q.weights for q in preds])
+            paths = np.concatenate([q.paths.reshape(len(q.weights), -1) for q in preds])
+            proj = rng.normal(size=(paths.shape[1], 3)) / np.sqrt(paths.shape[1])
+            out[p + "paths"] = paths @ proj
+            out[p + "first_path"] = preds[0].paths[0]  # one path in full
+    return out
+
+
+def compute(folder: Path) -> dict[str, np.ndarray]:
+    """All golden arrays: SUMO models trained on A (tested on A and B), synthetic ones trained on S90."""
+    out = {f"sumo/{k}": v for k, v in fingerprints(sumo_scenes(folder), "A").items()}
+    out.update({f"synthetic/{k}": v for k, v in fingerprints(synthetic_scenes(), "S90").items()})
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--write", action="store_true", help="write tests/golden/predictions.npz")
+    ap.add_argument("--scenes", type=Path, default=Path("runs/golden-scenes"), help="folder for the SUMO scenes")
+    args = ap.parse_args(argv)
+    arrays = compute(args.scenes)
+    if args.write:
+        tmp = GOLDEN.with_suffix(".tmp.npz")
+        np.savez_compressed(tmp, **arrays)
+        tmp.replace(GOLDEN)
+        print(json.dumps({"written": str(GOLDEN), "arrays": len(arrays)}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
