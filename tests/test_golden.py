@@ -4,7 +4,6 @@ tests/golden/predictions.py, which also regenerates the file when a change means
 
 import numpy as np
 import pytest
-
 from golden.predictions import GOLDEN, compute
 
 pytestmark = pytest.mark.sumo
