@@ -2,30 +2,55 @@
 
 from __future__ import annotations
 
-#: study models: TASNSC (with coverage fallback), with signal context, as published (no fallback,
-#: GP-flow paths at the pattern's pace), the ASNSC baseline, the curbside nearest-neighbour peer, constant velocity
-MODELS = ("tasnsc", "tasnsc-signal", "tasnsc-paper", "asnsc", "knn", "cv")
-TUNABLE_MODELS = tuple(m for m in MODELS if m != "cv")
+from tasnsc.predictors import registry
+
+#: the built-in study models, from the one registry (:mod:`tasnsc.predictors.registry`)
+MODELS = registry.names()
+#: the models with parameters to tune: those that learn
+TUNABLE_MODELS = tuple(m for m, e in registry.entries().items() if e.learns)
 
 
 def make_model(name: str, seed: int = 0, params: dict | None = None):
     """A fresh model by study name, plugin path (``module:Class``) or entry point name, with
     ``params`` (``--model-param name=value``) set on it."""
-    from tasnsc import ASNSC, TASNSC, ConstantVelocity, CurbsideKNN
-
-    makers = {"tasnsc": lambda: TASNSC(seed=seed),
-              "tasnsc-signal": lambda: TASNSC(use_signal=True, seed=seed),
-              "tasnsc-paper": lambda: TASNSC(coverage=False, keep_speed=False, path_mode="flow", cv_weight=0.0,
-                                             seed=seed),
-              "asnsc": lambda: ASNSC(seed=seed),
-              "knn": lambda: CurbsideKNN(seed=seed),
-              "cv": lambda: ConstantVelocity()}
-    if name not in makers:
+    if name not in MODELS:
         from experiments.plugins import make_plugin
 
         return make_plugin(name, seed, params)  # module.path:ClassName or an entry point
-    model = makers[name]()
-    return model.set_params(**params) if params else model
+    return registry.get(name).make(seed, params)
+
+
+def model_label(name: str) -> tuple[str, str]:
+    """Table label and signal-context flag ("Y"/"N") of a study model (plugins: their class name)."""
+    if name in MODELS:
+        e = registry.get(name)
+        return e.label, "Y" if e.signal else "N"
+    return name.rpartition(":")[2] or name, "N"
+
+
+def learns(name: str) -> bool:
+    """Whether a study model learns from training scenes (a built-in's registry entry says; a plugin
+    is taken to learn unless its class's scikit-learn tags say ``requires_fit=False``)."""
+    if name in MODELS:
+        return registry.get(name).learns
+    from experiments.plugins import resolve_class
+
+    cls = resolve_class(name)
+    try:
+        return bool(cls().__sklearn_tags__().requires_fit)
+    except Exception:  # noqa: BLE001 - a plugin without defaults or tags: it learns
+        return True
+
+
+def saves(name: str) -> bool:
+    """Whether a study model is trained once and cached as a model file (built-ins and
+    :class:`tasnsc.Predictor` subclasses); other plugins are trained inside each evaluation."""
+    if name in MODELS:
+        return True
+    from experiments.plugins import resolve_class
+    from tasnsc import Predictor
+
+    return issubclass(resolve_class(name), Predictor)
 
 
 #: the test split has at least this many tracks (at most half the scene's): real sites are small

@@ -20,12 +20,11 @@ from scenarios.spec import ScenarioSpec, load_spec
 
 from .io import write_json_atomic as _write_json
 from .io import write_text_atomic as _atomic_text
-from .models import MODELS
+from .models import MODELS, model_label
+from .models import saves as plugin_saves
 from .runner import run_tasks
 from .tasks import Task
 
-LABELS = {"tasnsc": ("TASNSC", "N"), "tasnsc-signal": ("TASNSC", "Y"), "tasnsc-paper": ("TASNSC-paper", "N"),
-          "asnsc": ("ASNSC", "N"), "knn": ("kNN", "N"), "cv": ("CV", "N")}
 #: study models whose transfers are also evaluated calibrated: the constant-velocity weight refitted
 #: on the target scene's train split (``tasnsc calibrate``; the test split is never used)
 CALIBRATED = ("tasnsc",)
@@ -55,23 +54,6 @@ def quick_spec(spec: ScenarioSpec, factor: float) -> ScenarioSpec:
 def _safe(name: str) -> str:
     """A model name usable in file names (plugins are ``module.path:Class``)."""
     return name.replace(":", "-").replace("/", "-")
-
-
-def model_label(name: str) -> tuple[str, str]:
-    """Table label and signal-context flag of a study model (plugins: their class name)."""
-    return LABELS.get(name, (name.rpartition(":")[2] or name, "N"))
-
-
-def plugin_saves(name: str) -> bool:
-    """Whether a study model is trained once and cached as a model file (built-ins and
-    :class:`tasnsc.Predictor` subclasses); other plugins are trained inside each evaluation."""
-    if name in MODELS:
-        return True
-    from tasnsc import Predictor
-
-    from .plugins import resolve_class
-
-    return issubclass(resolve_class(name), Predictor)
 
 
 def study_tasks(scenes: dict[str, str], out: Path, models=MODELS, seed: int = 0, split_seed: int = 0,

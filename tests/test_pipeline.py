@@ -5,8 +5,8 @@ import json
 import pandas as pd
 import pytest
 
-from experiments.models import MODELS
-from experiments.pipeline import LABELS, TABLE_COLUMNS, reproduce, sweep
+from experiments.models import MODELS, model_label
+from experiments.pipeline import TABLE_COLUMNS, reproduce, sweep
 
 pytestmark = pytest.mark.sumo
 
@@ -31,7 +31,7 @@ def test_miniature_reproduce(tmp_path, models):
             ("TASNSC", "B", "A", "Y"), ("ASNSC", "B", "B", "N"), ("TASNSC", "B", "B", "N"),
             ("TASNSC", "A", "B", "N"), ("TASNSC", "A", "B", "Y"), ("CV", "-", "A", "N"), ("CV", "-", "B", "N"),
             ("kNN", "A", "A", "N"), ("kNN", "A", "B", "N"), ("TASNSC-paper", "A", "A", "N")]
-    studied = {LABELS[m] for m in models}
+    studied = {model_label(m) for m in models}
     expected = [r for r in rows if (r[0], r[3]) in studied]
     assert len(expected) >= 9 and {r[0] for r in expected} >= {"ASNSC", "TASNSC", "kNN", "CV"}
     for row in expected:
