@@ -1,7 +1,7 @@
 """Prediction benchmark: latency per walker (single and batched) and training time.
 
 Run: ``tasnsc bench predict``. Data: the synthetic four-corner intersection
-(:mod:`tasnsc.synthetic`), so the numbers need no SUMO run. Medians and p95 are printed.
+(:mod:`tasnsc.data.synthetic`), so the numbers need no SUMO run. Medians and p95 are printed.
 """
 
 from __future__ import annotations
@@ -23,17 +23,17 @@ def _timeit(fn, repeats: int) -> np.ndarray:
 #: the stages of a TASNSC / ASNSC prediction that ``bench predict --stages`` times: (module, attribute,
 #: label); a stage's time includes the stages inside it (indented)
 STAGES = (
-    ("tasnsc.patterns", "_PatternPredictor._standing_and_cv", "standing walkers, constant-velocity paths"),
-    ("tasnsc.frame", "FrameStack.to_curb", "world -> curbside"),
-    ("tasnsc.patterns", "_PatternPredictor._predict_curb", "prediction in the learning frame"),
-    ("tasnsc.patterns", "pattern_log_weights", "  pattern weights (scoring.pattern_log_weights)"),
-    ("tasnsc.gp", "FlowFieldStack.loglik", "    GP likelihood"),
-    ("tasnsc.scoring", "PositionDensity.__call__", "    position density"),
-    ("tasnsc.rollout", "ExemplarBank.paths", "  exemplar paths"),
-    ("tasnsc.rollout", "ExemplarBank.neighbours", "    neighbour search (k-d tree)"),
-    ("tasnsc.rollout", "align_to_motion", "    pace and heading alignment"),
-    ("tasnsc.knn", "group_futures_batch", "    grouping into paths"),
-    ("tasnsc.frame", "FrameStack.to_world", "curbside -> world"),
+    ("tasnsc.predictors.patterns", "standing_and_cv", "standing walkers, constant-velocity paths"),
+    ("tasnsc.curbside.frame", "FrameStack.to_curb", "world -> curbside"),
+    ("tasnsc.predictors.patterns", "predict_in_frame", "prediction in the learning frame"),
+    ("tasnsc.learning.inference", "pattern_log_weights", "  pattern weights (scoring.pattern_log_weights)"),
+    ("tasnsc.learning.gp", "FlowFieldStack.loglik", "    GP likelihood"),
+    ("tasnsc.learning.scoring", "PositionDensity.__call__", "    position density"),
+    ("tasnsc.learning.rollout", "ExemplarBank.paths", "  exemplar paths"),
+    ("tasnsc.learning.rollout", "ExemplarBank.neighbours", "    neighbour search (k-d tree)"),
+    ("tasnsc.learning.rollout", "align_to_motion", "    pace and heading alignment"),
+    ("tasnsc.learning.rollout", "group_futures_batch", "    grouping into paths"),
+    ("tasnsc.curbside.frame", "FrameStack.to_world", "curbside -> world"),
 )
 
 
@@ -82,7 +82,7 @@ def stage_times(model, samples, corners) -> dict[str, float]:
 def bench_predict(n_train: int = 400, n_test: int = 300, train_sizes=(1000,), seed: int = 0,
                   batch: int = 50, stages: bool = False) -> dict:
     from tasnsc import ASNSC, TASNSC, ConstantVelocity, CurbsideKNN, entry_events, sliding_windows
-    from tasnsc.synthetic import make_intersection
+    from tasnsc.data.synthetic import make_intersection
 
     train = make_intersection(90.0, n_train, seed=seed)
     test = make_intersection(90.0, n_test, seed=seed + 1)
@@ -134,7 +134,7 @@ def _fit_peak_memory(n: int, model: str, seed: int) -> dict:
     import resource
 
     from experiments.models import make_model
-    from tasnsc.synthetic import make_intersection
+    from tasnsc.data.synthetic import make_intersection
 
     scene = make_intersection(90.0, n, seed=seed)
     base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -252,8 +252,8 @@ def bench_transfer(geometry: str = "curbside", seeds: int = 3, n_train: int = 25
     import numpy as np
 
     from tasnsc import ASNSC, TASNSC
-    from tasnsc.evaluate import evaluate
-    from tasnsc.synthetic import make_intersection
+    from tasnsc.data.synthetic import make_intersection
+    from tasnsc.evaluation.evaluate import evaluate
 
     test = make_intersection(test_angle, n_test, seed=100, geometry=geometry)
     acc = {}
@@ -282,8 +282,8 @@ def bench_quality(models=("tasnsc", "tasnsc-paper", "knn", "cv"), *, geometry: s
     from tqdm import tqdm
 
     from experiments.models import make_model
-    from tasnsc.evaluate import evaluate
-    from tasnsc.synthetic import make_intersection
+    from tasnsc.data.synthetic import make_intersection
+    from tasnsc.evaluation.evaluate import evaluate
 
     base = 500 if validation else 900
     tests = {a: make_intersection(a, n_tracks // 2, seed=base + int(a), geometry=geometry, cue=cue)

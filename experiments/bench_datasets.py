@@ -33,7 +33,7 @@ def parse_dataset(text: str) -> tuple[str, Path, Path | None]:
 
 def synthetic_datasets(n_tracks: int = 400) -> list[tuple[str, object, object]]:
     """The synthetic 90 and 60 degree corners of ``bench quality`` (test draws): (name, train, test)."""
-    from tasnsc.synthetic import make_intersection
+    from tasnsc.data.synthetic import make_intersection
 
     return [(f"synthetic {a:g}", make_intersection(a, n_tracks, seed=int(a)),
              make_intersection(a, n_tracks // 2, seed=900 + int(a))) for a in (90.0, 60.0)]
@@ -42,7 +42,7 @@ def synthetic_datasets(n_tracks: int = 400) -> list[tuple[str, object, object]]:
 def scene_dataset(name: str, train_dir: Path, test_dir: Path | None, seed: int = 0):
     """(name, train scene, test scene) of a folder split by track, or of two folders."""
     from experiments.models import split_scene
-    from tasnsc.sceneio import load_scene
+    from tasnsc.data.io import load_scene
 
     if test_dir is not None:
         return name, load_scene(train_dir), load_scene(test_dir)
@@ -57,7 +57,7 @@ def bench_datasets(datasets, models=("tasnsc", "tasnsc-paper", "asnsc", "knn", "
     from tqdm import tqdm
 
     from experiments.models import make_model
-    from tasnsc.evaluate import evaluate
+    from tasnsc.evaluation.evaluate import evaluate
 
     rows = []
     bar = tqdm(total=len(datasets) * len(models), desc="bench datasets", unit="fit", disable=not progress)

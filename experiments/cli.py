@@ -214,7 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
     bt = bsub.add_parser("transfer", help="synthetic 90 -> 60 deg transfer accuracy of TASNSC and ASNSC",
                          formatter_class=fmt)
     bt.add_argument("--geometry", choices=("curbside", "physical"), default="curbside",
-                    help="walker geometry of the synthetic corners (see tasnsc.synthetic)")
+                    help="walker geometry of the synthetic corners (see tasnsc.data.synthetic)")
     bt.add_argument("--seeds", type=number(1, 100, integer=True), default=3, help="training draws")
     bt.set_defaults(func=cmd_bench_transfer)
 
@@ -430,7 +430,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="angle at which the roads cross, deg")
     s.add_argument("--tracks", type=number(3, MAX_TRACKS, integer=True), default=300, help="number of walkers")
     s.add_argument("--geometry", choices=("physical", "curbside"), default="physical",
-                   help="walker geometry (see tasnsc.synthetic)")
+                   help="walker geometry (see tasnsc.data.synthetic)")
     s.add_argument("--cue", type=number(0, 1), default=0.8,
                    help="how visible the route choice is before the corner, 0..1")
     s.add_argument("--seed", type=SEED, default=0, help="seed of the synthetic walkers")

@@ -14,7 +14,7 @@ from experiments.cliargs import (
 
 def cmd_synth(args) -> int:
     from tasnsc import save_scene
-    from tasnsc.synthetic import make_intersection
+    from tasnsc.data.synthetic import make_intersection
 
     sc = make_intersection(args.angle, args.tracks, seed=args.seed, geometry=args.geometry, cue=args.cue)
     save_scene(sc, args.out, force=args.force)
@@ -84,7 +84,7 @@ def cmd_plot_scene(args) -> int:
 
 def _report_import(sc) -> None:
     """Dropped source rows and corner warnings of an import, on stderr."""
-    from tasnsc.adapters import dropped_summary
+    from tasnsc.data.adapters import dropped_summary
 
     summary = dropped_summary(sc.meta.get("dropped_rows", {}))
     if summary:
@@ -98,8 +98,9 @@ def cmd_import_sind(args) -> int:
     import warnings
 
     from tasnsc import entry_events
-    from tasnsc.adapters import save_imported
-    from tasnsc.adapters.sind import CornerWarning, import_sind
+    from tasnsc.data.adapters import save_imported
+    from tasnsc.data.adapters.lanelet import CornerWarning
+    from tasnsc.data.adapters.sind import import_sind
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", CornerWarning)  # reported below, once
@@ -116,7 +117,7 @@ def cmd_import_sind(args) -> int:
 
 
 def cmd_corners(args) -> int:
-    from tasnsc.corners import corner_errors, corners_json, estimate_corners
+    from tasnsc.data.corners import corner_errors, corners_json, estimate_corners
 
     from .io import write_json_atomic
 
@@ -128,7 +129,7 @@ def cmd_corners(args) -> int:
         sc = load_scene(args.scene)
         tracks, truth, dt, where = sc.tracks, sc.corners, sc.dt, str(args.scene)
     else:
-        from tasnsc.adapters.csv import read_tracks_csv
+        from tasnsc.data.adapters.csv import read_tracks_csv
 
         tracks, _ = read_tracks_csv(args.tracks, track_col=args.track_col, t_col=args.t_col, x_col=args.x_col,
                                     y_col=args.y_col, time_scale=args.time_scale)
@@ -150,8 +151,8 @@ def cmd_corners(args) -> int:
 
 
 def cmd_import_csv(args) -> int:
-    from tasnsc.adapters import save_imported
-    from tasnsc.adapters.csv import import_csv
+    from tasnsc.data.adapters import save_imported
+    from tasnsc.data.adapters.csv import import_csv
 
     sc = import_csv(args.tracks, args.corners, track_col=args.track_col, t_col=args.t_col, x_col=args.x_col,
                     y_col=args.y_col, time_scale=args.time_scale, name=args.name, bad_tracks=args.bad_tracks)

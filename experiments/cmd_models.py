@@ -60,8 +60,8 @@ def cmd_calibrate(args) -> int:
     import numpy as np
 
     from tasnsc import load_scene
-    from tasnsc.calibration import calibrate_cv_weight
-    from tasnsc.modelfile import read_model
+    from tasnsc.predictors.calibration import calibrate_cv_weight
+    from tasnsc.predictors.persist import read_model
 
     src = Path(args.model)
     if not src.is_file():
@@ -93,8 +93,8 @@ def cmd_evaluate(args) -> int:
     from experiments.plugins import describe
     from experiments.results import mark_empty
     from tasnsc import ProtocolConfig, load_scene
-    from tasnsc.evaluate import evaluate
-    from tasnsc.modelfile import read_model
+    from tasnsc.evaluation.evaluate import evaluate
+    from tasnsc.predictors.persist import read_model
 
     out = check_out_folder(args.out)
     trained_here = not is_model_file(args.model)
@@ -193,7 +193,7 @@ def cmd_tune(args) -> int:
 def cmd_robustness(args) -> int:
     from experiments.robustness import KINDS, crossover_lines, robustness
     from tasnsc import ConstantVelocity, load_scene
-    from tasnsc.modelfile import read_model
+    from tasnsc.predictors.persist import read_model
 
     out = check_out_folder(args.out)
     kinds = {}
@@ -205,7 +205,7 @@ def cmd_robustness(args) -> int:
     scene, _ = split_scene(load_scene(args.scene), args.split, args.test_frac, args.split_seed)
     estimated = None
     if args.corners:
-        from tasnsc.adapters.csv import read_corners_file
+        from tasnsc.data.adapters.csv import read_corners_file
 
         estimated = read_corners_file(args.corners)[0]
     models = {}
@@ -230,7 +230,7 @@ def cmd_robustness(args) -> int:
 def cmd_plot_model(args) -> int:
     from experiments.model_plots import plot_model
     from tasnsc import load_scene
-    from tasnsc.modelfile import read_model
+    from tasnsc.predictors.persist import read_model
 
     out = check_out_folder(args.out)
     scene = load_scene(args.scene) if args.scene else None
@@ -249,7 +249,7 @@ def cmd_models(args) -> int:
 
 
 def cmd_check_predictor(args) -> int:
-    from experiments.plugins import check_predictor
+    from experiments.contract import check_predictor
 
     fails = check_predictor(args.spec, parse_params(args.param, args.params), seed=args.seed)
     for f in fails:

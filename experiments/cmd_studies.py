@@ -110,7 +110,7 @@ def cmd_bench_env(args) -> int:
 
 def cmd_bench_datasets(args) -> int:
     from experiments.bench_datasets import bench_datasets, parse_dataset, scene_dataset, synthetic_datasets, to_markdown
-    from tasnsc.atomic import atomic_write
+    from tasnsc.data.files import atomic_write
 
     out = check_out_file(args.out, suffixes=(".md",), force=args.force) if args.out else None
     try:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tasnsc.manoeuvres import Manoeuvre
+from tasnsc.data.manoeuvres import Manoeuvre
 
 from .plots import _mpl, draw_scene_background, save_figure
 
@@ -129,8 +129,8 @@ def prediction_figures_real(out: Path, scenes: dict[str, str], seed: int = 0, fo
     Real recordings have few corner entry events, so the examples are sliding windows near a
     corner in which the walker turns."""
     from tasnsc import ConstantVelocity, load_model, load_scene, sliding_windows
-    from tasnsc.metrics import angle_between
-    from tasnsc.protocol import kfold_tracks
+    from tasnsc.curbside.geometry import angle_between
+    from tasnsc.evaluation.protocol import kfold_tracks
 
     plt = _mpl()
     written = []

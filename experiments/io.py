@@ -1,4 +1,4 @@
-"""Atomic writes of result files (see :mod:`tasnsc.atomic`): a temporary name in the same folder,
+"""Atomic writes of result files (see :mod:`tasnsc.data.files`): a temporary name in the same folder,
 then a rename, so no reader ever sees half a file."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from tasnsc.atomic import atomic_write
+from tasnsc.data.files import atomic_write
 
 
 def write_text_atomic(path, text: str) -> Path:

@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from tasnsc.manoeuvres import Manoeuvre
-from tasnsc.metrics import correct_paths
-from tasnsc.protocol import MANOEUVRES, ProtocolConfig, Sample, entry_events
-from tasnsc.scene import Scene
+from tasnsc.data.manoeuvres import MANOEUVRES, Manoeuvre
+from tasnsc.data.scene import Scene
+from tasnsc.evaluation.metrics import correct_paths
+from tasnsc.evaluation.protocol import ProtocolConfig, Sample, entry_events
 
 SWAP = {Manoeuvre.CROSS1: Manoeuvre.CROSS2, Manoeuvre.CROSS2: Manoeuvre.CROSS1, Manoeuvre.NONE: Manoeuvre.NONE}
 
@@ -58,7 +58,7 @@ def learnability(scene: Scene, cfg: ProtocolConfig | None = None, *, folds: int 
     from sklearn.preprocessing import StandardScaler
 
     from tasnsc import ConstantVelocity
-    from tasnsc.evaluate import score_samples
+    from tasnsc.evaluation.evaluate import score_samples
 
     cfg = cfg or ProtocolConfig()
     scene = scene.resampled(0.1) if abs(scene.dt - 0.1) > 1e-9 else scene

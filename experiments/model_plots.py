@@ -42,7 +42,7 @@ def plot_primitives(model, path: Path, *, max_atoms: int = 16) -> Path:
     xs = g.x0 + g.cell * (np.arange(g.nx) + 0.5)
     ys = g.y0 + g.cell * (np.arange(g.ny) + 0.5)
     X, Y = np.meshgrid(xs, ys)
-    curb = model.frame_mode == "curbside"
+    curb = model.learning_frame.curbside
     uses = model.transitions_.sum(axis=0) + model.transitions_.sum(axis=1)
     for k in range(K):
         ax = axes.flat[k]
@@ -85,7 +85,7 @@ def plot_patterns(model, path: Path, *, max_patterns: int = 16, cell: float = 1.
     cols = 4
     rows = int(np.ceil(P / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3.8 * rows), squeeze=False)
-    curb = model.frame_mode == "curbside"
+    curb = model.learning_frame.curbside
     d = model.fields_.X.shape[2]
     for ax, p in zip(axes.flat, order):
         z = np.concatenate([q, np.zeros((len(q), d - 2))], axis=1) if d > 2 else q

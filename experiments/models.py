@@ -63,7 +63,7 @@ def split_scene(scene, which: str, test_frac: float, seed: int, *, folds: int | 
 
     By default a seeded split with ``test_frac`` of the tracks (at least ``min_test``) in test;
     with ``folds`` and ``fold``, fold ``fold`` of a seeded k-fold split by track is the test part."""
-    from tasnsc.protocol import kfold_tracks, split_tracks
+    from tasnsc.evaluation.protocol import kfold_tracks, split_tracks
 
     ids = scene.tracks["track_id"].unique()
     if folds:
@@ -82,11 +82,11 @@ def training_counts(model, scenes) -> dict | None:
     """Tracks and training trajectories a pattern model would see, and how many of the
     trajectories never move (stationary: no sample faster than 0.2 m/s; they give no motion
     and are skipped by the dictionary). None for models that learn nothing."""
-    if not hasattr(model, "_trajectories"):
+    if not hasattr(model, "training_trajectories"):
         return None
-    from tasnsc.asnsc import headings
+    from tasnsc.learning.asnsc import headings
 
-    trajs = model._trajectories(scenes, model._roi(scenes))
+    trajs = model.training_trajectories(scenes)
     still = sum(1 for q, _ in trajs if len(q) < 2 or not headings(q, model.dt)[1].any())
     return {"scenes": [s.name for s in scenes], "tracks": int(sum(s.tracks["track_id"].nunique() for s in scenes)),
             "trajectories": len(trajs), "stationary_skipped": still, "moving": len(trajs) - still}
@@ -96,7 +96,7 @@ def fit_model(model, scenes):
     """``model.fit(scenes)`` with thin data explained: too few moving trajectories, or no motion
     pattern reaching support, end in a ValueError naming the scenes, the counts and the parameter
     to lower. Returns ``(model, counts)`` (counts from :func:`training_counts`)."""
-    from tasnsc.gp import NoPatternError
+    from tasnsc.learning.gp import NoPatternError
 
     counts = training_counts(model, scenes)
     if counts is not None and counts["moving"] < 3:

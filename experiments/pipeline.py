@@ -271,7 +271,7 @@ def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int
         acc, mhd = pooled.setdefault(key, ([], []))
         acc += m["samples"]["accuracy"]
         mhd += m["samples"]["mhd"]
-    from tasnsc.metrics import bootstrap_interval
+    from tasnsc.evaluation.metrics import bootstrap_interval
 
     summary = []
     for (model, angle), (acc, mhd) in sorted(pooled.items()):
@@ -376,7 +376,7 @@ def real_study_tasks(real: dict[str, str], sources: dict[str, str], out: Path, m
 
 def pooled_row(group: dict, seed: int = 0) -> dict:
     """One table row from a group's result files: samples pooled over folds; intervals by track."""
-    from tasnsc.intervals import bootstrap_by_track
+    from tasnsc.evaluation.intervals import bootstrap_by_track
 
     win = {k: [] for k in ("accuracy", "top1", "ade", "fde", "mhd", "nll_5s", "track", "fallback")}
     evs = {k: [] for k in ("accuracy", "fde", "track")}
@@ -433,8 +433,9 @@ def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: i
     scene A, scored on sliding windows (every test track; corner events beside them where any)."""
     import warnings
 
-    from tasnsc.adapters import save_imported
-    from tasnsc.adapters.sind import CornerWarning, import_sind
+    from tasnsc.data.adapters import save_imported
+    from tasnsc.data.adapters.lanelet import CornerWarning
+    from tasnsc.data.adapters.sind import import_sind
 
     out = Path(out)
     (out / "scenes").mkdir(parents=True, exist_ok=True)

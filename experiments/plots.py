@@ -43,7 +43,7 @@ def draw_scene_background(ax, scene, *, frames: bool = True) -> None:
 
 def save_figure(fig, out: Path, dpi: int = 110) -> Path:
     """Write a figure atomically (temporary name, then rename)."""
-    from tasnsc.atomic import atomic_path
+    from tasnsc.data.files import atomic_path
 
     out = Path(out)
     with atomic_path(out) as tmp:

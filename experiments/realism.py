@@ -29,9 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from tasnsc.predictor import MOVING_SPEED
-from tasnsc.protocol import entry_events
-from tasnsc.scene import Scene
+from tasnsc.data.motion import MOVING_SPEED
+from tasnsc.data.scene import Scene
+from tasnsc.evaluation.protocol import entry_events
 
 MOVING_MPS = MOVING_SPEED  # below this a walker stands still (the predictors' threshold)
 STOP_S = 1.0  # a stop lasts at least this long

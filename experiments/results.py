@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from tasnsc.metrics import METRIC_KEYS
+from tasnsc.evaluation.metrics import METRIC_KEYS
 
 
 def _nan_to_none(v):

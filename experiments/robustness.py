@@ -55,7 +55,7 @@ def perturb_corners(corners, kind: str, error: float, rng: np.random.Generator) 
 def matched_corners(estimated, truth) -> tuple[dict, pd.DataFrame]:
     """Estimated corners under the ids of the true corners they match (for ``model_corners``) and the errors."""
     from tasnsc import Corner
-    from tasnsc.corners import corner_errors
+    from tasnsc.data.corners import corner_errors
 
     err = corner_errors(estimated, truth)
     by_id = {c.id: c for c in estimated}
@@ -77,7 +77,7 @@ def robustness(models: dict, scene, out: Path, *, kinds=None, draws: int = 3, se
 
     Writes ``robustness.csv`` (one row per model, kind, error, draw), ``robustness_summary.csv``
     (means over draws) and ``robustness.png``; returns the summary."""
-    from tasnsc.evaluate import evaluate
+    from tasnsc.evaluation.evaluate import evaluate
 
     from .io import write_text_atomic
 

@@ -175,8 +175,8 @@ def run_task(task: dict) -> dict:
     elif kind == "calibrate":
         from experiments.models import MIN_TEST_TRACKS, split_scene
         from tasnsc import load_scene
-        from tasnsc.calibration import calibrate_cv_weight
-        from tasnsc.modelfile import read_model
+        from tasnsc.predictors.calibration import calibrate_cv_weight
+        from tasnsc.predictors.persist import read_model
 
         _record_path(out).unlink(missing_ok=True)
         model = read_model(a["model_file"])
@@ -189,8 +189,8 @@ def run_task(task: dict) -> dict:
     elif kind == "evaluate":
         from experiments.models import MIN_TEST_TRACKS, fit_on_train_split, make_model, split_scene
         from tasnsc import ProtocolConfig, load_scene
-        from tasnsc.evaluate import evaluate
-        from tasnsc.modelfile import read_model
+        from tasnsc.evaluation.evaluate import evaluate
+        from tasnsc.predictors.persist import read_model
 
         from .results import mark_empty
 

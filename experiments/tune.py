@@ -20,7 +20,7 @@ def tune(scenes, *, model: str = "tasnsc", grid: dict | None = None, atoms=(8, 1
     """Validation accuracy for each combination of ``grid`` ``{name: [values]}`` (default: K x lambda)."""
     from experiments.models import make_model
     from tasnsc import split_tracks
-    from tasnsc.evaluate import evaluate
+    from tasnsc.evaluation.evaluate import evaluate
 
     if model not in TUNABLE_MODELS:
         raise ValueError(f"--model: expected one of {', '.join(TUNABLE_MODELS)} (cv has nothing to tune), "

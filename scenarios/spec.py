@@ -12,15 +12,15 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import cast
 
-from tasnsc.manoeuvres import ROUTES, Route, route_mix_from_file
+from tasnsc.data.manoeuvres import ROUTES, Route, route_mix_from_file
 
 PRESET_DIR = Path(__file__).resolve().parent
-# What a walker does at the corner it approaches (:class:`tasnsc.manoeuvres.Route`), named as the
+# What a walker does at the corner it approaches (:class:`tasnsc.data.manoeuvres.Route`), named as the
 # protocol labels the first move: ``walk_on`` (stays on the block: label "none"), ``cross1`` /
 # ``cross2`` (over the road beside curb 1 / curb 2 of that corner), ``cross_both`` (over one road,
 # then the other: to the opposite corner), ``turn_back`` (up to the corner, then back the way it
 # came). Specs of earlier versions with ``continue`` / ``cross_one`` still load (see
-# ``tasnsc.manoeuvres.LEGACY_ROUTES``). ``ROUTES`` (imported above) lists them.
+# ``tasnsc.data.manoeuvres.LEGACY_ROUTES``). ``ROUTES`` (imported above) lists them.
 PEDESTRIAN_MODELS = ("jupedsim", "striping")
 JUPEDSIM_MODELS = ("CollisionFreeSpeed", "CollisionFreeSpeedV2", "GeneralizedCentrifugalForce", "SocialForce")
 

@@ -12,7 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tasnsc.scene import WALK_VALUE
+from tasnsc.data.scene import corner_walk_signal, nearest_corner
+from tasnsc.evaluation.metrics import ade, fde
 
 
 def load_predictor(arg):
@@ -21,11 +22,11 @@ def load_predictor(arg):
     if arg is None:
         return None
     if isinstance(arg, str) and arg == "cv":
-        from tasnsc.baselines import ConstantVelocity
+        from tasnsc.predictors.baselines import ConstantVelocity
 
         return ConstantVelocity()
     if isinstance(arg, (str, Path)):
-        from tasnsc.modelfile import read_model
+        from tasnsc.predictors.persist import read_model
 
         return read_model(arg)
     return arg
@@ -37,7 +38,6 @@ class PredictionLog:
 
     def __init__(self, predictor, net, obs_steps: int, horizon_s: float):
         self.predictor, self.net, self.obs_steps, self.horizon_s = predictor, net, obs_steps, horizon_s
-        self._corner_pts = np.array([c.point for c in net.corners])
         self.pending: deque = deque()  # (t due, walker id, best path (H, 2))
 
     def predict(self, hist: dict, sel: list[str], signals: dict[str, str], t: float, info: dict):
@@ -45,16 +45,15 @@ class PredictionLog:
         None without a predictor or walkers. Sets ``info["prediction_latency_s"]``."""
         if self.predictor is None or not sel:
             return None
-        obs_list, corners, walk = [], [], []
+        obs_list = []
         for pid in sel:
             h = np.asarray(hist[pid])[-self.obs_steps:]
             if len(h) < self.obs_steps:
                 h = np.vstack([np.repeat(h[:1], self.obs_steps - len(h), axis=0), h])
             obs_list.append(h)
-            c = self.net.corners[int(np.argmin(np.hypot(*(self._corner_pts - h[-1]).T)))]
-            corners.append(c)
-            walk.append(np.array([WALK_VALUE[signals.get(f"ped_{cid}", "red")] if cid is not None else 0.0
-                                  for cid in (c.crossing1, c.crossing2)]))
+        corners = [self.net.corners[i] for i in nearest_corner(np.stack([h[-1] for h in obs_list]),
+                                                                  self.net.corners).tolist()]
+        walk = [corner_walk_signal(c, lambda cid: [signals.get(f"ped_{cid}", "red")])[0] for c in corners]
         t0 = time.perf_counter()
         preds = self.predictor.predict_batch(obs_list, corners, walk)
         info["prediction_latency_s"] = time.perf_counter() - t0
@@ -73,8 +72,8 @@ class PredictionLog:
             actual = np.asarray(h)[-(len(best)):]
             if len(actual) < len(best):
                 continue
-            ades.append(float(np.linalg.norm(actual - best, axis=1).mean()))
-            fdes.append(float(np.linalg.norm(actual[-1] - best[-1])))
+            ades.append(ade(best, actual))
+            fdes.append(fde(best, actual))
         if ades:
             info["prediction_ade_m"] = float(np.mean(ades))
             info["prediction_fde_m"] = float(np.mean(fdes))

@@ -26,7 +26,7 @@ or it hit a pedestrian. Truncation: ``time_limit_s``.
 ``info``: ``prediction_latency_s`` (this step; wall time, so leave it out with
 ``timing_in_info=False`` where info must be bit-for-bit reproducible, as in gymnasium's
 determinism check), ``min_distance_m`` (ego footprint to the nearest pedestrian), ``collisions``
-(this episode: the moving ego's footprint, faster than ``tasnsc.predictor.MOVING_SPEED``,
+(this episode: the moving ego's footprint, faster than ``tasnsc.data.motion.MOVING_SPEED``,
 touching a walker, or SUMO's own pedestrian collisions), ``contacts_while_stopped`` (walkers who
 walked into the stopped ego; SUMO's walkers do not avoid it), ``prediction_ade_m`` /
 ``prediction_fde_m`` (best path of predictions whose 5 s horizon ended this step, against what
@@ -61,10 +61,10 @@ import numpy as np
 from gymnasium import spaces
 
 from scenarios.spec import load_spec
-from tasnsc.baselines import ConstantVelocity
-from tasnsc.predictor import MOVING_SPEED
-from tasnsc.protocol import ProtocolConfig
-from tasnsc.scene import WALK_VALUE
+from tasnsc.data.motion import MOVING_SPEED
+from tasnsc.data.scene import walk_value
+from tasnsc.evaluation.protocol import ProtocolConfig
+from tasnsc.predictors.baselines import ConstantVelocity
 
 from .ego import convex_overlap, footprint, footprint_distance
 from .env_layout import MAX_EGO_SPEED_MS, InvalidAction, ObservationLayout, check_action  # noqa: F401
@@ -94,7 +94,7 @@ HARD_BRAKE_PENALTY = 0.05
 
 def _sweep_env_folders() -> None:
     """Remove ``tasnsc-env-PID-*`` temporary folders whose process is gone (a killed run's)."""
-    from tasnsc.scene import _pid_alive
+    from tasnsc.data.files import _pid_alive
 
     tmp = Path(tempfile.gettempdir())
     for p in tmp.glob(f"{WORK_PREFIX}*-*"):
@@ -285,7 +285,7 @@ class PedestrianCrossingEnv(gym.Env):
                 "prediction_ade_m": None, "prediction_fde_m": None, "sim_time_s": self._t,
                 "n_pedestrians": 0, "scene_seed": self._world.spec.seed, "on_crosswalk": False}
         signals = self._world.signals
-        sig = [WALK_VALUE[signals.get(f"ped_{x.id}", "red")] for x in self._net.crossings][:4]
+        sig = [walk_value(signals.get(f"ped_{x.id}", "red")) for x in self._net.crossings][:4]
         obs[lay.signals] = np.asarray(sig + [0.0] * (4 - len(sig)), np.float32)
         self._log.score(self._hist, self._t, info)
         self._drawn_paths = []

@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from scenarios.spec import ScenarioSpec
-from tasnsc.geometry import assign_crossings, left_normal, line_intersection, strip_polygon, unit
-from tasnsc.scene import Corner, Crossing
+from tasnsc.curbside.geometry import assign_crossings, left_normal, line_intersection, strip_polygon, unit
+from tasnsc.data.scene import Corner, Crossing
 
 from .sumo import binary
 

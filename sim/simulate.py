@@ -21,8 +21,10 @@ import pandas as pd
 from scipy.ndimage import uniform_filter1d
 
 from scenarios.spec import ScenarioSpec
-from tasnsc.manoeuvres import MANOEUVRES
-from tasnsc.scene import Scene, atomic_replace_dir, check_output_dir, save_scene, staging_prefix, sweep_stale
+from tasnsc.data.files import staging_prefix, sweep_stale
+from tasnsc.data.io import atomic_replace_dir, check_output_dir, save_scene
+from tasnsc.data.manoeuvres import MANOEUVRES
+from tasnsc.data.scene import Scene
 
 from . import sumo as S
 from .demand import Walker

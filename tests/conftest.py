@@ -2,7 +2,7 @@ import warnings
 
 import pytest
 
-from tasnsc.synthetic import make_intersection
+from tasnsc.data.synthetic import make_intersection
 
 warnings.filterwarnings("ignore", category=UserWarning, module="sklearn")
 

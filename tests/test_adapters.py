@@ -9,8 +9,8 @@ import pytest
 
 from experiments.cli import main
 from tasnsc import SceneError, entry_events, load_scene, sliding_windows
-from tasnsc.adapters.csv import import_csv
-from tasnsc.adapters.sind import import_sind, read_lights
+from tasnsc.data.adapters.csv import import_csv
+from tasnsc.data.adapters.sind import import_sind, read_lights
 
 SIND = Path(__file__).resolve().parents[2] / "shared" / "data" / "sind"
 needs_sind = pytest.mark.skipif(not (SIND / "changchun" / "map.osm").exists(),
@@ -181,7 +181,7 @@ def test_unknown_light_state_is_refused_with_the_row(tmp_path, capsys):
 
 
 def test_importer_never_writes_a_scene_it_cannot_load(tmp_path, monkeypatch):
-    import tasnsc.adapters as adapters
+    import tasnsc.data.adapters as adapters
 
     d = write_fixture(tmp_path)
     sc = import_sind(d)

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from tasnsc import asnsc
+from tasnsc.learning import asnsc, segments
 
 DT = 0.1
 APPROACH, EXIT = (0, 90, 45), (180, 270, 225)
@@ -84,11 +84,11 @@ def test_segmentation_and_transitions(planted):
                 for k in range(len(res.atoms))}
     seqs = []
     for i, q in enumerate(trajs):
-        lab = asnsc.segment(q, res.codes[i], res.atoms, grid, DT, min_run=10)
-        seqs.append(asnsc.atom_sequence(lab))
+        lab = segments.segment(q, res.codes[i], res.atoms, grid, DT, min_run=10)
+        seqs.append(segments.atom_sequence(lab))
     ok = sum([atom_arm[k] for k in s] == list(r) for s, r in zip(seqs, routes))
     assert ok >= 0.9 * len(trajs)
-    T = asnsc.transition_counts(seqs, len(res.atoms))
+    T = segments.transition_counts(seqs, len(res.atoms))
     assert (T >= 8).sum() == 9  # the nine planted approach -> exit transitions
 
 

@@ -8,9 +8,10 @@ import pytest
 
 from experiments.cli import main
 from tasnsc import TASNSC, load_model, save_scene
-from tasnsc.calibration import calibrate_cv_weight, em_mixing_weight
-from tasnsc.evaluate import evaluate
-from tasnsc.synthetic import make_intersection
+from tasnsc.data.synthetic import make_intersection
+from tasnsc.evaluation.evaluate import evaluate
+from tasnsc.learning.mixture import em_mixing_weight
+from tasnsc.predictors.calibration import calibrate_cv_weight
 
 
 def test_em_recovers_a_known_mixing_weight():
@@ -65,7 +66,7 @@ def test_calibrate_command_writes_a_new_model_and_never_overwrites(tmp_path, fit
         assert msg in capsys.readouterr().err
     assert out.read_bytes() == before
     knn = tmp_path / "knn.npz"
-    from tasnsc.knn import CurbsideKNN
+    from tasnsc.predictors.knn import CurbsideKNN
 
     CurbsideKNN().fit(make_intersection(90.0, 60, seed=6)).save(knn)
     assert main(["calibrate", "--model", str(knn), "--scene", str(scene), "--out", str(tmp_path / "k.npz")]) == 2

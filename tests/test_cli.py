@@ -106,14 +106,14 @@ def test_a_model_name_is_not_taken_for_a_folder_of_that_name(tmp_path, monkeypat
 def test_stage_times_cover_the_prediction_and_restore_the_code(fitted_on_scene90, scene60):
     """``bench predict --stages``: each stage's median is inside the whole prediction's, the
     nested ones inside their parents', and the timed functions are the originals afterwards."""
-    import tasnsc.gp
+    import tasnsc.learning.gp
     from experiments.bench import STAGES, stage_times
     from tasnsc import entry_events
 
-    before = tasnsc.gp.FlowFieldStack.loglik
+    before = tasnsc.learning.gp.FlowFieldStack.loglik
     events = entry_events(scene60)[0][:15]
     st = stage_times(fitted_on_scene90("tasnsc"), events, {c.id: c for c in scene60.corners})
-    assert tasnsc.gp.FlowFieldStack.loglik is before
+    assert tasnsc.learning.gp.FlowFieldStack.loglik is before
     assert set(st) == {"total"} | {label for _, _, label in STAGES}
     assert all(0.0 < v <= st["total"] for v in st.values())
     curb = st["prediction in the learning frame"]

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from experiments.cli import main
-from tasnsc.adapters.csv import import_csv
-from tasnsc.corners import corner_errors, estimate_corners
-from tasnsc.scene import SceneError
-from tasnsc.synthetic import make_intersection
+from tasnsc.data.adapters.csv import import_csv
+from tasnsc.data.corners import corner_errors, estimate_corners
+from tasnsc.data.scene import SceneError
+from tasnsc.data.synthetic import make_intersection
 
 SIND = Path(__file__).resolve().parents[2] / "shared" / "data" / "sind"
 
@@ -54,7 +54,7 @@ def test_too_few_walkers_is_a_clear_error():
 
 @pytest.mark.skipif(not (SIND / "changchun" / "map.osm").exists(), reason=f"SinD samples not found at {SIND}")
 def test_corners_on_sind_changchun_against_its_map(tmp_path):
-    from tasnsc.adapters.sind import import_sind
+    from tasnsc.data.adapters.sind import import_sind
 
     sc = import_sind(SIND / "changchun")
     est, _, rep = estimate_corners(sc.tracks)

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from tasnsc import TASNSC, sliding_windows
-from tasnsc.scoring import PositionDensity
-from tasnsc.synthetic import make_intersection
+from tasnsc.data.synthetic import make_intersection
+from tasnsc.learning.scoring import PositionDensity
 
 
 def test_levels_bound_the_highest_density_region_of_a_gaussian():

@@ -13,7 +13,7 @@ from sklearn.utils._param_validation import Interval, generate_invalid_param_val
 
 from experiments.models import MODELS, make_model
 from tasnsc import Predictor, entry_events, load_model
-from tasnsc.synthetic import make_intersection
+from tasnsc.data.synthetic import make_intersection
 
 PLUGIN = "examples.damped_velocity:DampedVelocity"
 SPECS = [*MODELS, PLUGIN]

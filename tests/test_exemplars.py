@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from tasnsc import TASNSC, load_model
-from tasnsc.rollout import MAX_ALIGN_TURN, align_futures
-from tasnsc.training import exemplar_windows, window_offsets
+from tasnsc.learning.rollout import MAX_ALIGN_TURN, align_futures
+from tasnsc.learning.training import exemplar_windows, window_offsets
 
 OFFSETS = window_offsets(2.5, 0.5, 0.1)  # 25, 20, ..., 0 steps back
 SIND = Path(__file__).resolve().parents[2] / "shared" / "data" / "sind"
@@ -77,7 +77,7 @@ def test_cv_weight_is_fitted_and_used(fitted_on_scene90, scene60):
 def test_cv_weight_is_heavy_where_futures_do_not_carry_over(tmp_path):
     """On the small real sample (40 walkers, diagonal crossings) the fit's own held-out check finds
     that constant velocity explains the walkers' futures better than the learned ones."""
-    from tasnsc.adapters.sind import import_sind
+    from tasnsc.data.adapters.sind import import_sind
 
     model = TASNSC().fit(import_sind(SIND / "chongqing"))
     assert model.cv_weight_ > 0.5

@@ -110,7 +110,7 @@ def test_bad_curbs_are_rejected(c1, c2, msg):
 @given(st.lists(st.tuples(headings, angles, coords, coords), min_size=1, max_size=4),
        st.lists(st.tuples(coords, coords), min_size=1, max_size=6), st.integers(0, 2**31 - 1))
 def test_frame_stack_maps_each_row_with_its_own_frame(frames, pts, seed):
-    from tasnsc.frame import FrameStack
+    from tasnsc.curbside.frame import FrameStack
 
     fs = [frame(*f) for f in frames]
     stack = FrameStack.of(fs)
@@ -125,7 +125,7 @@ def test_frame_stack_maps_each_row_with_its_own_frame(frames, pts, seed):
 
 
 def test_curb_distances_are_perpendicular_distances_to_the_curb_lines():
-    from tasnsc.frame import curb_distances
+    from tasnsc.curbside.frame import curb_distances
 
     f = frame(20.0, 60.0, 3.0, -2.0)
     p = np.array([[10.0, 4.0], [-3.0, 7.0]])
@@ -137,7 +137,7 @@ def test_curb_distances_are_perpendicular_distances_to_the_curb_lines():
 
 
 def test_frame_stack_takes_one_point_per_row_and_names_bad_shapes():
-    from tasnsc.frame import FrameStack
+    from tasnsc.curbside.frame import FrameStack
 
     fs = [frame(0.0, 90.0, 1.0, 1.0), frame(30.0, 60.0)]
     stack = FrameStack.of(fs)

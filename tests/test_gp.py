@@ -1,6 +1,6 @@
 import numpy as np
 
-from tasnsc.gp import FlowFieldStack, fit_flow_field
+from tasnsc.learning.gp import FlowFieldStack, fit_flow_field
 
 
 def field(p):

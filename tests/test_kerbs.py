@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from tasnsc import SceneError
-from tasnsc.adapters.kerbs import axial_diff, curvature, fit_line, resample, straight_runs
-from tasnsc.adapters.sind import CornerWarning, corners_from_curbs, kerb_polylines, read_map
+from tasnsc.curbside.geometry import fit_line
+from tasnsc.data.adapters.kerbs import axial_diff, curvature, resample, straight_runs
+from tasnsc.data.adapters.lanelet import CornerWarning, corners_from_curbs, kerb_polylines, read_map
 
 SIND = Path(__file__).resolve().parents[2] / "shared" / "data" / "sind"
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from tasnsc.metrics import (
+from tasnsc.evaluation.metrics import (
     ade,
     aggregate,
     bootstrap_interval,
@@ -72,7 +72,7 @@ def test_top1_and_weighted_accuracy_differ_on_a_hedge():
 
 
 def test_mixture_nll_is_proper():
-    from tasnsc.metrics import mixture_nll, nll_sigma
+    from tasnsc.evaluation.metrics import mixture_nll, nll_sigma
 
     truth = np.stack([np.linspace(0.1, 5, 50), np.zeros(50)], axis=1)
     off = truth + [0.0, 1.0]
@@ -87,7 +87,7 @@ def test_mixture_nll_is_proper():
 
 
 def test_fixed_heading_accuracy_finds_the_common_turn():
-    from tasnsc.metrics import fixed_heading_accuracy
+    from tasnsc.evaluation.metrics import fixed_heading_accuracy
 
     obs = np.stack([np.linspace(-2.5, 0, 26), np.zeros(26)], axis=1)  # walking along +x
     left = np.stack([np.zeros(50), np.linspace(0.1, 5, 50)], axis=1)  # then turning 90 deg left

@@ -5,9 +5,9 @@ import pytest
 from sklearn.exceptions import NotFittedError
 
 from tasnsc import ASNSC, TASNSC, ConstantVelocity, entry_events, load_model
-from tasnsc.evaluate import evaluate
-from tasnsc.models import MODEL_VERSION
-from tasnsc.synthetic import make_intersection
+from tasnsc.data.synthetic import make_intersection
+from tasnsc.evaluation.evaluate import evaluate
+from tasnsc.predictors.base import MODEL_VERSION
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,7 @@
 import pytest
 
 from experiments.cli import main
-from tasnsc.scene import OUTPUT_MARKER
+from tasnsc.data.io import OUTPUT_MARKER
 
 
 def _synth(out, *extra):

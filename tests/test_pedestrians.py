@@ -135,7 +135,7 @@ def test_sweep_runner_records_a_failed_scene_and_goes_on(tmp_path):
 
 def test_corners_from_tracks_match_the_built_network(jps_scene):
     # corners estimated without the map (tasnsc corners) against the corners measured from the net
-    from tasnsc.corners import corner_errors, estimate_corners
+    from tasnsc.data.corners import corner_errors, estimate_corners
 
     spec, out = jps_scene
     sc = load_scene(out)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from experiments.cli import main
-from experiments.plugins import check_predictor
+from experiments.contract import check_predictor
 from tasnsc import Prediction, Predictor, load_model
 
 

@@ -6,8 +6,8 @@ from sklearn.base import clone
 from sklearn.exceptions import NotFittedError
 
 from experiments.models import MODELS, make_model
-from tasnsc import entry_events, load_model
-from tasnsc.evaluate import evaluate
+from tasnsc import TASNSC, entry_events, load_model
+from tasnsc.evaluation.evaluate import evaluate
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +78,7 @@ def test_make_model_params(tmp_path):
 
 
 def test_batched_grouping_matches_the_single_one():
-    from tasnsc.knn import group_futures, group_futures_batch
+    from tasnsc.learning.grouping import group_futures, group_futures_batch
 
     rng = np.random.default_rng(3)
     fut = np.cumsum(rng.normal(0, 0.3, (20, 12, 50, 2)), axis=2)
@@ -91,7 +91,7 @@ def test_batched_grouping_matches_the_single_one():
 
 def test_small_batches_group_as_large_ones():
     """Up to SMALL_BATCH sets are grouped by the plain-Python pass, more by the vectorised one: the same groups."""
-    from tasnsc.knn import SMALL_BATCH, group_futures, group_futures_batch
+    from tasnsc.learning.grouping import SMALL_BATCH, group_futures, group_futures_batch
 
     rng = np.random.default_rng(4)
     fut = np.cumsum(rng.normal(0, 0.3, (SMALL_BATCH + 4, 12, 50, 2)), axis=2)
@@ -122,15 +122,16 @@ class _FieldState:
 
 def test_rollout_switches_to_the_successor_pattern():
     """A path that leaves its pattern's support continues on the pattern's successor."""
-    from types import SimpleNamespace
+    from dataclasses import replace
 
-    from tasnsc.rollout import integrate
+    from tasnsc.learning.rollout import integrate
+    from tasnsc.learning.state import PatternModel, PredictSettings
 
-    model = SimpleNamespace(horizon_s=5.0, dt=0.1, use_signal=False, use_curb_distance=False, support_threshold=0.1,
-                            fields_=_Field(), _flow_table=lambda: None,
-                            successors_=[(np.array([1]), np.array([1.0])), (np.array([], int), np.array([]))])
+    settings = replace(PredictSettings.of(TASNSC()), support_threshold=0.1)
+    model = PatternModel(fields=_Field(), table=None, density=None, log_prior=np.zeros(2), exemplars=None,
+                         successors=[(np.array([1]), np.array([1.0])), (np.array([], int), np.array([]))], roi=None)
     last_q = np.zeros((2, 2))
-    paths, w, owner = integrate(model, np.array([0, 1]), np.array([0.7, 0.3]), np.array([0, 1]), last_q,
+    paths, w, owner = integrate(model, settings, np.array([0, 1]), np.array([0.7, 0.3]), np.array([0, 1]), last_q,
                                 np.ones(2), None)
     assert paths.shape == (2, 50, 2) and np.allclose(w, [0.7, 0.3]) and list(owner) == [0, 1]
     p0 = paths[0]
@@ -139,8 +140,9 @@ def test_rollout_switches_to_the_successor_pattern():
     assert np.allclose(p0[turn:, 0], p0[turn - 1, 0]) and p0[-1, 1] > 2.5  # then along +y, no more +x
     assert np.allclose(paths[1, :, 0], 0) and np.isclose(paths[1, -1, 1], 5.0)  # pattern 1 has no successor
     # without a successor the path would walk on along +x
-    model.successors_ = [(np.array([], int), np.array([])), (np.array([], int), np.array([]))]
-    straight, _, _ = integrate(model, np.array([0]), np.array([1.0]), np.array([0]), last_q[:1], np.ones(1), None)
+    model.successors = [(np.array([], int), np.array([])), (np.array([], int), np.array([]))]
+    straight, _, _ = integrate(model, settings, np.array([0]), np.array([1.0]), np.array([0]), last_q[:1], np.ones(1),
+                               None)
     assert np.allclose(straight[0, :, 1], 0) and straight[0, -1, 0] > 4.5
 
 
@@ -150,7 +152,7 @@ def test_loads_a_model_file_written_before_the_estimator_rework():
     from pathlib import Path
 
     from tasnsc import ConstantVelocity
-    from tasnsc.modelfile import read_model
+    from tasnsc.predictors.persist import read_model
 
     m = read_model(Path(__file__).parent / "data" / "cv-v2-before-estimators.npz")
     assert type(m) is ConstantVelocity and m.get_params() == ConstantVelocity().get_params()

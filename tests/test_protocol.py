@@ -2,7 +2,8 @@ import numpy as np
 import pandas as pd
 
 from tasnsc import Corner, ProtocolConfig, Scene, entry_events, sliding_windows, split_tracks
-from tasnsc.protocol import assign_track_corner, label_manoeuvre
+from tasnsc.data.scene import assign_track_corner
+from tasnsc.evaluation.protocol import label_manoeuvre
 
 
 def walker_scene(exit_dir, n_before=60, n_after=80, speed=1.0, y0=2.0):

@@ -7,7 +7,7 @@ import pytest
 
 from experiments.cli import main
 from tasnsc import save_scene
-from tasnsc.synthetic import make_intersection
+from tasnsc.data.synthetic import make_intersection
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ import pytest
 
 from experiments.cli import main
 from tasnsc import ASNSC, TASNSC, save_scene
-from tasnsc.synthetic import make_intersection
+from tasnsc.data.synthetic import make_intersection
 
 
 def snapshot(root):
@@ -196,7 +196,7 @@ def test_edited_model_files(small, tmp_path, capsys):
     p = _edit(small / "asnsc.npz", tmp_path / "relabel2.npz", header=lambda h: h.update({"class": "TASNSC"}))
     _evaluate(p, small, tmp_path, capsys, "header class TASNSC, but the raster", "ASNSC file relabelled")
     # the untouched files still load and score
-    from tasnsc.modelfile import read_model
+    from tasnsc.predictors.persist import read_model
 
     assert type(read_model(small / "tasnsc.npz")).__name__ == "TASNSC"
     assert type(read_model(small / "asnsc.npz")).__name__ == "ASNSC"
@@ -284,7 +284,7 @@ def test_import_csv_nan_track_id_names_the_source_line(tmp_path, capsys):
 # -- robust rasters ---------------------------------------------------------------------------
 
 def test_one_outlier_row_does_not_size_the_asnsc_raster():
-    from tasnsc.asnsc import robust_bounds, robust_grid
+    from tasnsc.learning.asnsc import robust_bounds, robust_grid
 
     rng = np.random.default_rng(0)
     xy = rng.uniform(-30, 30, (2000, 2))

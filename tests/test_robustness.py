@@ -7,7 +7,7 @@ import pytest
 from experiments.cli import main
 from experiments.robustness import perturb_corners, robustness
 from tasnsc import ConstantVelocity
-from tasnsc.evaluate import evaluate
+from tasnsc.evaluation.evaluate import evaluate
 
 
 @pytest.fixture(scope="module")
@@ -88,7 +88,7 @@ def test_plot_model_pictures(fitted, scene60, tmp_path, capsys):
 
 
 def test_estimated_corners_are_evaluated_and_matched(fitted, scene60, tmp_path):
-    from tasnsc.corners import estimate_corners
+    from tasnsc.data.corners import estimate_corners
 
     est, _, _ = estimate_corners(scene60.tracks)
     models = {"tasnsc": fitted, "cv": ConstantVelocity()}

@@ -7,7 +7,7 @@ import pytest
 from experiments.runner import run_tasks
 from experiments.tasks import Task
 from tasnsc import save_scene
-from tasnsc.synthetic import make_intersection
+from tasnsc.data.synthetic import make_intersection
 
 
 def graph(tmp_path):
@@ -102,7 +102,7 @@ from pathlib import Path
 from experiments.runner import run_tasks
 from experiments.tasks import Task
 from tasnsc import save_scene
-from tasnsc.synthetic import make_intersection
+from tasnsc.data.synthetic import make_intersection
 d = Path(sys.argv[1])
 save_scene(make_intersection(90.0, 160, seed=1), d / "scene")
 tasks = [Task("train", str(d / f"m{k}.npz"), {"model": "tasnsc", "scenes": [str(d / "scene")], "seed": k},

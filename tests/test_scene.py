@@ -142,7 +142,7 @@ def test_missing_scene_json(tmp_path):
 
 def test_walk_signal_of_a_corner():
     sc = tiny_scene()
-    from tasnsc.scene import assign_crossings
+    from tasnsc.curbside.geometry import assign_crossings
     sc.corners = assign_crossings(sc.corners, sc.crossings)
     w = sc.walk_signal(sc.corners[0], [5.0, 12.0])
     assert w.tolist() == [[0.0, 0.0], [1.0, 0.0]]
@@ -150,25 +150,41 @@ def test_walk_signal_of_a_corner():
 
 # -- the split modules: geometry, atomic writes, one manoeuvre vocabulary --------------------------
 
-def test_old_scene_imports_keep_working():
-    import tasnsc.atomic
-    import tasnsc.geometry
-    import tasnsc.sceneio
-    import tasnsc.validation
-    from tasnsc import scene
+def test_old_module_paths_import_for_one_release_with_a_deprecation_warning():
+    import importlib
+    import sys
+
+    import tasnsc.curbside.geometry
+    import tasnsc.data.files
+    import tasnsc.data.io
+    import tasnsc.data.validation
+    from tasnsc._compat import MOVED
+
+    for old in ("tasnsc.scene", "tasnsc.models", "tasnsc.adapters.sind"):
+        sys.modules.pop(old, None)
+        with pytest.warns(DeprecationWarning, match=f"{old} is deprecated since tasnsc 0.3"):
+            importlib.import_module(old)
+    from tasnsc import scene  # the names the old module had, from where they live now
 
     for name in ("OUTPUT_MARKER", "check_output_dir", "write_scene_files", "atomic_replace_dir", "load_scene",
                  "save_scene", "parse_corners", "parse_crossings"):
-        assert getattr(scene, name) is getattr(tasnsc.sceneio, name)
+        assert getattr(scene, name) is getattr(tasnsc.data.io, name)
     for name in ("validate_tracks", "check_tracks", "validate_signals", "MAX_SPEED_MS"):
-        assert getattr(scene, name) is getattr(tasnsc.validation, name)
-    assert scene.assign_crossings is tasnsc.geometry.assign_crossings
-    assert scene.staging_prefix is tasnsc.atomic.staging_prefix and scene._pid_alive is tasnsc.atomic._pid_alive
+        assert getattr(scene, name) is getattr(tasnsc.data.validation, name)
+    assert scene.assign_crossings is tasnsc.curbside.geometry.assign_crossings
+    assert scene.staging_prefix is tasnsc.data.files.staging_prefix
     assert scene.WALK_VALUE["yellow"] == 0.5
+    from tasnsc.models import TASNSC
+
+    assert TASNSC is tasnsc.TASNSC
+    with pytest.raises(AttributeError, match="tasnsc.scene.*has no attribute 'nothing_here'"):
+        scene.nothing_here  # noqa: B018
+    for new in {t for targets in MOVED.values() for t in targets}:  # every target exists
+        importlib.import_module(new)
 
 
 def test_line_helpers():
-    from tasnsc.geometry import fit_line, line_intersection, polygon_centreline, strip_polygon
+    from tasnsc.curbside.geometry import fit_line, line_intersection, polygon_centreline, strip_polygon
 
     pts = np.array([[0.0, 1.0], [1.0, 2.0], [2.0, 3.0], [3.0, 4.0]])
     c, d = fit_line(pts)
@@ -182,7 +198,7 @@ def test_line_helpers():
 
 
 def test_atomic_write_replaces_or_leaves_nothing(tmp_path):
-    from tasnsc.atomic import atomic_path, atomic_write
+    from tasnsc.data.files import atomic_path, atomic_write
 
     target = tmp_path / "out" / "a.json"
     with atomic_write(target) as f:
@@ -203,7 +219,7 @@ def test_atomic_write_replaces_or_leaves_nothing(tmp_path):
 
 
 def test_staged_dir_is_removed_when_the_save_fails(tmp_path, monkeypatch):
-    import tasnsc.sceneio as sceneio
+    import tasnsc.data.io as sceneio
 
     def boom(*a, **k):
         raise OSError("disk full")
@@ -216,8 +232,8 @@ def test_staged_dir_is_removed_when_the_save_fails(tmp_path, monkeypatch):
 
 def test_manoeuvre_vocabulary_and_old_words():
     from scenarios.spec import ScenarioSpec
-    from tasnsc.manoeuvres import FIRST_MANOEUVRE, MANOEUVRES, ROUTES, Manoeuvre, parse_manoeuvre
-    from tasnsc.protocol import label_manoeuvre
+    from tasnsc.data.manoeuvres import FIRST_MANOEUVRE, MANOEUVRES, ROUTES, Manoeuvre, parse_manoeuvre
+    from tasnsc.evaluation.protocol import label_manoeuvre
 
     assert MANOEUVRES == ("cross1", "cross2", "none") and Manoeuvre.CROSS1 == "cross1"
     assert set(FIRST_MANOEUVRE) == set(ROUTES) and set(FIRST_MANOEUVRE.values()) - {None} == set(MANOEUVRES)

@@ -10,12 +10,12 @@ import pytest
 from experiments.cli import main
 from experiments.models import fit_model, split_scene
 from tasnsc import ASNSC, TASNSC, Scene, save_scene
-from tasnsc.asnsc import Grid, moving_samples, raster_vector
-from tasnsc.evaluate import evaluate
-from tasnsc.gp import FlowFieldStack, NoPatternError
-from tasnsc.intervals import bootstrap_by_track
-from tasnsc.protocol import kfold_tracks, split_tracks
-from tasnsc.synthetic import make_intersection
+from tasnsc.data.synthetic import make_intersection
+from tasnsc.evaluation.evaluate import evaluate
+from tasnsc.evaluation.intervals import bootstrap_by_track
+from tasnsc.evaluation.protocol import kfold_tracks, split_tracks
+from tasnsc.learning.asnsc import Grid, moving_samples, raster_vector
+from tasnsc.learning.gp import FlowFieldStack, NoPatternError
 
 
 def still_tracks(n, x0=3.0, y0=3.0, samples=100):
@@ -115,7 +115,7 @@ def test_bootstrap_by_track_is_wider_than_by_window_when_windows_cluster():
     values = np.repeat(level, 50) + rng.normal(0, 1, 1000)
     tracks = np.repeat([f"p{i}" for i in range(20)], 50)
     lo, hi = bootstrap_by_track(values, tracks)
-    from tasnsc.metrics import bootstrap_interval
+    from tasnsc.evaluation.metrics import bootstrap_interval
 
     wlo, whi = bootstrap_interval(values)
     assert lo < values.mean() < hi

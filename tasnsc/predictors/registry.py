@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
+from .base import Predictor
+
 
 @dataclass(frozen=True)
 class PredictorEntry:
@@ -28,7 +30,7 @@ class PredictorEntry:
 
     name: str
     label: str
-    cls: type
+    cls: type[Predictor]
     params: Mapping[str, Any] = field(default_factory=dict)
     signal: bool = False
 
@@ -37,7 +39,7 @@ class PredictorEntry:
         """Whether the model learns from training scenes (scikit-learn's ``requires_fit`` tag)."""
         return bool(self.cls().__sklearn_tags__().requires_fit)
 
-    def make(self, seed: int = 0, params: Mapping[str, Any] | None = None):
+    def make(self, seed: int = 0, params: Mapping[str, Any] | None = None) -> Predictor:
         """A fresh, unfitted model: the entry's settings, ``seed`` where the class takes one, then ``params``."""
         kw = dict(self.params)
         if "seed" in self.cls._get_param_names():
@@ -75,15 +77,15 @@ def get(name: str) -> PredictorEntry:
         raise ValueError(f"unknown predictor {name!r}; expected one of {', '.join(_ENTRIES)}") from None
 
 
-def model_classes() -> dict[str, type]:
+def model_classes() -> dict[str, type[Predictor]]:
     """The classes a model file may name, by class name (each built-in class once)."""
     return {e.cls.__name__: e.cls for e in _ENTRIES.values()}
 
 
 def _builtins() -> None:
-    from ..baselines import ConstantVelocity
-    from ..knn import CurbsideKNN
-    from ..patterns import ASNSC, TASNSC
+    from .baselines import ConstantVelocity
+    from .knn import CurbsideKNN
+    from .patterns import ASNSC, TASNSC
 
     register(PredictorEntry("tasnsc", "TASNSC", TASNSC))
     register(PredictorEntry("tasnsc-signal", "TASNSC", TASNSC, {"use_signal": True}, signal=True))

@@ -45,13 +45,13 @@ def sumo_scenes(folder: Path) -> dict:
 
 
 def synthetic_scenes() -> dict:
-    from tasnsc.synthetic import make_intersection
+    from tasnsc.data.synthetic import make_intersection
 
     return {"S90": make_intersection(90.0, 120, seed=21), "S60": make_intersection(60.0, 90, seed=22)}
 
 
 def _samples(scene, cfg) -> list:
-    from tasnsc.protocol import entry_events, sliding_windows
+    from tasnsc.evaluation.protocol import entry_events, sliding_windows
 
     ev = entry_events(scene, cfg)[0][:N_SAMPLES]
     win = sliding_windows(scene, cfg)
@@ -62,7 +62,7 @@ def _samples(scene, cfg) -> list:
 def fingerprints(scenes: dict, train: str) -> dict[str, np.ndarray]:
     """Arrays keyed ``model/test/field`` for every model fitted on ``train``'s train split."""
     from experiments.models import make_model, split_scene
-    from tasnsc.protocol import ProtocolConfig
+    from tasnsc.evaluation.protocol import ProtocolConfig
 
     cfg = ProtocolConfig()
     rng = np.random.default_rng(20261221)

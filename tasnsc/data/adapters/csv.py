@@ -1,0 +1,94 @@
+"""Generic CSV adapter: a user's own tracks CSV plus a corners JSON -> a scene.
+
+Tracks: one row per sample with a track id, a time (s) and a position (m); the column names
+are configurable. Corners JSON: either a list of corners or an object with ``corners`` (and
+optionally ``crossings``, ``name``, ``dt``), each corner ``{id, point, curb1, curb2[, zone]}``.
+Rows are sorted by track and time on the way in; rows with an empty or non-numeric time or
+position, repeated times and single-sample tracks are dropped and counted (``meta["dropped_rows"]``,
+first file lines named); everything else is validated exactly as a scene folder is.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ...curbside.geometry import assign_crossings
+from ..io import parse_corners, parse_crossings, read_json
+from ..scene import Scene, SceneError
+from ..validation import check_tracks, validate_tracks
+from . import clean_tracks
+
+
+def read_tracks_csv(tracks_csv, *, track_col: str = "track_id", t_col: str = "t", x_col: str = "x",
+                    y_col: str = "y", time_scale: float = 1.0) -> tuple[pd.DataFrame, dict]:
+    """A tracks CSV as the common track table (track_id, t, x, y), and the rows dropped: reason ->
+    their count and first file lines (see :func:`tasnsc.data.adapters.clean_tracks`).
+    """
+    tracks_csv = Path(tracks_csv)
+    if not tracks_csv.exists():
+        raise SceneError(f"{tracks_csv}: no such tracks file")
+    try:
+        raw = pd.read_csv(tracks_csv)
+    except pd.errors.EmptyDataError:
+        raise SceneError(f"{tracks_csv}: empty file; expected a header with columns "
+                         f"{track_col}, {t_col}, {x_col}, {y_col}") from None
+    for role, col, opt in (("track id", track_col, "--track-col"), ("time", t_col, "--t-col"),
+                           ("x", x_col, "--x-col"), ("y", y_col, "--y-col")):
+        if col not in raw.columns:
+            raise SceneError(f"{tracks_csv}: missing {role} column {col!r} (found {list(raw.columns)}); "
+                             f"name the column with {opt}")
+    missing_id = raw[track_col].isna().to_numpy() | (raw[track_col].astype(str).str.strip() == "").to_numpy()
+    if missing_id.any():
+        i = int(missing_id.argmax())
+        raise SceneError(f"{tracks_csv}: line {i + 2} (data row {i}): column {track_col!r} is empty or NaN "
+                         f"({int(missing_id.sum())} such rows); expected a track id on every row")
+    df = pd.DataFrame({"track_id": raw[track_col].astype(str),
+                       "t": pd.to_numeric(raw[t_col], errors="coerce") * time_scale,
+                       "x": raw[x_col], "y": raw[y_col]})
+    df, dropped = clean_tracks(df, str(tracks_csv))
+    tracks = validate_tracks(df, str(tracks_csv))
+    return tracks, dropped
+
+
+def read_corners_file(path) -> tuple[list, list, dict]:
+    """A corners file (a list of corners, or an object with ``corners`` and optional ``crossings``,
+    ``dt``, ``name``): its corners, crossings and the whole object.
+    """
+    path = Path(path)
+    meta = read_json(path, "no such corners file")
+    if isinstance(meta, list):
+        meta = {"corners": meta}
+    if not isinstance(meta, dict):
+        raise SceneError(f"{path}: expected a list of corners or an object with 'corners'")
+    return parse_corners(meta.get("corners"), str(path)), parse_crossings(meta.get("crossings"), str(path)), meta
+
+
+def import_csv(tracks_csv, corners_json, *, track_col: str = "track_id", t_col: str = "t", x_col: str = "x",
+               y_col: str = "y", time_scale: float = 1.0, name: str | None = None,
+               bad_tracks: str = "refuse") -> Scene:
+    """Read ``tracks_csv`` and ``corners_json``; ``time_scale`` converts the time column to s (0.001 for ms).
+
+    The tracks are checked as a scene folder's are (:func:`tasnsc.data.validation.check_tracks`, ``bad_tracks``).
+    """
+    tracks_csv, corners_json = Path(tracks_csv), Path(corners_json)
+    if not tracks_csv.exists():
+        raise SceneError(f"{tracks_csv}: no such tracks file")
+    if not corners_json.exists():
+        raise SceneError(f"{corners_json}: no such corners file")
+    tracks, dropped = read_tracks_csv(tracks_csv, track_col=track_col, t_col=t_col, x_col=x_col, y_col=y_col,
+                                      time_scale=time_scale)
+    corners, crossings, meta = read_corners_file(corners_json)
+    try:
+        dt = float(meta.get("dt", 0.1))
+    except (TypeError, ValueError):
+        raise SceneError(f"{corners_json}: field 'dt' is {meta.get('dt')!r}; expected a number of seconds") from None
+    if not (dt > 0 and np.isfinite(dt)):
+        raise SceneError(f"{corners_json}: field 'dt' is {dt}; expected > 0 s")
+    where = f"{tracks_csv} (time x {time_scale:g}, dt {dt:g} s from {corners_json.name})"
+    tracks, report = check_tracks(tracks, dt, corners, where, bad_tracks=bad_tracks)
+    extra = {"track_checks": report} if report else {}
+    return Scene(name or meta.get("name", tracks_csv.stem), tracks, assign_crossings(corners, crossings), crossings,
+                 None, dt, "csv", {"tracks_file": tracks_csv.name, "dropped_rows": {tracks_csv.name: dropped}, **extra})

@@ -1,0 +1,139 @@
+"""Straight walking stretches found in tracks: a Hough transform over the walkers' moving samples.
+
+Used by :mod:`tasnsc.data.corners`. Moving samples (speed above :data:`tasnsc.data.motion.MOVING_SPEED`)
+vote in a space of (heading mod 180 deg, perpendicular offset), weighted by the distance walked;
+the strongest line is taken, refined (axial mean heading, weighted-median offset), its inliers
+are removed, and so on. Each line is split into segments where its walkers leave gaps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from scipy.ndimage import gaussian_filter
+
+from .motion import MOVING_SPEED
+
+#: Hough bins: heading (deg) and offset (m); inlier band around a line.
+THETA_BIN_DEG = 1.0
+RHO_BIN_M = 0.25
+INLIER_DEG = 6.0
+INLIER_M = 0.75
+#: A segment ends where its walkers leave a gap longer than this along the line (m).
+GAP_M = 2.5
+#: A segment's ends: these percentiles of its walkers' positions along it.
+END_PCT = 5.0
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A straight stretch walked by several walkers: centre, unit direction, extent, support."""
+
+    centre: np.ndarray
+    direction: np.ndarray
+    s0: float  # along-line extent of the inliers, m (centre at 0)
+    s1: float
+    n_tracks: int
+    weight: float  # metres walked along it
+
+    def end(self, k: int) -> np.ndarray:
+        """End ``k`` of the segment ``(2,)``: 0 at ``s0``, 1 at ``s1`` along its direction."""
+        return self.centre + (self.s0 if k == 0 else self.s1) * self.direction
+
+    @property
+    def length(self) -> float:
+        """Along-line extent of the segment (m)."""
+        return self.s1 - self.s0
+
+
+def moving_samples(tracks: pd.DataFrame, step_s: float):
+    """Positions, unit headings, step lengths and track indices of moving samples every ``step_s``."""
+    pos, head, w, tid = [], [], [], []
+    for k, (_, g) in enumerate(tracks.sort_values(["track_id", "t"]).groupby("track_id", sort=False)):
+        t = g["t"].to_numpy(float)
+        p = g[["x", "y"]].to_numpy(float)
+        if len(t) < 3 or t[-1] - t[0] < 2 * step_s:
+            continue
+        grid = np.arange(t[0], t[-1] + 1e-9, step_s)
+        q = np.column_stack([np.interp(grid, t, p[:, 0]), np.interp(grid, t, p[:, 1])])
+        d = np.diff(q, axis=0)
+        step = np.hypot(d[:, 0], d[:, 1])
+        ok = step / step_s > MOVING_SPEED
+        if not ok.any():
+            continue
+        pos.append(0.5 * (q[:-1] + q[1:])[ok])
+        head.append(d[ok] / step[ok, None])
+        w.append(step[ok])
+        tid.append(np.full(int(ok.sum()), k))
+    if not pos:
+        return np.empty((0, 2)), np.empty((0, 2)), np.empty(0), np.empty(0, int)
+    return np.concatenate(pos), np.concatenate(head), np.concatenate(w), np.concatenate(tid)
+
+
+def _axial_mean(theta: np.ndarray, weights: np.ndarray) -> float:
+    """Mean of headings modulo 180 deg (doubled-angle average)."""
+    z = np.sum(weights * np.exp(2j * theta))
+    return float(np.mod(np.angle(z) / 2, np.pi))
+
+
+def _weighted_median(v: np.ndarray, weights: np.ndarray) -> float:
+    o = np.argsort(v)
+    c = np.cumsum(weights[o])
+    return float(v[o][np.searchsorted(c, 0.5 * c[-1])])
+
+
+def walking_segments(pos, head, w, tid, *, max_lines: int = 24, min_tracks: int = 3,
+                     min_length: float = 4.0) -> list[Segment]:
+    """Hough-detected straight walking stretches, strongest first."""
+    theta = np.mod(np.arctan2(head[:, 1], head[:, 0]), np.pi)
+    left = np.ones(len(pos), bool)
+    total = float(w.sum())
+    n_th = int(round(180 / THETA_BIN_DEG))
+    segments: list[Segment] = []
+    for _ in range(max_lines):
+        if left.sum() < 10:
+            break
+        th, p, ww = theta[left], pos[left], w[left]
+        rho = -p[:, 0] * np.sin(th) + p[:, 1] * np.cos(th)
+        lo, hi = float(rho.min()) - 1.0, float(rho.max()) + 1.0
+        n_rho = max(2, int(np.ceil((hi - lo) / RHO_BIN_M)))
+        h, _, _ = np.histogram2d(th, rho, bins=[n_th, n_rho], range=[[0, np.pi], [lo, hi]], weights=ww)
+        h = gaussian_filter(h, sigma=(2.0, 2.0), mode=("wrap", "constant"))
+        i, j = np.unravel_index(int(np.argmax(h)), h.shape)
+        if h[i, j] <= 0 or ww.sum() < 0.01 * total:
+            break
+        th0: float = (i + 0.5) * np.pi / n_th
+        rho0: float = lo + (j + 0.5) * (hi - lo) / n_rho
+        idx = np.flatnonzero(left)
+        inl = np.zeros(len(pos), bool)
+        for _ in range(3):  # refit on the inliers of the current line
+            nrm = np.array([-np.sin(th0), np.cos(th0)])
+            dth = np.abs((theta[idx] - th0 + np.pi / 2) % np.pi - np.pi / 2)
+            near = (dth < np.radians(INLIER_DEG)) & (np.abs(pos[idx] @ nrm - rho0) < INLIER_M)
+            inl[:] = False
+            inl[idx[near]] = True
+            if near.sum() < 5:
+                break
+            th0 = _axial_mean(theta[inl], w[inl])
+            rho0 = _weighted_median(pos[inl] @ np.array([-np.sin(th0), np.cos(th0)]), w[inl])
+        if inl.sum() < 5:
+            left[idx[np.abs(pos[idx] @ np.array([-np.sin(th0), np.cos(th0)]) - rho0) < INLIER_M]] = False
+            continue
+        left &= ~inl
+        d = np.array([np.cos(th0), np.sin(th0)])
+        base = rho0 * np.array([-np.sin(th0), np.cos(th0)])
+        s = (pos[inl] - base) @ d
+        order = np.argsort(s)
+        s_sorted, t_sorted, w_sorted = s[order], tid[inl][order], w[inl][order]
+        cuts = np.flatnonzero(np.diff(s_sorted) > GAP_M) + 1
+        for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(s_sorted)]):
+            ss = s_sorted[a:b]
+            n_tr = len(np.unique(t_sorted[a:b]))
+            lo_s, hi_s = (float(v) for v in np.percentile(ss, [END_PCT, 100 - END_PCT]))
+            if n_tr < min_tracks or hi_s - lo_s < min_length:
+                continue
+            mid = 0.5 * (lo_s + hi_s)
+            segments.append(Segment(base + mid * d, d, lo_s - mid, hi_s - mid, n_tr, float(w_sorted[a:b].sum())))
+    return segments
