@@ -22,6 +22,12 @@ from functools import cached_property
 import numpy as np
 
 from ..curbside.geometry import angle_between
+from .protocol import first_decisions
+
+#: paths the field's min-over-k metrics consider (Argoverse 2 and the Waymo motion benchmark: 6)
+TOP_K = 6
+#: endpoint error (m) over which a prediction misses (Argoverse 2's miss rate)
+MISS_M = 2.0
 
 
 def correct_paths(paths: np.ndarray, truth: np.ndarray, origin: np.ndarray, *,
@@ -88,9 +94,35 @@ class SampleView:
     which paths are correct, each path's ADE and FDE) is computed once, when first asked for.
     """
 
-    def __init__(self, paths, weights, truth, origin, dt: float = 0.1):
+    def __init__(self, paths, weights, truth, origin, dt: float = 0.1, corner=None, label: str | None = None,
+                 zone: float | None = None):
         self.paths, self.truth, self.origin, self.dt = paths, truth, origin, dt
         self.weights = np.asarray(weights, float)
+        # for the manoeuvre metrics: the walker's corner, the true manoeuvre, the zone size (m; None: the corner's)
+        self.corner, self.label, self.zone = corner, label, zone
+
+    @cached_property
+    def top_k(self) -> np.ndarray:
+        """Indices of the :data:`TOP_K` heaviest paths, heaviest first (ties in path order)."""
+        return np.argsort(-self.weights, kind="stable")[:TOP_K]
+
+    @cached_property
+    def min_fde_index(self) -> int:
+        """The path among :attr:`top_k` whose end is nearest the truth's."""
+        return int(self.top_k[int(np.argmin([self.fdes[i] for i in self.top_k]))])
+
+    @cached_property
+    def manoeuvres(self) -> np.ndarray | None:
+        """Each path's manoeuvre by the decision events' labeller
+        (:func:`~tasnsc.evaluation.protocol.first_decisions`, from the last observed point on) in
+        the corner's frame; None without a corner.
+        """
+        if self.corner is None:
+            return None
+        paths = np.asarray(self.paths, float)
+        start = np.broadcast_to(np.asarray(self.origin, float), (len(paths), 1, 2))
+        q = self.corner.frame.to_curb(np.concatenate([start, paths], axis=1))
+        return first_decisions(q, self.corner.zone if self.zone is None else self.zone)[1]
 
     @cached_property
     def best_index(self) -> int:
@@ -175,6 +207,55 @@ def _min_fde(s: SampleView) -> float:
     return float(min(s.fdes))
 
 
+@metric("manoeuvre_accuracy")
+def _manoeuvre_accuracy(s: SampleView) -> float:
+    """Weight on paths that take the walker's manoeuvre (its crosswalk, or none), percent: each path
+    labelled like the tracks [this project's decision-event protocol]. NaN without frame or label.
+    """
+    if s.manoeuvres is None or s.label is None:
+        return float("nan")
+    return float(100.0 * s.weights[s.manoeuvres == s.label].sum() / s.weights.sum())
+
+
+@metric("manoeuvre_top1")
+def _manoeuvre_top1(s: SampleView) -> float:
+    """Whether the heaviest path takes the walker's manoeuvre, percent (0 or 100); NaN without frame or label."""
+    if s.manoeuvres is None or s.label is None:
+        return float("nan")
+    return 100.0 * float(s.manoeuvres[s.best_index] == s.label)
+
+
+@metric("min_ade_6")
+def _min_ade_6(s: SampleView) -> float:
+    """Smallest ADE over the 6 heaviest paths (m): the field's minADE (Argoverse 2, nuScenes, Waymo, k = 6)."""
+    return float(min(s.ades[i] for i in s.top_k))
+
+
+@metric("min_fde_6")
+def _min_fde_6(s: SampleView) -> float:
+    """Smallest FDE over the 6 heaviest paths (m): the field's minFDE (Argoverse 2, nuScenes, Waymo, k = 6)."""
+    return float(s.fdes[s.min_fde_index])
+
+
+@metric("miss_rate_2m")
+def _miss_rate_2m(s: SampleView) -> float:
+    """1 when minFDE over the 6 heaviest paths is over 2 m, else 0 (Argoverse 2's miss rate; its mean
+    is the share of missed samples, 0..1). nuScenes uses the largest pointwise error instead, Waymo
+    thresholds that grow with speed.
+    """
+    return float(s.fdes[s.min_fde_index] > MISS_M)
+
+
+@metric("brier_min_fde")
+def _brier_min_fde(s: SampleView) -> float:
+    """Argoverse 2's brier-minFDE (m): minFDE over the 6 heaviest paths + (1 - p)^2, ``p`` the weight
+    of that path among the 6 (renormalised).
+    """
+    w = s.weights[s.top_k]
+    p = float(s.weights[s.min_fde_index] / w.sum())
+    return float(s.fdes[s.min_fde_index] + (1.0 - p) ** 2)
+
+
 def _nll_at(t: float) -> Callable[[SampleView], float]:
     def nll(s: SampleView) -> float:
         return mixture_nll(s.paths, s.weights, s.truth, int(round(t / s.dt)) - 1, nll_sigma(t))
@@ -187,12 +268,13 @@ for _t in NLL_TIMES_S:
 
 
 def sample_metrics(paths: np.ndarray, weights: np.ndarray, truth: np.ndarray, origin: np.ndarray,
-                   dt: float = 0.1) -> dict:
+                   dt: float = 0.1, *, corner=None, label: str | None = None, zone: float | None = None) -> dict:
     """Every registered per-sample metric (:data:`METRICS`) of one prediction: MHD, ADE and FDE of
-    the best-weighted path, min over paths, accuracy, top-1 and the mixture NLL at 1, 3 and 5 s
-    (``dt``: the paths' time step, s).
+    the best-weighted path, min over paths (all, and the 6 heaviest), miss rate, brier-minFDE,
+    accuracy, top-1, the mixture NLL at 1, 3 and 5 s (``dt``: the paths' time step, s) and, given
+    the walker's ``corner`` and its decision's manoeuvre ``label``, the manoeuvre accuracy.
     """
-    view = SampleView(paths, weights, truth, origin, dt)
+    view = SampleView(paths, weights, truth, origin, dt, corner, label, zone)
     return {name: fn(view) for name, fn in METRICS.items()}
 
 
@@ -227,6 +309,18 @@ def fixed_heading_accuracy(obs_list, futures, *, tol_deg: float = 40.0, still_m:
     acc = ok.mean(axis=1)
     b = int(np.argmax(acc))
     return float(100.0 * acc[b]), float(thetas[b])
+
+
+def fixed_manoeuvre_accuracy(labels) -> tuple[float, str | None]:
+    """Accuracy (%) of always answering the commonest manoeuvre of ``labels``, and that manoeuvre
+    (chosen on these very samples, as :func:`fixed_heading_accuracy`'s turn is). NaN for none.
+    """
+    labels = list(labels)
+    if not labels:
+        return float("nan"), None
+    names, counts = np.unique(np.asarray(labels, dtype=str), return_counts=True)
+    b = int(np.argmax(counts))
+    return float(100.0 * counts[b] / len(labels)), str(names[b])
 
 
 def aggregate(rows: list[dict], labels: list[str] | None = None) -> dict:

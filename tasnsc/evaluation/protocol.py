@@ -1,4 +1,14 @@
-"""The evaluation protocol: corner entry events, sliding windows, manoeuvre labels, splits.
+"""The evaluation protocol: decision events, corner entry events, sliding windows, manoeuvre
+labels, splits.
+
+A *decision event* (the headline sample set) ends ``tau`` seconds before a walker commits at a
+corner: its first sample over one of the corner's kerbs (``0.5`` m into the road beside curb 1 or
+curb 2, the labeller's own rule: it takes crossing 1 or 2), or its first sample out of the corner
+zone on the block (it walks on; the zone reaches the far side of the corner's crosswalks, so this
+is passing them along either curb). Each visit to the zone gives at most one decision; only
+``obs_s + tau`` of track before the decision and ``fut_s`` after the observation are needed, so
+walkers who enter the view near the corner count. The crossing-intent convention (read 0-2 s
+before stepping off, JAAD/PIE) is why ``tau`` = 1, 2, 3 s by default.
 
 An *entry event* is a walker on a corner's sidewalk (the block quadrant ``x', y' > 0`` of the
 corner's curbside frame) entering the corner zone ``0 < x', y' <= r``. The observation is the
@@ -15,7 +25,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..data.manoeuvres import Manoeuvre
+from ..data.motion import MOVING_SPEED, observed_speed
 from ..data.scene import Scene, nearest_corner
+
+#: seconds before the decision at which decision events end their observation (``--tau``)
+DECISION_TAUS_S = (1.0, 2.0, 3.0)
+#: how far over a kerb line (m) a walker is on the road: the labeller's and the decisions' rule
+KERB_MARGIN_M = 0.5
 
 
 @dataclass(frozen=True)
@@ -49,8 +65,10 @@ class Sample:
     obs: np.ndarray  # (n_obs, 2)
     future: np.ndarray  # (n_fut, 2)
     label: str  # a Manoeuvre value: cross1, cross2 or none
-    kind: str  # "corner" or "window"
+    kind: str  # "decision", "corner" or "window"
     signal: np.ndarray = field(default_factory=lambda: np.zeros(2))  # walk indicators at t0
+    standing: bool = False  # slower than MOVING_SPEED over the observation's last second (decision events)
+    t_decision: float | None = None  # when the walker committed (decision events), s
 
 
 def steps(seconds: float, dt: float) -> int:
@@ -58,19 +76,26 @@ def steps(seconds: float, dt: float) -> int:
     return int(round(seconds / dt))
 
 
-def label_manoeuvre(q_after: np.ndarray, margin: float = 0.5) -> str:
-    """Which crosswalk a walker took, from its curbside coordinates after the decision point.
-
-    ``cross1`` when it first leaves the block over curb 1 (``y' < -margin``), ``cross2`` over
-    curb 2 (``x' < -margin``), ``none`` when it stays on the sidewalks (:class:`tasnsc.data.manoeuvres.Manoeuvre`).
+def label_manoeuvres(q: np.ndarray, margin: float = KERB_MARGIN_M) -> np.ndarray:
+    """Which crosswalk each of a stack of paths takes, from their curbside coordinates ``(..., n, 2)``:
+    ``(...)`` labels. The one labeller of tracks and predicted paths: ``cross1`` when a path first
+    leaves the block over curb 1 (``y' < -margin``), ``cross2`` over curb 2 (``x' < -margin``),
+    ``none`` when it stays on the sidewalks (:class:`tasnsc.data.manoeuvres.Manoeuvre`).
     """
-    over1 = np.flatnonzero(q_after[:, 1] < -margin)
-    over2 = np.flatnonzero(q_after[:, 0] < -margin)
-    i1 = over1[0] if len(over1) else np.inf
-    i2 = over2[0] if len(over2) else np.inf
-    if i1 == i2 == np.inf:
-        return Manoeuvre.NONE.value
-    return Manoeuvre.CROSS1.value if i1 < i2 else Manoeuvre.CROSS2.value
+    q = np.asarray(q, float)
+    over1, over2 = q[..., 1] < -margin, q[..., 0] < -margin
+    n = q.shape[-2]
+    i1 = np.where(over1.any(axis=-1), over1.argmax(axis=-1), n)
+    i2 = np.where(over2.any(axis=-1), over2.argmax(axis=-1), n)
+    return np.where((i1 == n) & (i2 == n), Manoeuvre.NONE.value,
+                    np.where(i1 < i2, Manoeuvre.CROSS1.value, Manoeuvre.CROSS2.value))
+
+
+def label_manoeuvre(q_after: np.ndarray, margin: float = KERB_MARGIN_M) -> str:
+    """Which crosswalk a walker took, from its curbside coordinates ``(n, 2)`` after the decision
+    point (:func:`label_manoeuvres` of one path).
+    """
+    return str(label_manoeuvres(q_after, margin))
 
 
 def entry_events(scene: Scene, cfg: ProtocolConfig = ProtocolConfig()) -> tuple[list[Sample], dict]:
@@ -101,6 +126,92 @@ def entry_events(scene: Scene, cfg: ProtocolConfig = ProtocolConfig()) -> tuple[
                     tr.id, corner.id, float(tr.t[i]), tr.xy[i - n_obs + 1:i + 1].copy(),
                     tr.xy[i + 1:i + 1 + n_fut].copy(), label_manoeuvre(q[i:i + 1 + n_lab]), "corner",
                     scene.walk_signal(corner, tr.t[i])[0]))
+    return samples, skipped
+
+
+def first_decisions(q: np.ndarray, r: float, margin: float = KERB_MARGIN_M) -> tuple[np.ndarray, np.ndarray]:
+    """Where and how paths commit at a corner: the index of each path's first decisive sample
+    (-1: none within the path) and its manoeuvre, from curbside coordinates ``(..., n, 2)`` (m) and
+    the corner's zone size ``r`` (m). The one labeller of decision events and of predicted paths.
+
+    Once a path has been in the zone ``0 < x', y' <= r``, decisive is a sample over a kerb
+    (``y' < -margin``: ``cross1``, ``x' < -margin``: ``cross2``; both at once: ``cross1``) or out of
+    the zone on the block side (``x' > r`` or ``y' > r``, neither below ``-margin``: ``none``, it
+    walks on). A path with no decisive sample is labelled ``none`` (it takes no crosswalk here).
+    """
+    q = np.asarray(q, float)
+    x, y = q[..., 0], q[..., 1]
+    zone = (x > 0) & (y > 0) & (x <= r) & (y <= r)
+    over1, over2 = y < -margin, x < -margin
+    been = np.logical_or.accumulate(zone, axis=-1)
+    decisive = been & (over1 | over2 | ((x > r) | (y > r)))
+    has = decisive.any(axis=-1)
+    idx = np.where(has, decisive.argmax(axis=-1), -1)
+    at = np.maximum(idx, 0)[..., None]
+    o1 = np.take_along_axis(over1, at, axis=-1)[..., 0] & has
+    o2 = np.take_along_axis(over2, at, axis=-1)[..., 0] & has
+    label = np.where(o1, Manoeuvre.CROSS1.value, np.where(o2, Manoeuvre.CROSS2.value, Manoeuvre.NONE.value))
+    return idx, label
+
+
+def decision_moments(q: np.ndarray, r: float, n_deb: int = 0,
+                     margin: float = KERB_MARGIN_M) -> tuple[list[tuple[int, str]], int]:
+    """Where a walker commits at one corner: ``[(sample index, manoeuvre), ...]`` from its
+    positions ``q`` ``(n, 2)`` in the corner's curbside frame (m), zone size ``r`` (m), and how
+    many zone visits end with the track before a decision.
+
+    A visit starts at a sample in the zone (at least ``n_deb`` samples after the previous
+    decision); its decision is the first decisive sample from there (:func:`first_decisions`).
+    """
+    x, y = q[:, 0], q[:, 1]
+    zone = (x > 0) & (y > 0) & (x <= r) & (y <= r)
+    out: list[tuple[int, str]] = []
+    undecided, start = 0, 0
+    while True:
+        visits = np.flatnonzero(zone[start:])
+        if not len(visits):
+            return out, undecided
+        s = start + int(visits[0])
+        idx, label = first_decisions(q[s:], r, margin)
+        if idx < 0:
+            return out, undecided + 1
+        d = s + int(idx)
+        out.append((d, str(label)))
+        start = d + max(1, n_deb)
+
+
+def decision_events(scene: Scene, cfg: ProtocolConfig = ProtocolConfig(),
+                    tau_s: float = 2.0) -> tuple[list[Sample], dict]:
+    """Decision events of a scene resampled at ``scene.dt``: observations of ``cfg.obs_s`` ending
+    ``tau_s`` seconds before each decision (:func:`decision_moments`), futures of ``cfg.fut_s``;
+    also counts of what was skipped (``short_observation``, ``short_future``, ``undecided``).
+    Each sample is flagged ``standing`` when the walker is slower than ``MOVING_SPEED`` at the end
+    of its observation (a walker waiting at the kerb).
+    """
+    if not tau_s >= 0:
+        raise ValueError(f"tau: expected a time >= 0 s before the decision, got {tau_s}")
+    dt = scene.dt
+    n_obs, n_fut = steps(cfg.obs_s, dt) + 1, steps(cfg.fut_s, dt)
+    n_tau, n_deb = steps(tau_s, dt), steps(cfg.debounce_s, dt)
+    samples, skipped = [], {"short_observation": 0, "short_future": 0, "undecided": 0}
+    for tr in scene.track_list:
+        for corner in scene.corners:
+            r = cfg.zone_m if cfg.zone_m is not None else corner.zone
+            moments, undecided = decision_moments(corner.frame.to_curb(tr.xy), r, n_deb)
+            skipped["undecided"] += undecided
+            for d, label in moments:
+                e = d - n_tau  # the last observed sample
+                if e - n_obs + 1 < 0:
+                    skipped["short_observation"] += 1
+                    continue
+                if e + n_fut >= len(tr.t):
+                    skipped["short_future"] += 1
+                    continue
+                obs = tr.xy[e - n_obs + 1:e + 1].copy()
+                samples.append(Sample(tr.id, corner.id, float(tr.t[e]), obs, tr.xy[e + 1:e + 1 + n_fut].copy(),
+                                      label, "decision", scene.walk_signal(corner, tr.t[e])[0],
+                                      standing=observed_speed(obs, dt) < MOVING_SPEED,
+                                      t_decision=float(tr.t[d])))
     return samples, skipped
 
 
