@@ -1,4 +1,10 @@
-"""How hard is a scene? Learnability numbers for its corner entry events.
+"""How hard is a scene? Learnability numbers for its decision events (at each tau) and its corner
+entry events (the paper's protocol).
+
+For decision events (``decisions[tau]``): the manoeuvre mix, the commonest manoeuvre over moving
+walkers (the best fixed manoeuvre), constant velocity's manoeuvre accuracy, and the classifier's
+cross-validated accuracy of the manoeuvre from the observed window with its lift over the
+commonest answer: how readable the manoeuvre is tau seconds before the walker commits.
 
 ``tasnsc learnability SCENE`` prints, for the corner entry events of the shared protocol:
 the share of events arriving along each curb, the manoeuvre mix, constant velocity's accuracy,
@@ -16,7 +22,7 @@ import numpy as np
 from tasnsc.data.manoeuvres import MANOEUVRES, Manoeuvre
 from tasnsc.data.scene import Scene
 from tasnsc.evaluation.metrics import correct_paths
-from tasnsc.evaluation.protocol import ProtocolConfig, Sample, entry_events
+from tasnsc.evaluation.protocol import DECISION_TAUS_S, ProtocolConfig, Sample, decision_events, entry_events
 
 SWAP = {Manoeuvre.CROSS1: Manoeuvre.CROSS2, Manoeuvre.CROSS2: Manoeuvre.CROSS1, Manoeuvre.NONE: Manoeuvre.NONE}
 
@@ -50,21 +56,73 @@ def _turned(s: Sample, th_deg: float) -> np.ndarray:
     return s.obs[-1] + np.arange(1, n + 1)[:, None] * v[None]
 
 
-def learnability(scene: Scene, cfg: ProtocolConfig | None = None, *, folds: int = 5, seed: int = 0) -> dict:
-    """The learnability numbers of ``scene`` as a dict (percentages, counts)."""
+def _classifier(scene: Scene, events: list[Sample], curbs: np.ndarray, canon: np.ndarray, folds: int,
+                seed: int) -> dict:
+    """Cross-validated accuracy (%) of a logistic regression of the (mirrored) manoeuvre from the
+    observed window; NaN when some manoeuvre has too few events for 2 folds."""
     from sklearn.linear_model import LogisticRegression
     from sklearn.model_selection import StratifiedKFold, cross_val_score
     from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler
 
+    classes, counts = np.unique(canon, return_counts=True)
+    k = int(min(folds, counts.min())) if len(classes) > 1 else 0
+    if k < 2:
+        return {"classifier_accuracy": float("nan")}
+    X = np.array([canonical_window(scene, e, c) for e, c in zip(events, curbs)])
+    clf = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000))
+    cv = StratifiedKFold(n_splits=k, shuffle=True, random_state=seed)
+    scores = cross_val_score(clf, X, canon, cv=cv)
+    return {"classifier_accuracy": float(100.0 * scores.mean()), "classifier_accuracy_sd": float(100.0 * scores.std()),
+            "classifier_folds": k}
+
+
+def protocol_scene(scene: Scene, dt: float = 0.1) -> Scene:
+    """The scene as the evaluation sees it: resampled at ``dt`` (always, as ``evaluate`` resamples at
+    the model's step), so that both count the same events."""
+    return scene.resampled(dt)
+
+
+def decision_learnability(scene: Scene, cfg: ProtocolConfig, tau: float, *, folds: int = 5, seed: int = 0) -> dict:
+    """The learnability numbers of ``scene``'s decision events at ``tau`` s (``scene`` already at the
+    protocol's step)."""
+    from tasnsc import ConstantVelocity
+    from tasnsc.evaluation.evaluate import score_samples
+
+    events, skipped = decision_events(scene, cfg, tau)
+    out: dict = {"n_events": len(events), "n_tracks": len({e.track_id for e in events}),
+                 "n_standing": sum(e.standing for e in events), "skipped": skipped}
+    if not events:
+        return out
+    labels = np.array([e.label for e in events])
+    out["manoeuvre_mix"] = {m: float(np.mean(labels == m)) for m in MANOEUVRES}
+    moving = np.array([not e.standing for e in events])
+    out["fixed_manoeuvre_accuracy"] = (float(100.0 * max(np.mean(labels[moving] == m) for m in MANOEUVRES))
+                                       if moving.any() else float("nan"))
+    rows, _, _ = score_samples(ConstantVelocity(), scene, events, zone=cfg.zone_m)
+    out["cv_manoeuvre_accuracy"] = float(np.mean([r["manoeuvre_accuracy"] for r in rows]))
+    curbs = np.array([approach_curb(scene, e) for e in events])
+    canon = np.array([lab if c == 1 else SWAP[lab] for lab, c in zip(labels, curbs)])
+    out["commonest_answer"] = float(100.0 * max(np.mean(canon == m) for m in MANOEUVRES))
+    out.update(_classifier(scene, events, curbs, canon, folds, seed))
+    out["classifier_lift"] = out["classifier_accuracy"] - out["commonest_answer"]
+    return out
+
+
+def learnability(scene: Scene, cfg: ProtocolConfig | None = None, *, folds: int = 5, seed: int = 0,
+                 taus=DECISION_TAUS_S) -> dict:
+    """The learnability numbers of ``scene`` as a dict (percentages, counts): corner entry events at
+    the top level (the paper's protocol), decision events under ``decisions`` keyed by tau (s)."""
     from tasnsc import ConstantVelocity
     from tasnsc.evaluation.evaluate import score_samples
 
     cfg = cfg or ProtocolConfig()
-    scene = scene.resampled(0.1) if abs(scene.dt - 0.1) > 1e-9 else scene
+    scene = protocol_scene(scene)
     events, skipped = entry_events(scene, cfg)
     n = len(events)
     out = {"scene": scene.name, "n_events": n, "n_tracks": len({e.track_id for e in events}), "skipped": skipped}
+    out["decisions"] = {f"{float(t):g}": decision_learnability(scene, cfg, float(t), folds=folds, seed=seed)
+                        for t in taus}
     if n == 0:
         return out
     curbs = np.array([approach_curb(scene, e) for e in events])
@@ -78,18 +136,7 @@ def learnability(scene: Scene, cfg: ProtocolConfig | None = None, *, folds: int 
     out["fixed_heading_accuracy"], out["fixed_heading_turn_deg"] = fh, th
     canon = np.array([lab if c == 1 else SWAP[lab] for lab, c in zip(labels, curbs)])
     out["commonest_answer"] = float(100.0 * max(np.mean(canon == m) for m in MANOEUVRES))
-    X = np.array([canonical_window(scene, e, c) for e, c in zip(events, curbs)])
-    classes, counts = np.unique(canon, return_counts=True)
-    k = int(min(folds, counts.min())) if len(classes) > 1 else 0
-    if k >= 2:
-        clf = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000))
-        cv = StratifiedKFold(n_splits=k, shuffle=True, random_state=seed)
-        scores = cross_val_score(clf, X, canon, cv=cv)
-        out["classifier_accuracy"] = float(100.0 * scores.mean())
-        out["classifier_accuracy_sd"] = float(100.0 * scores.std())
-        out["classifier_folds"] = k
-    else:
-        out["classifier_accuracy"] = float("nan")
+    out.update(_classifier(scene, events, curbs, canon, folds, seed))
     return out
 
 
@@ -109,12 +156,29 @@ def _fixed_heading_mirrored(scene: Scene, events: list[Sample], curbs: np.ndarra
     return float(acc[j]), float(turns_deg[j])
 
 
+def _format_decisions(r: dict) -> str:
+    lines = []
+    for tau, d in r.get("decisions", {}).items():
+        if not d.get("n_events"):
+            lines.append(f"  tau {tau} s: no decision events")
+            continue
+        mix = ", ".join(f"{k} {100 * v:.0f}%" for k, v in d["manoeuvre_mix"].items())
+        lift = d["classifier_lift"]
+        lines.append(f"  tau {tau} s: {d['n_events']} decision events ({d['n_tracks']} tracks, {d['n_standing']} "
+                     f"standing); {mix}; best fixed manoeuvre {d['fixed_manoeuvre_accuracy']:.1f}%; constant "
+                     f"velocity {d['cv_manoeuvre_accuracy']:.1f}%; classifier {_clf(d)}"
+                     + (f", lift {lift:+.1f} points" if np.isfinite(lift) else ""))
+    return "\n".join(lines)
+
+
 def format_learnability(r: dict) -> str:
+    dec = _format_decisions(r)
     if r.get("n_events", 0) == 0:
-        return f"{r['scene']}: no corner entry events"
+        return f"{r['scene']}: decision events\n{dec}\n  no corner entry events"
     cs = ", ".join(f"{k} {100 * v:.0f}%" for k, v in r["curb_share"].items())
     mix = ", ".join(f"{k} {100 * v:.0f}%" for k, v in r["manoeuvre_mix"].items())
-    return (f"{r['scene']}: {r['n_events']} corner entry events ({r['n_tracks']} tracks)\n"
+    return (f"{r['scene']}: decision events\n{dec}\n  corner entry events (the paper's protocol): "
+            f"{r['n_events']} ({r['n_tracks']} tracks)\n"
             f"  approach: {cs}\n  manoeuvres: {mix}\n"
             f"  constant velocity accuracy: {r['cv_accuracy']:.1f}%\n"
             f"  best fixed heading: {r['fixed_heading_accuracy']:.1f}% (turn {r['fixed_heading_turn_deg']:+.0f} deg)\n"
@@ -122,9 +186,29 @@ def format_learnability(r: dict) -> str:
             f"  classifier of the manoeuvre from the observed window (logistic regression, k-fold CV): {_clf(r)}")
 
 
+def decision_learnability_markdown(results: dict[str, dict]) -> str:
+    """One table row per scene and tau (``{label: learnability(...)}``): the decision events."""
+    lines = ["| scene | tau s | events | standing | cross1 / cross2 / none | best fixed manoeuvre | CV manoeuvre | "
+             "commonest | classifier (CV folds) | lift |", "|" + "|".join(["---"] * 10) + "|"]
+    for label, r in results.items():
+        for tau, d in r.get("decisions", {}).items():
+            if not d.get("n_events"):
+                lines.append(f"| {label} | {tau} | 0 | – | – | – | – | – | – | – |")
+                continue
+            mx = d["manoeuvre_mix"]
+            lift = d["classifier_lift"]
+            lines.append(f"| {label} | {tau} | {d['n_events']} | {d['n_standing']} | {100 * mx['cross1']:.0f} / "
+                         f"{100 * mx['cross2']:.0f} / {100 * mx['none']:.0f}% | {d['fixed_manoeuvre_accuracy']:.1f}% | "
+                         f"{d['cv_manoeuvre_accuracy']:.1f}% | {d['commonest_answer']:.1f}% | {_clf(d)} | "
+                         + (f"{lift:+.1f} |" if np.isfinite(lift) else "– |"))
+    return "\n".join(lines) + "\n"
+
+
 def learnability_markdown(results: dict[str, dict]) -> str:
-    """One table row per scene (``{label: learnability(...)}``)."""
-    lines = ["| scene | events | curb 1 / curb 2 | cross1 / cross2 / none | CV | best fixed heading | commonest | "
+    """Decision events per tau, then one row per scene for corner entry events (``{label: learnability(...)}``)."""
+    lines = ["Decision events:", "", decision_learnability_markdown(results).rstrip("\n"), "",
+             "Corner entry events (the paper's protocol):", "",
+             "| scene | events | curb 1 / curb 2 | cross1 / cross2 / none | CV | best fixed heading | commonest | "
              "classifier (CV folds) |", "|" + "|".join(["---"] * 8) + "|"]
     for label, r in results.items():
         if not r.get("n_events"):

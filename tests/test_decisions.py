@@ -163,3 +163,17 @@ def test_evaluate_writes_the_decision_blocks(scene, fitted_on_scene90):
     b = m["decisions"]["2"]
     assert 0 <= b["manoeuvre_accuracy"] <= 100 and set(b["delta_vs_cv"]) == {"manoeuvre_accuracy", "min_fde_6", "fde"}
     assert all(len(v) == 3 for v in b["delta_vs_cv"].values())
+
+
+def test_evaluate_and_learnability_count_the_same_events(fitted_on_scene90):
+    from experiments.learnability import learnability
+
+    # a scene recorded at another step: both resample it the same way
+    raw = make_intersection(60.0, 60, seed=9)
+    sc = raw.resampled(0.05)
+    m = evaluate(fitted_on_scene90("cv"), sc, windows=False)
+    r = learnability(sc)
+    assert r["n_events"] == m["n_samples"]
+    for tau in ("1", "2", "3"):
+        assert r["decisions"][tau]["n_events"] == m["decisions"][tau]["n_samples"] > 0
+        assert np.isfinite(r["decisions"][tau]["classifier_accuracy"])
