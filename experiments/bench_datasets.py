@@ -1,9 +1,11 @@
 """``tasnsc bench datasets``: every model on every dataset, in one table.
 
-Rows: model x dataset; columns: corner events and sliding windows (likelihood-weighted and top-1
-40-degree accuracy, the best fixed heading, ADE, FDE, NLL 5 s, fallback share) and the median
-single-prediction latency. Datasets: the synthetic corners of ``bench quality`` (90 and 60
-degrees, separate generator seeds for training and test) and any scene folders given as
+Rows: model x dataset; columns: decision events at tau = 2 s (manoeuvre accuracy and its paired
+difference to constant velocity, minFDE over 6 paths, miss rate, the best fixed manoeuvre), corner
+events and sliding windows (likelihood-weighted and top-1 40-degree accuracy, the best fixed
+heading, ADE, FDE, NLL 5 s, fallback share) and the median single-prediction latency. Datasets:
+the synthetic corners of ``bench quality`` (90 and 60 degrees, separate generator seeds for
+training and test) and any scene folders given as
 ``NAME=DIR`` (a seeded split of its tracks, as ``tasnsc reproduce`` makes) or
 ``NAME=TRAIN_DIR:TEST_DIR`` (trained on all of one, tested on all of the other).
 """
@@ -57,6 +59,7 @@ def bench_datasets(datasets, models=("tasnsc", "tasnsc-paper", "asnsc", "knn", "
     from tqdm import tqdm
 
     from experiments.models import make_model
+    from experiments.results import decision_summary
     from tasnsc.evaluation.evaluate import evaluate
 
     rows = []
@@ -68,6 +71,7 @@ def bench_datasets(datasets, models=("tasnsc", "tasnsc-paper", "asnsc", "knn", "
             row = {"dataset": name, "model": m}
             row.update({f"ev_{k}": res.get(v, float("nan")) for k, v in COLUMNS.items()})
             row.update({f"win_{k}": res["windows"].get(v, float("nan")) for k, v in COLUMNS.items()})
+            row.update(decision_summary(res))
             row["ms"] = 1e3 * res["median_predict_s"]
             row["cv_weight"] = getattr(model, "cv_weight_", float("nan"))
             rows.append(row)
@@ -78,7 +82,10 @@ def bench_datasets(datasets, models=("tasnsc", "tasnsc-paper", "asnsc", "knn", "
 
 def to_markdown(df: pd.DataFrame) -> str:
     """The table as GitHub markdown (percentages to 0.1, metres and nats to 0.01)."""
-    head = ["dataset", "model", "events n", "acc. %", "top-1 %", "fixed %", "ADE m", "FDE m", "NLL 5 s",
+    from experiments.results import format_delta
+
+    head = ["dataset", "model", "decisions n", "manoeuvre %", "vs CV [95% CI]", "minFDE6 m", "miss %",
+            "fixed manoeuvre %", "events n", "acc. %", "top-1 %", "fixed %", "ADE m", "FDE m", "NLL 5 s",
             "windows n", "acc. %", "top-1 %", "fixed %", "ADE m", "FDE m", "NLL 5 s", "fallback %", "CV weight",
             "time ms"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -87,7 +94,9 @@ def to_markdown(df: pd.DataFrame) -> str:
         return "–" if pd.isna(v) else format(v, fmt)
 
     for _, r in df.iterrows():
-        cells = [r["dataset"], r["model"], f(r["ev_n"], ".0f")]
+        cells = [r["dataset"], r["model"], f(r["dec_n"], ".0f"), f(r["dec_man"], ".1f"), format_delta(r["dec_d_man"]),
+                 f(r["dec_min_fde6"], ".2f"), f(100 * r["dec_miss"], ".0f"), f(r["dec_fixed_man"], ".1f"),
+                 f(r["ev_n"], ".0f")]
         cells += [f(r[f"ev_{k}"], ".1f") for k in ("acc", "top1", "fixed")]
         cells += [f(r[f"ev_{k}"], ".2f") for k in ("ade", "fde", "nll5")]
         cells += [f(r["win_n"], ".0f")]

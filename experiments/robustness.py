@@ -105,12 +105,15 @@ def robustness(models: dict, scene, out: Path, *, kinds=None, draws: int = 3, se
             rng = np.random.default_rng([seed, list(KINDS).index(kind), int(round(error * 1000)), draw])
             pert = perturb_corners(scene.corners, kind, float(error), rng) if error > 0 else None
         for name, model in models.items():
-            m = evaluate(model, scene, seed=seed, model_corners=pert, max_windows=max_windows)
+            m = evaluate(model, scene, seed=seed, model_corners=pert, max_windows=max_windows, taus=(2.0,))
             w = m.get("windows", {})
+            dec = m["decisions"]["2"]
             rows.append({"model": name, "kind": kind, "error": float(error), "unit": UNITS.get(kind, "m"), "draw": draw,
                          "accuracy": m["accuracy"], "top1": m["top1"], "fde": m["fde"], "n_events": m["n_samples"],
                          "win_accuracy": w.get("accuracy"), "win_fde": w.get("fde"), "win_n": w.get("n_samples"),
-                         "fallback_share": m.get("fallback_share"), "win_fallback_share": w.get("fallback_share")})
+                         "fallback_share": m.get("fallback_share"), "win_fallback_share": w.get("fallback_share"),
+                         "dec_manoeuvre_accuracy": dec.get("manoeuvre_accuracy"), "dec_min_fde": dec.get("min_fde_6"),
+                         "dec_n": dec.get("n_samples")})
             if bar is not None:
                 bar.update()
     if bar is not None:
@@ -184,11 +187,15 @@ def crossover_lines(summary: pd.DataFrame, kinds: dict, baseline: str = "cv",
                     min_events: int = MIN_EVENTS) -> list[str]:
     """One sentence per model and measure: the error at which it becomes worse than ``baseline``.
 
-    Corner events are used only where there are at least ``min_events`` of them; sliding windows always."""
+    Decision events (tau = 2 s) and corner events are used only where there are at least
+    ``min_events`` of them; sliding windows always."""
     lines = []
     measures = [("win_accuracy", "window accuracy"), ("win_fde", "window FDE")]
     if summary["n_events"].min() >= min_events:
         measures.insert(0, ("accuracy", "corner-event accuracy"))
+    if "dec_n" in summary and summary["dec_n"].min() >= min_events:
+        measures[:0] = [("dec_manoeuvre_accuracy", "decision manoeuvre accuracy"),
+                        ("dec_min_fde", "decision minFDE (6 paths)")]
     for name in summary["model"].unique():
         if name == baseline:
             continue
