@@ -107,6 +107,14 @@ def _help_ranges(parser: argparse.ArgumentParser) -> None:
 
 SEED = number(0, 2**31 - 1, integer=True)
 COUNT = number(1, integer=True)
+#: folds of a cross-validation by track
+FOLDS = number(2, 100, integer=True)
+#: an observed or predicted window, s
+WINDOW_S = number(0, MAX_WINDOW_S, lo_open=True, unit="s")
+#: a corner zone size, m
+ZONE_M = number(0, 100, lo_open=True, unit="m")
+#: a share or cue in [0, 1]
+UNIT_SHARE = number(0, 1)
 
 
 def check_out_folder(path, what: str = "--out") -> Path:

@@ -7,9 +7,121 @@ import sys
 from pathlib import Path
 
 from experiments.cliargs import (
+    FOLDS,
+    MAX_DURATION_S,
+    MAX_TRACKS,
     PLOT_SUFFIXES,
+    SEED,
+    UNIT_SHARE,
+    WINDOW_S,
+    ZONE_M,
+    _HelpFormatter,
     check_out_file,
+    number,
 )
+from experiments.cliopts import bad_tracks_opt, force_opt, track_columns_opt
+
+
+def register(sub) -> None:
+    """The scene subcommands: synth, scenarios, simulate, learnability, realism, plot-scene,
+    import-sind, import-csv, corners."""
+    fmt = _HelpFormatter
+    sc = sub.add_parser("scenarios", help="list the built-in scenario presets", formatter_class=fmt)
+    sc.set_defaults(func=cmd_scenarios)
+
+    sm = sub.add_parser("simulate", help="simulate a scenario with SUMO and record it as a scene folder",
+                        formatter_class=fmt)
+    sm.add_argument("--scenario", required=True, metavar="NAME|FILE",
+                    help="preset name (see 'tasnsc scenarios') or TOML file")
+    sm.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
+    force_opt(sm)
+    sm.add_argument("--seed", type=SEED, default=None, help="override the scenario's seed")
+    sm.add_argument("--duration", type=number(1, MAX_DURATION_S, unit="s"), default=None,
+                    help="override the simulated duration, s")
+    sm.add_argument("--quiet", action="store_true", help="no progress bar")
+    sm.set_defaults(func=cmd_simulate)
+
+    lb = sub.add_parser("learnability", help="how hard a scene is: approach curbs, manoeuvre mix, CV, best fixed "
+                        "heading and a classifier's cross-validated accuracy on its corner entry events",
+                        formatter_class=fmt)
+    lb.add_argument("scene", nargs="+", metavar="SCENE", help="scene folder(s)")
+    lb.add_argument("--obs", type=WINDOW_S, default=2.5, help="observed window, s")
+    lb.add_argument("--future", type=WINDOW_S, default=5.0, help="predicted horizon, s")
+    lb.add_argument("--zone", type=ZONE_M, default=None, help="corner zone size, m (default: each corner's own)")
+    lb.add_argument("--folds", type=FOLDS, default=5, help="cross-validation folds of the classifier")
+    lb.add_argument("--seed", type=SEED, default=0, help="seed of the folds")
+    lb.add_argument("--json", default=None, metavar="PATH",
+                    help="also write the numbers as JSON (a folder for several scenes)")
+    lb.set_defaults(func=cmd_learnability)
+
+    rl = sub.add_parser("realism", help="compare simulated walkers with real recordings: speed, lateral offset, "
+                        "heading change, crosswalk entry, waiting at red, stops (Wasserstein-1, histograms)",
+                        formatter_class=fmt)
+    rl.add_argument("--sim", required=True, metavar="SCENE", help="simulated scene folder")
+    rl.add_argument("--real", required=True, action="append", metavar="SCENE", help="real scene folder (repeatable)")
+    rl.add_argument("--out", required=True, metavar="DIR", help="report folder (realism.json, realism.md, realism.png)")
+    rl.add_argument("--force", action="store_true",
+                    help="write into --out even if it holds other files (they are kept)")
+    rl.set_defaults(func=cmd_realism)
+
+    ps = sub.add_parser("plot-scene", help="draw a scene's tracks over its outline and crosswalks (PNG)",
+                        formatter_class=fmt)
+    ps.add_argument("scene", metavar="DIR", help="scene folder")
+    ps.add_argument("--out", default=None, metavar="PNG", help="output file (default: DIR/scene.png)")
+    bad_tracks_opt(ps)
+    ps.add_argument("--max-tracks", type=number(1, MAX_TRACKS, integer=True), default=400,
+                    help="draw at most this many tracks")
+    ps.set_defaults(func=cmd_plot_scene)
+
+    isd = sub.add_parser("import-sind", help="convert one SinD intersection folder to a scene folder",
+                         formatter_class=fmt)
+    isd.add_argument("--src", required=True, metavar="DIR",
+                     help="folder with Ped_smoothed_tracks.csv, Traffic_Lights.csv, map.osm")
+    isd.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
+    force_opt(isd)
+    isd.add_argument("--name", default=None, help="scene name (default: the folder name)")
+    isd.add_argument("--clock", choices=("auto", "timestamp", "frames"), default="auto",
+                     help="which clock of the light file to align with the tracks")
+    isd.set_defaults(func=cmd_import_sind)
+
+    icv = sub.add_parser("import-csv", help="convert your own tracks CSV and corners JSON to a scene folder",
+                         formatter_class=fmt)
+    icv.add_argument("--tracks", required=True, metavar="CSV", help="one row per sample")
+    icv.add_argument("--corners", required=True, metavar="JSON",
+                     help="corners (id, point, curb1, curb2[, zone]) and optional crossings")
+    icv.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
+    force_opt(icv)
+    track_columns_opt(icv)
+    icv.add_argument("--name", default=None, help="scene name")
+    bad_tracks_opt(icv)
+    icv.set_defaults(func=cmd_import_csv)
+
+    cn = sub.add_parser("corners", help="estimate corners (point, two curbs) from tracks alone, for recordings "
+                        "without a map; writes the corners file import-csv reads", formatter_class=fmt)
+    src = cn.add_mutually_exclusive_group(required=True)
+    src.add_argument("--tracks", metavar="CSV", help="tracks CSV, one row per sample (columns as for import-csv)")
+    src.add_argument("--scene", metavar="DIR", help="scene folder: estimate from its tracks and report the "
+                     "errors against its own corners")
+    cn.add_argument("--n-corners", type=number(1, 16, integer=True), default=4, help="how many corners to estimate")
+    cn.add_argument("--min-walkers", type=number(1, 1000, integer=True), default=3,
+                    help="walkers a sidewalk or crosswalk line needs to count")
+    cn.add_argument("--out", required=True, metavar="JSON", help="corners file to write")
+    cn.add_argument("--force", action="store_true", help="replace --out if it exists")
+    track_columns_opt(cn)
+    cn.set_defaults(func=cmd_corners)
+
+    s = sub.add_parser("synth", help="write a synthetic test intersection as a scene folder", formatter_class=fmt)
+    s.add_argument("--angle", type=number(30, 150, unit="deg"), default=90.0,
+                   help="angle at which the roads cross, deg")
+    s.add_argument("--tracks", type=number(3, MAX_TRACKS, integer=True), default=300, help="number of walkers")
+    s.add_argument("--geometry", choices=("physical", "curbside"), default="physical",
+                   help="walker geometry (see tasnsc.synthetic)")
+    s.add_argument("--cue", type=UNIT_SHARE, default=0.8,
+                   help="how visible the route choice is before the corner, 0..1")
+    s.add_argument("--seed", type=SEED, default=0, help="seed of the synthetic walkers")
+    s.add_argument("--out", required=True, metavar="DIR", help="scene folder to write")
+    force_opt(s)
+    s.set_defaults(func=cmd_synth)
 
 
 def cmd_synth(args) -> int:

@@ -1,23 +1,122 @@
-"""``tasnsc`` subcommands for predictors: train, calibrate, evaluate, tune, robustness, plot-model,
-models, check-predictor."""
+"""``tasnsc`` subcommands for predictors: train, calibrate, evaluate, tune, plot-model, models,
+check-predictor."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from experiments.cliargs import (
+    MAX_TRACKS,
+    SEED,
+    WINDOW_S,
+    ZONE_M,
+    _HelpFormatter,
     check_out_file,
     check_out_folder,
+    number,
+    number_list,
     param_value,
     parse_params,
 )
+from experiments.cliopts import param_opts, split_opts
 from experiments.models import (
+    MODELS,
+    TUNABLE_MODELS,
     fit_model,
     fit_on_train_split,
     is_model_file,
     make_model,
     split_scene,
 )
+
+
+def register(sub) -> None:
+    """The predictor subcommands: train, calibrate, evaluate, tune, plot-model, models, check-predictor."""
+    fmt = _HelpFormatter
+    t = sub.add_parser("train", help="fit a predictor on one or more scene folders", formatter_class=fmt)
+    t.add_argument("--scene", action="append", required=True, metavar="DIR", help="scene folder (repeatable)")
+    t.add_argument("--model", default="tasnsc", metavar="NAME",
+                   help=f"which predictor: {', '.join(MODELS)}, module.path:ClassName, or an entry point of "
+                        "'tasnsc.predictors' (see 'tasnsc models')")
+    t.add_argument("--out", required=True, metavar="FILE", help="model file to write (.npz)")
+    t.add_argument("--seed", type=SEED, default=0, help="model seed")
+    t.add_argument("--force", action="store_true", help="replace an existing --out file")
+    param_opts(t)
+    split_opts(t, "train")
+    t.set_defaults(func=cmd_train)
+
+    ca = sub.add_parser("calibrate", formatter_class=fmt,
+                        help="refit a TASNSC / ASNSC model's constant-velocity weight on tracks of the site it will "
+                             "predict at (its train split by default), leaving what it learned untouched")
+    ca.add_argument("--model", required=True, metavar="FILE", help="model file written by 'tasnsc train'")
+    ca.add_argument("--scene", action="append", required=True, metavar="DIR",
+                    help="scene folder of the target site (repeatable)")
+    ca.add_argument("--out", required=True, metavar="FILE", help="calibrated model file to write (.npz); "
+                    "not the --model file, and not an existing file unless --force")
+    ca.add_argument("--windows", type=number(1, 1_000_000, integer=True), default=2000,
+                    help="at most this many sliding windows (seeded draw)")
+    ca.add_argument("--tracks", type=number(1, MAX_TRACKS, integer=True), default=None,
+                    help="use only this many tracks of the split (seeded draw): how few the site needs")
+    ca.add_argument("--seed", type=SEED, default=0, help="seed of the window and track draws")
+    ca.add_argument("--force", action="store_true", help="replace an existing --out file")
+    split_opts(ca, "train")
+    ca.set_defaults(func=cmd_calibrate)
+
+    e = sub.add_parser("evaluate", help="evaluate a model file on a scene; writes metrics.json",
+                       formatter_class=fmt)
+    e.add_argument("--model", required=True, metavar="FILE|NAME",
+                   help="model file written by 'tasnsc train', or a model name / module:Class / entry point, "
+                        "trained here on the train split of --train-scene (not cached)")
+    e.add_argument("--train-scene", default=None, metavar="DIR",
+                   help="training scene for --model NAME; None: the --scene folder")
+    param_opts(e)
+    e.add_argument("--scene", required=True, metavar="DIR", help="scene folder to test on")
+    e.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    e.add_argument("--obs", type=WINDOW_S, default=2.5, help="observed window, s")
+    e.add_argument("--future", type=WINDOW_S, default=5.0,
+                   help="predicted horizon, s (at most the model's own horizon)")
+    e.add_argument("--zone", type=ZONE_M, default=None, help="corner zone size, m (default: each corner's own)")
+    e.add_argument("--stride", type=number(0, 3600, lo_open=True, unit="s"), default=1.0,
+                   help="sliding-window stride, s")
+    e.add_argument("--no-windows", action="store_true", help="skip the sliding-window sample set")
+    split_opts(e, "test")
+    e.set_defaults(func=cmd_evaluate)
+
+    tn = sub.add_parser("tune", help="choose K (atoms) and lambda by validation prediction accuracy",
+                        formatter_class=fmt)
+    tn.add_argument("--scene", action="append", required=True, metavar="DIR", help="scene folder (repeatable)")
+    tn.add_argument("--model", choices=TUNABLE_MODELS, default="tasnsc", help="which predictor")
+    tn.add_argument("--atoms", type=number_list(1, 1000, integer=True), default="8,12,16",
+                    help="comma-separated K values (when no --grid is given)")
+    tn.add_argument("--lams", type=number_list(0, 100, lo_open=True), default="0.02,0.05,0.1",
+                    help="comma-separated lambda values (when no --grid is given)")
+    tn.add_argument("--grid", action="append", default=[], metavar="NAME=V1,V2",
+                    help="a parameter and its values (repeatable; replaces --atoms/--lams), "
+                         "e.g. density_bandwidth=0.2,0.3,0.5")
+    tn.add_argument("--out", default=None, metavar="JSON", help="write the best parameters here (for train --params)")
+    tn.add_argument("--seed", type=SEED, default=0, help="seed of the validation split and the models")
+    tn.add_argument("--quiet", action="store_true", help="no progress bar")
+    split_opts(tn, "train")
+    tn.set_defaults(func=cmd_tune)
+
+    pm = sub.add_parser("plot-model", help="pictures of a learned model: primitives, motion patterns, and walkers "
+                        "in the world and curbside frames", formatter_class=fmt)
+    pm.add_argument("model", metavar="FILE", help="TASNSC or ASNSC model file")
+    pm.add_argument("--out", required=True, metavar="DIR", help="output folder for the PNGs")
+    pm.add_argument("--scene", default=None, metavar="DIR", help="also draw this scene's walkers in both frames")
+    pm.add_argument("--corner", default=None, help="corner id for the frames picture; None: the first corner")
+    pm.set_defaults(func=cmd_plot_model)
+
+    mo = sub.add_parser("models", help="list the predictors: built-in and plugged in (entry points)",
+                        formatter_class=fmt)
+    mo.set_defaults(func=cmd_models)
+
+    cp = sub.add_parser("check-predictor", help="fit a predictor on a tiny built-in scene and check its contract",
+                        formatter_class=fmt)
+    cp.add_argument("spec", metavar="NAME|module:Class", help="a model name, module.path:ClassName or entry point")
+    cp.add_argument("--seed", type=SEED, default=0, help="seed for the fits (determinism check)")
+    param_opts(cp)
+    cp.set_defaults(func=cmd_check_predictor)
 
 
 def cmd_train(args) -> int:
@@ -187,43 +286,6 @@ def cmd_tune(args) -> int:
 
         write_json_atomic(args.out, best)
         print(f"wrote {args.out} (use: tasnsc train --params {args.out} ...)")
-    return 0
-
-
-def cmd_robustness(args) -> int:
-    from experiments.robustness import KINDS, crossover_lines, robustness
-    from tasnsc import ConstantVelocity, load_scene
-    from tasnsc.modelfile import read_model
-
-    out = check_out_folder(args.out)
-    kinds = {}
-    for k in args.kinds.split(","):
-        k = k.strip()
-        if k not in KINDS:
-            raise ValueError(f"--kinds: unknown kind {k!r}; expected some of {', '.join(KINDS)}")
-        kinds[k] = KINDS[k]
-    scene, _ = split_scene(load_scene(args.scene), args.split, args.test_frac, args.split_seed)
-    estimated = None
-    if args.corners:
-        from tasnsc.adapters.csv import read_corners_file
-
-        estimated = read_corners_file(args.corners)[0]
-    models = {}
-    for spec in args.model:
-        if is_model_file(spec):
-            models[Path(spec).stem] = read_model(spec)
-        else:
-            src = args.train_scene or args.scene
-            models[spec] = fit_on_train_split(make_model(spec, args.split_seed), src, test_frac=args.test_frac,
-                                              split_seed=args.split_seed)
-            print(f"trained {spec} in this process on the train split of {src} (not cached)")
-    models.setdefault("cv", ConstantVelocity())
-    summary = robustness(models, scene, out, kinds=kinds, draws=args.draws, seed=args.seed, progress=not args.quiet,
-                         estimated=estimated)
-    print(summary.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
-    for line in crossover_lines(summary, kinds):
-        print(line)
-    print(f"-> {out / 'robustness.csv'}, {out / 'robustness.png'}")
     return 0
 
 

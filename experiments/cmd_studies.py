@@ -1,32 +1,94 @@
-"""``tasnsc`` subcommands for studies and benchmarks: reproduce, sweep, planner-study, bench."""
+"""``tasnsc`` subcommands for studies: reproduce, sweep, robustness, planner-study."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from experiments.cliargs import (
-    check_out_file,
+    FOLDS,
+    MAX_DURATION_S,
+    SEED,
+    _HelpFormatter,
     check_out_folder,
     model_list,
+    number,
+    number_list,
     parse_params,
 )
+from experiments.cliopts import exec_opts, models_opt, param_opts, split_opts
+from experiments.models import MODELS, fit_on_train_split, is_model_file, make_model, split_scene
+
+#: the sweep's models by default
+SWEEP_MODELS = ("tasnsc", "asnsc", "knn", "cv")
 
 
-def cmd_bench(args) -> int:
-    from experiments.bench import bench_predict
+def register(sub) -> None:
+    """The study subcommands: reproduce, sweep, robustness, planner-study."""
+    fmt = _HelpFormatter
+    rp = sub.add_parser("reproduce", help="the paper's Table I on the A-like and B-like SUMO scenes, from nothing",
+                        formatter_class=fmt)
+    rp.add_argument("--out", required=True, metavar="DIR", help="study folder (rerun to resume)")
+    rp.add_argument("--quick", action="store_true", help="shorter simulations (about a third of the data)")
+    rp.add_argument("--scale", type=number(0, 10, lo_open=True), default=None,
+                    help="scale the simulated durations by this factor")
+    rp.add_argument("--seed", type=SEED, default=0, help="study seed (scenario and model seeds are offset by it)")
+    models_opt(rp, ",".join(MODELS))
+    rp.add_argument("--real", default=None, metavar="DIR",
+                    help="run the real-data study instead: SinD folders in DIR (same-site k-fold by track, transfer, "
+                         "sim-to-real), scored on sliding windows with intervals by track")
+    rp.add_argument("--folds", type=FOLDS, default=5,
+                    help="real-data study: folds of the same-site cross-validation by track")
+    exec_opts(rp)
+    rp.set_defaults(func=cmd_reproduce)
 
-    bench_predict(n_train=args.n_train, n_test=args.n_test, train_sizes=args.train_sizes, seed=args.seed,
-                  batch=args.batch, stages=args.stages)
-    return 0
+    sw = sub.add_parser("sweep", help="curb-angle stress test: train at one angle, test at others",
+                        formatter_class=fmt)
+    sw.add_argument("--train-angle", type=number(30, 150, unit="deg"), default=90.0,
+                    help="crossing angle of the training scene, deg")
+    sw.add_argument("--test-angles", type=number_list(30, 150, unit="deg"), default="45,60,75,90,105,120,135",
+                    help="comma-separated test angles, deg (30..150)")
+    sw.add_argument("--seeds", type=number(1, 100, integer=True), default=3,
+                    help="repetitions (scenes and models re-drawn)")
+    sw.add_argument("--quick", action="store_true", help="short simulations (240 s per scene)")
+    sw.add_argument("--duration", type=number(1, MAX_DURATION_S, unit="s"), default=None,
+                    help="simulated seconds per scene (default 900, quick 240)")
+    sw.add_argument("--out", required=True, metavar="DIR", help="sweep folder (rerun to resume)")
+    models_opt(sw, ",".join(SWEEP_MODELS))
+    exec_opts(sw)
+    sw.set_defaults(func=cmd_sweep)
 
+    rb = sub.add_parser("robustness", help="curb-prior stress test: perturb the corners a model is given "
+                        "(angle, rotation, point) and measure accuracy and FDE against the error", formatter_class=fmt)
+    rb.add_argument("--model", action="append", required=True, metavar="FILE|NAME",
+                    help="model file, or a model name / module:Class trained here (repeatable); CV is always added")
+    rb.add_argument("--scene", required=True, metavar="DIR", help="scene folder to test on (true corners)")
+    rb.add_argument("--train-scene", default=None, metavar="DIR",
+                    help="training scene for --model NAME; None: the --scene folder")
+    param_opts(rb)
+    rb.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    rb.add_argument("--kinds", default="angle,rotation,shift", help="which perturbations (angle, rotation, shift)")
+    rb.add_argument("--draws", type=number(1, 100, integer=True), default=3, help="draws per error level")
+    rb.add_argument("--seed", type=SEED, default=0, help="seed of the perturbations")
+    rb.add_argument("--corners", default=None, metavar="JSON",
+                    help="estimated corners of --scene (from 'tasnsc corners'): also evaluate with them and mark "
+                         "their errors on the picture")
+    rb.add_argument("--quiet", action="store_true", help="no progress bar")
+    split_opts(rb, "test")
+    rb.set_defaults(func=cmd_robustness)
 
-def cmd_bench_sim(args) -> int:
-    from experiments.bench import bench_simulation
-
-    for model in args.model:
-        bench_simulation(peds_per_hour=args.peds_per_hour, duration_s=args.duration, repeats=args.repeats,
-                         model=model, step_s=args.jupedsim_step)
-    return 0
+    pl = sub.add_parser("planner-study", help="scripted planners with and without predictions in the gymnasium env",
+                        formatter_class=fmt)
+    pl.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    pl.add_argument("--episodes", type=number(1, 10_000, integer=True), default=30, help="seeded episodes per planner")
+    pl.add_argument("--model", default=None, metavar="FILE", help="TASNSC model file (none: train one on a SUMO run)")
+    pl.add_argument("--scenario", default="orthogonal", help="scenario preset or TOML file")
+    pl.add_argument("--time-limit", type=number(0, 3600, lo_open=True, unit="s"), default=40.0,
+                    help="episode time limit, s")
+    pl.add_argument("--models", default=None, metavar="LIST",
+                    help="extra braking planners, one per model (built-in names or module.path:ClassName), "
+                         "fitted on the same simulated training run")
+    pl.add_argument("--quiet", action="store_true", help="no progress bars")
+    pl.set_defaults(func=cmd_planner_study)
 
 
 def cmd_reproduce(args) -> int:
@@ -35,16 +97,17 @@ def cmd_reproduce(args) -> int:
     from experiments.pipeline import reproduce
 
     check_out_folder(args.out)
+    models = model_list(args.models)
     t0 = time.perf_counter()
     if args.real:
         from experiments.pipeline import reproduce_real
 
         df = reproduce_real(Path(args.out), Path(args.real), quick=args.quick, workers=args.workers,
                             ray_address=args.ray, seed=args.seed, progress=not args.quiet, scale=args.scale,
-                            folds=args.folds, models=model_list(args.models))
+                            folds=args.folds, models=models)
     else:
         df = reproduce(Path(args.out), quick=args.quick, workers=args.workers, ray_address=args.ray, seed=args.seed,
-                       progress=not args.quiet, scale=args.scale, models=model_list(args.models))
+                       progress=not args.quiet, scale=args.scale, models=models)
     print((Path(args.out) / "table.md").read_text())
     print(f"{len(df)} rows -> {Path(args.out) / 'table.csv'} ({time.perf_counter() - t0:.0f} s)")
     return 0
@@ -57,13 +120,55 @@ def cmd_sweep(args) -> int:
 
     check_out_folder(args.out)
     t0 = time.perf_counter()
-    angles = args.test_angles
-    df = sweep(Path(args.out), args.train_angle, angles, seeds=args.seeds, quick=args.quick,
+    df = sweep(Path(args.out), args.train_angle, args.test_angles, seeds=args.seeds, quick=args.quick,
                duration_s=args.duration, workers=args.workers, ray_address=args.ray, progress=not args.quiet,
-               models=model_list(args.models, ("tasnsc", "asnsc", "knn", "cv")))
+               models=model_list(args.models, SWEEP_MODELS))
     cols = ["model", "test_angle", "accuracy", "accuracy_ci_lo", "accuracy_ci_hi", "mhd", "n_samples"]
     print(df[cols].to_string(index=False, float_format=lambda v: f"{v:.2f}"))
     print(f"-> {Path(args.out) / 'sweep.csv'}, {Path(args.out) / 'sweep.png'} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+def cmd_robustness(args) -> int:
+    from experiments.robustness import KINDS, crossover_lines, robustness
+    from tasnsc import ConstantVelocity, load_scene
+    from tasnsc.modelfile import read_model
+
+    out = check_out_folder(args.out)
+    kinds = {}
+    for k in args.kinds.split(","):
+        k = k.strip()
+        if k not in KINDS:
+            raise ValueError(f"--kinds: unknown kind {k!r}; expected some of {', '.join(KINDS)}")
+        kinds[k] = KINDS[k]
+    params = parse_params(args.param, args.params)
+    names = [spec for spec in args.model if not is_model_file(spec)]
+    if params and not names:
+        raise ValueError(f"--param/--params {params}: set on the models trained here (--model NAME), but every "
+                         "--model is a model file; train it with these parameters instead (tasnsc train --param)")
+    fresh = {spec: make_model(spec, args.split_seed, params) for spec in names}  # a bad parameter fails here
+    scene, _ = split_scene(load_scene(args.scene), args.split, args.test_frac, args.split_seed)
+    estimated = None
+    if args.corners:
+        from tasnsc.adapters.csv import read_corners_file
+
+        estimated = read_corners_file(args.corners)[0]
+    models = {}
+    for spec in args.model:
+        if spec not in fresh:
+            models[Path(spec).stem] = read_model(spec)
+        else:
+            src = args.train_scene or args.scene
+            models[spec] = fit_on_train_split(fresh[spec], src, test_frac=args.test_frac,
+                                              split_seed=args.split_seed)
+            print(f"trained {spec} in this process on the train split of {src} (not cached)")
+    models.setdefault("cv", ConstantVelocity())
+    summary = robustness(models, scene, out, kinds=kinds, draws=args.draws, seed=args.seed, progress=not args.quiet,
+                         estimated=estimated)
+    print(summary.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
+    for line in crossover_lines(summary, kinds):
+        print(line)
+    print(f"-> {out / 'robustness.csv'}, {out / 'robustness.png'}")
     return 0
 
 
@@ -78,57 +183,3 @@ def cmd_planner_study(args) -> int:
     return 0
 
 
-def cmd_bench_transfer(args) -> int:
-    from experiments.bench import bench_transfer
-
-    bench_transfer(geometry=args.geometry, seeds=args.seeds)
-    return 0
-
-
-def cmd_bench_quality(args) -> int:
-    from experiments.bench import bench_quality
-
-    bench_quality(tuple(args.models.split(",")), geometry=args.geometry, cue=args.cue, n_tracks=args.tracks,
-                  seeds=args.seeds, params=parse_params(args.param, args.params), validation=args.validation,
-                  progress=not args.quiet)
-    return 0
-
-
-def cmd_bench_memory(args) -> int:
-    from experiments.bench import bench_memory
-
-    bench_memory(sizes=args.sizes, models=tuple(args.models.split(",")), seed=args.seed)
-    return 0
-
-
-def cmd_bench_env(args) -> int:
-    from experiments.bench import bench_env
-
-    bench_env(model=args.model, peds=args.peds, steps=args.steps)
-    return 0
-
-
-def cmd_bench_datasets(args) -> int:
-    from experiments.bench_datasets import bench_datasets, parse_dataset, scene_dataset, synthetic_datasets, to_markdown
-    from tasnsc.atomic import atomic_write
-
-    out = check_out_file(args.out, suffixes=(".md",), force=args.force) if args.out else None
-    try:
-        given = [parse_dataset(t) for t in args.scene or []]
-    except ValueError as e:
-        raise SystemExit(f"error: {e}") from None
-    models = model_list(args.models, ("tasnsc", "tasnsc-paper", "asnsc", "knn", "cv"))
-    datasets = [] if args.no_synthetic else synthetic_datasets(args.tracks)
-    datasets += [scene_dataset(name, a, b, args.seed) for name, a, b in given]
-    if not datasets:
-        raise SystemExit("error: no datasets: give --scene NAME=DIR, or drop --no-synthetic")
-    df = bench_datasets(datasets, models, seed=args.seed, progress=not args.quiet)
-    md = to_markdown(df)
-    print(md, end="")
-    if out is not None:
-        with atomic_write(out) as f:
-            f.write(md)
-        with atomic_write(out.with_suffix(".csv")) as f:
-            df.to_csv(f, index=False)
-        print(f"wrote {out} and {out.with_suffix('.csv')}")
-    return 0

@@ -119,3 +119,36 @@ def test_stage_times_cover_the_prediction_and_restore_the_code(fitted_on_scene90
     curb = st["prediction in the learning frame"]
     weights = st["  pattern weights (scoring.pattern_log_weights)"]
     assert weights + st["  exemplar paths"] <= curb and st["    GP likelihood"] <= weights
+
+
+@pytest.mark.parametrize("argv, option, expected", [
+    (["learnability", "x", "--folds", "1"], "--folds", "expected an integer in [2, 100], got 1"),
+    (["learnability", "x", "--obs", "-1"], "--obs", "expected a number in (0, 60] s, got -1"),
+    (["bench", "quality", "--cue", "1.5"], "--cue", "expected a number in [0, 1], got 1.5"),
+    (["check-predictor", "cv", "--seed", "x"], "--seed", "expected an integer in [0, 2147483647], got 'x'"),
+    (["reproduce", "--out", "o", "--folds", "nan"], "--folds", "expected an integer in [2, 100], got 'nan'"),
+])
+def test_a_numeric_option_rejects_a_bad_value_in_one_line(argv, option, expected, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith(f"tasnsc {argv[0]}") and f"argument {option}" in err and expected in err, err
+
+
+def test_no_bare_numeric_types_in_the_command_line():
+    """Every numeric option goes through experiments.cliargs.number (a range and a message naming it)."""
+    import argparse
+
+    from experiments.cli import build_parser
+
+    def walk(p):
+        for a in p._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                for sp in a.choices.values():
+                    yield from walk(sp)
+            else:
+                yield a
+
+    bare = [a.option_strings for a in walk(build_parser()) if a.type in (int, float)]
+    assert not bare
