@@ -32,6 +32,10 @@ _SOURCE_DEFAULT = ("tasnsc", "experiments")
 
 @dataclass(frozen=True)
 class Task:
+    """One unit of a study, as data: what it computes (``kind``, one of :data:`RUNNERS`), its
+    parameters (``args``, JSON-able: model name, model parameters, seeds, split), the results of
+    other tasks or input files it reads (``deps``), where it writes (``out``) and its digest (``key``)."""
+
     kind: str  # "simulate" | "train" | "calibrate" | "evaluate"
     out: str  # the result this task writes (a folder or a file)
     args: dict = field(default_factory=dict)
@@ -146,81 +150,103 @@ def stored_key(out) -> str | None:
     return None
 
 
+def _scene_part(a: dict, scene_dir, which: str):
+    """The ``which`` part (``a["split"]`` if given) of a scene folder, as a task's split arguments
+    say: ``test_frac``, ``split_seed``, ``folds``/``fold``, ``min_test``, ``bad_tracks``."""
+    from experiments.models import MIN_TEST_TRACKS, split_scene
+    from tasnsc import load_scene
+
+    return split_scene(load_scene(scene_dir, bad_tracks=a.get("bad_tracks", "refuse")), a.get("split", which),
+                       a.get("test_frac", 0.15), a.get("split_seed", 0), folds=a.get("folds"), fold=a.get("fold"),
+                       min_test=a.get("min_test", MIN_TEST_TRACKS))
+
+
+def _fit(a: dict):
+    """A model ``a["model"]`` with ``a["seed"]`` and ``a["params"]``, fitted on the (train) parts of
+    ``a["scenes"]``: what a train task saves and an evaluation of an unsaved plugin uses."""
+    from experiments.models import fit_model, make_model
+
+    model = make_model(a["model"], a.get("seed", 0), a.get("params") or None)
+    return fit_model(model, [_scene_part(a, d, "train")[0] for d in a["scenes"]])[0]
+
+
+def _simulate(task: dict, key: str) -> None:
+    from scenarios.spec import ScenarioSpec
+    from sim.simulate import simulate
+
+    simulate(ScenarioSpec.from_dict(task["args"]["spec"]), Path(task["out"]), progress=False,
+             meta={"task_key": key})
+
+
+def _train(task: dict, key: str) -> None:
+    out = Path(task["out"])
+    _record_path(out).unlink(missing_ok=True)  # the record of an older model is void from now
+    _fit(task["args"]).save(out)
+    write_json_atomic(_record_path(out), {"task_key": key, "task": task})
+
+
+def _calibrate(task: dict, key: str) -> None:
+    from tasnsc.calibration import calibrate_cv_weight
+    from tasnsc.modelfile import read_model
+
+    out, a = Path(task["out"]), task["args"]
+    _record_path(out).unlink(missing_ok=True)
+    model = read_model(a["model_file"])
+    calibrate_cv_weight(model, [_scene_part(a, a["scene"], "train")[0]], seed=a.get("seed", 0))
+    model.save(out)
+    write_json_atomic(_record_path(out), {"task_key": key, "task": task})
+
+
+def _evaluate(task: dict, key: str) -> None:
+    """Evaluate ``model_file``; or ``model`` (with ``seed``, ``params``) fitted here on ``train``
+    (a train task's arguments: a plugin that cannot be saved, not cached); or ``model`` untrained
+    when there is no ``train`` (a model that learns nothing)."""
+    from experiments.models import make_model
+    from experiments.plugins import describe
+    from tasnsc import ProtocolConfig
+    from tasnsc.evaluate import evaluate
+    from tasnsc.modelfile import read_model
+
+    from .results import mark_empty
+
+    a = task["args"]
+    if a.get("model_file"):
+        model = read_model(a["model_file"])
+    elif a.get("model") and a.get("train"):
+        model = _fit({"model": a["model"], "seed": a.get("seed", 0), "params": a.get("params"), **a["train"]})
+    elif a.get("model"):
+        model = make_model(a["model"], a.get("seed", 0), a.get("params") or None)
+    else:
+        raise ValueError(f"evaluate task {task['out']}: expected a model_file or a model name, got neither")
+    scene, split = _scene_part(a, a["scene"], "test")
+    metrics = evaluate(model, scene, ProtocolConfig(**a.get("protocol", {})), seed=a.get("split_seed", 0),
+                       keep_samples=True)
+    metrics = mark_empty(metrics)
+    metrics["model_info"] = {**describe(model),
+                             "trained_in_process": bool(a.get("train") and not a.get("model_file"))}
+    metrics["task"] = task
+    metrics["task_key"] = key
+    metrics["split"] = {"used": split["used"], "n_test_tracks": len(split["test"]),
+                        "n_tracks": int(scene.tracks["track_id"].nunique())}
+    if a.get("folds"):
+        metrics["split"].update({"folds": a["folds"], "fold": a["fold"]})
+    write_json_atomic(Path(task["out"]), metrics)
+
+
+#: what runs each kind of task: a function of the task's dict and its key, writing ``task["out"]``
+RUNNERS = {"simulate": _simulate, "train": _train, "calibrate": _calibrate, "evaluate": _evaluate}
+
+
 def run_task(task: dict) -> dict:
-    """Run one task (a ``Task.to_dict()``); returns a small summary. Skips a task whose result
-    carries its key; any other result at its path is replaced."""
+    """Run one task (a ``Task.to_dict()``) of any kind in :data:`RUNNERS`; returns a small summary.
+    Skips a task whose result carries its key; any other result at its path is replaced."""
     out = Path(task["out"])
     key = task.get("key") or own_key(Task(task["kind"], task["out"], task["args"], tuple(task.get("deps", ()))))
     if stored_key(out) == key:
         return {"out": str(out), "skipped": True, "key": key}
+    runner = RUNNERS.get(task["kind"])
+    if runner is None:
+        raise ValueError(f"task kind: expected one of {', '.join(RUNNERS)}, got {task['kind']!r}")
     t0 = time.perf_counter()
-    kind, a = task["kind"], task["args"]
-    if kind == "simulate":
-        from scenarios.spec import ScenarioSpec
-        from sim.simulate import simulate
-
-        simulate(ScenarioSpec.from_dict(a["spec"]), out, progress=False, meta={"task_key": key})
-    elif kind == "train":
-        from experiments.models import MIN_TEST_TRACKS, fit_model, make_model, split_scene
-        from tasnsc import load_scene
-
-        _record_path(out).unlink(missing_ok=True)  # the record of an older model is void from now
-        scenes = [split_scene(load_scene(d, bad_tracks=a.get("bad_tracks", "refuse")), a.get("split", "train"),
-                              a.get("test_frac", 0.15), a.get("split_seed", 0), folds=a.get("folds"),
-                              fold=a.get("fold"),
-                              min_test=a.get("min_test", MIN_TEST_TRACKS))[0]
-                  for d in a["scenes"]]
-        fit_model(make_model(a["model"], a.get("seed", 0)), scenes)[0].save(out)
-        write_json_atomic(_record_path(out), {"task_key": key, "task": task})
-    elif kind == "calibrate":
-        from experiments.models import MIN_TEST_TRACKS, split_scene
-        from tasnsc import load_scene
-        from tasnsc.calibration import calibrate_cv_weight
-        from tasnsc.modelfile import read_model
-
-        _record_path(out).unlink(missing_ok=True)
-        model = read_model(a["model_file"])
-        scene = split_scene(load_scene(a["scene"], bad_tracks=a.get("bad_tracks", "refuse")), a.get("split", "train"),
-                            a.get("test_frac", 0.15), a.get("split_seed", 0), folds=a.get("folds"),
-                            fold=a.get("fold"), min_test=a.get("min_test", MIN_TEST_TRACKS))[0]
-        calibrate_cv_weight(model, [scene], seed=a.get("seed", 0))
-        model.save(out)
-        write_json_atomic(_record_path(out), {"task_key": key, "task": task})
-    elif kind == "evaluate":
-        from experiments.models import MIN_TEST_TRACKS, fit_on_train_split, make_model, split_scene
-        from tasnsc import ProtocolConfig, load_scene
-        from tasnsc.evaluate import evaluate
-        from tasnsc.modelfile import read_model
-
-        from .results import mark_empty
-
-        if a.get("model_file"):
-            model = read_model(a["model_file"])
-        elif a.get("model"):  # a plugin that cannot be saved: trained here, on the train split, not cached
-            model = fit_on_train_split(make_model(a["model"], a.get("seed", 0)), a["train_scene"],
-                                       test_frac=a.get("test_frac", 0.15), split_seed=a.get("split_seed", 0),
-                                       bad_tracks=a.get("bad_tracks", "refuse"),
-                                       min_test=a.get("min_test", MIN_TEST_TRACKS))
-        else:
-            model = make_model("cv")
-        scene, split = split_scene(load_scene(a["scene"], bad_tracks=a.get("bad_tracks", "refuse")),
-                                   a.get("split", "test"),
-                                   a.get("test_frac", 0.15), a.get("split_seed", 0), folds=a.get("folds"),
-                                   fold=a.get("fold"), min_test=a.get("min_test", MIN_TEST_TRACKS))
-        metrics = evaluate(model, scene, ProtocolConfig(**a.get("protocol", {})), seed=a.get("split_seed", 0),
-                           keep_samples=True)
-        metrics = mark_empty(metrics)
-        from experiments.plugins import describe
-
-        metrics["model_info"] = {**describe(model),
-                                 "trained_in_process": bool(a.get("model") and not a.get("model_file"))}
-        metrics["task"] = task
-        metrics["task_key"] = key
-        metrics["split"] = {"used": split["used"], "n_test_tracks": len(split["test"]),
-                            "n_tracks": int(scene.tracks["track_id"].nunique())}
-        if a.get("folds"):
-            metrics["split"].update({"folds": a["folds"], "fold": a["fold"]})
-        write_json_atomic(out, metrics)
-    else:
-        raise ValueError(f"task kind: expected simulate, train, calibrate or evaluate, got {kind!r}")
+    runner(task, key)
     return {"out": str(out), "skipped": False, "seconds": time.perf_counter() - t0, "key": key}

@@ -125,7 +125,7 @@ def test_sweep_runner_records_a_failed_scene_and_goes_on(tmp_path):
     bad["pedestrians"]["model"] = "nope"
     scene = str(tmp_path / "scene")
     tasks = [Task("simulate", scene, {"spec": bad}),
-             Task("evaluate", str(tmp_path / "r.json"), {"model_file": None, "scene": scene}, (scene,))]
+             Task("evaluate", str(tmp_path / "r.json"), {"model": "cv", "scene": scene}, (scene,))]
     res = run_tasks(tasks, workers=1, progress=False, keep_going=True)
     assert "pedestrians.model" in res[0]["error"]
     assert res[1]["error"] == f"needs {scene}, which failed"

@@ -1,6 +1,7 @@
 """End-to-end pipeline tests on miniature SUMO studies."""
 
 import json
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -111,3 +112,20 @@ def test_miniature_real_study(tmp_path, learned):
     for name in ("table.csv", "table.md", "config.json", "frames-changchun.png", "frames-chongqing.png",
                  "predictions-changchun.png", "predictions-chongqing.png"):
         assert (out / name).exists(), name
+
+
+def test_sweep_params_reach_the_model_and_redo_only_what_they_change(tmp_path):
+    from tasnsc import load_model
+
+    out = tmp_path / "sweep"
+    kw = dict(seeds=1, duration_s=150.0, progress=False, workers=1, models=("knn", "cv"))
+    sweep(out, 90.0, [90.0], params={"n_neighbors": 3}, **kw)
+    assert load_model(out / "models" / "knn-s0.npz").n_neighbors == 3
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["params"] == {"n_neighbors": 3} and cfg["models"] == ["knn", "cv"]
+    sweep(out, 90.0, [90.0], params={"n_neighbors": 3}, **kw)  # unchanged: everything reused
+    assert all(t["reused"] for t in json.loads((out / "config.json").read_text())["tasks"])
+    sweep(out, 90.0, [90.0], params={"n_neighbors": 4}, **kw)  # changed: the knn training and its evaluations
+    redone = {Path(t["out"]).name for t in json.loads((out / "config.json").read_text())["tasks"] if not t["reused"]}
+    assert redone == {"knn-s0.npz", "knn-90-s0.json"}
+    assert load_model(out / "models" / "knn-s0.npz").n_neighbors == 4

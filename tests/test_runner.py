@@ -17,7 +17,7 @@ def graph(tmp_path):
     return [
         Task("train", model, {"model": "knn", "scenes": [str(scene)]}, (str(scene),)),  # quick to fit
         Task("evaluate", str(tmp_path / "tasnsc.json"), {"model_file": model, "scene": str(scene)}, (model,)),
-        Task("evaluate", str(tmp_path / "cv.json"), {"model_file": None, "scene": str(scene)}, ()),
+        Task("evaluate", str(tmp_path / "cv.json"), {"model": "cv", "scene": str(scene)}, ()),
     ]
 
 
@@ -56,7 +56,7 @@ def cheap_graph(tmp_path, *, obs=2.5, seed=0):
     return [
         Task("train", model, {"model": "cv", "scenes": [str(scene)], "seed": seed}, (str(scene),)),
         Task("evaluate", str(tmp_path / "from-model.json"), {"model_file": model, "scene": str(scene)}, (model,)),
-        Task("evaluate", str(tmp_path / "cv.json"), {"model_file": None, "scene": str(scene),
+        Task("evaluate", str(tmp_path / "cv.json"), {"model": "cv", "scene": str(scene),
                                                      "protocol": {"obs_s": obs}}, (str(scene),)),
     ]
 
@@ -215,3 +215,30 @@ def test_an_edit_of_the_source_changes_task_keys(tmp_path, monkeypatch):
     (pkg / "__init__.py").write_text("X = 2\n")
     T.source_digest.cache_clear()
     assert T.own_key(task) != before
+
+
+def test_train_task_sets_its_params_and_is_keyed_on_them(tmp_path):
+    """The train task fits the model with the task's ``params`` (they reach the model file), and
+    they are part of its key: a changed parameter redoes it, the same ones resume."""
+    from tasnsc import load_model
+
+    save_scene(make_intersection(90.0, 60, seed=1), tmp_path / "scene")
+    scene, model = str(tmp_path / "scene"), str(tmp_path / "knn.npz")
+
+    def train(params):
+        return [Task("train", model, {"model": "knn", "scenes": [scene], "params": params}, (scene,))]
+
+    assert not run_tasks(train({"n_neighbors": 7}), workers=1, progress=False)[0]["skipped"]
+    assert load_model(model).n_neighbors == 7
+    again = run_tasks(train({"n_neighbors": 7}), workers=1, progress=False)[0]
+    assert again["skipped"]
+    other = run_tasks(train({"n_neighbors": 9}), workers=1, progress=False)[0]
+    assert not other["skipped"] and other["key"] != again["key"]
+    assert load_model(model).n_neighbors == 9
+
+
+def test_an_evaluate_task_needs_a_model(tmp_path):
+    from experiments.tasks import run_task
+
+    with pytest.raises(ValueError, match="expected a model_file or a model name"):
+        run_task(Task("evaluate", str(tmp_path / "r.json"), {"scene": str(tmp_path)}).to_dict())
