@@ -1,4 +1,8 @@
-"""``tasnsc`` subcommands for studies: reproduce, sweep, robustness, planner-study."""
+"""``tasnsc`` subcommands for studies: reproduce, sweep, robustness, planner-study.
+
+``reproduce``, ``sweep`` and ``robustness`` take model parameters (``--param NAME=VALUE``,
+``--params FILE``) as ``train`` does; they go to every model the study trains.
+"""
 
 from __future__ import annotations
 
@@ -17,9 +21,7 @@ from experiments.cliargs import (
 )
 from experiments.cliopts import exec_opts, models_opt, param_opts, split_opts
 from experiments.models import MODELS, fit_on_train_split, is_model_file, make_model, split_scene
-
-#: the sweep's models by default
-SWEEP_MODELS = ("tasnsc", "asnsc", "knn", "cv")
+from experiments.sweep import SWEEP_MODELS
 
 
 def register(sub) -> None:
@@ -33,6 +35,7 @@ def register(sub) -> None:
                     help="scale the simulated durations by this factor")
     rp.add_argument("--seed", type=SEED, default=0, help="study seed (scenario and model seeds are offset by it)")
     models_opt(rp, ",".join(MODELS))
+    param_opts(rp)
     rp.add_argument("--real", default=None, metavar="DIR",
                     help="run the real-data study instead: SinD folders in DIR (same-site k-fold by track, transfer, "
                          "sim-to-real), scored on sliding windows with intervals by track")
@@ -54,6 +57,7 @@ def register(sub) -> None:
                     help="simulated seconds per scene (default 900, quick 240)")
     sw.add_argument("--out", required=True, metavar="DIR", help="sweep folder (rerun to resume)")
     models_opt(sw, ",".join(SWEEP_MODELS))
+    param_opts(sw)
     exec_opts(sw)
     sw.set_defaults(func=cmd_sweep)
 
@@ -97,6 +101,7 @@ def cmd_reproduce(args) -> int:
     from experiments.pipeline import reproduce
 
     check_out_folder(args.out)
+    params = parse_params(args.param, args.params)
     models = model_list(args.models)
     t0 = time.perf_counter()
     if args.real:
@@ -104,10 +109,10 @@ def cmd_reproduce(args) -> int:
 
         df = reproduce_real(Path(args.out), Path(args.real), quick=args.quick, workers=args.workers,
                             ray_address=args.ray, seed=args.seed, progress=not args.quiet, scale=args.scale,
-                            folds=args.folds, models=models)
+                            folds=args.folds, models=models, params=params)
     else:
         df = reproduce(Path(args.out), quick=args.quick, workers=args.workers, ray_address=args.ray, seed=args.seed,
-                       progress=not args.quiet, scale=args.scale, models=models)
+                       progress=not args.quiet, scale=args.scale, models=models, params=params)
     print((Path(args.out) / "table.md").read_text())
     print(f"{len(df)} rows -> {Path(args.out) / 'table.csv'} ({time.perf_counter() - t0:.0f} s)")
     return 0
@@ -119,10 +124,11 @@ def cmd_sweep(args) -> int:
     from experiments.pipeline import sweep
 
     check_out_folder(args.out)
+    params = parse_params(args.param, args.params)
     t0 = time.perf_counter()
     df = sweep(Path(args.out), args.train_angle, args.test_angles, seeds=args.seeds, quick=args.quick,
                duration_s=args.duration, workers=args.workers, ray_address=args.ray, progress=not args.quiet,
-               models=model_list(args.models, SWEEP_MODELS))
+               models=model_list(args.models, SWEEP_MODELS), params=params)
     cols = ["model", "test_angle", "accuracy", "accuracy_ci_lo", "accuracy_ci_hi", "mhd", "n_samples"]
     print(df[cols].to_string(index=False, float_format=lambda v: f"{v:.2f}"))
     print(f"-> {Path(args.out) / 'sweep.csv'}, {Path(args.out) / 'sweep.png'} ({time.perf_counter() - t0:.0f} s)")
@@ -165,6 +171,13 @@ def cmd_robustness(args) -> int:
     models.setdefault("cv", ConstantVelocity())
     summary = robustness(models, scene, out, kinds=kinds, draws=args.draws, seed=args.seed, progress=not args.quiet,
                          estimated=estimated)
+    from experiments.io import write_json_atomic
+
+    write_json_atomic(out / "config.json", {"command": "robustness", "models": list(models), "params": params,
+                                            "scene": str(args.scene), "train_scene": args.train_scene,
+                                            "kinds": list(kinds), "draws": args.draws, "seed": args.seed,
+                                            "split": {"used": args.split, "test_frac": args.test_frac,
+                                                      "seed": args.split_seed}})
     print(summary.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
     for line in crossover_lines(summary, kinds):
         print(line)

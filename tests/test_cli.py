@@ -152,3 +152,70 @@ def test_no_bare_numeric_types_in_the_command_line():
 
     bare = [a.option_strings for a in walk(build_parser()) if a.type in (int, float)]
     assert not bare
+
+
+class _Stop(Exception):
+    """Raised instead of running a study's tasks: the test reads what would run."""
+
+
+@pytest.mark.parametrize("command", [["reproduce", "--scale", "0.1"], ["sweep", "--seeds", "1", "--duration", "60",
+                                                                        "--test-angles", "60"]])
+def test_study_params_go_to_every_training_task_and_its_key(command, tmp_path, monkeypatch):
+    import experiments.study as study
+
+    seen = {}
+
+    def capture(tasks, **kw):
+        seen["tasks"] = tasks
+        raise _Stop
+
+    monkeypatch.setattr(study, "run_tasks", capture)
+    params = tmp_path / "p.json"
+    params.write_text(json.dumps({"n_neighbors": 5, "max_paths": 4}))
+    argv = [*command, "--out", str(tmp_path / "o"), "--models", "knn,cv", "--params", str(params),
+            "--param", "n_neighbors=7", "--quiet"]
+    with pytest.raises(_Stop):
+        main(argv)
+    train = [t for t in seen["tasks"] if t.kind == "train"]
+    assert train and all(t.args["model"] == "knn" and t.args["params"] == {"n_neighbors": 7, "max_paths": 4}
+                         for t in train)  # --param wins over --params
+    cv = [t for t in seen["tasks"] if t.kind == "evaluate" and t.args.get("model") == "cv"]
+    assert cv and all("params" not in t.args and "train" not in t.args for t in cv)  # learns nothing: untrained
+    from experiments.tasks import task_keys
+
+    keys = {t.out: t.key for t in task_keys(seen["tasks"])}
+    with pytest.raises(_Stop):
+        main([a if a != "n_neighbors=7" else "n_neighbors=8" for a in argv])
+    changed = {t.out: t.key for t in task_keys(seen["tasks"])}
+    assert all(changed[t.out] != keys[t.out] for t in train)  # a changed parameter redoes the training
+    assert all(changed[t.out] == keys[t.out] for t in seen["tasks"] if t.kind == "simulate")
+
+
+@pytest.mark.parametrize("command", [["reproduce"], ["sweep"], ["robustness", "--model", "knn", "--scene", "nope"]])
+def test_a_study_parameter_no_model_takes_fails_before_any_work(command, tmp_path, capsys):
+    out = tmp_path / "o"
+    extra = ["--models", "knn,cv"] if command[0] != "robustness" else []
+    assert main([*command, *extra, "--out", str(out), "--param", "bogus=1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"tasnsc {command[0]}: error:" in err and "bogus" in err and "knn" in err.lower(), err
+    assert not out.exists()  # nothing simulated, trained or written
+
+
+def test_robustness_params_reach_the_models_it_trains(tmp_path, monkeypatch):
+    import experiments.robustness as rob
+
+    scene = tmp_path / "scene"
+    assert main(["synth", "--tracks", "60", "--out", str(scene)]) == 0
+    seen = {}
+    real = rob.robustness
+
+    def spy(models, *a, **kw):
+        seen.update(models)
+        return real(models, *a, **kw)
+
+    monkeypatch.setattr(rob, "robustness", spy)
+    out = tmp_path / "r"
+    assert main(["robustness", "--model", "knn", "--scene", str(scene), "--out", str(out), "--param",
+                 "n_neighbors=3", "--kinds", "shift", "--draws", "1", "--quiet"]) == 0
+    assert seen["knn"].n_neighbors == 3 and "cv" in seen
+    assert json.loads((out / "config.json").read_text())["params"] == {"n_neighbors": 3}
