@@ -12,11 +12,12 @@ def models_opt(sp, default) -> None:
                     help="comma-separated models: built-in names, module.path:ClassName or entry points")
 
 
-def param_opts(sp) -> None:
+def param_opts(sp, note: str = "") -> None:
     """``--param NAME=VALUE`` (repeatable) and ``--params FILE``: model parameters (read by
-    :func:`experiments.cliargs.parse_params`)."""
+    :func:`experiments.cliargs.parse_params`); ``note`` says which models get them."""
     sp.add_argument("--param", "--model-param", dest="param", action="append", default=[], metavar="NAME=VALUE",
-                    help="model parameter (repeatable), e.g. density_bandwidth=0.3 as printed by 'tasnsc tune'")
+                    help="model parameter (repeatable), e.g. density_bandwidth=0.3 as printed by 'tasnsc tune'"
+                         + (f"; {note}" if note else ""))
     sp.add_argument("--params", default=None, metavar="JSON", help="file of model parameters {name: value}")
 
 

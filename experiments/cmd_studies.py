@@ -35,7 +35,7 @@ def register(sub) -> None:
                     help="scale the simulated durations by this factor")
     rp.add_argument("--seed", type=SEED, default=0, help="study seed (scenario and model seeds are offset by it)")
     models_opt(rp, ",".join(MODELS))
-    param_opts(rp)
+    param_opts(rp, "set on every model the study trains (a model that learns nothing is left as it is)")
     rp.add_argument("--real", default=None, metavar="DIR",
                     help="run the real-data study instead: SinD folders in DIR (same-site k-fold by track, transfer, "
                          "sim-to-real), scored on sliding windows with intervals by track")
@@ -57,7 +57,7 @@ def register(sub) -> None:
                     help="simulated seconds per scene (default 900, quick 240)")
     sw.add_argument("--out", required=True, metavar="DIR", help="sweep folder (rerun to resume)")
     models_opt(sw, ",".join(SWEEP_MODELS))
-    param_opts(sw)
+    param_opts(sw, "set on every model the sweep trains (a model that learns nothing is left as it is)")
     exec_opts(sw)
     sw.set_defaults(func=cmd_sweep)
 
@@ -68,7 +68,7 @@ def register(sub) -> None:
     rb.add_argument("--scene", required=True, metavar="DIR", help="scene folder to test on (true corners)")
     rb.add_argument("--train-scene", default=None, metavar="DIR",
                     help="training scene for --model NAME; None: the --scene folder")
-    param_opts(rb)
+    param_opts(rb, "set on every --model NAME trained here")
     rb.add_argument("--out", required=True, metavar="DIR", help="output folder")
     rb.add_argument("--kinds", default="angle,rotation,shift", help="which perturbations (angle, rotation, shift)")
     rb.add_argument("--draws", type=number(1, 100, integer=True), default=3, help="draws per error level")
@@ -105,7 +105,7 @@ def cmd_reproduce(args) -> int:
     models = model_list(args.models)
     t0 = time.perf_counter()
     if args.real:
-        from experiments.pipeline import reproduce_real
+        from experiments.real_study import reproduce_real
 
         df = reproduce_real(Path(args.out), Path(args.real), quick=args.quick, workers=args.workers,
                             ray_address=args.ray, seed=args.seed, progress=not args.quiet, scale=args.scale,
@@ -121,7 +121,7 @@ def cmd_reproduce(args) -> int:
 def cmd_sweep(args) -> int:
     import time
 
-    from experiments.pipeline import sweep
+    from experiments.sweep import sweep
 
     check_out_folder(args.out)
     params = parse_params(args.param, args.params)
