@@ -18,20 +18,34 @@ import numpy as np
 import pandas as pd
 
 from scenarios.spec import load_spec
+from tasnsc.evaluation.protocol import DECISION_TAUS_S
 
+from .decision_table import TAUS, decision_markdown
 from .io import write_text_atomic as _atomic_text
 from .models import MODELS, model_label
 from .real_study import reproduce_real
+from .results import decision_columns, decision_flat
 from .study import CALIBRATED, Study, quick_spec, ran_spec, safe_name, write_learnability
 from .sweep import sweep
 
 __all__ = ["CALIBRATED", "TABLE_COLUMNS", "quick_spec", "reproduce", "reproduce_real", "study_tasks", "sweep",
            "table_rows", "to_markdown"]
 
-TABLE_COLUMNS = ["algorithm", "accuracy", "mhd", "time_s", "train", "test", "tr", "ade", "fde", "min_ade",
+BASE_COLUMNS = ["algorithm", "accuracy", "mhd", "time_s", "train", "test", "tr", "ade", "fde", "min_ade",
                  "min_fde", "n_samples", "accuracy_ci_lo", "accuracy_ci_hi", "win_accuracy", "win_ade",
                  "win_fde", "win_n", "fallback_share", "win_fallback_share", "top1", "nll_5s", "win_top1",
                  "win_nll_5s", "fixed_heading", "win_fixed_heading"]
+
+
+def table_columns(taus=TAUS) -> list[str]:
+    """The columns of ``table.csv``: the paper's protocol and windows, then the decision events of each tau."""
+    return BASE_COLUMNS + decision_columns(taus)
+
+
+TABLE_COLUMNS = table_columns()
+#: ``--quick`` simulates this share of each preset's duration: at least 100 test decision events per
+#: scene at tau = 2 s (measured: A 1320 s 130, B 1800 s 130 on seed 0; the full presets about 350)
+QUICK_FACTOR = 0.4
 
 
 def study_tasks(study: Study, scenes: dict[str, str], split_seed: int = 0, pairs=None) -> list[dict]:
@@ -65,7 +79,8 @@ def study_tasks(study: Study, scenes: dict[str, str], split_seed: int = 0, pairs
     return rows
 
 
-def table_rows(rows: list[dict]) -> pd.DataFrame:
+def table_rows(rows: list[dict], taus=TAUS) -> pd.DataFrame:
+    """One row per result of ``rows`` (model, train, test, result file), the columns of :func:`table_columns`."""
     out = []
     for r in rows:
         m = json.loads(Path(r["result"]).read_text())
@@ -84,12 +99,14 @@ def table_rows(rows: list[dict]) -> pd.DataFrame:
                     "win_fallback_share": w.get("fallback_share", 0.0), "top1": m.get("top1"),
                     "nll_5s": m.get("nll_5s"), "win_top1": w.get("top1"), "win_nll_5s": w.get("nll_5s"),
                     "fixed_heading": m.get("fixed_heading_accuracy"),
-                    "win_fixed_heading": w.get("fixed_heading_accuracy")})
-    return pd.DataFrame(out, columns=TABLE_COLUMNS)
+                    "win_fixed_heading": w.get("fixed_heading_accuracy"),
+                    **{k: v for t in taus for k, v in decision_flat(m, t).items()}})
+    return pd.DataFrame(out, columns=table_columns(taus))
 
 
 def to_markdown(df: pd.DataFrame) -> str:
-    """Table I layout plus our columns; per test scene a last row with the best fixed heading."""
+    """The paper's protocol (corner entry events) in Table I's layout plus our columns, and sliding
+    windows; per test scene a last row with the best fixed heading."""
     head = ("| algorithm | train | test | tr | acc. % [95% CI] | top-1 % | MHD m | ADE m | FDE m | NLL 5 s | "
             "fallback % | n | windows: acc. % | top-1 % | ADE m | FDE m | NLL 5 s | fallback % | n | time ms |")
     lines = [head, "|" + "|".join(["---"] * 20) + "|"]
@@ -116,14 +133,17 @@ def to_markdown(df: pd.DataFrame) -> str:
 
 def reproduce(out: Path, *, quick: bool = False, workers: int | None = None, ray_address: str | None = None,
               seed: int = 0, progress: bool = True, scale: float | None = None, models=MODELS,
-              params: dict | None = None) -> pd.DataFrame:
-    """The paper's Table I on SUMO scenes A (near-orthogonal, more data) and B (skewed, less).
+              params: dict | None = None, taus=DECISION_TAUS_S) -> pd.DataFrame:
+    """The paper's Table I on SUMO scenes A (near-orthogonal) and B (skewed), headed by the
+    decision events at each of ``taus`` (s).
 
-    ``params``: model parameters set on every model the study trains (checked before any work)."""
+    The presets simulate long enough for at least 300 test decision events per scene at tau = 2 s
+    (``--quick``, :data:`QUICK_FACTOR` of that: at least 100). ``params``: model parameters set on
+    every model the study trains (checked before any work)."""
     out = Path(out)
-    study = Study(out, models, params=params, seed=seed)
+    study = Study(out, models, params=params, seed=seed, taus=taus)
     out.mkdir(parents=True, exist_ok=True)
-    factor = scale if scale is not None else (0.35 if quick else 1.0)
+    factor = scale if scale is not None else (QUICK_FACTOR if quick else 1.0)
     specs = {"A": load_spec("paper_a"), "B": load_spec("paper_b")}
     if factor != 1.0:
         specs = {k: quick_spec(v, factor) for k, v in specs.items()}
@@ -131,12 +151,16 @@ def reproduce(out: Path, *, quick: bool = False, workers: int | None = None, ray
     scenes = {k: study.simulate(str(out / "scenes" / k), specs[k]) for k in specs}
     rows = study_tasks(study, scenes)
     study.run(desc="reproduce", workers=workers, ray_address=ray_address, progress=progress)
-    df = table_rows(rows)
+    tau_keys = tuple(f"{float(t):g}" for t in taus)
+    df = table_rows(rows, tau_keys)
     order = {"A": 0, "B": 1}
     df = df.sort_values(["test", "algorithm", "train", "tr"], key=lambda c: c.map(order) if c.name == "test" else c,
                         kind="stable").reset_index(drop=True)
     _atomic_text(out / "table.csv", df.to_csv(index=False))
-    _atomic_text(out / "table.md", to_markdown(df))
+    head = "2" if "2" in tau_keys else tau_keys[0]
+    _atomic_text(out / "table.md", decision_markdown(df, head) + "\nThe paper's protocol (corner entry events) and "
+                 "sliding windows:\n\n" + to_markdown(df))
+    _atomic_text(out / "decisions.md", "".join(decision_markdown(df, t) + "\n" for t in tau_keys))
     from .figures import prediction_figures
 
     prediction_figures(out, scenes, seed=seed)

@@ -16,8 +16,10 @@ import pandas as pd
 
 from scenarios.spec import load_spec
 
+from .decision_table import TAUS, decision_markdown
 from .io import write_text_atomic as _atomic_text
 from .models import MODELS, learns, model_label
+from .results import decision_columns, pooled_decisions
 from .study import CALIBRATED, Study, quick_spec, ran_spec, safe_name, write_learnability
 
 
@@ -35,7 +37,7 @@ def find_sind(real_dir: Path) -> dict[str, Path]:
 REAL_COLUMNS = ["algorithm", "tr", "train", "test", "protocol", "n_tracks", "n_windows", "win_accuracy",
                 "win_accuracy_ci_lo", "win_accuracy_ci_hi", "win_ade", "win_fde", "win_fde_ci_lo", "win_fde_ci_hi",
                 "win_mhd", "win_top1", "win_nll_5s", "win_fallback_share", "n_events", "n_event_tracks", "accuracy",
-                "fde"]
+                "fde"] + decision_columns(TAUS) + [f"dec{t}_n_tracks" for t in TAUS]
 
 
 def real_study_tasks(study: Study, real: dict[str, str], sources: dict[str, str], folds: int = 5,
@@ -91,14 +93,14 @@ def real_study_tasks(study: Study, real: dict[str, str], sources: dict[str, str]
     return groups
 
 
-def pooled_row(group: dict, seed: int = 0) -> dict:
+def pooled_row(group: dict, seed: int = 0, taus=TAUS) -> dict:
     """One table row from a group's result files: samples pooled over folds; intervals by track."""
     from tasnsc.evaluation.intervals import bootstrap_by_track
 
     win = {k: [] for k in ("accuracy", "top1", "ade", "fde", "mhd", "nll_5s", "track", "fallback")}
     evs = {k: [] for k in ("accuracy", "fde", "track")}
-    for path in group["results"]:
-        m = json.loads(Path(path).read_text())
+    results = [json.loads(Path(path).read_text()) for path in group["results"]]
+    for m in results:
         ws = m.get("windows", {}).get("samples", {})
         for k in win:
             win[k] += ws.get(k, [])
@@ -118,7 +120,8 @@ def pooled_row(group: dict, seed: int = 0) -> dict:
             "win_mhd": mean(win["mhd"]), "win_top1": mean(win["top1"]), "win_nll_5s": mean(win["nll_5s"]),
             "win_fallback_share": mean(win["fallback"]) if win["fallback"] else 0.0,
             "n_events": len(evs["accuracy"]), "n_event_tracks": len(set(evs["track"])),
-            "accuracy": mean(evs["accuracy"]), "fde": mean(evs["fde"])}
+            "accuracy": mean(evs["accuracy"]), "fde": mean(evs["fde"]),
+            **{k: v for t in taus for k, v in pooled_decisions(results, t, seed=seed).items()}}
 
 
 def real_markdown(df: pd.DataFrame) -> str:
@@ -186,7 +189,10 @@ def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: i
     df = pd.DataFrame([pooled_row(g, seed) for g in groups], columns=REAL_COLUMNS)
     df = df.sort_values(["test", "algorithm", "train", "tr"], kind="stable").reset_index(drop=True)
     _atomic_text(out / "table.csv", df.to_csv(index=False))
-    _atomic_text(out / "table.md", real_markdown(df))
+    cases = ("algorithm", "tr", "train", "test", "protocol")
+    _atomic_text(out / "table.md", decision_markdown(df, "2", cases=cases) + "\nSliding windows and corner entry "
+                 "events (the paper's protocol):\n\n" + real_markdown(df))
+    _atomic_text(out / "decisions.md", "".join(decision_markdown(df, t, cases=cases) + "\n" for t in TAUS))
     from .figures import corner_frame_figures, prediction_figures_real
 
     corner_frame_figures(out, real)

@@ -21,6 +21,8 @@ import json
 import platform
 from pathlib import Path
 
+from tasnsc.evaluation.protocol import DECISION_TAUS_S
+
 from .io import write_json_atomic, write_text_atomic
 from .models import learns, make_model, saves
 from .runner import run_tasks
@@ -93,11 +95,12 @@ def check_params(models, params: dict | None, seed: int = 0) -> None:
 class Study:
     """The tasks of one study in ``out``: ``models/`` (model files), ``results/`` (evaluations)."""
 
-    def __init__(self, out: Path, models, *, params: dict | None = None, seed: int = 0):
+    def __init__(self, out: Path, models, *, params: dict | None = None, seed: int = 0, taus=DECISION_TAUS_S):
         self.out = Path(out)
         self.models = tuple(models)
         self.params = dict(params or {})
         self.seed = seed
+        self.taus = [float(t) for t in taus]  # the decision events' times before the decision (s)
         check_params(self.models, self.params, seed)
         self.tasks: list[Task] = []
         self._outs: set[str] = set()
@@ -147,7 +150,8 @@ class Study:
         if source.get("model_file"):
             deps.append(source["model_file"])
         deps += [d for d in source.get("train", {}).get("scenes", []) if d not in deps]
-        return self._add(Task("evaluate", res, {**source, "scene": str(scene), **split}, tuple(deps)))
+        return self._add(Task("evaluate", res, {**source, "scene": str(scene), "taus": self.taus, **split},
+                              tuple(deps)))
 
     @staticmethod
     def cells(m: str, pairs) -> list[tuple[str, str, str]]:
@@ -170,7 +174,7 @@ class Study:
         """``config.json``: the command, its ``fields``, the models and their parameters, each task's
         key and reuse, and the versions of the code."""
         write_json_atomic(self.out / "config.json", {
-            "command": command, **fields, "models": list(self.models), "params": self.params,
+            "command": command, **fields, "models": list(self.models), "params": self.params, "taus": self.taus,
             "tasks": task_summary(self.ran), "versions": versions(), "sumo": sumo_version()})
 
 

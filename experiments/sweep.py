@@ -20,10 +20,15 @@ from scenarios.spec import load_spec
 from .io import write_json_atomic as _write_json
 from .io import write_text_atomic as _atomic_text
 from .models import saves
+from .results import HEADLINE_TAU, decision_columns, decision_flat, pooled_decisions
 from .study import Study, safe_name
 
 #: the sweep's models by default
 SWEEP_MODELS = ("tasnsc", "asnsc", "knn", "cv")
+#: the columns of ``sweep.csv``: corner events (the paper's protocol), then the decision events at tau = 2 s
+SWEEP_COLUMNS = (["model", "train_angle", "test_angle", "seeds", "accuracy", "accuracy_ci_lo", "accuracy_ci_hi", "mhd",
+                  "mhd_ci_lo", "mhd_ci_hi", "n_samples"] + decision_columns([HEADLINE_TAU])
+                 + [f"dec{HEADLINE_TAU}_n_tracks"])
 
 
 def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int = 3, quick: bool = False,
@@ -73,29 +78,35 @@ def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int
         m = json.loads(Path(r["result"]).read_text())
         per_seed.append({"model": r["model"], "test_angle": r["angle"], "seed": r["seed"], "accuracy": m["accuracy"],
                          "mhd": m["mhd"], "ade": m["ade"], "fde": m["fde"], "n_samples": m["n_samples"],
-                         "win_accuracy": m.get("windows", {}).get("accuracy")})
+                         "win_accuracy": m.get("windows", {}).get("accuracy"),
+                         **decision_flat(m, HEADLINE_TAU)})
         key = (r["model"], r["angle"])
-        acc, mhd = pooled.setdefault(key, ([], []))
+        acc, mhd, results = pooled.setdefault(key, ([], [], []))
         acc += m["samples"]["accuracy"]
         mhd += m["samples"]["mhd"]
+        results.append((r["seed"], m))
     from tasnsc.evaluation.metrics import bootstrap_interval
 
     summary = []
-    for (model, angle), (acc, mhd) in sorted(pooled.items()):
+    for (model, angle), (acc, mhd, results) in sorted(pooled.items()):
         lo, hi = bootstrap_interval(acc)
         mlo, mhi = bootstrap_interval(mhd)
+        dec = pooled_decisions([m for _, m in results], HEADLINE_TAU, track_prefixes=[f"s{s}" for s, _ in results])
         summary.append({"model": model, "train_angle": train_angle, "test_angle": angle, "seeds": seeds,
                         "accuracy": float(np.mean(acc)) if acc else np.nan, "accuracy_ci_lo": lo, "accuracy_ci_hi": hi,
                         "mhd": float(np.mean(mhd)) if mhd else np.nan, "mhd_ci_lo": mlo, "mhd_ci_hi": mhi,
-                        "n_samples": len(acc)})
-    df = pd.DataFrame(summary, columns=["model", "train_angle", "test_angle", "seeds", "accuracy", "accuracy_ci_lo",
-                                        "accuracy_ci_hi", "mhd", "mhd_ci_lo", "mhd_ci_hi", "n_samples"])
+                        "n_samples": len(acc), **dec})
+    df = pd.DataFrame(summary, columns=SWEEP_COLUMNS)
     _write_json(out / "failures.json", failures)
     if failures:
         print(f"sweep: {len(failures)} task(s) failed (recorded in {out / 'failures.json'}):\n  "
               + "\n  ".join(f"{f['task']}: {f['error'].splitlines()[0]}" for f in failures))
     _atomic_text(out / "sweep_per_seed.csv", pd.DataFrame(per_seed).to_csv(index=False))
     _atomic_text(out / "sweep.csv", df.to_csv(index=False))
+    from .decision_table import decision_markdown
+
+    table = df.rename(columns={"test_angle": "test"}).assign(train=df["train_angle"]).sort_values(["test", "model"])
+    _atomic_text(out / "sweep.md", decision_markdown(table, HEADLINE_TAU, cases=("model", "train", "test")))
     from .figures import sweep_plot
 
     sweep_plot(df, out / "sweep.png", train_angle)

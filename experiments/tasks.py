@@ -205,6 +205,7 @@ def _evaluate(task: dict, key: str) -> None:
     from experiments.plugins import describe
     from tasnsc import ProtocolConfig
     from tasnsc.evaluation.evaluate import evaluate
+    from tasnsc.evaluation.protocol import DECISION_TAUS_S
     from tasnsc.predictors.persist import read_model
 
     from .results import mark_empty
@@ -220,7 +221,7 @@ def _evaluate(task: dict, key: str) -> None:
         raise ValueError(f"evaluate task {task['out']}: expected a model_file or a model name, got neither")
     scene, split = _scene_part(a, a["scene"], "test")
     metrics = evaluate(model, scene, ProtocolConfig(**a.get("protocol", {})), seed=a.get("split_seed", 0),
-                       keep_samples=True)
+                       keep_samples=True, taus=a.get("taus", DECISION_TAUS_S))
     metrics = mark_empty(metrics)
     metrics["model_info"] = {**describe(model),
                              "trained_in_process": bool(a.get("train") and not a.get("model_file"))}

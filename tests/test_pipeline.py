@@ -53,9 +53,21 @@ def test_miniature_reproduce(tmp_path, models):
     assert cfg["versions"]["eclipse-sumo"] and cfg["sumo"].startswith("SUMO")
     assert set(cfg["scenarios"]) == {"A", "B"}
     md = (out / "table.md").read_text()
-    # one row per result, then per test scene the best fixed heading
-    assert md.startswith("| algorithm |") and md.count("\n") == len(table) + 2 + table["test"].nunique()
-    assert md.count("*best fixed heading*") == 2
+    decisions, _, paper = md.partition("The paper's protocol (corner entry events) and sliding windows:\n\n")
+    # decision events first (tau = 2 s), one row per result and per test scene the floors, then the detectable
+    # difference; then the paper's protocol, one row per result, then per test scene the best fixed heading
+    assert decisions.startswith("Decision events, tau = 2 s")
+    assert decisions.count("*best fixed manoeuvre*") == 2 and "Smallest detectable difference" in decisions
+    assert paper.startswith("| algorithm |") and paper.count("\n") == len(table) + 2 + table["test"].nunique()
+    assert paper.count("*best fixed heading*") == 2
+    heads = [line[:len("Decision events, tau = 1 s")] for line in (out / "decisions.md").read_text().splitlines()
+             if line.startswith("Decision events")]
+    assert heads == [f"Decision events, tau = {t} s" for t in ("1", "2", "3")]
+    assert (table["dec2_n"] > 0).all() and table["dec2_man"].between(0, 100).all()
+    cv = table[table["algorithm"] == "CV"]
+    assert (cv["dec2_d_man"] == 0).all()  # constant velocity against itself
+    assert (table["dec2_d_man_lo"] <= table["dec2_d_man"]).all()
+    assert (table["dec2_d_man"] <= table["dec2_d_man_hi"]).all()
 
 
 def test_sweep_resumes_without_redoing_finished_tasks(tmp_path):
