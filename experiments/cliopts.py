@@ -3,7 +3,7 @@ tracks-CSV columns, output replacement, and how a study's tasks run."""
 
 from __future__ import annotations
 
-from experiments.cliargs import SEED, number
+from experiments.cliargs import SEED, number, number_list
 
 
 def models_opt(sp, default) -> None:
@@ -61,3 +61,10 @@ def exec_opts(sp) -> None:
     sp.add_argument("--ray", default=None, metavar="ADDRESS",
                     help="run the tasks on a Ray cluster at ADDRESS ('local' starts one here); needs the ray extra")
     sp.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def tau_opt(sp) -> None:
+    """``--tau LIST``: the decision events' times before the decision (s)."""
+    sp.add_argument("--tau", type=number_list(0, 60, unit="s"), default="1,2,3", metavar="LIST",
+                    help="decision events: comma-separated times (s) before the walker commits at which the "
+                         "observation ends; report all, never the best one")

@@ -19,7 +19,7 @@ from experiments.cliargs import (
     check_out_file,
     number,
 )
-from experiments.cliopts import bad_tracks_opt, force_opt, track_columns_opt
+from experiments.cliopts import bad_tracks_opt, force_opt, tau_opt, track_columns_opt
 
 
 def register(sub) -> None:
@@ -41,8 +41,9 @@ def register(sub) -> None:
     sm.add_argument("--quiet", action="store_true", help="no progress bar")
     sm.set_defaults(func=cmd_simulate)
 
-    lb = sub.add_parser("learnability", help="how hard a scene is: approach curbs, manoeuvre mix, CV, best fixed "
-                        "heading and a classifier's cross-validated accuracy on its corner entry events",
+    lb = sub.add_parser("learnability", help="how hard a scene is: the manoeuvre mix, the best fixed manoeuvre, CV "
+                        "and a classifier's cross-validated accuracy on its decision events at each tau, and the same "
+                        "on its corner entry events",
                         formatter_class=fmt)
     lb.add_argument("scene", nargs="+", metavar="SCENE", help="scene folder(s)")
     lb.add_argument("--obs", type=WINDOW_S, default=2.5, help="observed window, s")
@@ -52,6 +53,7 @@ def register(sub) -> None:
     lb.add_argument("--seed", type=SEED, default=0, help="seed of the folds")
     lb.add_argument("--json", default=None, metavar="PATH",
                     help="also write the numbers as JSON (a folder for several scenes)")
+    tau_opt(lb)
     lb.set_defaults(func=cmd_learnability)
 
     rl = sub.add_parser("realism", help="compare simulated walkers with real recordings: speed, lateral offset, "
@@ -167,7 +169,7 @@ def cmd_learnability(args) -> int:
 
     cfg = ProtocolConfig(obs_s=args.obs, fut_s=args.future, zone_m=args.zone)
     for d in args.scene:
-        r = learnability(load_scene(d), cfg, folds=args.folds, seed=args.seed)
+        r = learnability(load_scene(d), cfg, folds=args.folds, seed=args.seed, taus=args.tau)
         print(format_learnability(r))
         if args.json:
             write_json_atomic(Path(args.json) if len(args.scene) == 1 else Path(args.json) / f"{Path(d).name}.json", r)

@@ -18,7 +18,7 @@ from experiments.cliargs import (
     param_value,
     parse_params,
 )
-from experiments.cliopts import param_opts, split_opts
+from experiments.cliopts import param_opts, split_opts, tau_opt
 from experiments.models import (
     MODELS,
     TUNABLE_MODELS,
@@ -79,6 +79,7 @@ def register(sub) -> None:
     e.add_argument("--stride", type=number(0, 3600, lo_open=True, unit="s"), default=1.0,
                    help="sliding-window stride, s")
     e.add_argument("--no-windows", action="store_true", help="skip the sliding-window sample set")
+    tau_opt(e)
     split_opts(e, "test")
     e.set_defaults(func=cmd_evaluate)
 
@@ -209,7 +210,8 @@ def cmd_evaluate(args) -> int:
     scene, split = split_scene(load_scene(args.scene, bad_tracks=args.bad_tracks), args.split, args.test_frac,
                                args.split_seed)
     cfg = ProtocolConfig(obs_s=args.obs, fut_s=args.future, zone_m=args.zone, stride_s=args.stride)
-    metrics = mark_empty(evaluate(model, scene, cfg, windows=not args.no_windows, seed=args.split_seed))
+    metrics = mark_empty(evaluate(model, scene, cfg, windows=not args.no_windows, seed=args.split_seed,
+                                  taus=args.tau))
     win_n = metrics.get("windows", {}).get("n_samples", 0)
     if metrics["n_samples"] == 0 and win_n == 0:
         sk = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in metrics["skipped"].items())
@@ -227,6 +229,15 @@ def cmd_evaluate(args) -> int:
     write_json_atomic(out / "split.json", {"seed": args.split_seed, "test_frac": args.test_frac, **split})
     write_json_atomic(out / "metrics.json", metrics)
     n_tracks = scene.tracks["track_id"].nunique()
+    for tau, b in metrics.get("decisions", {}).items():
+        if b.get("n_samples"):
+            d = b["delta_vs_cv"]["manoeuvre_accuracy"]
+            print(f"{scene.name}: {b['n_samples']} decision events at tau {tau} s ({b['n_tracks']} tracks, "
+                  f"{b['n_standing']} standing): manoeuvre accuracy {b['manoeuvre_accuracy']:.1f}% "
+                  f"({d[0]:+.1f} [{d[1]:+.1f}, {d[2]:+.1f}] points vs constant velocity), minFDE6 "
+                  f"{b['min_fde_6']:.2f} m, miss rate {100 * b['miss_rate_2m']:.0f}%")
+        else:
+            print(f"{scene.name}: no decision events at tau {tau} s in the {split['used']} split")
     w = metrics.get("windows")
     if w is not None and w.get("n_samples"):
         print(f"{scene.name}: {w['n_samples']} sliding windows of {w.get('n_tracks', n_tracks)} tracks, accuracy "

@@ -19,7 +19,7 @@ from experiments.cliargs import (
     number_list,
     parse_params,
 )
-from experiments.cliopts import exec_opts, models_opt, param_opts, split_opts
+from experiments.cliopts import exec_opts, models_opt, param_opts, split_opts, tau_opt
 from experiments.models import MODELS, fit_on_train_split, is_model_file, make_model, split_scene
 from experiments.sweep import SWEEP_MODELS
 
@@ -36,6 +36,7 @@ def register(sub) -> None:
     rp.add_argument("--seed", type=SEED, default=0, help="study seed (scenario and model seeds are offset by it)")
     models_opt(rp, ",".join(MODELS))
     param_opts(rp, "set on every model the study trains (a model that learns nothing is left as it is)")
+    tau_opt(rp)
     rp.add_argument("--real", default=None, metavar="DIR",
                     help="run the real-data study instead: SinD folders in DIR (same-site k-fold by track, transfer, "
                          "sim-to-real), scored on sliding windows with intervals by track")
@@ -58,6 +59,7 @@ def register(sub) -> None:
     sw.add_argument("--out", required=True, metavar="DIR", help="sweep folder (rerun to resume)")
     models_opt(sw, ",".join(SWEEP_MODELS))
     param_opts(sw, "set on every model the sweep trains (a model that learns nothing is left as it is)")
+    tau_opt(sw)
     exec_opts(sw)
     sw.set_defaults(func=cmd_sweep)
 
@@ -109,10 +111,10 @@ def cmd_reproduce(args) -> int:
 
         df = reproduce_real(Path(args.out), Path(args.real), quick=args.quick, workers=args.workers,
                             ray_address=args.ray, seed=args.seed, progress=not args.quiet, scale=args.scale,
-                            folds=args.folds, models=models, params=params)
+                            folds=args.folds, models=models, params=params, taus=args.tau)
     else:
         df = reproduce(Path(args.out), quick=args.quick, workers=args.workers, ray_address=args.ray, seed=args.seed,
-                       progress=not args.quiet, scale=args.scale, models=models, params=params)
+                       progress=not args.quiet, scale=args.scale, models=models, params=params, taus=args.tau)
     print((Path(args.out) / "table.md").read_text())
     print(f"{len(df)} rows -> {Path(args.out) / 'table.csv'} ({time.perf_counter() - t0:.0f} s)")
     return 0
@@ -128,8 +130,10 @@ def cmd_sweep(args) -> int:
     t0 = time.perf_counter()
     df = sweep(Path(args.out), args.train_angle, args.test_angles, seeds=args.seeds, quick=args.quick,
                duration_s=args.duration, workers=args.workers, ray_address=args.ray, progress=not args.quiet,
-               models=model_list(args.models, SWEEP_MODELS), params=params)
+               models=model_list(args.models, SWEEP_MODELS), params=params, taus=args.tau)
+    print((Path(args.out) / "sweep.md").read_text())
     cols = ["model", "test_angle", "accuracy", "accuracy_ci_lo", "accuracy_ci_hi", "mhd", "n_samples"]
+    print("Corner entry events (the paper's protocol):")
     print(df[cols].to_string(index=False, float_format=lambda v: f"{v:.2f}"))
     print(f"-> {Path(args.out) / 'sweep.csv'}, {Path(args.out) / 'sweep.png'} ({time.perf_counter() - t0:.0f} s)")
     return 0

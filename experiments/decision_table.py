@@ -33,20 +33,21 @@ def decision_markdown(df: pd.DataFrame, tau: str, *, cases=("algorithm", "train"
     p = f"dec{tau}_"
     head = (f"Decision events, tau = {tau} s (observation ends {tau} s before the walker commits; "
             "vs CV: paired difference to constant velocity on the same events, 95% bootstrap by track):\n\n"
-            "| " + " | ".join(cases) + " | manoeuvre % | vs CV, points | top-1 % | minFDE6 m | vs CV, m | miss % | "
-            "brier-minFDE | FDE m | n |")
-    lines = [head, "|" + "|".join(["---"] * (len(cases) + 9)) + "|"]
+            "| " + " | ".join(cases) + " | manoeuvre % | vs CV, points | top-1 % | moving: manoeuvre % (n) | "
+            "minFDE6 m | vs CV, m | miss % | brier-minFDE | FDE m | n |")
+    lines = [head, "|" + "|".join(["---"] * (len(cases) + 10)) + "|"]
     for i, (_, r) in enumerate(df.iterrows()):
         lines.append("| " + " | ".join(str(r[c]) for c in cases) + " | "
                      f"{_f(r[p + 'man'], '.1f')} | {_delta(r, p + 'd_man', '.1f')} | {_f(r[p + 'man_top1'], '.1f')} | "
+                     f"{_f(r[p + 'moving_man'], '.1f')} ({int(r[p + 'moving_n'])}) | "
                      f"{_f(r[p + 'min_fde6'], '.2f')} | {_delta(r, p + 'd_min_fde6', '.2f')} | "
                      f"{_f(r[p + 'miss'], '.0f', 100)} | {_f(r[p + 'brier'], '.2f')} | {_f(r[p + 'fde'], '.2f')} | "
                      f"{int(r[p + 'n'])} |")
         if "test" in cases and (i + 1 == len(df) or df.iloc[i + 1]["test"] != r["test"]):
             label = f"*best fixed manoeuvre* (best fixed heading {_f(r[p + 'fixed_head'], '.1f')}% at 40 deg)"
             cells = [label] + [str(r[c]) if c == "test" else "–" for c in cases[1:]]
-            lines.append("| " + " | ".join(cells) + f" | {_f(r[p + 'fixed_man'], '.1f')} | – | – | – | – | – | – | – | "
-                         f"{int(r[p + 'n'])} |")
+            lines.append("| " + " | ".join(cells) + f" | – | – | – | {_f(r[p + 'fixed_man'], '.1f')} "
+                         f"({int(r[p + 'moving_n'])}) | – | – | – | – | – | {int(r[p + 'n'])} |")
     half = [(r[p + "d_man_hi"] - r[p + "d_man_lo"]) / 2 for _, r in df.iterrows()
             if np.isfinite(r[p + "d_man_hi"] - r[p + "d_man_lo"]) and r[p + "d_man_hi"] > r[p + "d_man_lo"]]
     half_m = [(r[p + "d_min_fde6_hi"] - r[p + "d_min_fde6_lo"]) / 2 for _, r in df.iterrows()

@@ -25,7 +25,7 @@ from .io import write_text_atomic as _atomic_text
 from .models import MODELS, model_label
 from .real_study import reproduce_real
 from .results import decision_columns, decision_flat
-from .study import CALIBRATED, Study, quick_spec, ran_spec, safe_name, write_learnability
+from .study import CALIBRATED, QUICK_FACTOR, Study, quick_spec, ran_spec, safe_name, write_learnability
 from .sweep import sweep
 
 __all__ = ["CALIBRATED", "TABLE_COLUMNS", "quick_spec", "reproduce", "reproduce_real", "study_tasks", "sweep",
@@ -43,9 +43,6 @@ def table_columns(taus=TAUS) -> list[str]:
 
 
 TABLE_COLUMNS = table_columns()
-#: ``--quick`` simulates this share of each preset's duration: at least 100 test decision events per
-#: scene at tau = 2 s (measured: A 1320 s 130, B 1800 s 130 on seed 0; the full presets about 350)
-QUICK_FACTOR = 0.4
 
 
 def study_tasks(study: Study, scenes: dict[str, str], split_seed: int = 0, pairs=None) -> list[dict]:

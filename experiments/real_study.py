@@ -15,12 +15,13 @@ import numpy as np
 import pandas as pd
 
 from scenarios.spec import load_spec
+from tasnsc.evaluation.protocol import DECISION_TAUS_S
 
 from .decision_table import TAUS, decision_markdown
 from .io import write_text_atomic as _atomic_text
 from .models import MODELS, learns, model_label
 from .results import decision_columns, pooled_decisions
-from .study import CALIBRATED, Study, quick_spec, ran_spec, safe_name, write_learnability
+from .study import CALIBRATED, QUICK_FACTOR, Study, quick_spec, ran_spec, safe_name, write_learnability
 
 
 def find_sind(real_dir: Path) -> dict[str, Path]:
@@ -34,10 +35,11 @@ def find_sind(real_dir: Path) -> dict[str, Path]:
     return found
 
 
-REAL_COLUMNS = ["algorithm", "tr", "train", "test", "protocol", "n_tracks", "n_windows", "win_accuracy",
-                "win_accuracy_ci_lo", "win_accuracy_ci_hi", "win_ade", "win_fde", "win_fde_ci_lo", "win_fde_ci_hi",
-                "win_mhd", "win_top1", "win_nll_5s", "win_fallback_share", "n_events", "n_event_tracks", "accuracy",
-                "fde"] + decision_columns(TAUS) + [f"dec{t}_n_tracks" for t in TAUS]
+REAL_BASE_COLUMNS = ["algorithm", "tr", "train", "test", "protocol", "n_tracks", "n_windows", "win_accuracy",
+                     "win_accuracy_ci_lo", "win_accuracy_ci_hi", "win_ade", "win_fde", "win_fde_ci_lo",
+                     "win_fde_ci_hi", "win_mhd", "win_top1", "win_nll_5s", "win_fallback_share", "n_events",
+                     "n_event_tracks", "accuracy", "fde"]
+REAL_COLUMNS = REAL_BASE_COLUMNS + decision_columns(TAUS) + [f"dec{t}_n_tracks" for t in TAUS]
 
 
 def real_study_tasks(study: Study, real: dict[str, str], sources: dict[str, str], folds: int = 5,
@@ -149,7 +151,7 @@ def real_markdown(df: pd.DataFrame) -> str:
 def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: int | None = None,
                    ray_address: str | None = None, seed: int = 0, progress: bool = True,
                    scale: float | None = None, folds: int = 5, models=MODELS,
-                   params: dict | None = None) -> pd.DataFrame:
+                   params: dict | None = None, taus=DECISION_TAUS_S) -> pd.DataFrame:
     """Same-site (k-fold by track), transfer between real intersections, and sim-to-real from SUMO
     scene A, scored on sliding windows (every test track; corner events beside them where any).
 
@@ -161,7 +163,8 @@ def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: i
     from tasnsc.data.adapters.sind import import_sind
 
     out = Path(out)
-    study = Study(out, models, params=params, seed=seed)
+    study = Study(out, models, params=params, seed=seed, taus=taus)
+    tau_keys = tuple(f"{float(t):g}" for t in taus)
     (out / "scenes").mkdir(parents=True, exist_ok=True)
     real = {}
     from .tasks import fingerprint
@@ -180,19 +183,21 @@ def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: i
             sc.meta["source_fingerprint"] = fp
             save_imported(sc, dest)
         real[name] = str(dest)
-    factor = scale if scale is not None else (0.35 if quick else 1.0)
+    factor = scale if scale is not None else (QUICK_FACTOR if quick else 1.0)
     spec = load_spec("paper_a")
     spec = replace(quick_spec(spec, factor) if factor != 1.0 else spec, seed=spec.seed + seed)
     sumo = study.simulate(str(out / "scenes" / "SUMO-A"), spec)
     groups = real_study_tasks(study, real, {**real, "SUMO-A": sumo}, folds=folds)
     study.run(desc="real study", workers=workers, ray_address=ray_address, progress=progress)
-    df = pd.DataFrame([pooled_row(g, seed) for g in groups], columns=REAL_COLUMNS)
+    df = pd.DataFrame([pooled_row(g, seed, tau_keys) for g in groups],
+                      columns=REAL_BASE_COLUMNS + decision_columns(tau_keys) + [f"dec{t}_n_tracks" for t in tau_keys])
     df = df.sort_values(["test", "algorithm", "train", "tr"], kind="stable").reset_index(drop=True)
     _atomic_text(out / "table.csv", df.to_csv(index=False))
     cases = ("algorithm", "tr", "train", "test", "protocol")
-    _atomic_text(out / "table.md", decision_markdown(df, "2", cases=cases) + "\nSliding windows and corner entry "
+    head = "2" if "2" in tau_keys else tau_keys[0]
+    _atomic_text(out / "table.md", decision_markdown(df, head, cases=cases) + "\nSliding windows and corner entry "
                  "events (the paper's protocol):\n\n" + real_markdown(df))
-    _atomic_text(out / "decisions.md", "".join(decision_markdown(df, t, cases=cases) + "\n" for t in TAUS))
+    _atomic_text(out / "decisions.md", "".join(decision_markdown(df, t, cases=cases) + "\n" for t in tau_keys))
     from .figures import corner_frame_figures, prediction_figures_real
 
     corner_frame_figures(out, real)

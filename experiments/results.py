@@ -48,6 +48,9 @@ def decision_summary(metrics: dict, tau: str = HEADLINE_TAU, prefix: str = "dec_
     block = (metrics.get("decisions") or {}).get(tau) or {}
     out = {prefix + k: block.get(v, float("nan")) for k, v in DECISION_COLUMNS.items()}
     out[prefix + "n"] = block.get("n_samples", 0)
+    moving = block.get("moving") or {}
+    out[prefix + "moving_man"] = moving.get("manoeuvre_accuracy", float("nan"))
+    out[prefix + "moving_n"] = moving.get("n_samples", 0)
     delta = block.get("delta_vs_cv") or {}
     out[prefix + "d_man"] = delta.get("manoeuvre_accuracy")
     out[prefix + "d_min_fde6"] = delta.get("min_fde_6")
@@ -68,7 +71,8 @@ def decision_flat(metrics: dict, tau: str) -> dict:
 
 def decision_columns(taus) -> list[str]:
     """The flat columns of :func:`decision_flat` for each tau, in order."""
-    names = list(DECISION_COLUMNS) + ["d_man", "d_man_lo", "d_man_hi", "d_min_fde6", "d_min_fde6_lo", "d_min_fde6_hi"]
+    names = list(DECISION_COLUMNS) + ["moving_man", "moving_n", "d_man", "d_man_lo", "d_man_hi", "d_min_fde6",
+                                      "d_min_fde6_lo", "d_min_fde6_hi"]
     return [f"dec{t}_{n}" for t in taus for n in names]
 
 
@@ -111,6 +115,10 @@ def pooled_decisions(metrics_list: list[dict], tau: str, *, seed: int = 0, prefi
     out.update({prefix + "man": mean("manoeuvre_accuracy"), prefix + "man_top1": mean("manoeuvre_top1"),
                 prefix + "min_fde6": mean("min_fde_6"), prefix + "miss": mean("miss_rate_2m"),
                 prefix + "fde": mean("fde")})
+    still = np.array([bool(x) for x in pool["standing"]], bool)
+    man = np.array([np.nan if x is None else x for x in pool["manoeuvre_accuracy"]], float)
+    out[prefix + "moving_n"] = int((~still).sum())
+    out[prefix + "moving_man"] = float(np.nanmean(man[~still])) if (~still).any() else float("nan")
     moving = [lab for lab, st in zip(pool["label"], pool["standing"]) if not st]
     if moving:
         _, counts = np.unique(moving, return_counts=True)

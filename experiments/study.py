@@ -31,6 +31,10 @@ from .tasks import Task
 #: study models whose transfers are also evaluated calibrated: the constant-velocity weight refitted
 #: on the target scene's train split (``tasnsc calibrate``; the test split is never used)
 CALIBRATED = ("tasnsc",)
+#: a study's ``--quick`` (reproduce, reproduce --real) simulates this share of each preset's duration:
+#: at least 100 test decision events per scene at tau = 2 s (measured on seed 0: A 1320 s about 130,
+#: B 1800 s about 130; the full presets about 350)
+QUICK_FACTOR = 0.4
 
 
 def quick_spec(spec, factor: float):

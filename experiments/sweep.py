@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from scenarios.spec import load_spec
+from tasnsc.evaluation.protocol import DECISION_TAUS_S
 
 from .io import write_json_atomic as _write_json
 from .io import write_text_atomic as _atomic_text
@@ -33,7 +34,8 @@ SWEEP_COLUMNS = (["model", "train_angle", "test_angle", "seeds", "accuracy", "ac
 
 def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int = 3, quick: bool = False,
           duration_s: float | None = None, workers: int | None = None, ray_address: str | None = None,
-          progress: bool = True, models=SWEEP_MODELS, params: dict | None = None) -> pd.DataFrame:
+          progress: bool = True, models=SWEEP_MODELS, params: dict | None = None,
+          taus=DECISION_TAUS_S) -> pd.DataFrame:
     """Train at ``train_angle``, test at each of ``test_angles`` (deg), ``seeds`` repetitions;
     ``duration_s``: simulated seconds per scene (default 900, quick 240); ``params``: model
     parameters set on every model the sweep trains (checked before any work)."""
@@ -46,7 +48,7 @@ def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int
         if not 30 <= a <= 150:
             raise ValueError(f"angle {a:g}: expected a crossing angle in 30..150 deg")
     out = Path(out)
-    study = Study(out, models, params=params)
+    study = Study(out, models, params=params, taus=taus)
     out.mkdir(parents=True, exist_ok=True)
     base = load_spec("orthogonal")
     dur = duration_s or (240.0 if quick else 900.0)
