@@ -10,6 +10,7 @@ attributes; each call builds these small records from them (:meth:`FitSettings.o
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from functools import cache
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -20,8 +21,14 @@ if TYPE_CHECKING:  # types only: this module imports nothing of the library at r
     from .scoring import PositionDensity
 
 
+@cache
+def _names(cls) -> tuple[str, ...]:
+    return tuple(f.name for f in fields(cls))
+
+
 def _of(cls, obj: Any):
-    return cls(**{f.name: getattr(obj, f.name) for f in fields(cls)})
+    """An instance of the dataclass ``cls`` from the attributes of ``obj`` of its fields' names."""
+    return cls(**{name: getattr(obj, name) for name in _names(cls)})
 
 
 @dataclass(frozen=True)

@@ -38,6 +38,9 @@ PATH_MODES = ("exemplar", "flow")
 PATTERN_ARRAYS = ("atoms", "transitions", "patterns", "log_prior", "f_X", "f_alpha", "f_Kinv", "f_inv_ls",
                   "f_sf2", "f_sn2", "f_mu", "f_n_points")
 POSITIVE = Interval(Real, 0, None, closed="neither")
+#: what a fit learns, kept as the attribute of the same name with a trailing ``_``
+LEARNED = ("grid", "atoms", "transitions", "patterns", "log_prior", "fields", "field_report", "density", "exemplars",
+           "successors", "n_skipped_stationary", "n_train_trajectories", "objective")
 
 
 class _PatternPredictor(Predictor):
@@ -180,19 +183,8 @@ class _PatternPredictor(Predictor):
             roi = self.learning_frame.roi(scenes, self.roi)
             fit = fit_patterns(self.learning_frame, scenes, roi, FitSettings.of(self))
             self.roi_ = roi
-            self.grid_ = fit.grid
-            self.atoms_ = fit.atoms
-            self.transitions_ = fit.transitions
-            self.patterns_ = fit.patterns
-            self.log_prior_ = fit.log_prior
-            self.fields_ = fit.fields
-            self.field_report_ = fit.field_report
-            self.density_ = fit.density
-            self.exemplars_ = fit.exemplars
-            self.successors_ = fit.successors
-            self.n_skipped_stationary_ = fit.n_skipped_stationary
-            self.n_train_trajectories_ = fit.n_train_trajectories
-            self.objective_ = fit.objective
+            for name in LEARNED:  # grid_, atoms_, transitions_, patterns_, ... (see FittedPatterns)
+                setattr(self, name + "_", getattr(fit, name))
             self._table: FlowGrid | None = None
             self._flow_table(prebuild=self.exemplars_ is None)
             self.fitted_ = True
