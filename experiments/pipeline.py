@@ -1,11 +1,11 @@
 """The paper's study: simulate, train, evaluate same-scene and transfer; its table.
 
 ``reproduce`` builds the paper's Table I on the A-like and B-like SUMO scenarios (``paper_a``,
-``paper_b``) with constant-velocity rows beside TASNSC and ASNSC. ``sweep`` (the curb-angle
-stress test, :mod:`experiments.sweep`) and ``reproduce_real`` (the real-data study,
-:mod:`experiments.real_study`) are here too. Each is a composition of tasks of the shared
-skeleton (:mod:`experiments.study`) run by :mod:`experiments.runner`; every task writes its own
-result, so a rerun skips what is finished.
+``paper_b``) with constant-velocity rows beside TASNSC and ASNSC, headed by the decision events.
+The curb-angle sweep is :mod:`experiments.sweep`, the real-data study
+:mod:`experiments.real_study`. Each is a composition of tasks of the shared skeleton
+(:mod:`experiments.study`) run by :mod:`experiments.runner`; every task writes its own result,
+so a rerun skips what is finished.
 """
 
 from __future__ import annotations
@@ -23,13 +23,10 @@ from tasnsc.evaluation.protocol import DECISION_TAUS_S
 from .decision_table import TAUS, decision_markdown
 from .io import write_text_atomic as _atomic_text
 from .models import MODELS, model_label
-from .real_study import reproduce_real
 from .results import decision_columns, decision_flat
 from .study import CALIBRATED, QUICK_FACTOR, Study, quick_spec, ran_spec, safe_name, write_learnability
-from .sweep import sweep
 
-__all__ = ["CALIBRATED", "TABLE_COLUMNS", "quick_spec", "reproduce", "reproduce_real", "study_tasks", "sweep",
-           "table_rows", "to_markdown"]
+__all__ = ["TABLE_COLUMNS", "reproduce", "study_tasks", "table_columns", "table_rows", "to_markdown"]
 
 BASE_COLUMNS = ["algorithm", "accuracy", "mhd", "time_s", "train", "test", "tr", "ade", "fde", "min_ade",
                  "min_fde", "n_samples", "accuracy_ci_lo", "accuracy_ci_hi", "win_accuracy", "win_ade",

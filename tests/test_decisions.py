@@ -177,3 +177,23 @@ def test_evaluate_and_learnability_count_the_same_events(fitted_on_scene90):
     for tau in ("1", "2", "3"):
         assert r["decisions"][tau]["n_events"] == m["decisions"][tau]["n_samples"] > 0
         assert np.isfinite(r["decisions"][tau]["classifier_accuracy"])
+
+
+@pytest.mark.slow
+@pytest.mark.sumo
+def test_the_quick_study_has_100_test_decision_events_per_scene(tmp_path):
+    """``reproduce --quick`` simulates long enough for at least 100 test decision events per scene at
+    tau = 2 s (the paired interval's half-width then about 8 points or less); about 2 minutes."""
+    from dataclasses import replace
+
+    from experiments.models import split_scene
+    from experiments.study import QUICK_FACTOR, quick_spec
+    from scenarios.spec import load_spec
+    from sim.simulate import simulate
+    from tasnsc import load_scene
+
+    for name in ("paper_a", "paper_b"):
+        spec = quick_spec(load_spec(name), QUICK_FACTOR)
+        scene = load_scene(simulate(replace(spec, seed=spec.seed), tmp_path / name, progress=False))
+        test = split_scene(scene, "test", 0.15, 0, min_test=1)[0].resampled(0.1)
+        assert len(decision_events(test, ProtocolConfig(), 2.0)[0]) >= 100, name

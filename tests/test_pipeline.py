@@ -7,7 +7,8 @@ import pandas as pd
 import pytest
 
 from experiments.models import MODELS, model_label
-from experiments.pipeline import TABLE_COLUMNS, reproduce, sweep
+from experiments.pipeline import TABLE_COLUMNS, reproduce
+from experiments.sweep import sweep
 
 pytestmark = pytest.mark.sumo
 
@@ -101,7 +102,7 @@ SIND = __import__("pathlib").Path(__file__).resolve().parents[2] / "shared" / "d
 @pytest.mark.parametrize("learned", ["knn", pytest.param("tasnsc", marks=pytest.mark.slow)])
 def test_miniature_real_study(tmp_path, learned):
     """The real-data study with one learned model: the quick kNN by default, TASNSC with ``-m slow``."""
-    from experiments.pipeline import reproduce_real
+    from experiments.real_study import reproduce_real
 
     out = tmp_path / "real"
     df = reproduce_real(out, SIND, scale=0.1, progress=False, workers=2, folds=2, models=(learned, "cv"))

@@ -130,7 +130,7 @@ def test_plugin_in_the_env(scene90):
 
 @pytest.mark.sumo
 def test_plugin_in_a_sweep_cell(tmp_path):
-    from experiments.pipeline import sweep
+    from experiments.sweep import sweep
 
     df = sweep(tmp_path / "sw", 90.0, [90.0], seeds=1, duration_s=150.0, progress=False, workers=1,
                models=("test_plugins:Straight", "cv"))
@@ -140,7 +140,7 @@ def test_plugin_in_a_sweep_cell(tmp_path):
 
 
 def test_sweep_refuses_a_plugin_it_cannot_cache(tmp_path):
-    from experiments.pipeline import sweep
+    from experiments.sweep import sweep
 
     with pytest.raises(ValueError, match="subclasses tasnsc.Predictor"):
         sweep(tmp_path / "sw", 90.0, [90.0], seeds=1, models=("test_plugins:NotAPredictor",))
