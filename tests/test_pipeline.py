@@ -13,6 +13,17 @@ from experiments.sweep import sweep
 pytestmark = pytest.mark.sumo
 
 
+def assert_strict_json(folder):
+    """Every JSON file under ``folder`` parses with a strict parser (no NaN or Infinity)."""
+    def refuse(word):
+        raise ValueError(f"non-standard JSON constant {word}")
+
+    files = sorted(folder.rglob("*.json"))
+    assert files
+    for f in files:
+        json.loads(f.read_text(), parse_constant=refuse)
+
+
 #: the study's models by default (the prediction pictures need TASNSC and ASNSC); all of them with -m slow
 QUICK_MODELS = ("tasnsc", "asnsc", "knn", "cv")
 
@@ -53,6 +64,7 @@ def test_miniature_reproduce(tmp_path, models):
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["versions"]["eclipse-sumo"] and cfg["sumo"].startswith("SUMO")
     assert set(cfg["scenarios"]) == {"A", "B"}
+    assert_strict_json(out)
     md = (out / "table.md").read_text()
     decisions, _, paper = md.partition("The paper's protocol (corner entry events) and sliding windows:\n\n")
     # decision events first (tau = 2 s), one row per result and per test scene the floors, then the detectable
@@ -120,6 +132,9 @@ def test_miniature_real_study(tmp_path, learned):
     assert set(same["protocol"]) == {"2-fold by track"}
     if learned == "tasnsc":  # transfers again, calibrated on the other folds of the target (scored as above)
         assert {"changchun, cal. chongqing", "chongqing, cal. changchun", "SUMO-A, cal. changchun"} <= trains
+    assert_strict_json(out)
+    # decision events exist at the real corners (where corner entry barely does), pooled over the folds
+    assert (df["dec2_n"] >= 20).all() and (df["dec2_n"] > df["n_events"]).all()
     md = (out / "table.md").read_text()
     assert "tracks | windows" in md and "CI by track" in md
     for name in ("table.csv", "table.md", "config.json", "frames-changchun.png", "frames-chongqing.png",
