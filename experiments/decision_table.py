@@ -44,7 +44,9 @@ def decision_markdown(df: pd.DataFrame, tau: str, *, cases=("algorithm", "train"
                      f"{_f(r[p + 'miss'], '.0f', 100)} | {_f(r[p + 'brier'], '.2f')} | {_f(r[p + 'fde'], '.2f')} | "
                      f"{int(r[p + 'n'])} |")
         if "test" in cases and (i + 1 == len(df) or df.iloc[i + 1]["test"] != r["test"]):
-            label = f"*best fixed manoeuvre* (best fixed heading {_f(r[p + 'fixed_head'], '.1f')}% at 40 deg)"
+            head = r[p + "fixed_head"]
+            label = "*best fixed manoeuvre*" + (f" (best fixed heading {head:.1f}% at 40 deg)"
+                                                if isinstance(head, float) and np.isfinite(head) else "")
             cells = [label] + [str(r[c]) if c == "test" else "–" for c in cases[1:]]
             lines.append("| " + " | ".join(cells) + f" | – | – | – | {_f(r[p + 'fixed_man'], '.1f')} "
                          f"({int(r[p + 'moving_n'])}) | – | – | – | – | – | {int(r[p + 'n'])} |")

@@ -94,8 +94,8 @@ def pooled_decisions(metrics_list: list[dict], tau: str, *, seed: int = 0, prefi
     from tasnsc.evaluation.intervals import bootstrap_by_track
 
     prefix = f"dec{tau}_" if prefix is None else prefix
-    keys = ("manoeuvre_accuracy", "min_fde_6", "fde", "miss_rate_2m", "manoeuvre_top1", "cv_manoeuvre_accuracy",
-            "cv_min_fde_6", "track", "label", "standing")
+    keys = ("manoeuvre_accuracy", "min_fde_6", "fde", "miss_rate_2m", "manoeuvre_top1", "brier_min_fde",
+            "cv_manoeuvre_accuracy", "cv_min_fde_6", "track", "label", "standing")
     pool: dict[str, list] = {k: [] for k in keys}
     for i, m in enumerate(metrics_list):
         smp = ((m.get("decisions") or {}).get(tau) or {}).get("samples") or {}
@@ -114,7 +114,7 @@ def pooled_decisions(metrics_list: list[dict], tau: str, *, seed: int = 0, prefi
     out[prefix + "n_tracks"] = len(set(pool["track"]))
     out.update({prefix + "man": mean("manoeuvre_accuracy"), prefix + "man_top1": mean("manoeuvre_top1"),
                 prefix + "min_fde6": mean("min_fde_6"), prefix + "miss": mean("miss_rate_2m"),
-                prefix + "fde": mean("fde")})
+                prefix + "fde": mean("fde"), prefix + "brier": mean("brier_min_fde")})
     still = np.array([bool(x) for x in pool["standing"]], bool)
     man = np.array([np.nan if x is None else x for x in pool["manoeuvre_accuracy"]], float)
     out[prefix + "moving_n"] = int((~still).sum())
