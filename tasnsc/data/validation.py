@@ -5,6 +5,8 @@ the file, the row or field, what was expected and what was found.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pandas as pd
 
@@ -56,6 +58,10 @@ def validate_tracks(df: pd.DataFrame, where: str) -> pd.DataFrame:
         k = int(np.flatnonzero(counts < 2)[0])
         raise SceneError(f"{where}: track {seen[k]!r} has {counts[k]} sample; expected at least 2")
     return out
+
+
+class SignalWarning(UserWarning):
+    """A signals table was accepted with rows dropped (exact repeats)."""
 
 
 #: a walker faster than this over one step is a tracking error (m/s) ...
@@ -166,6 +172,11 @@ def check_tracks(tracks: pd.DataFrame, dt: float, corners: list[Corner], where: 
 def validate_signals(df: pd.DataFrame, where: str, known: set[str] | None = None) -> pd.DataFrame:
     """Check and normalise a signals table (t, signal, state); ``where`` names it in errors,
     ``known``: the signals the crossings name, if any other is to be refused. Returns a clean copy.
+
+    A row repeating an earlier one exactly (same t, signal and state, the state compared without
+    case and spaces) is dropped with a :class:`SignalWarning` naming the rows, as the importers
+    drop repeated rows of a light log; two different states of one signal at one time are
+    refused, naming both rows and states.
     """
     for col in ("t", "signal", "state"):
         if col not in df.columns:
@@ -181,9 +192,18 @@ def validate_signals(df: pd.DataFrame, where: str, known: set[str] | None = None
         raise SceneError(f"{where}: row {i}: unknown signal state {df['state'].iloc[i]!r}; "
                          f"expected one of {', '.join(SIGNAL_STATES)}")
     sig = df["signal"].astype(str)
-    dup = pd.DataFrame({"t": t, "s": sig.to_numpy()}).duplicated(keep=False).to_numpy()
-    if dup.any():
-        i, j = (int(k) for k in np.flatnonzero(dup)[:2])
+    keys = pd.DataFrame({"t": t, "s": sig.to_numpy(), "state": state.to_numpy()})
+    repeat = keys.duplicated(keep="first").to_numpy()
+    if repeat.any():
+        rows = np.flatnonzero(repeat)
+        listed = ", ".join(map(str, rows[:5])) + (", ..." if len(rows) > 5 else "")
+        warnings.warn(f"{where}: {len(rows)} row(s) repeating an earlier row exactly (same t, signal and state) "
+                      f"dropped: row(s) {listed}", SignalWarning, stacklevel=2)
+    pair = np.zeros(len(keys), bool)
+    pair[~repeat] = keys[~repeat][["t", "s"]].duplicated(keep=False).to_numpy()
+    if pair.any():
+        i = int(np.flatnonzero(pair)[0])
+        j = int(np.flatnonzero(pair & (t == t[i]) & (sig == sig.iloc[i]).to_numpy())[1])
         raise SceneError(f"{where}: rows {i} and {j}: signal {sig.iloc[i]!r} has two states at t = {t[i]:g} s "
                          f"({df['state'].iloc[i]!r} and {df['state'].iloc[j]!r}); "
                          f"expected one state per signal and time")
@@ -193,4 +213,5 @@ def validate_signals(df: pd.DataFrame, where: str, known: set[str] | None = None
             i = int(np.flatnonzero(unk.to_numpy())[0])
             raise SceneError(f"{where}: row {i}: signal {sig.iloc[i]!r} governs no crossing in scene.json; "
                              f"expected one of {sorted(known)}")
-    return pd.DataFrame({"t": t, "signal": sig.to_numpy(), "state": state.to_numpy()})
+    keep = ~repeat
+    return pd.DataFrame({"t": t[keep], "signal": sig.to_numpy()[keep], "state": state.to_numpy()[keep]})

@@ -32,6 +32,7 @@ written to ``scene.json`` (``signal_mapping``).
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -52,19 +53,65 @@ from .lanelet import (
 )
 
 __all__ = ["LANE_LINE_TYPES", "CornerWarning", "corners_from_curbs", "crossings_between_corners",
-           "crossings_from_zebras", "import_sind", "kerb_polylines", "map_signals", "read_lights", "read_map"]
+           "crossings_from_zebras", "import_sind", "kerb_polylines", "light_id", "map_signals", "read_lights",
+           "read_map"]
 
 LIGHT_STATES = {0: "red", 1: "green", 3: "yellow"}
 RAW_FPS = 29.97
 
 
-def read_lights(path: Path, clock: str = "timestamp", dropped: dict | None = None) -> pd.DataFrame:
-    """``Traffic_Lights.csv`` -> rows (t, signal, state); ``clock`` ``timestamp`` takes t from the
-    ``timestamp(ms)`` column, ``frames`` from ``RawFrameID / 29.97``.
+_LIGHT_HEADER = re.compile(r"(?:(vehicle|veh|pedestrian|ped)[ _]*)?traffic[ _]*light[ _]*(\d+)", re.IGNORECASE)
 
-    Rows whose time is empty or not a number are dropped, and empty state cells skipped; both are
-    counted in ``dropped`` (reason -> rows and first file lines) when given. A state other than
-    0, 1 or 3 is refused with its row named.
+
+def light_id(header) -> str:
+    """A light column's header -> its signal id: ``Vehicle Traffic light 1`` -> ``veh1``,
+    ``Pedestrian Traffic light 1`` -> ``ped1``, ``Traffic light 1`` (which does not say what it
+    governs) -> ``light1``; case, spaces and underscores do not matter. Any other header is kept,
+    lower-cased.
+    """
+    text = " ".join(str(header).split())
+    m = _LIGHT_HEADER.fullmatch(text)
+    if m is None:
+        return text.lower()
+    kind = (m.group(1) or "").lower()
+    return ("veh" if kind.startswith("veh") else "ped" if kind.startswith("ped") else "light") + str(int(m.group(2)))
+
+
+def _light_columns(path: Path, columns) -> tuple[str, str, list[tuple[str, str]]]:
+    """The frame and timestamp columns (matched without case and spaces) and the light columns
+    as (header, signal id); two headers naming one light are refused.
+    """
+    key = {"".join(str(c).split()).lower(): c for c in columns}
+    found = []
+    for col in ("RawFrameID", "timestamp(ms)"):
+        if col.lower() not in key:
+            raise SceneError(f"{path}: missing column {col!r}; expected RawFrameID, timestamp(ms), <lights...> "
+                             f"(found {[str(c) for c in columns]})")
+        found.append(key[col.lower()])
+    lights = [(str(c), light_id(c)) for c in columns if c not in found]
+    if not lights:
+        raise SceneError(f"{path}: no light columns after RawFrameID and timestamp(ms)")
+    seen: dict[str, str] = {}
+    for col, sid in lights:
+        if sid in seen:
+            raise SceneError(f"{path}: columns {seen[sid]!r} and {col!r} both name light {sid!r}; "
+                             f"expected one column per light")
+        seen[sid] = col
+    return found[0], found[1], lights
+
+
+def read_lights(path: Path, clock: str = "timestamp", dropped: dict | None = None) -> pd.DataFrame:
+    """``Traffic_Lights.csv`` -> rows (t, signal, state) sorted by time; ``clock`` ``timestamp``
+    takes t from the ``timestamp(ms)`` column, ``frames`` from ``RawFrameID / 29.97``. Light
+    headers: see :func:`light_id`.
+
+    Dropped and counted in ``dropped`` (reason -> rows and first file lines) when given, which the
+    importers report (``meta["dropped_rows"]``; ``tasnsc import-sind`` prints it): rows whose time
+    is empty or not a number (the first row included), rows repeating an earlier row exactly, and
+    empty state cells. The rest are sorted by time (file order within one time); a light's state
+    written again at the same time (several lights on one line) or unchanged is no new row. A
+    state other than 0, 1 or 3 is refused with its row named, and so is a light with two
+    different states at one time (both file lines and states named).
     """
     from . import note_dropped
 
@@ -75,40 +122,48 @@ def read_lights(path: Path, clock: str = "timestamp", dropped: dict | None = Non
     except pd.errors.EmptyDataError:
         raise SceneError(f"{path}: empty light file; expected a header RawFrameID, timestamp(ms), <lights...> "
                          f"and one row per state change") from None
-    for col in ("RawFrameID", "timestamp(ms)"):
-        if col not in df.columns:
-            raise SceneError(f"{path}: missing column {col!r}; expected RawFrameID, timestamp(ms), <lights...>")
-    lights = [c for c in df.columns if c not in ("RawFrameID", "timestamp(ms)")]
-    if not lights:
-        raise SceneError(f"{path}: no light columns after RawFrameID and timestamp(ms)")
+    fcol, tscol, lights = _light_columns(path, df.columns)
     if len(df) == 0:
         raise SceneError(f"{path}: no rows; expected one row per state change")
-    tcol = "timestamp(ms)" if clock == "timestamp" else "RawFrameID"
+    tcol = tscol if clock == "timestamp" else fcol
     raw_t = pd.to_numeric(df[tcol], errors="coerce").to_numpy(float)
-    times = raw_t / 1000.0 if clock == "timestamp" else raw_t / RAW_FPS
+    scaled = raw_t / 1000.0 if clock == "timestamp" else raw_t / RAW_FPS
+    times = np.array([round(float(v), 3) for v in scaled])  # Python's rounding, as the scenes always had
     line = np.arange(len(df)) + 2
     ok_t = np.isfinite(times)
     dropped = {} if dropped is None else dropped
     note_dropped(dropped, f"empty or non-numeric {tcol}", ~ok_t, line)
-    rows = []
-    for col in lights:
-        sid = col.strip().lower().replace("vehicle traffic light ", "veh").replace("pedestrian traffic light ", "ped")
+    repeat = df.duplicated(keep="first").to_numpy() & ok_t
+    note_dropped(dropped, "repeated row", repeat, line)
+    keep = ok_t & ~repeat
+    order = np.flatnonzero(keep)[np.argsort(times[keep], kind="stable")]
+    parts = []
+    for col, sid in lights:
         vals = df[col]
         empty = vals.isna().to_numpy() | (vals.astype(str).str.strip() == "").to_numpy()
-        note_dropped(dropped, "empty light state", empty & ok_t, line)
-        prev = None
-        for i in np.flatnonzero(ok_t & ~empty):
-            v = pd.to_numeric(vals.iloc[i], errors="coerce")
-            if v not in LIGHT_STATES:
-                raise SceneError(f"{path}: row {i} (line {i + 2}): column {col!r} has state {vals.iloc[i]!s}; "
-                                 f"expected 0 (red), 1 (green) or 3 (yellow)")
-            st = LIGHT_STATES[int(v)]
-            if st != prev:
-                rows.append((round(float(times[i]), 3), sid, st))
-                prev = st
-    if not rows:
+        note_dropped(dropped, "empty light state", empty & keep, line)
+        num = pd.to_numeric(vals, errors="coerce")
+        bad = keep & ~empty & ~num.isin(list(LIGHT_STATES)).to_numpy()
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise SceneError(f"{path}: row {i} (line {i + 2}): column {col!r} has state {vals.iloc[i]!s}; "
+                             f"expected 0 (red), 1 (green) or 3 (yellow)")
+        idx = order[~empty[order]]
+        states = [LIGHT_STATES[int(v)] for v in num.iloc[idx]]
+        parts.append(pd.DataFrame({"t": times[idx], "signal": sid, "state": states, "_line": line[idx], "_col": col}))
+    rows = pd.concat(parts, ignore_index=True).sort_values("t", kind="stable")
+    if len(rows) == 0:
         raise SceneError(f"{path}: no row with a numeric {tcol} and a light state")
-    out = pd.DataFrame(rows, columns=["t", "signal", "state"])
+    rows = rows[~rows.duplicated(["t", "signal", "state"])]
+    clash = rows.duplicated(["t", "signal"], keep=False).to_numpy()
+    if clash.any():
+        a = rows.iloc[int(np.flatnonzero(clash)[0])]
+        b = rows[(rows["t"] == a["t"]) & (rows["signal"] == a["signal"])].iloc[1]
+        raise SceneError(f"{path}: lines {a['_line']} and {b['_line']}: light {a['_col']!r} is {a['state']!r} on "
+                         f"line {a['_line']} and {b['state']!r} on line {b['_line']} at the same time ({tcol} "
+                         f"{raw_t[a['_line'] - 2]:g}, t = {a['t']:g} s); expected one state per light and time")
+    changed = rows["state"] != rows.groupby("signal", sort=False)["state"].shift()
+    out = rows[changed.to_numpy()][["t", "signal", "state"]]
     return out.sort_values(["t", "signal"], kind="stable").reset_index(drop=True)
 
 
