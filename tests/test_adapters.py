@@ -207,3 +207,86 @@ def test_import_csv_drops_bad_rows(tmp_path, capsys):
     assert d["empty or non-numeric y"] == {"rows": 1, "first": "line 5"}
     assert d["track with a single sample"] == {"rows": 1, "first": "line 6"}
     assert "t.csv: 1 empty or non-numeric t (line 4)" in capsys.readouterr().err
+
+
+# a light log as real recordings come: an empty first timestamp (line 2), rows out of time order,
+# an exact repeat (line 5 = line 3) and a line at the same timestamp as line 3 with the same states
+# but the next video frame (line 7: no new state under either clock, and no conflict)
+MESSY_LIGHTS = ("RawFrameID,timestamp(ms),Traffic light 1,Traffic light 2\n"
+                "30,,0,1\n"
+                "3762,125526.0,3,0\n"
+                "90,3003.0,1,0\n"
+                "3762,125526.0,3,0\n"
+                "60,2002.0,0,1\n"
+                "3763,125526.0,3,0\n")
+
+
+@pytest.mark.parametrize("clock", ["timestamp", "frames"])
+def test_messy_light_log_imports(clock, tmp_path, capsys):
+    import tasnsc.data.adapters as adapters
+
+    d = write_fixture(tmp_path)
+    (d / "Traffic_Lights.csv").write_text(MESSY_LIGHTS)
+    out = tmp_path / "scene"
+    assert main(["import-sind", "--src", str(d), "--out", str(out), "--clock", clock]) == 0
+    err = capsys.readouterr().err
+    drops = load_scene(out).meta["dropped_rows"]["Traffic_Lights.csv"]
+    assert drops["repeated row"] == {"rows": 1, "first": "line 5"}
+    assert "dropped source rows: Traffic_Lights.csv: " in err and "1 repeated row (line 5)" in err
+    if clock == "timestamp":  # the frames clock has a time on line 2
+        assert drops["empty or non-numeric timestamp(ms)"] == {"rows": 1, "first": "line 2"}
+        assert "1 empty or non-numeric timestamp(ms) (line 2)" in err
+    else:
+        assert len(drops) == 1
+    sig = read_lights(d / "Traffic_Lights.csv", clock)
+    first = 2.002 if clock == "timestamp" else 1.001  # line 6 (or line 2) first in time; line 6 then no change
+    assert sig.values.tolist() == [[first, "light1", "red"], [first, "light2", "green"], [3.003, "light1", "green"],
+                                   [3.003, "light2", "red"], [125.526, "light1", "yellow"]]
+    sc = import_sind(d, clock=clock)
+    sc.signals = sig  # the fixture's scene has no crosswalk to keep them: the loader must take them as they are
+    loaded = adapters.save_imported(sc, tmp_path / "with_signals")
+    assert loaded.signals.values.tolist() == sig.values.tolist()
+
+
+@pytest.mark.parametrize("clock, rows, what", [
+    # unchanged green on line 3, then yellow at the same time on line 4
+    ("timestamp", "0,0,1\n30,1000,1\n60,1000,3\n", "lines 3 and 4: light 'Vehicle Traffic light 1' is 'green' on "
+                                                    "line 3 and 'yellow' on line 4 at the same time (timestamp(ms) "
+                                                    "1000, t = 1 s)"),
+    # the same frame twice, out of order
+    ("frames", "90,3000,0\n0,0,1\n90,3100,3\n", "lines 2 and 4: light 'Vehicle Traffic light 1' is 'red' on line 2 "
+                                                "and 'yellow' on line 4 at the same time (RawFrameID 90, t = 3.003 s)"),
+])
+def test_two_states_of_one_light_at_one_time_are_refused(clock, rows, what, tmp_path, capsys):
+    d = write_fixture(tmp_path)
+    (d / "Traffic_Lights.csv").write_text("RawFrameID,timestamp(ms),Vehicle Traffic light 1\n" + rows)
+    out = tmp_path / "scene"
+    assert main(["import-sind", "--src", str(d), "--out", str(out), "--clock", clock]) == 2
+    assert what in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_light_header_variants(tmp_path, capsys):
+    d = write_fixture(tmp_path)
+    (d / "Traffic_Lights.csv").write_text("rawframeid,Timestamp (ms),traffic light 1,VEHICLE TRAFFIC LIGHT 2,"
+                                          "Pedestrian traffic light 3,Traffic_Light_4\n0,0,1,0,0,3\n90,3000,0,1,1,0\n")
+    sig = read_lights(d / "Traffic_Lights.csv")
+    assert sorted(set(sig["signal"])) == ["light1", "light4", "ped3", "veh2"]
+    assert main(["import-sind", "--src", str(d), "--out", str(tmp_path / "scene")]) == 0
+    (d / "Traffic_Lights.csv").write_text("RawFrameID,timestamp(ms),Traffic light 1,traffic light 1\n0,0,1,1\n")
+    with pytest.raises(SceneError, match=r"columns 'Traffic light 1' and 'traffic light 1' both name light 'light1'"):
+        read_lights(d / "Traffic_Lights.csv")
+
+
+def test_saved_signals_exact_repeats_dropped_conflicts_refused():
+    from tasnsc.data.validation import SignalWarning, validate_signals
+
+    df = pd.DataFrame({"t": [5.0, 0.0, 5.0, 0.0], "signal": ["s1", "s1", "s1", "s2"],
+                       "state": ["green", "red", "Green", "red"]})
+    with pytest.warns(SignalWarning, match=r"signals.csv: 1 row\(s\) repeating an earlier row exactly .*row\(s\) 2"):
+        out = validate_signals(df, "signals.csv")
+    assert out.values.tolist() == [[5.0, "s1", "green"], [0.0, "s1", "red"], [0.0, "s2", "red"]]
+    df.loc[3, "signal"] = "s1"  # now rows 1 and 3 (not 0 and 2) clash
+    df.loc[3, "state"] = "yellow"
+    with pytest.raises(SceneError, match=r"rows 1 and 3: signal 's1' has two states at t = 0 s \('red' and 'yellow'\)"):
+        validate_signals(df, "signals.csv")
