@@ -4,7 +4,8 @@ Folder layout (see ``docs``/README):
 
 - ``tracks.parquet`` or ``tracks.csv``: ``track_id`` (str), ``t`` (s), ``x``, ``y`` (m).
 - ``signals.csv`` (optional): ``t`` (s), ``signal`` (id), ``state`` in ``red|yellow|green``;
-  a state holds until the next row of the same signal. Pedestrian walk = green,
+  a state holds until the next row of the same signal (an exact repeat of a row is dropped with a
+  warning; two states of one signal at one time are refused). Pedestrian walk = green,
   flashing don't-walk = yellow, don't-walk = red.
 - ``scene.json``: ``name``, ``source``, ``dt``, ``corners`` and ``crossings``.
 

@@ -24,6 +24,9 @@ step onto crosswalks on green most consistently; the timestamps win on both samp
 four pedestrian lights, which switch together, then explain its crossings and its vehicle lights
 do not, as a scramble phase should). The choice and the scores go to ``scene.json``
 (``light_clock``). The state before the first row is unknown (no row is written for it).
+The log is read leniently where recordings are untidy (:func:`read_lights`): rows with an empty
+time and exact repeats are dropped and counted, rows are sorted by time; two different states of
+one light at one time are refused.
 States: 0 red, 1 green, 3 yellow. Which light governs which crosswalk is not in the data: each
 crosswalk takes the light under which the largest share of walkers stepped onto it (walkers
 wait at red), among lights with a share of at least 0.6; the chosen mapping and the shares are
