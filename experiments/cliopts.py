@@ -68,3 +68,10 @@ def tau_opt(sp) -> None:
     sp.add_argument("--tau", type=number_list(0, 60, unit="s"), default="1,2,3", metavar="LIST",
                     help="decision events: comma-separated times (s) before the walker commits at which the "
                          "observation ends; report all, never the best one")
+
+
+def plugin_opt(sp) -> None:
+    """``--plugin SPEC``: the class a plugin's model file must hold (a file names no module to import)."""
+    sp.add_argument("--plugin", default=None, metavar="module.path:Class",
+                    help="for a --model file that holds a plugin's model: the plugin (module.path:Class or an "
+                         "entry point name); tasnsc imports no module a model file names")

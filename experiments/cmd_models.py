@@ -18,7 +18,7 @@ from experiments.cliargs import (
     param_value,
     parse_params,
 )
-from experiments.cliopts import param_opts, split_opts, tau_opt
+from experiments.cliopts import param_opts, plugin_opt, split_opts, tau_opt
 from experiments.models import (
     MODELS,
     TUNABLE_MODELS,
@@ -80,6 +80,7 @@ def register(sub) -> None:
                    help="sliding-window stride, s")
     e.add_argument("--no-windows", action="store_true", help="skip the sliding-window sample set")
     tau_opt(e)
+    plugin_opt(e)
     split_opts(e, "test")
     e.set_defaults(func=cmd_evaluate)
 
@@ -190,11 +191,10 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
-    from experiments.plugins import describe
+    from experiments.plugins import describe, read_model_file
     from experiments.results import mark_empty
     from tasnsc import ProtocolConfig, load_scene
     from tasnsc.evaluation.evaluate import evaluate
-    from tasnsc.predictors.persist import read_model
 
     out = check_out_folder(args.out)
     trained_here = not is_model_file(args.model)
@@ -205,7 +205,7 @@ def cmd_evaluate(args) -> int:
         fit_on_train_split(model, src, test_frac=args.test_frac, split_seed=args.split_seed, bad_tracks=args.bad_tracks)
         print(f"trained {args.model} in this process on the train split of {src} (not cached)")
     else:
-        model = read_model(args.model)
+        model = read_model_file(args.model, args.plugin)
         check_windows(model, args)
     scene, split = split_scene(load_scene(args.scene, bad_tracks=args.bad_tracks), args.split, args.test_frac,
                                args.split_seed)

@@ -19,7 +19,7 @@ from experiments.cliargs import (
     number_list,
     parse_params,
 )
-from experiments.cliopts import exec_opts, models_opt, param_opts, split_opts, tau_opt
+from experiments.cliopts import exec_opts, models_opt, param_opts, plugin_opt, split_opts, tau_opt
 from experiments.models import MODELS, fit_on_train_split, is_model_file, make_model, split_scene
 from experiments.sweep import SWEEP_MODELS
 
@@ -71,6 +71,7 @@ def register(sub) -> None:
     rb.add_argument("--train-scene", default=None, metavar="DIR",
                     help="training scene for --model NAME; None: the --scene folder")
     param_opts(rb, "set on every --model NAME trained here")
+    plugin_opt(rb)
     rb.add_argument("--out", required=True, metavar="DIR", help="output folder")
     rb.add_argument("--kinds", default="angle,rotation,shift", help="which perturbations (angle, rotation, shift)")
     rb.add_argument("--draws", type=number(1, 100, integer=True), default=3, help="draws per error level")
@@ -140,9 +141,9 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_robustness(args) -> int:
+    from experiments.plugins import read_model_file
     from experiments.robustness import KINDS, crossover_lines, robustness
     from tasnsc import ConstantVelocity, load_scene
-    from tasnsc.predictors.persist import read_model
 
     out = check_out_folder(args.out)
     kinds = {}
@@ -166,7 +167,7 @@ def cmd_robustness(args) -> int:
     models = {}
     for spec in args.model:
         if spec not in fresh:
-            models[Path(spec).stem] = read_model(spec)
+            models[Path(spec).stem] = read_model_file(spec, args.plugin)
         else:
             src = args.train_scene or args.scene
             models[spec] = fit_on_train_split(fresh[spec], src, test_frac=args.test_frac,

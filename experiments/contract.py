@@ -91,7 +91,7 @@ def check_predictor(spec: str, params: dict | None = None, *, seed: int = 0) -> 
         with tempfile.TemporaryDirectory() as tmp:
             try:
                 path = model.save(Path(tmp) / "m.npz")
-                back = load_model(path).predict_batch(obs, corners, signals)
+                back = load_model(path, plugin=type(model)).predict_batch(obs, corners, signals)
                 if not all(np.allclose(a.paths, b.paths) and np.allclose(a.weights, b.weights)
                            for a, b in zip(preds, back)):
                     fails.append("save/load: the loaded model predicts differently; expected the same predictions "

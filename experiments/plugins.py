@@ -19,8 +19,7 @@ import importlib.metadata as md
 import inspect
 
 from tasnsc.predictors import registry
-
-ENTRY_POINT_GROUP = "tasnsc.predictors"
+from tasnsc.predictors.persist import ENTRY_POINT_GROUP
 
 
 def _entry_points() -> dict:
@@ -111,3 +110,13 @@ def describe(model) -> dict:
         version = None
     return {"name": getattr(model, "name", cls.__name__), "class": f"{module}:{cls.__qualname__}",
             "version": version if version is not None else getattr(model, "__version__", None)}
+
+
+def read_model_file(path, plugin: str | None = None):
+    """:func:`tasnsc.predictors.persist.read_model` of ``path``, with ``plugin`` (``module.path:Class``
+    or an entry point name, as the user gave it; None for a built-in's file) as the class a plugin's
+    file must hold: a model file never makes tasnsc import a module it names."""
+    from tasnsc.predictors.persist import read_model
+
+    cls = None if plugin is None or is_builtin(plugin) else resolve_class(plugin)
+    return read_model(path, plugin=cls)

@@ -135,7 +135,7 @@ class Study:
         mfile = str(self.out / "models" / file_name)
         self._add(Task("train", mfile, {"model": m, "seed": seed, "params": self.params, **train},
                        tuple(train["scenes"])))
-        return {"model_file": mfile}
+        return {"model_file": mfile, "model": m}  # the name: the class a plugin's file must hold
 
     def calibrated(self, source: dict, scene: str, file_name: str, **split) -> dict | None:
         """``source`` (a model file) with its constant-velocity weight refitted on the ``split`` part

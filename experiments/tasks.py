@@ -202,17 +202,16 @@ def _evaluate(task: dict, key: str) -> None:
     (a train task's arguments: a plugin that cannot be saved, not cached); or ``model`` untrained
     when there is no ``train`` (a model that learns nothing)."""
     from experiments.models import make_model
-    from experiments.plugins import describe
+    from experiments.plugins import describe, read_model_file
     from tasnsc import ProtocolConfig
     from tasnsc.evaluation.evaluate import evaluate
     from tasnsc.evaluation.protocol import DECISION_TAUS_S
-    from tasnsc.predictors.persist import read_model
 
     from .results import mark_empty
 
     a = task["args"]
     if a.get("model_file"):
-        model = read_model(a["model_file"])
+        model = read_model_file(a["model_file"], a.get("model"))
     elif a.get("model") and a.get("train"):
         model = _fit({"model": a["model"], "seed": a.get("seed", 0), "params": a.get("params"), **a["train"]})
     elif a.get("model"):

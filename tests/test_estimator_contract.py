@@ -151,7 +151,7 @@ def test_save_load_gives_identical_predictions(spec, small, scene60, events, tmp
     model = fast_model(spec)
     assert model.fit([small]) is model
     obs, corners, signals = inputs(scene60, events)
-    again = load_model(model.save(tmp_path / "m.npz"))
+    again = load_model(model.save(tmp_path / "m.npz"), plugin=type(model))  # a plugin is named by the user
     assert type(again) is type(model) and again.get_params() == model.get_params()
     a, b = model.predict_batch(obs, corners, signals), again.predict_batch(obs, corners, signals)
     assert len(a) == len(b) == len(obs)

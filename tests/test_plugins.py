@@ -70,9 +70,13 @@ def test_plugin_through_train_and_evaluate(tmp_path, capsys):
     scene, model, out = tmp_path / "scene", tmp_path / "m.npz", tmp_path / "ev"
     assert main(["synth", "--tracks", "60", "--out", str(scene)]) == 0
     assert main(["train", "--scene", str(scene), "--model", "test_plugins:Straight", "--out", str(model)]) == 0
-    loaded = load_model(model)
+    loaded = load_model(model, plugin=Straight)
     assert type(loaded).__name__ == "Straight" and loaded.speed_ > 0
-    assert main(["evaluate", "--model", str(model), "--scene", str(scene), "--out", str(out), "--no-windows"]) == 0
+    # the file names its class, but only the plugin the user names is imported
+    assert main(["evaluate", "--model", str(model), "--scene", str(scene), "--out", str(out), "--no-windows"]) == 2
+    assert "--plugin test_plugins:Straight" in capsys.readouterr().err
+    assert main(["evaluate", "--model", str(model), "--plugin", "test_plugins:Straight", "--scene", str(scene),
+                 "--out", str(out), "--no-windows"]) == 0
     m = json.loads((out / "metrics.json").read_text())
     assert m["model"]["class"] == "test_plugins:Straight" and m["n_samples"] > 0
     # by name: trained in the evaluating process, and the result says so
@@ -156,3 +160,42 @@ class NotAPredictor:
 
     def predict_batch(self, obs_list, corners=None, signals=None):
         return [Prediction(np.repeat(o[-1:], 50, axis=0)[None], np.ones(1)) for o in obs_list]
+
+
+def test_a_model_file_imports_no_module_it_names(tmp_path, monkeypatch):
+    """A file whose header names ``spy_module:Spy`` must not import ``spy_module`` (whose import
+    records itself); it loads only when the user names the plugin, and then must agree with it."""
+    import json
+    import sys
+
+    import numpy as np
+
+    from tasnsc.predictors.persist import load_model, read_model
+
+    marker = tmp_path / "imported"
+    (tmp_path / "spy_module.py").write_text(
+        "import pathlib\n"
+        f"pathlib.Path({str(marker)!r}).write_text('yes')\n"
+        "from tasnsc import ConstantVelocity\n"
+        "class Spy(ConstantVelocity):\n"
+        "    pass\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    from experiments.models import make_model
+
+    src = tmp_path / "cv.npz"
+    make_model("cv").fit().save(src)
+    with np.load(src) as z:
+        header = json.loads(str(z["__header__"]))
+    header.update({"class": "Spy", "class_path": "spy_module:Spy"})
+    bad = tmp_path / "spy.npz"
+    np.savez(bad, __header__=np.array(json.dumps(header)))
+    for load in (load_model, read_model):
+        with pytest.raises(ValueError, match="tasnsc imports no module a model file names"):
+            load(bad)
+    assert not marker.exists() and "spy_module" not in sys.modules
+    # named by the user, the plugin loads its file; a file of another class is refused
+    import spy_module  # noqa: E402 (the user's own import)
+
+    assert type(load_model(bad, plugin=spy_module.Spy)).__name__ == "Spy"
+    with pytest.raises(ValueError, match="the file holds a 'spy_module:Spy' model; expected"):
+        load_model(bad, plugin=Straight)

@@ -21,6 +21,9 @@ import numpy as np
 from . import registry
 from .base import MODEL_FORMAT, MODEL_VERSION, ModelFileError, Predictor
 
+#: the entry-point group through which installed packages provide predictors
+ENTRY_POINT_GROUP = "tasnsc.predictors"
+
 
 def _init_params(cls) -> set[str]:
     """The parameter names of a predictor class (its ``__init__`` signature, as scikit-learn reads it)."""
@@ -84,33 +87,43 @@ def check_model_file(path) -> dict:
     return header
 
 
-def read_model(path):
+def read_model(path, *, plugin: type | None = None):
     """:func:`check_model_file`, then :func:`load_model`; errors are :class:`ModelFileError`."""
     check_model_file(path)
     try:
-        return load_model(path)
+        return load_model(path, plugin=plugin)
     except ModelFileError:
         raise
     except Exception as e:  # noqa: BLE001 - anything the checks above did not foresee
         raise ModelFileError(f"{path}: cannot load the model ({type(e).__name__}: {e})") from None
 
 
-def _model_class(header: dict, path: Path) -> type:
-    """The class a model file names: a built-in by name, or a plugin by its ``module:Class`` path
-    (imported; a model file never holds code).
+def _class_path(cls) -> str:
+    return f"{cls.__module__}:{cls.__qualname__}"
+
+
+def _model_class(header: dict, path: Path, plugin: type | None = None) -> type:
+    """The class a model file names: a built-in by name (:mod:`.registry`); a plugin's ``module:Class``
+    only when it is ``plugin`` (the class the user named) or an installed entry point of the group
+    ``tasnsc.predictors`` with that value. A file never makes tasnsc import a module it names.
     """
     name, class_path = header.get("class"), str(header.get("class_path") or "")
     if class_path and not class_path.startswith("tasnsc."):
-        import importlib
+        if plugin is not None:
+            if _class_path(plugin) != class_path:
+                raise ValueError(f"{path}: the file holds a {class_path!r} model; expected {_class_path(plugin)!r} "
+                                 "(the plugin given)")
+            cls = plugin
+        else:
+            import importlib.metadata as md
 
-        mod, _, qual = class_path.partition(":")
-        try:
-            cls = importlib.import_module(mod)
-            for part in qual.split("."):
-                cls = getattr(cls, part)
-        except (ImportError, AttributeError) as e:
-            raise ValueError(f"{path}: model class {class_path!r} cannot be imported ({e}); install the package "
-                             "that provides it") from None
+            eps = [ep for ep in md.entry_points(group=ENTRY_POINT_GROUP) if ep.value == class_path]
+            if not eps:
+                raise ValueError(f"{path}: model class {class_path!r} is a plugin, and tasnsc imports no module a "
+                                 "model file names; name the plugin where the file is loaded (the command's "
+                                 f"--plugin {class_path}, or load_model(path, plugin=Class)), or install it as an "
+                                 f"entry point of {ENTRY_POINT_GROUP!r}")
+            cls = eps[0].load()  # an installed package registered it
         if not (isinstance(cls, type) and issubclass(cls, Predictor)):
             raise ValueError(f"{path}: {class_path!r} is not a tasnsc.Predictor subclass")
         return cls
@@ -120,8 +133,11 @@ def _model_class(header: dict, path: Path) -> type:
     return builtin[name]
 
 
-def load_model(path) -> Predictor:
-    """Load a model written by :meth:`Predictor.save`; refuses other formats and versions."""
+def load_model(path, *, plugin: type | None = None) -> Predictor:
+    """Load a model written by :meth:`Predictor.save`; refuses other formats and versions.
+
+    ``plugin``: the class of a plugin's model file, named by the user (see :func:`_model_class`).
+    """
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such model file")
@@ -136,7 +152,7 @@ def load_model(path) -> Predictor:
     if header.get("version") != MODEL_VERSION:
         raise ValueError(f"{path}: model file version {header.get('version')}; this tasnsc reads version "
                          f"{MODEL_VERSION}. Retrain the model with this version (tasnsc train ...)")
-    cls = _model_class(header, path)
+    cls = _model_class(header, path, plugin)
     model = cls(**{**getattr(cls, "_legacy_params", {}), **header["params"]})
     model._set_state(header["meta"], arrays)
     model.fitted_ = True
