@@ -97,6 +97,21 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
 
 
+def _remove_partial_files(tasks) -> None:
+    """Remove the temporary files stopped tasks may have left beside their results: the atomic
+    writers' ``.{name}.XXXXXXXX{suffix}`` (a worker killed, or stopped between creating its
+    temporary file and the ``try`` that removes it). Run in the parent, after the workers are gone."""
+    import glob
+    from pathlib import Path
+
+    for t in tasks:
+        out = Path(t.out)
+        if out.parent.is_dir():
+            for f in out.parent.glob(f".{glob.escape(out.name)}.*"):
+                if f.is_file() and not f.is_symlink():
+                    f.unlink(missing_ok=True)
+
+
 def _failed_dep(task: Task, results: dict) -> str | None:
     for d in task.deps:
         if "error" in results.get(d, {}):
@@ -132,8 +147,8 @@ def _run_pool(todo: list[Task], workers: int, results: dict, bar, keep_going: bo
     main_thread = threading.current_thread() is threading.main_thread()
     if main_thread:
         signal.signal(signal.SIGTERM, _sigterm_as_exit)
+    running: dict = {}
     try:
-        running = {}
         while pending or running:
             for t in [t for t in pending if _ready(t, finished, todo_outs)]:
                 pending.remove(t)
@@ -159,6 +174,7 @@ def _run_pool(todo: list[Task], workers: int, results: dict, bar, keep_going: bo
                 bar and bar.update(1)
     except BaseException:
         _stop_pool(pool)
+        _remove_partial_files(running.values())
         raise
     else:
         pool.shutdown(wait=True)
