@@ -21,7 +21,7 @@ PRESET_DIR = Path(__file__).resolve().parent
 # then the other: to the opposite corner), ``turn_back`` (up to the corner, then back the way it
 # came). Specs of earlier versions with ``continue`` / ``cross_one`` still load (see
 # ``tasnsc.data.manoeuvres.LEGACY_ROUTES``). ``ROUTES`` (imported above) lists them.
-PEDESTRIAN_MODELS = ("jupedsim", "striping")
+PEDESTRIAN_MODELS = ("jupedsim", "sumo-jupedsim", "striping")
 JUPEDSIM_MODELS = ("CollisionFreeSpeed", "CollisionFreeSpeedV2", "GeneralizedCentrifugalForce", "SocialForce")
 
 
@@ -87,7 +87,7 @@ class Demand:
     vehicles_per_hour: float = 600.0
     intent_cue: float = 0.5  # share of walkers whose route shows before the corner zone (0: nobody's, 1: all)
     # where a walker who shows its intent starts to head for its crosswalk, m before the zone
-    decision_m: tuple = (3.0, 15.0)
+    decision_m: tuple = (3.0, 10.0)
 
     def validate(self, p: str = "demand") -> None:
         _check(isinstance(self.route_mix, dict), f"{p}.route_mix", f"a table with keys {', '.join(ROUTES)}",
@@ -121,12 +121,15 @@ class Demand:
 
 @dataclass(frozen=True)
 class Pedestrians:
-    """SUMO's pedestrian model and its options.
+    """The pedestrian model, its options, and the walkers' behaviour at the kerb.
 
-    ``jupedsim`` (default): walkers move in the 2-D walkable area toward waypoints, take direct
-    paths toward their crosswalk and wait in a waiting set at its kerb while the signal shows
-    don't-walk. ``striping``: SUMO's fast default; walkers keep to fixed stripes and cut the corner
-    on a few fixed diagonals, so they reveal no intent (see the README)."""
+    ``jupedsim`` (default): JuPedSim's Python API in-process beside libsumo (:mod:`sim.crowd`):
+    walkers move in the 2-D walkable area toward waypoints, wait in a waiting set at the kerb
+    while the signal shows don't-walk, and some cross against it (``red_crossing``);
+    vehicles yield to walkers on crosswalks (:mod:`sim.guard`). ``sumo-jupedsim``: JuPedSim
+    through SUMO's coupling (slower; nobody crosses on red). ``striping``: SUMO's fast default;
+    walkers keep to fixed stripes and cut the corner on a few fixed diagonals, so they reveal no
+    intent (see the README). The behaviour parameters below apply to ``jupedsim``."""
 
     model: str = "jupedsim"
     jupedsim_model: str = "CollisionFreeSpeed"  # JuPedSim's operational model
@@ -135,6 +138,14 @@ class Pedestrians:
     waypoint_radius_m: tuple = (0.3, 1.0)  # per-walker radius of its decision waypoint (JuPedSim)
     stripe_width_m: float = 0.35  # striping only
     dawdling: float = 0.2  # striping only: random slow-downs, 0..1
+    # behaviour (model "jupedsim"); defaults and their sources: README, "Pedestrian model"
+    red_crossing: float = 0.15  # share of crossings that start on don't-walk
+    cross_on_arrival: float = 0.5  # of those, the share who go on arrival (the rest after their endurance)
+    endurance_s: tuple = (19.0, 53.0)  # waiting endurance: median and 95th percentile, s
+    clear_s: float = 4.0  # a walker crossing against the signal needs no vehicle closer than this, s
+    speed_under_65: tuple = (1.45, 0.19)  # desired speed, mean and sd, m/s (15th percentile 1.25)
+    speed_over_65: tuple = (1.20, 0.22)  # desired speed, mean and sd, m/s (15th percentile 0.97)
+    share_over_65: float = 0.15  # share of walkers aged over 65
 
     def validate(self, p: str = "pedestrians") -> None:
         _check(self.model in PEDESTRIAN_MODELS, f"{p}.model", f"one of {', '.join(map(repr, PEDESTRIAN_MODELS))}",
@@ -154,10 +165,24 @@ class Pedestrians:
                f"{p}.stripe_width_m", "a width in 0.2..2 m", self.stripe_width_m)
         _check(isinstance(self.dawdling, (int, float)) and 0 <= self.dawdling <= 1, f"{p}.dawdling",
                "a value in 0..1", self.dawdling)
+        for name in ("red_crossing", "cross_on_arrival", "share_over_65"):
+            v = getattr(self, name)
+            _check(isinstance(v, (int, float)) and 0 <= v <= 1, f"{p}.{name}", "a share in 0..1", v)
+        e = self.endurance_s
+        _check(isinstance(e, tuple) and len(e) == 2 and all(isinstance(x, (int, float)) for x in e)
+               and 0 < e[0] < e[1] <= 600, f"{p}.endurance_s",
+               "[median, 95th percentile] with 0 < median < p95 <= 600 s", list(e) if isinstance(e, tuple) else e)
+        _check(isinstance(self.clear_s, (int, float)) and 0 <= self.clear_s <= 30, f"{p}.clear_s",
+               "a gap in 0..30 s", self.clear_s)
+        for name in ("speed_under_65", "speed_over_65"):
+            v = getattr(self, name)
+            _check(isinstance(v, tuple) and len(v) == 2 and all(isinstance(x, (int, float)) for x in v)
+                   and 0.2 <= v[0] <= 3 and 0 <= v[1] <= 1, f"{p}.{name}",
+                   "[mean, sd] with mean in 0.2..3 m/s and sd in 0..1 m/s", list(v) if isinstance(v, tuple) else v)
 
     def sumo_options(self) -> list[str]:
         """Command-line options for ``sumo``."""
-        if self.model == "striping":
+        if self.model in ("striping", "jupedsim"):  # in-process JuPedSim: SUMO carries no persons
             return ["--pedestrian.model", "striping", "--pedestrian.striping.stripe-width", f"{self.stripe_width_m:g}",
                     "--pedestrian.striping.dawdling", f"{self.dawdling:g}"]
         return ["--pedestrian.model", "jupedsim", "--pedestrian.jupedsim.model", self.jupedsim_model,
@@ -315,7 +340,8 @@ class ScenarioSpec:
         return replace(self, **{k: v for k, v in kw.items() if v is not None}).validate()
 
 
-_PAIRS = (("demand", "decision_m"), ("pedestrians", "waypoint_radius_m"))  # [low, high] in TOML
+_PAIRS = (("demand", "decision_m"), ("pedestrians", "waypoint_radius_m"), ("pedestrians", "endurance_s"),
+          ("pedestrians", "speed_under_65"), ("pedestrians", "speed_over_65"))  # pairs in TOML
 
 
 def presets() -> dict[str, Path]:

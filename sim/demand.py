@@ -153,7 +153,8 @@ def _walk_stages(w: Walker, spec: ScenarioSpec, net: Network) -> list[dict]:
 
 
 def write_routes(spec: ScenarioSpec, walkers: list[Walker], path: Path, rng: np.random.Generator,
-                 net: Network) -> None:
+                 net: Network, *, persons: bool = True) -> None:
+    """The route file: vehicle flows, and (``persons``) the walkers as SUMO persons."""
     root = ET.Element("routes")
     ET.SubElement(root, "vType", id="ped", vClass="pedestrian", maxSpeed=f"{spec.demand.speed_max:.3f}")
     ET.SubElement(root, "vType", id="ped_violator", vClass="pedestrian", jmDriveAfterRedTime="600",
@@ -169,7 +170,7 @@ def write_routes(spec: ScenarioSpec, walkers: list[Walker], path: Path, rng: np.
                               end=f"{spec.duration_s:.1f}", period=f"exp({rate:.6f})",
                               attrib={"from": f"in{k}", "to": f"out{(k + turn) % 4}",
                                       "departLane": "best", "departSpeed": "max"})
-    for w in walkers:
+    for w in walkers if persons else ():
         side = 1 if w.approach == "curb1" else 2
         edge = _sidewalk(w.corner, side)
         pos = w.depart_pos if side == 1 else net.lane_length(edge) - w.depart_pos

@@ -17,7 +17,9 @@ import numpy as np
 from scenarios.spec import Pedestrians, ScenarioSpec
 
 from . import sumo as S
+from .crowd import Crowd
 from .demand import Walker, draw_walkers, write_routes
+from .guard import VehicleGuard
 from .network import Network
 from .signals import SignalController
 
@@ -32,7 +34,7 @@ def where(spec: ScenarioSpec) -> str:
     """The scenario, its arms and its pedestrian model, for error messages."""
     h = ", ".join(f"{x:g}" for x in spec.headings())
     p = spec.pedestrians
-    sub = f" ({p.jupedsim_model}, step {p.step_s:g} s)" if p.model == "jupedsim" else ""
+    sub = f" ({p.jupedsim_model}, step {p.step_s:g} s)" if p.model in ("jupedsim", "sumo-jupedsim") else ""
     return f"scenario {spec.name!r} (arms at {h} deg) with pedestrians.model = {p.model!r}{sub}"
 
 
@@ -57,8 +59,14 @@ class World:
         self.spec, self.net, self.record = spec, net, record
         rng = np.random.default_rng(spec.seed)
         self.walkers: list[Walker] = draw_walkers(spec, rng, net)
+        self.in_process = spec.pedestrians.model == "jupedsim"
+        self.crowd: Crowd | None = None
+        self.guard: VehicleGuard | None = None
+        if self.in_process:  # JuPedSim walks them here; SUMO gets the vehicles only
+            self.crowd = Crowd(spec, net, self.walkers, DT)
+            self.walkers = self.crowd.walkers
         self.routes = Path(folder) / "routes.rou.xml"
-        write_routes(spec, self.walkers, self.routes, rng, net)
+        write_routes(spec, self.walkers, self.routes, rng, net, persons=not self.in_process)
         self.ls = None
         self.controller: SignalController | None = None
         self.t = 0.0
@@ -79,6 +87,8 @@ class World:
             raise SimulationError(f"{where(self.spec)}: attach() needs a started SumoSession")
         self.ls = session.ls
         self.controller = SignalController(self.spec, self.ls, self.net)
+        if self.in_process:
+            self.guard = VehicleGuard(self.ls, self.net)
         return self
 
     def step(self) -> None:
@@ -95,13 +105,30 @@ class World:
         except Exception as e:  # noqa: BLE001 - libsumo raises its own types; say which model and geometry
             raise SimulationError(f"SUMO failed at t = {t:g} s on {where(self.spec)}: {e}") from None
         self.t = round(t + DT, 1)
-        get_pos = self.ls.person.getPosition
-        self.ids = self.ls.person.getIDList()
-        self.positions = [get_pos(p) for p in self.ids]
+        if self.crowd is not None:
+            self._step_crowd(t)
+        else:
+            get_pos = self.ls.person.getPosition
+            self.ids = self.ls.person.getIDList()
+            self.positions = [get_pos(p) for p in self.ids]
         if self.record:
             self._rec_ids.append(self.ids)
             self._rec_pos.append(self.positions)
             self._rec_t.append(self.t)
+
+    def _step_crowd(self, t: float) -> None:
+        """The in-process walkers: vehicles held before claimed crosswalks, then one JuPedSim step."""
+        crowd, guard = self.crowd, self.guard
+        xy = np.asarray(crowd.positions, float).reshape(-1, 2)
+        guard.update(guard.claimed(xy, crowd.free))
+        _veh, ped = self.controller.phase(t)
+        state = {lane: ped[self.net.crossing_arm[lane] % 2] for lane in self.net.crossing_arm}
+        clear_s = self.spec.pedestrians.clear_s
+        try:
+            crowd.step(t, state, road_clear=lambda cid, _t: guard.road_clear(cid, clear_s))
+        except Exception as e:  # noqa: BLE001 - JuPedSim raises its own types; say which model and geometry
+            raise SimulationError(f"JuPedSim failed at t = {t:g} s on {where(self.spec)}: {e}") from None
+        self.ids, self.positions = crowd.ids, crowd.positions
 
     def recorded(self):
         """Per-step records ``(ids, positions, t)`` of a ``record=True`` world."""

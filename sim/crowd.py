@@ -1,0 +1,372 @@
+"""Walkers in JuPedSim's Python API, in-process, stepped in lockstep with libsumo.
+
+``[pedestrians] model = "jupedsim"`` walks the spec's walkers here instead of in SUMO: SUMO keeps
+the vehicles and the signals, this module the people. The walkable area is the SUMO network's
+sidewalks, walking areas and crossings (:func:`walkable_area`). Each walker follows a JuPedSim
+journey of waypoint, waiting-set and exit stages:
+
+1. its **decision waypoint** on the approach sidewalk. A walker who shows its intent
+   (``demand.intent_cue``) has it 3-10 m (``demand.decision_m``) before the corner zone and
+   drifts from there straight toward its crosswalk; the others have it inside the zone;
+2. for each crosswalk it takes, the **waiting set** at that crosswalk's kerb (slots in rows
+   behind the kerb, across the crosswalk's width), active while its signal shows don't-walk
+   (flashing included), then a **waypoint** at a personal point just past the far kerb;
+3. an **exit** at the far end of its last sidewalk.
+
+Behaviour (all :class:`scenarios.spec.Pedestrians` parameters; sources in the README):
+
+- **Patience.** ``red_crossing`` is the share of crossings that start on don't-walk. A walker
+  who reaches a kerb at don't-walk is impatient with probability ``red_crossing / P(arrive at
+  don't-walk)``; an impatient walker goes on arrival (share ``cross_on_arrival``) or after its
+  endurance (lognormal, median and 95th percentile ``endurance_s``, from a survival study of
+  walkers at signalised crossings), drawn within the time left to the walk signal, and only when
+  the road is clear (no vehicle within ``clear_s`` of the crosswalk). The others wait for the walk
+  signal. This gives a U-shaped waiting-time distribution, and some walkers starting just
+  before green.
+- **Green first.** A two-crossing (diagonal) walker picks, at its decision waypoint, whichever
+  of its two crosswalks shows walk, or else turns to walk first.
+- **Speed mix.** Desired speeds from two normal laws (``speed_under_65``, ``speed_over_65``,
+  mean and sd) mixed by ``share_over_65``.
+
+Vehicles yield: while a walker is on a crosswalk or stepping onto it, any SUMO vehicle (but
+``ego``, which the planner drives) whose path reaches that crosswalk within its stopping
+distance is held at speed 0, and released when the crosswalk clears (:class:`VehicleGuard`).
+
+Same spec and seed -> the same walkers, choices and byte-identical tracks: every draw comes from
+``numpy.random.default_rng(seed + BEHAVIOUR_SEED_OFFSET)`` and JuPedSim's models are deterministic.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from scenarios.spec import ScenarioSpec
+
+from .demand import Walker, _sidewalk
+from .network import Network
+from .signals import plan_phase
+
+BEHAVIOUR_SEED_OFFSET = 7919  # the behaviour draws' stream: spec.seed + this
+SLOT_SPACING_M = 0.7  # waiting-set slots: spacing across the crosswalk and between rows
+SLOT_ROWS = 3
+LAND_PAST_M = 1.0  # the personal waypoint past the far kerb, m onto the far sidewalk
+EXIT_DEPTH_M = 3.0  # exit polygon: the last metres of a sidewalk's far end
+ARRIVED_M = 3.0  # a walker within this of its waiting set's first slot has arrived at the kerb
+AGENT_RADIUS_M = 0.2
+CORNER_ROUNDING_M = 1.0  # obstacle corners of the walkable area rounded to this radius (agents stall on sharp ones)
+
+
+class CrowdError(RuntimeError):
+    """The walkable area or a walker's journey could not be built."""
+
+
+def walkable_area(net: Network):
+    """The union of the network's sidewalks, walking areas and crossings, as one shapely Polygon."""
+    from shapely import LineString, Polygon, unary_union
+
+    parts = []
+    for lane_id, (shape, width) in net.lanes.items():
+        if lane_id.startswith(":C_w"):
+            parts.append(Polygon(shape).buffer(0))
+        elif lane_id.startswith(":C_c") or lane_id.endswith("_0") and lane_id[:2] in ("in", "ou"):
+            parts.append(LineString(shape).buffer(width / 2, cap_style="flat"))
+    area = unary_union(parts).buffer(CORNER_ROUNDING_M).buffer(-CORNER_ROUNDING_M).simplify(0.01)
+    if area.geom_type == "MultiPolygon":
+        big = max(area.geoms, key=lambda g: g.area)
+        if area.area - big.area > 1.0:
+            raise CrowdError(f"{net.net_file}: the walkable area falls apart into {len(area.geoms)} pieces "
+                             f"({area.area - big.area:.1f} m^2 beside the largest); expected one")
+        area = big
+    return area
+
+
+def _dir(a, b) -> np.ndarray:
+    d = np.asarray(b, float) - np.asarray(a, float)
+    return d / np.linalg.norm(d)
+
+
+@dataclass
+class _Kerb:
+    """One end of a crosswalk: its waiting set, the far end's point and direction."""
+
+    crossing: str  # lane id
+    corner: int  # the corner this end belongs to
+    near: np.ndarray
+    far: np.ndarray
+    across: np.ndarray  # unit, perpendicular to the crosswalk
+    half_width: float
+    stage: int = -1
+    slots: list = field(default_factory=list)
+
+
+@dataclass
+class _Plan:
+    """One walker in JuPedSim: its journeys (one, or two for a diagonal walker's two orders)."""
+
+    walker: Walker
+    journeys: list  # [(journey id, [stage ids], [kerbs or None per stage])]
+    choice: int = 0
+    agent: int | None = None
+    decided: bool = False
+    impatient: bool = False
+    on_arrival: bool = False
+    endurance_q: float = 0.5  # quantile of the endurance law (drawn once)
+    arrived: dict = field(default_factory=dict)  # kerb stage -> arrival time
+    go_at: dict = field(default_factory=dict)  # kerb stage -> time it crosses against the signal
+    red_starts: list = field(default_factory=list)  # crossings it started on don't-walk (stage ids)
+    crossings: int = 0
+
+
+class Crowd:
+    """The spec's walkers as JuPedSim agents on ``net``'s walkable area.
+
+    ``step(t, ped_state)`` advances 0.1 s (``ped_state``: crossing lane id -> green / yellow /
+    red); afterwards :attr:`ids` and :attr:`positions` hold the walkers present."""
+
+    def __init__(self, spec: ScenarioSpec, net: Network, walkers: list[Walker], dt: float = 0.1):
+        import jupedsim as jps
+
+        self.jps, self.spec, self.net, self.dt = jps, spec, net, dt
+        p = spec.pedestrians
+        self.area = walkable_area(net)
+        models = {"CollisionFreeSpeed": jps.CollisionFreeSpeedModel,
+                  "CollisionFreeSpeedV2": jps.CollisionFreeSpeedModelV2,
+                  "GeneralizedCentrifugalForce": jps.GeneralizedCentrifugalForceModel,
+                  "SocialForce": jps.SocialForceModel}
+        if p.jupedsim_model not in ("CollisionFreeSpeed",):
+            raise CrowdError(f"pedestrians.jupedsim_model = {p.jupedsim_model!r}: the in-process model walks "
+                             "CollisionFreeSpeed agents only; use model = 'sumo-jupedsim' for the others")
+        self.sim = jps.Simulation(model=models[p.jupedsim_model](range_geometry_repulsion=0.25), geometry=self.area, dt=p.step_s)
+        self.substeps = max(1, int(round(dt / p.step_s)))
+        rng = np.random.default_rng(spec.seed + BEHAVIOUR_SEED_OFFSET)
+        self.kerbs = self._kerbs()
+        self.exits = {lane: self.sim.add_exit_stage(poly) for lane, poly in self._exit_polygons().items()}
+        self.walkers = [self._with_speed(w, rng) for w in walkers]
+        plan_red = spec.signal
+        self.p_dont_walk = (plan_red.cycle_s - plan_red.walk_s) / plan_red.cycle_s  # arrivals at don't-walk
+        self.p_impatient = min(1.0, p.red_crossing / max(self.p_dont_walk, 1e-9))
+        self.pending = [self._plan(w, rng) for w in self.walkers]
+        self.pending.sort(key=lambda pl: pl.walker.depart)
+        self.active: dict[int, _Plan] = {}
+        self.done: list[_Plan] = []
+        self.ids: tuple[str, ...] = ()
+        self.positions: list[tuple[float, float]] = []
+        self.free = np.zeros(0, bool)  # per present walker: not waiting at (or heading for) a kerb
+        self._kerb_by_stage = {k.stage: k for k in self.kerbs.values()}
+        self._ped_state: dict[str, str] = {}
+
+    # -- geometry -------------------------------------------------------------------------------
+    def _kerbs(self) -> dict[tuple[str, int], _Kerb]:
+        """A waiting set at each end of each crosswalk, keyed by (crossing lane, corner index)."""
+        from shapely import contains_xy
+
+        out = {}
+        for k, c in enumerate(self.net.corners):
+            for cid in (c.crossing1, c.crossing2):
+                if cid is None:
+                    continue
+                shape, width = self.net.lanes[cid]
+                a, b = shape[0], shape[-1]
+                near, far = (a, b) if np.linalg.norm(a - c.point) <= np.linalg.norm(b - c.point) else (b, a)
+                u = _dir(near, far)
+                n = np.array([-u[1], u[0]])
+                kerb = _Kerb(cid, k, near, far, n, width / 2)
+                slots = []
+                for row in range(SLOT_ROWS):
+                    for col in (0, -1, 1, -2, 2):
+                        q = near - u * (0.45 + SLOT_SPACING_M * row) + n * (SLOT_SPACING_M * col)
+                        if abs(SLOT_SPACING_M * col) <= width / 2 - 0.3 and contains_xy(self.area, *q):
+                            slots.append((float(q[0]), float(q[1])))
+                if not slots:
+                    raise CrowdError(f"{self.net.net_file}: no room to wait at the kerb of crossing {cid} "
+                                     f"by corner c{k}")
+                kerb.slots = slots
+                kerb.stage = self.sim.add_waiting_set_stage(slots)
+                out[(cid, k)] = kerb
+        return out
+
+    def _exit_polygons(self) -> dict[str, object]:
+        from shapely import LineString
+
+        out = {}
+        for m in range(len(self.net.corners)):
+            for lane in (f"in{m}_0", f"out{m}_0"):
+                shape, width = self.net.lanes[lane]
+                far = shape[0] if lane.startswith("in") else shape[-1]
+                inward = _dir(far, shape[-1] if lane.startswith("in") else shape[0])
+                strip = LineString([far, far + EXIT_DEPTH_M * inward]).buffer(width / 2 - 0.05, cap_style="flat")
+                out[lane] = strip.intersection(self.area)
+        return out
+
+    def _on_sidewalk(self, lane: str, from_far: float, lateral: float) -> tuple[float, float]:
+        """The point ``from_far`` m from the far end of sidewalk ``lane``, ``lateral`` m to the left of
+        its direction of travel toward the junction for ``in`` lanes (departPosLat's convention)."""
+        shape, _ = self.net.lanes[lane]
+        start, end = (shape[0], shape[-1])
+        d = _dir(start, end)
+        pos = from_far if lane.startswith("in") else np.linalg.norm(end - start) - from_far
+        q = start + d * pos + np.array([-d[1], d[0]]) * lateral
+        return float(q[0]), float(q[1])
+
+    # -- walkers --------------------------------------------------------------------------------
+    def _with_speed(self, w: Walker, rng) -> Walker:
+        p = self.spec.pedestrians
+        law = p.speed_over_65 if rng.random() < p.share_over_65 else p.speed_under_65
+        d = self.spec.demand
+        return replace(w, speed=round(float(np.clip(rng.normal(*law), d.speed_min, d.speed_max)), 3))
+
+    def _plan(self, w: Walker, rng) -> _Plan:
+        jps, p = self.jps, self.spec.pedestrians
+        side = 1 if w.approach == "curb1" else 2
+        here = _sidewalk(w.corner, side)
+        length = self.net.lane_length(here)
+        from_far = w.decision_pos if here.startswith("in") else length - w.decision_pos
+        lat = float(np.clip(w.lateral, -1.0, 1.0))
+        decision = self.sim.add_waypoint_stage(self._on_sidewalk(here, from_far, lat),
+                                               max(0.3, w.waypoint_radius))
+        n = len(self.net.corners)
+        orders = []
+        if w.route == "walk_on":
+            orders.append([("exit", _sidewalk(w.corner, 3 - side))])
+        elif w.route == "turn_back":
+            orders.append([("exit", here)])
+        else:
+            firsts = [w.first] if w.route != "cross_both" else ["cross1", "cross2"]
+            if w.route == "cross_both" and w.first == "cross2":
+                firsts.reverse()
+            for first in firsts:
+                steps, corner, landing = [], w.corner, None
+                for i, lab in enumerate([first] if w.route != "cross_both" else
+                                        [first, "cross2" if first == "cross1" else "cross1"]):
+                    # cross1: over arm `corner` to corner-1 (landing on its curb 2); cross2: over arm
+                    # corner+1 to corner+1 (landing on its curb 1)
+                    if i == 1:  # the second crosswalk, from the corner the first landed on
+                        lab = "cross1" if landing == 1 else "cross2"
+                    c = self.net.corners[corner]
+                    cid = c.crossing1 if lab == "cross1" else c.crossing2
+                    steps.append(("kerb", (cid, corner)))
+                    corner, landing = ((corner - 1) % n, 2) if lab == "cross1" else ((corner + 1) % n, 1)
+                choice = w.then[len(steps) - 1]
+                dest = [_sidewalk(corner, landing), _sidewalk(corner, 3 - landing)][choice]
+                orders.append([*steps, ("exit", dest)])
+        journeys = []
+        for order in orders:
+            stages, kerbs = [decision], [None]
+            for kind, what in order:
+                if kind == "kerb":
+                    kerb = self.kerbs[what]
+                    stages.append(kerb.stage)
+                    kerbs.append(kerb)
+                    off = float(np.clip(rng.normal(0.0, 0.45 * kerb.half_width), -0.8, 0.8) * kerb.half_width)
+                    land = kerb.far + _dir(kerb.near, kerb.far) * LAND_PAST_M + kerb.across * off
+                    stages.append(self.sim.add_waypoint_stage((float(land[0]), float(land[1])), 0.8))
+                    kerbs.append(None)
+                else:
+                    stages.append(self.exits[what])
+                    kerbs.append(None)
+            desc = jps.JourneyDescription(stages)
+            for a, b in zip(stages[:-1], stages[1:]):
+                desc.set_transition_for_stage(a, jps.Transition.create_fixed_transition(b))
+            journeys.append((self.sim.add_journey(desc), stages, kerbs))
+        impatient = bool(rng.random() < self.p_impatient)
+        return _Plan(w, journeys, impatient=impatient, on_arrival=bool(rng.random() < p.cross_on_arrival),
+                     endurance_q=float(rng.random()))
+
+    # -- the step -------------------------------------------------------------------------------
+    def _spawn(self, t: float) -> None:
+        jps = self.jps
+        keep = []
+        for pl in self.pending:
+            if pl.walker.depart > t + 1e-9:
+                keep.append(pl)
+                continue
+            w = pl.walker
+            side = 1 if w.approach == "curb1" else 2
+            pos = self._on_sidewalk(_sidewalk(w.corner, side), w.depart_pos, float(np.clip(w.lateral, -1.0, 1.0)))
+            jid, stages, _ = pl.journeys[0]
+            try:
+                pl.agent = self.sim.add_agent(jps.CollisionFreeSpeedModelAgentParameters(
+                    position=pos, journey_id=jid, stage_id=stages[0], desired_speed=w.speed,
+                    radius=AGENT_RADIUS_M, time_gap=1.0))
+            except Exception:  # noqa: BLE001 - the spot is taken: try again next step
+                keep.append(pl)
+                continue
+            self.active[pl.agent] = pl
+        self.pending = keep
+
+    def time_to_walk(self, t: float, crossing: str) -> float:
+        """Seconds until ``crossing`` next shows walk (0 while it does)."""
+        arm = self.net.crossing_arm[crossing]
+        for k in range(int(self.spec.signal.cycle_s * 10) + 1):
+            if plan_phase(self.spec.signal, t + 0.1 * k)[1][arm % 2] == "green":
+                return 0.1 * k
+        return float("inf")
+
+    def _endurance(self, q: float, upto: float) -> float:
+        """The ``q`` quantile of the endurance law truncated to ``[0, upto]`` s."""
+        from scipy.stats import lognorm
+
+        med, p95 = self.spec.pedestrians.endurance_s
+        law = lognorm(s=np.log(p95 / med) / 1.6448536, scale=med)
+        return float(law.ppf(q * law.cdf(max(upto, 1e-6))))
+
+    def step(self, t: float, ped_state: dict[str, str], road_clear=None) -> None:
+        """Advance ``dt`` from time ``t``. ``road_clear(crossing, t)`` says whether a walker may step
+        onto ``crossing`` against the signal (no vehicle close); None: always."""
+        jps = self.jps
+        self._ped_state = ped_state
+        for (cid, _), kerb in self.kerbs.items():
+            st = self.sim.get_stage(kerb.stage)
+            want = jps.WaitingSetState.INACTIVE if ped_state.get(cid) == "green" else jps.WaitingSetState.ACTIVE
+            if st.state != want:
+                st.state = want
+        self._spawn(t)
+        for aid, pl in self.active.items():
+            agent = self.sim.agent(aid)
+            jid, stages, kerbs = pl.journeys[pl.choice]
+            sid = agent.stage_id
+            if not pl.decided and sid != stages[0]:
+                pl.decided = True
+                if len(pl.journeys) == 2:  # a diagonal walker: the crosswalk that walks first
+                    waits = [self.time_to_walk(t, j[2][1].crossing) for j in pl.journeys]
+                    pl.choice = int(np.argmin(waits))
+                    if pl.choice != 0:
+                        jid, stages, kerbs = pl.journeys[pl.choice]
+                        self.sim.switch_agent_journey(aid, jid, stages[1])
+                        sid = stages[1]
+                    pl.walker = replace(pl.walker, first="cross1" if
+                                        kerbs[1].crossing == self.net.corners[pl.walker.corner].crossing1 else "cross2")
+            kerb = self._kerb_by_stage.get(sid)
+            if kerb is None:
+                continue
+            i = stages.index(sid)
+            state = ped_state.get(kerb.crossing)
+            go = state == "green"
+            if not go:
+                if sid not in pl.arrived and np.hypot(*(np.asarray(agent.position) - kerb.slots[0])) < ARRIVED_M:
+                    pl.arrived[sid] = t
+                if sid in pl.arrived and pl.impatient and state == "red":
+                    if sid not in pl.go_at:
+                        left = self.time_to_walk(t, kerb.crossing)
+                        wait = 0.0 if pl.on_arrival else self._endurance(pl.endurance_q, max(0.0, left - 1.0))
+                        pl.go_at[sid] = t + wait
+                    go = t >= pl.go_at[sid] and (road_clear is None or road_clear(kerb.crossing, t))
+                    if go:
+                        pl.red_starts.append(sid)
+            if go:
+                pl.crossings += 1
+                self.sim.switch_agent_journey(aid, jid, stages[i + 1])
+        self.sim.iterate(self.substeps)
+        agents = list(self.sim.agents())
+        present = {a.id for a in agents}
+        for aid in [a for a in self.active if a not in present]:  # reached their exit
+            self.done.append(self.active.pop(aid))
+        self.ids = tuple(self.active[a.id].walker.id for a in agents)
+        self.positions = [tuple(a.position) for a in agents]
+        self.free = np.array([a.stage_id not in self._kerb_by_stage for a in agents], bool)
+
+    def plans(self) -> list[_Plan]:
+        """Every walker's plan and what it did (finished, present and not yet departed)."""
+        return [*self.done, *self.active.values(), *self.pending]

@@ -1,0 +1,148 @@
+"""Vehicles yield to walkers SUMO does not know: in-process JuPedSim walkers on its crosswalks.
+
+SUMO's vehicles yield to SUMO's own persons only. With the walkers in JuPedSim
+(:mod:`sim.crowd`), :class:`VehicleGuard` holds any vehicle (but the exempt ones, the env's
+``ego``) whose path reaches a claimed crosswalk (a walker on it, or stepping onto it) within
+its stopping distance, at speed 0 (``vehicle.setSpeed``), and hands it back to SUMO once the
+crosswalk is clear. It also tells a walker who would cross against the signal whether the road
+is clear (:meth:`road_clear`).
+
+Paths are lane chains read from the network once: a vehicle's lane, then the junction's
+internal lanes toward the next edge of its route, then that edge's lane; each lane knows where
+(arc length) it meets each crosswalk's polygon, widened by half a vehicle. One context
+subscription on the junction reads every nearby vehicle's lane, position and speed per step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .network import Network
+
+REACH_M = 80.0  # vehicles within this of the junction are watched
+HALF_VEHICLE_M = 1.2  # a crosswalk's polygon widened by this: where a vehicle's body meets it
+STEPPING_ON_M = 1.0  # a walker this close to a crosswalk (and not waiting) claims it
+REACTION_S = 1.0
+COMFORT_DECEL = 3.0  # m/s^2, the deceleration the hold distance assumes
+HOLD_MARGIN_M = 2.0
+VEHICLE_LENGTH_M = 5.0
+
+
+class VehicleGuard:
+    """Holds SUMO's vehicles (``ls``: the libsumo module) before crosswalks walkers claim."""
+
+    def __init__(self, ls, net: Network, *, exempt=("ego",), junction: str = "C"):
+        from shapely import LineString, Point, Polygon
+        from shapely.prepared import prep
+
+        import traci.constants as tc
+
+        self.ls, self.exempt, self.junction = ls, set(exempt), junction
+        self.polys = {x.id: Polygon(x.polygon) for x in net.crossings if x.polygon is not None}
+        self._claim_zone = {cid: prep(p.buffer(STEPPING_ON_M)) for cid, p in self.polys.items()}
+        self.meets: dict[str, list[tuple[str, float, float]]] = {}
+        self.length: dict[str, float] = {}
+        for lane, (shape, _) in net.lanes.items():
+            if lane.startswith((":C_c", ":C_w")) or lane.endswith("_0") and not lane.startswith(":"):
+                continue  # crossings, walking areas, sidewalks
+            line = LineString(shape)
+            self.length[lane] = float(line.length)
+            hits = []
+            for cid, p in self.polys.items():
+                inter = line.intersection(p.buffer(HALF_VEHICLE_M))
+                if inter.is_empty:
+                    continue
+                s = [line.project(Point(c)) for g in getattr(inter, "geoms", [inter]) for c in g.coords]
+                hits.append((cid, float(min(s)), float(max(s))))
+            self.meets[lane] = hits
+        self._chains: dict[tuple[str, str], list[tuple[str, float]]] = {}
+        self._routes: dict[str, str | None] = {}
+        self.held: set[str] = set()
+        self.vars = (tc.VAR_LANE_ID, tc.VAR_LANEPOSITION, tc.VAR_SPEED)
+        ls.junction.subscribeContext(junction, tc.CMD_GET_VEHICLE_VARIABLE, REACH_M, list(self.vars))
+        self.approach: dict[str, list[tuple[str, float, float]]] = {}  # crossing -> [(vehicle, distance, speed)]
+
+    def _chain(self, lane: str, next_edge: str | None) -> list[tuple[str, float]]:
+        """(lane, offset of its start from ``lane``'s start) along the path from ``lane`` to ``next_edge``."""
+        key = (lane, next_edge or "")
+        if key in self._chains:
+            return self._chains[key]
+        chain, off, cur = [(lane, 0.0)], 0.0, lane
+        for _ in range(4):
+            links = self.ls.lane.getLinks(cur)
+            if not links:
+                break
+            pick = None
+            for lk in links:
+                to, via = lk[0], lk[4]
+                if next_edge is None or to.rsplit("_", 1)[0] == next_edge or cur.startswith(":"):
+                    pick = via if via and via != cur and via in self.length else to
+                    break
+            if pick is None or pick not in self.length:
+                break
+            off += self.length.get(cur, 0.0)
+            chain.append((pick, off))
+            if not pick.startswith(":"):
+                break
+            cur = pick
+        self._chains[key] = chain
+        return chain
+
+    def _next_edge(self, vid: str, lane: str) -> str | None:
+        if vid not in self._routes:
+            route = self.ls.vehicle.getRoute(vid)
+            self._routes[vid] = route[1] if len(route) > 1 else None
+        return self._routes[vid] if not lane.startswith((":", "out")) else None
+
+    def update(self, claimed: set[str]) -> None:
+        """Read the vehicles near the junction; hold those bound for a ``claimed`` crosswalk."""
+        ls = self.ls
+        res = ls.junction.getContextSubscriptionResults(self.junction) or {}
+        lane_v, pos_v, speed_v = self.vars
+        approach: dict[str, list[tuple[str, float, float]]] = {}
+        hold = set()
+        for vid, r in res.items():
+            if vid in self.exempt:
+                continue
+            lane, pos, v = r[lane_v], r[pos_v], r[speed_v]
+            if lane not in self.meets:
+                continue
+            for ln, off in self._chain(lane, self._next_edge(vid, lane)):
+                for cid, s_in, s_out in self.meets.get(ln, ()):
+                    d = off + s_in - pos
+                    if off + s_out - pos + VEHICLE_LENGTH_M < 0:
+                        continue  # the whole vehicle is past it
+                    approach.setdefault(cid, []).append((vid, d, v))
+                    stop = v * REACTION_S + v * v / (2 * COMFORT_DECEL) + HOLD_MARGIN_M
+                    if cid in claimed and d > -0.5 and (d < stop or vid in self.held):
+                        hold.add(vid)
+        self.approach = approach
+        for vid in hold - self.held:
+            ls.vehicle.setSpeed(vid, 0.0)
+        present = set(res)
+        for vid in self.held - hold:
+            if vid in present:
+                ls.vehicle.setSpeed(vid, -1.0)
+        self.held = hold
+        for vid in list(self._routes):
+            if vid not in present:
+                del self._routes[vid]
+
+    def claimed(self, positions: np.ndarray, free: np.ndarray) -> set[str]:
+        """Crosswalks with a walker (rows of ``positions`` where ``free``: not waiting) on or at them."""
+        from shapely import contains_xy
+
+        if not len(positions) or not free.any():
+            return set()
+        xy = positions[free]
+        return {cid for cid, z in self._claim_zone.items() if contains_xy(z.context, xy[:, 0], xy[:, 1]).any()}
+
+    def road_clear(self, crossing: str, clear_s: float) -> bool:
+        """No vehicle bound for ``crossing`` reaches it within ``clear_s`` s (or is within 3 m of it,
+        or on it); stopped vehicles further off do not count."""
+        for _vid, d, v in self.approach.get(crossing, ()):
+            if d < 3.0:
+                return False
+            if v > 0.5 and d / v < clear_s:
+                return False
+        return True
