@@ -56,8 +56,11 @@ def register(sub) -> None:
     tau_opt(lb)
     lb.set_defaults(func=cmd_learnability)
 
-    rl = sub.add_parser("realism", help="compare simulated walkers with real recordings: speed, lateral offset, "
-                        "heading change, crosswalk entry, waiting at red, stops (Wasserstein-1, histograms)",
+    rl = sub.add_parser("realism", help="pass/fail realism report of simulated walkers against real recordings, "
+                        "feature by feature: speed, acceleration, heading_rate, curb_distance, "
+                        "crosswalk_entry_offset, corner_heading_change, wait_at_dont_walk, red_crossing_share, "
+                        "stop_share, readability_tau1/2/3 (Wasserstein-1 or difference; a feature passes within "
+                        "the spread between the real sites, or a stated band with one site)",
                         formatter_class=fmt)
     rl.add_argument("--sim", required=True, metavar="SCENE", help="simulated scene folder")
     rl.add_argument("--real", required=True, action="append", metavar="SCENE", help="real scene folder (repeatable)")
@@ -177,12 +180,13 @@ def cmd_learnability(args) -> int:
 
 
 def cmd_realism(args) -> int:
-    from experiments.realism import write_report
+    from experiments.realism import summary_line, write_report
     from tasnsc import load_scene
 
     rep = write_report(load_scene(args.sim), [load_scene(d) for d in args.real], Path(args.out), force=args.force)
     print((Path(args.out) / "realism.md").read_text())
-    print(f"-> {Path(args.out) / 'realism.json'}, {Path(args.out) / 'realism.png'} ({len(rep['stats'])} statistics)")
+    print(f"-> {Path(args.out) / 'realism.json'}, {Path(args.out) / 'realism.png'}")
+    print(summary_line(rep))
     return 0
 
 

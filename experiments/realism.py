@@ -1,153 +1,98 @@
-"""Realism report: simulated walkers against real recordings, statistic by statistic.
+"""Realism report: simulated walkers against real recordings, feature by feature, pass or fail.
 
 ``tasnsc realism --sim SCENE --real SCENE [--real SCENE ...] --out DIR`` writes ``realism.json``,
-``realism.md`` and ``realism.png`` (both histograms of every statistic in one panel). Each
-statistic is a distribution over walkers or events, compared with the Wasserstein-1 distance
-(``scipy.stats.wasserstein_distance``, in the statistic's unit); the distance between the real
-scenes is given beside it as the scale of real-world variation.
+``realism.md`` and ``realism.png`` (a histogram panel per distribution feature, one bar panel for
+the shares and readability). Features (computed in :mod:`experiments.realism_features`), in the
+curbside frame of the corner concerned:
 
-Statistics, all in the curbside frame of the corner concerned:
-
-- ``speed``: each track's median speed over its moving samples (m/s; moving: above ``MOVING_MPS``).
-- ``lateral_offset``: each track's median distance from the curb line while it walks along a
+- ``speed``: each track's median speed over its moving samples (m/s; moving: above ``MOVING_MPS``;
+  speeds are displacements over a 1 s window).
+- ``acceleration``: each track's median |d speed / dt| over its moving samples (m/s^2), the
+  difference of the 1 s window speeds across a 1 s window (smoothed twice, so that 0.1 s tracking
+  jitter does not dominate).
+- ``heading_rate``: each track's median |d heading / dt| over its moving samples (deg/s), heading
+  from the 1 s displacements, differenced across a 1 s window.
+- ``curb_distance``: each track's median distance from the curb line while it walks along a
   sidewalk toward a corner (m; samples beyond the corner zone, up to ``SIDEWALK_REACH_M`` out and
   at most ``SIDEWALK_MAX_M`` from the curb).
-- ``heading_change``: at each corner entry event, the turn from the observed heading to the
+- ``crosswalk_entry_offset``: where a walker steps onto a crosswalk, its distance from the
+  crosswalk's centre line (m). Absolute, not signed: the sign depends on which way each map drew
+  its centre line, so signed offsets of two sites are not comparable.
+- ``corner_heading_change``: at each corner entry event, the turn from the observed heading to the
   5 s future displacement (deg, signed; mirrored for curb-2 approaches, so + is toward the block).
-- ``crosswalk_entry``: where a walker steps onto a crosswalk, its signed offset from the
-  crosswalk's centre line (m).
-- ``red_wait``: time stood still (below ``MOVING_MPS``, within ``WAIT_NEAR_M`` of the entry point)
-  in the 60 s before stepping onto a crosswalk, for entries whose walker arrived there (began its
-  last still spell, or stepped on without one) while the crosswalk showed don't-walk (s).
-- ``stop_share``: 1 for a track that stands still for at least ``STOP_S`` somewhere, else 0; the
-  distance between two shares is their difference.
+- ``wait_at_dont_walk``: time stood still (below ``MOVING_MPS``, within ``WAIT_NEAR_M`` of the entry
+  point) in the 60 s before stepping onto a crosswalk, for entries whose walker arrived there (began
+  its last still spell, or stepped on without one) while the crosswalk showed don't-walk: "red" or
+  "yellow" (flashing don't-walk) (s).
+- ``red_crossing_share``: over the entries onto crosswalks with a signal (and a known state), 1 when
+  the signal showed "red" at the sample the walker stepped onto the crosswalk, else 0. Only "red"
+  counts: stepping on during "yellow" (flashing don't-walk, the end of the walk phase) is not a red
+  crossing.
+- ``stop_share``: 1 for a track that stands still for at least ``STOP_S`` somewhere, else 0.
+- ``readability_tau1``, ``readability_tau2``, ``readability_tau3``: the classifier lift (points) of
+  :func:`experiments.learnability.decision_learnability` on the scene resampled at 0.1 s, tau = 1,
+  2, 3 s before the decision; none when the scene has too few decision events.
+
+Distances: Wasserstein-1 (``scipy.stats.wasserstein_distance``, in the feature's unit) between
+distributions; the absolute difference between shares and between readability lifts.
+
+Pass or fail: the real spread of a feature is the largest distance between two real sites; the
+feature passes when the simulation's largest distance to a real site is at most the real spread
+(plus ``EPS``, for rounding). With one real site there is no spread: the feature passes when its
+distance is at most the stated band ``SINGLE_SITE_BAND`` (speed 0.15 m/s, acceleration 0.1 m/s^2,
+heading rate 5 deg/s, curb distance 0.5 m, crosswalk entry offset 0.5 m, corner heading change
+8 deg, waiting at don't-walk 5 s, red-crossing share 0.08, stop share 0.1, readability 10 points).
+A feature without values on the simulated side or at some real site is not evaluated (pass null).
+``n_features`` counts the evaluated features, ``n_not_evaluated`` the others.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 
-from tasnsc.data.motion import MOVING_SPEED
 from tasnsc.data.scene import Scene
-from tasnsc.evaluation.protocol import entry_events
 
-MOVING_MPS = MOVING_SPEED  # below this a walker stands still (the predictors' threshold)
-STOP_S = 1.0  # a stop lasts at least this long
-SPEED_WINDOW_S = 1.0  # speeds are displacements over this window
-WAIT_NEAR_M = 6.0  # a walker waits for the signal within this distance of where it steps onto the crosswalk
-SIDEWALK_REACH_M = 25.0
-SIDEWALK_MAX_M = 6.0
+from .realism_features import (  # noqa: F401  (re-exported: the report's constants and per-scene values)
+    DIST,
+    FEATURES,
+    MOVING_MPS,
+    SCALAR,
+    SHARE,
+    SIDEWALK_MAX_M,
+    SIDEWALK_REACH_M,
+    STOP_S,
+    WAIT_NEAR_M,
+    scene_features,
+    walker_statistics,
+)
+
 OWN_FILES = ("realism.json", "realism.md", "realism.png")
-
-STATS = {  # name: (unit, label, histogram range)
-    "speed": ("m/s", "walking speed (track median)", (0.0, 2.5)),
-    "lateral_offset": ("m", "distance from the curb on the sidewalk", (0.0, SIDEWALK_MAX_M)),
-    "heading_change": ("deg", "heading change through the corner (5 s)", (-180.0, 180.0)),
-    "crosswalk_entry": ("m", "crosswalk entry: offset from its centre line", (-5.0, 5.0)),
-    "red_wait": ("s", "waiting time at don't-walk", (0.0, 60.0)),
-    "stop_share": ("share", "walkers who stop (>= 1 s)", (0.0, 1.0)),
+EPS = 1e-9  # a distance within this of the band passes (a scene against itself: 0 against 0)
+SINGLE_SITE_BAND = {  # the stated band of each feature when there is one real site (feature's unit)
+    "speed": 0.15, "acceleration": 0.1, "heading_rate": 5.0, "curb_distance": 0.5, "crosswalk_entry_offset": 0.5,
+    "corner_heading_change": 8.0, "wait_at_dont_walk": 5.0, "red_crossing_share": 0.08, "stop_share": 0.1,
+    "readability_tau1": 10.0, "readability_tau2": 10.0, "readability_tau3": 10.0,
 }
 
 
-def _speeds(scene: Scene):
-    """Per track: (track, speed per sample (n,), dt per sample). The speed is the displacement over
-    ``SPEED_WINDOW_S`` centred on the sample: JuPedSim's walkers in a waiting set jitter in place
-    (0.1 s steps at full speed, position sd about 7 cm), which a step-to-step speed counts as walking."""
-    for tr in scene.track_list:
-        if len(tr.t) < 3:
-            continue
-        dt = np.r_[np.diff(tr.t), tr.t[-1] - tr.t[-2]]
-        a = np.searchsorted(tr.t, tr.t - SPEED_WINDOW_S / 2)
-        b = np.minimum(np.searchsorted(tr.t, tr.t + SPEED_WINDOW_S / 2, side="right") - 1, len(tr.t) - 1)
-        span = np.maximum(tr.t[b] - tr.t[a], 1e-9)
-        v = np.linalg.norm(tr.xy[b] - tr.xy[a], axis=1) / span
-        yield tr, v, dt
-
-
-def _longest_still(v: np.ndarray, dt: np.ndarray) -> float:
-    still = v < MOVING_MPS
-    best = run = 0.0
-    for s, d in zip(still, dt):
-        run = run + d if s else 0.0
-        best = max(best, run)
-    return best
-
-
-def walker_statistics(scene: Scene) -> dict[str, np.ndarray]:
-    """The statistics of one scene, each an array of values (see the module docstring)."""
-    from shapely import contains_xy
-    from shapely.geometry import LineString, Polygon
-
-    out = {k: [] for k in STATS}
-    corners = scene.corners
-    for tr, v, dt in _speeds(scene):
-        moving = v >= MOVING_MPS
-        if moving.sum() >= 5:
-            out["speed"].append(float(np.median(v[moving])))
-        out["stop_share"].append(float(_longest_still(v, dt) >= STOP_S))
-        lat = []
-        for c in corners:
-            q = c.frame.to_curb(tr.xy)
-            s = np.sin(np.radians(c.frame.angle_deg))
-            for along, across in ((0, 1), (1, 0)):  # along curb 1 (distance from it: y' sin a), then curb 2
-                d = q[:, across] * s
-                on = (q[:, along] > c.zone) & (q[:, along] < c.zone + SIDEWALK_REACH_M) & (d > 0) & (d < SIDEWALK_MAX_M)
-                on &= moving
-                if on.sum() >= 10:
-                    lat.append(float(np.median(d[on])))
-        if lat:
-            out["lateral_offset"].append(float(np.median(lat)))
-        for x in scene.crossings:
-            line = np.asarray(x.centreline, float)
-            poly = Polygon(x.polygon) if x.polygon is not None else LineString(line).buffer(2.0, cap_style="flat")
-            inside = contains_xy(poly, tr.xy[:, 0], tr.xy[:, 1])
-            for i in np.flatnonzero(inside[1:] & ~inside[:-1]) + 1:
-                a, b = line[0], line[-1]
-                u = (b - a) / np.linalg.norm(b - a)
-                out["crosswalk_entry"].append(float((tr.xy[i] - a) @ np.array([-u[1], u[0]])))
-                if x.signal is None:
-                    continue
-                j0 = int(np.searchsorted(tr.t, tr.t[i] - 60.0))
-                near = np.linalg.norm(tr.xy[j0:i] - tr.xy[i], axis=1) < WAIT_NEAR_M
-                still = (v[j0:i] < MOVING_MPS) & near
-                if still.any():  # arrival: the start of the last still spell near the kerb
-                    k = int(np.flatnonzero(still)[-1])
-                    while k > 0 and still[k - 1]:
-                        k -= 1
-                    wait, t_arrive = float(dt[j0:i][k:][still[k:]].sum()), float(tr.t[j0 + k])
-                else:
-                    wait, t_arrive = 0.0, float(tr.t[i])
-                state = scene.signal_state(x.signal, t_arrive) if len(scene.signals) else None
-                if state in ("red", "yellow"):
-                    out["red_wait"].append(wait)
-    events, _ = entry_events(scene)
-    from experiments.learnability import approach_curb
-
-    for e in events:
-        c = scene.corner(e.corner_id)
-        q_obs = c.frame.to_curb(e.obs)
-        fut = c.frame.to_curb(np.vstack([e.obs[-1:], e.future]))
-        a = q_obs[-1] - q_obs[max(0, len(q_obs) - 11)]
-        b = fut[-1] - fut[0]
-        if np.hypot(*b) < 1.0 or np.hypot(*a) < 1e-6:
-            continue  # the walker waits: no heading
-        if approach_curb(scene, e) == 2:
-            a, b = a[::-1], b[::-1]
-        ang = np.degrees(np.arctan2(a[0] * b[1] - a[1] * b[0], a @ b))
-        out["heading_change"].append(float(ang))
-    return {k: np.asarray(v, float) for k, v in out.items()}
-
-
-def _distance(name: str, a: np.ndarray, b: np.ndarray) -> float:
+def distance(name: str, a: np.ndarray, b: np.ndarray) -> float | None:
+    """Feature ``name``'s distance between two scenes' values; None when either has none."""
     from scipy.stats import wasserstein_distance
 
     if len(a) == 0 or len(b) == 0:
-        return float("nan")
-    if name == "stop_share":
-        return float(abs(a.mean() - b.mean()))
-    return float(wasserstein_distance(a, b))
+        return None
+    if FEATURES[name][0] == DIST:
+        return float(wasserstein_distance(a, b))
+    return float(abs(a.mean() - b.mean()))  # shares: difference of the shares; scalars: of the values
+
+
+def _value(name: str, v: np.ndarray) -> float | None:
+    if len(v) == 0:
+        return None
+    return float(np.median(v)) if FEATURES[name][0] == DIST else float(v.mean())
 
 
 def _summary(v: np.ndarray) -> dict:
@@ -157,77 +102,142 @@ def _summary(v: np.ndarray) -> dict:
             "p10": float(np.percentile(v, 10)), "p90": float(np.percentile(v, 90))}
 
 
+def _site_names(reals: list[Scene]) -> list[str]:
+    """The real scenes' names, made unique (a repeated name gets " (2)", ...; never "sim")."""
+    seen: set[str] = {"sim"}
+    out = []
+    for x in reals:
+        name, k = x.name, 1
+        while name in seen:
+            k += 1
+            name = f"{x.name} ({k})"
+        seen.add(name)
+        out.append(name)
+    return out
+
+
+def _feature_row(name: str, s: np.ndarray, ns: int, r: dict, nr: dict) -> dict:
+    kind, unit, label, _ = FEATURES[name]
+    sites = list(r)
+    row: dict = {"unit": unit, "label": label, "kind": kind, "sim": _value(name, s[name]),
+                 "real": {n: _value(name, v[name]) for n, v in r.items()},
+                 "distance": {n: distance(name, s[name], v[name]) for n, v in r.items()}}
+    pairs = [distance(name, r[a][name], r[b][name]) for i, a in enumerate(sites) for b in sites[i + 1:]]
+    known = [p for p in pairs if p is not None]
+    row["real_spread"] = max(known) if len(sites) > 1 and len(known) == len(pairs) else None
+    row["band"] = "real spread" if len(sites) > 1 else "stated"
+    row["threshold"] = row["real_spread"] if len(sites) > 1 else SINGLE_SITE_BAND[name]
+    d = list(row["distance"].values())
+    evaluated = d and None not in d and row["threshold"] is not None
+    row["max_distance"] = max(d) if evaluated else None
+    row["pass"] = bool(max(d) <= row["threshold"] + EPS) if evaluated else None
+    row["n"] = {"sim": ns, **{n: nr[n] for n in sites}}
+    if kind == DIST:
+        row["summary"] = {"sim": _summary(s[name]), **{n: _summary(v[name]) for n, v in r.items()}}
+    return row
+
+
 def realism_report(sim: Scene, reals: list[Scene]) -> dict:
-    s = walker_statistics(sim)
-    r = {x.name: walker_statistics(x) for x in reals}
-    out = {"sim": sim.name, "real": [x.name for x in reals], "stats": {}}
-    for k, (unit, label, _) in STATS.items():
-        row = {"unit": unit, "label": label, "sim": _summary(s[k]), "real": {n: _summary(v[k]) for n, v in r.items()},
-               "w1": {n: _distance(k, s[k], v[k]) for n, v in r.items()}}
-        names = list(r)
-        row["w1_between_real"] = {f"{a}-{b}": _distance(k, r[a][k], r[b][k])
-                                  for i, a in enumerate(names) for b in names[i + 1:]}
-        out["stats"][k] = row
+    """The report as a dict (the structure of ``realism.json``, plus ``_values``: every scene's
+    feature values, for the figure)."""
+    s, ns = scene_features(sim)
+    names = _site_names(reals)
+    per = [scene_features(x) for x in reals]
+    r = {n: f[0] for n, f in zip(names, per)}
+    nr = {n: f[1] for n, f in zip(names, per)}
+    features = {k: _feature_row(k, s, ns[k], r, {n: nr[n][k] for n in names}) for k in FEATURES}
+    passes = [row["pass"] for row in features.values()]
+    out = {"sim": sim.name, "real": names, "features": features,
+           "n_pass": sum(p is True for p in passes), "n_features": sum(p is not None for p in passes),
+           "n_not_evaluated": sum(p is None for p in passes)}
     out["_values"] = {"sim": s, **{f"real:{n}": v for n, v in r.items()}}
     return out
 
 
+def _f(v, unit: str = "") -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "–"
+    return f"{100 * v:.0f}%" if unit == "share" else f"{v:.2f}"
+
+
+def summary_line(rep: dict) -> str:
+    """"k of m features pass", with the features not evaluated."""
+    line = f"{rep['n_pass']} of {rep['n_features']} features pass"
+    if rep["n_not_evaluated"]:
+        line += f" ({rep['n_not_evaluated']} not evaluated: no values on one side)"
+    return line
+
+
 def to_markdown(rep: dict) -> str:
     reals = rep["real"]
-    head = ["statistic", "unit", f"sim {rep['sim']}: median (n)"]
-    head += [f"{n}: median (n)" for n in reals] + [f"W1 sim-{n}" for n in reals]
-    if len(reals) > 1:
-        head += ["W1 between real"]
+    one = len(reals) == 1
+    head = ["feature", "", "unit", f"sim {rep['sim']} (n)"] + [f"{n} (n)" for n in reals]
+    head += [f"distance sim-{n}" for n in reals] + ["stated band" if one else "real spread", "result"]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] * len(head)) + "|"]
-
-    def med(d):
-        return "– (0)" if d["n"] == 0 else f"{d['median']:.2f} ({d['n']})"
-
-    for k, row in rep["stats"].items():
-        cells = [row["label"], row["unit"], med(row["sim"]) if k != "stop_share" else _share(row["sim"])]
-        cells += [med(row["real"][n]) if k != "stop_share" else _share(row["real"][n]) for n in reals]
-        cells += [_f(row["w1"][n]) for n in reals]
-        if len(reals) > 1:
-            cells.append(", ".join(_f(v) for v in row["w1_between_real"].values()))
+    for k, row in rep["features"].items():
+        u = row["unit"]
+        cells = [f"`{k}`", row["label"], u, f"{_f(row['sim'], u)} ({row['n']['sim']})"]
+        cells += [f"{_f(row['real'][n], u)} ({row['n'][n]})" for n in reals]
+        cells += [_f(row["distance"][n]) for n in reals]
+        cells.append(f"stated band {row['threshold']:g}" if one else _f(row["real_spread"]))
+        cells.append({True: "PASS", False: "FAIL", None: "–"}[row["pass"]])
         lines.append("| " + " | ".join(cells) + " |")
-    note = ("\nW1: Wasserstein-1 distance between the two distributions, in the statistic's unit (for the share "
-            "of walkers who stop: the difference of the shares). Median over walkers or events; n in brackets.\n")
+    band = ("the stated band of the feature (one real site: no spread between sites)" if one else
+            "the real spread (the largest distance between two real sites)")
+    note = (f"\n{summary_line(rep)}.\n\nValues: median over walkers or events (distributions), the share, or the "
+            "classifier lift in points (readability); n in brackets (readability: decision events). Distance: "
+            "Wasserstein-1 in the feature's unit for distributions, the absolute difference for shares and "
+            f"readability. A feature passes when its largest distance to a real site is within {band}; "
+            "– : not evaluated (no values on the simulated side or at some real site).\n")
     return "\n".join(lines) + "\n" + note
 
 
-def _share(d: dict) -> str:
-    return "– (0)" if d["n"] == 0 else f"{100 * d['mean']:.0f}% ({d['n']})"
-
-
-def _f(v: float) -> str:
-    return "–" if not np.isfinite(v) else f"{v:.2f}"
-
-
 def realism_figure(rep: dict, path: Path) -> Path:
-    from .plots import _mpl
+    from .plots import _mpl, save_figure
 
     plt = _mpl()
-    fig, axes = plt.subplots(2, 3, figsize=(14, 7.5))
+    dists = [k for k, f in FEATURES.items() if f[0] == DIST]
+    bars = [k for k, f in FEATURES.items() if f[0] != DIST]
+    ncol = 4
+    nrow = -(-(len(dists) + 1) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.6 * nrow))
+    axes = axes.ravel()
     vals = rep["_values"]
-    colours = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd"]
-    for ax, (k, (unit, label, rng)) in zip(axes.ravel(), STATS.items()):
-        bins = np.linspace(*rng, 2 + 1 if k == "stop_share" else 25)
+    colours = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"]
+    for ax, k in zip(axes, dists):
+        _, unit, label, rng = FEATURES[k]
+        bins = np.linspace(*rng, 25)
         for (name, v), col in zip(vals.items(), colours):
             v = v[k]
             if len(v) == 0:
                 continue
             ax.hist(np.clip(v, *rng), bins=bins, density=True, histtype="step", lw=1.8, color=col,
                     label=f"{name.replace('real:', '')} (n={len(v)})")
-        ax.set_title(label, fontsize=10)
+        ax.set_title(f"{label} [{_verdict(rep, k)}]", fontsize=9)
         ax.set_xlabel(unit)
         ax.legend(fontsize=7)
-    fig.suptitle(f"simulated {rep['sim']} against " + ", ".join(rep["real"]), fontsize=11)
+    ax = axes[len(dists)]
+    width = 0.8 / max(1, len(vals))
+    x = np.arange(len(bars))
+    for j, ((name, v), col) in enumerate(zip(vals.items(), colours)):
+        h = [100 * v[k].mean() if len(v[k]) else np.nan for k in bars]  # shares as %, lifts in points
+        ax.bar(x + (j - (len(vals) - 1) / 2) * width, h, width, color=col, label=name.replace("real:", ""))
+    ax.set_xticks(x, [f"{k.replace('_share', '').replace('readability_', 'read ')}\n[{_verdict(rep, k)}]"
+                      for k in bars], fontsize=7)
+    ax.set_ylabel("% (shares) / points (readability)")
+    ax.set_title("shares and readability", fontsize=9)
+    ax.legend(fontsize=7)
+    for ax in axes[len(dists) + 1:]:
+        ax.set_visible(False)
+    fig.suptitle(f"simulated {rep['sim']} against " + ", ".join(rep["real"]) + f": {summary_line(rep)}", fontsize=11)
     fig.tight_layout()
-    from .plots import save_figure
-
     save_figure(fig, path)
     plt.close(fig)
     return path
+
+
+def _verdict(rep: dict, k: str) -> str:
+    return {True: "pass", False: "FAIL", None: "–"}[rep["features"][k]["pass"]]
 
 
 def check_out(out: Path, force: bool) -> Path:
@@ -245,6 +255,8 @@ def check_out(out: Path, force: bool) -> Path:
 
 
 def write_report(sim: Scene, reals: list[Scene], out: Path, *, force: bool = False) -> dict:
+    """Write ``realism.json`` (strict JSON), ``realism.md`` and ``realism.png`` into ``out``; return
+    the JSON's content."""
     from .io import write_json_atomic, write_text_atomic
 
     out = check_out(out, force)
