@@ -116,7 +116,10 @@ def _site_names(reals: list[Scene]) -> list[str]:
     return out
 
 
-def _feature_row(name: str, s: np.ndarray, ns: int, r: dict, nr: dict) -> dict:
+def _feature_row(name: str, s: dict[str, np.ndarray], ns: int, r: dict[str, dict[str, np.ndarray]],
+                 nr: dict[str, int]) -> dict:
+    """Feature ``name``'s row of the report: ``s``, ``ns`` the simulation's values and count, ``r``, ``nr``
+    the real sites' by site."""
     kind, unit, label, _ = FEATURES[name]
     sites = list(r)
     row: dict = {"unit": unit, "label": label, "kind": kind, "sim": _value(name, s[name]),
@@ -206,13 +209,15 @@ def realism_figure(rep: dict, path: Path) -> Path:
     colours = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"]
     for ax, k in zip(axes, dists):
         _, unit, label, rng = FEATURES[k]
-        bins = np.linspace(*rng, 25)
+        assert rng is not None  # every distribution has a histogram range
+        lo, hi = rng
+        bins = np.linspace(lo, hi, 25)
         for (name, v), col in zip(vals.items(), colours):
             v = v[k]
             if len(v) == 0:
                 continue
-            ax.hist(np.clip(v, *rng), bins=bins, density=True, histtype="step", lw=1.8, color=col,
-                    label=f"{name.replace('real:', '')} (n={len(v)})")
+            ax.hist(np.clip(v, lo, hi), bins=bins, density=True, histtype="step", lw=3.0 if name == "sim" else 1.6,
+                    color=col, label=f"{name.replace('real:', '')} (n={len(v)})")
         ax.set_title(f"{label} [{_verdict(rep, k)}]", fontsize=9)
         ax.set_xlabel(unit)
         ax.legend(fontsize=7)
@@ -220,7 +225,8 @@ def realism_figure(rep: dict, path: Path) -> Path:
     width = 0.8 / max(1, len(vals))
     x = np.arange(len(bars))
     for j, ((name, v), col) in enumerate(zip(vals.items(), colours)):
-        h = [100 * v[k].mean() if len(v[k]) else np.nan for k in bars]  # shares as %, lifts in points
+        h = [(100 if FEATURES[k][0] == SHARE else 1) * v[k].mean() if len(v[k]) else np.nan
+             for k in bars]  # shares as %, lifts in points
         ax.bar(x + (j - (len(vals) - 1) / 2) * width, h, width, color=col, label=name.replace("real:", ""))
     ax.set_xticks(x, [f"{k.replace('_share', '').replace('readability_', 'read ')}\n[{_verdict(rep, k)}]"
                       for k in bars], fontsize=7)

@@ -28,8 +28,8 @@ READABILITY_TAUS_S = (1.0, 2.0, 3.0)
 DIST, SHARE, SCALAR = "distribution", "share", "scalar"
 FEATURES = {  # name: (kind, unit, label, histogram range)
     "speed": (DIST, "m/s", "walking speed (track median)", (0.0, 2.5)),
-    "acceleration": (DIST, "m/s^2", "absolute acceleration (track median, moving)", (0.0, 1.5)),
-    "heading_rate": (DIST, "deg/s", "absolute heading rate (track median, moving)", (0.0, 60.0)),
+    "acceleration": (DIST, "m/s^2", "absolute acceleration (track median, moving)", (0.0, 1.0)),
+    "heading_rate": (DIST, "deg/s", "absolute heading rate (track median, moving)", (0.0, 45.0)),
     "curb_distance": (DIST, "m", "distance from the curb on the sidewalk", (0.0, SIDEWALK_MAX_M)),
     "crosswalk_entry_offset": (DIST, "m", "crosswalk entry: distance from its centre line", (0.0, 5.0)),
     "corner_heading_change": (DIST, "deg", "heading change through the corner (5 s)", (-180.0, 180.0)),
@@ -160,9 +160,9 @@ def readability(scene: Scene) -> dict[str, tuple[float | None, int]]:
     out: dict[str, tuple[float | None, int]] = {}
     for t in READABILITY_TAUS_S:
         r = decision_learnability(ps, cfg, t)
-        lift = r.get("classifier_lift")
-        ok = lift is not None and math.isfinite(lift)
-        out[f"readability_tau{t:g}"] = (float(lift) if ok else None, int(r.get("n_events", 0)))
+        lift = r.get("classifier_lift")  # missing with no events, NaN with too few of some manoeuvre
+        value = float(lift) if isinstance(lift, (int, float)) and math.isfinite(lift) else None
+        out[f"readability_tau{t:g}"] = (value, int(r.get("n_events", 0)))
     return out
 
 

@@ -1,38 +1,147 @@
-"""The realism report and the learnability command on small scenes."""
+"""The realism report (pass/fail per feature) and the learnability command on small scenes."""
 
 import json
+import math
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from experiments.cli import main
+from experiments.realism import FEATURES, SINGLE_SITE_BAND, realism_report, walker_statistics
 from tasnsc import save_scene
+from tasnsc.data.scene import Crossing, Scene
 from tasnsc.data.synthetic import make_intersection
+
+REQUIRED = {"unit", "label", "sim", "real", "distance", "real_spread", "band", "pass", "n"}
+
+
+def _strict(text: str):
+    def refuse(c):
+        raise ValueError(f"not strict JSON: {c}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def _copy(sc: Scene, *, time_scale: float = 1.0, jitter_m: float = 0.0, name: str | None = None) -> Scene:
+    """``sc`` with its clock stretched by ``time_scale`` (every speed divided by it) and its positions
+    jittered by ``jitter_m`` (normal, m)."""
+    tr = sc.tracks.copy()
+    tr["t"] = tr["t"] * time_scale
+    if jitter_m:
+        rng = np.random.default_rng(0)
+        tr["x"] += rng.normal(0, jitter_m, len(tr))
+        tr["y"] += rng.normal(0, jitter_m, len(tr))
+    sig = None if sc.signals is None else sc.signals.assign(t=sc.signals["t"] * time_scale)
+    return Scene(name or sc.name, tr, sc.corners, sc.crossings, sig, sc.dt * time_scale, sc.source, dict(sc.meta))
 
 
 @pytest.fixture(scope="module")
-def scenes(tmp_path_factory):
+def scene():
+    return make_intersection(90.0, 80, seed=1)
+
+
+@pytest.fixture(scope="module")
+def scenes(tmp_path_factory, scene):
     root = tmp_path_factory.mktemp("realism")
     a, b = root / "a", root / "b"
-    save_scene(make_intersection(90.0, 80, seed=1), a)
+    save_scene(scene, a)
     save_scene(make_intersection(60.0, 80, seed=2, cue=0.0), b)
     return a, b
 
 
-def test_realism_report_files_and_distances(scenes, tmp_path, capsys):
+def test_realism_files_and_strict_json(scenes, tmp_path, capsys):
     a, b = scenes
     out = tmp_path / "rep"
     assert main(["realism", "--sim", str(a), "--real", str(a), "--real", str(b), "--out", str(out)]) == 0
-    rep = json.loads((out / "realism.json").read_text())
+    printed = capsys.readouterr().out
+    rep = _strict((out / "realism.json").read_text())
     assert (out / "realism.png").read_bytes()[:4] == b"\x89PNG"
-    assert "| walking speed (track median) | m/s |" in (out / "realism.md").read_text()
-    name_a = rep["real"][0]
-    compared = [k for k, row in rep["stats"].items() if row["sim"]["n"]]
-    assert "speed" in compared and "heading_change" in compared, compared
-    for k in compared:
-        assert rep["stats"][k]["w1"][name_a] == pytest.approx(0.0, abs=1e-9), k  # a scene against itself
-    assert rep["stats"]["speed"]["sim"]["n"] == 80
-    assert np.isfinite(rep["stats"]["heading_change"]["w1"][rep["real"][1]])
+    assert set(rep) >= {"sim", "real", "features", "n_pass", "n_features"}
+    assert len(rep["real"]) == 2 and len(set(rep["real"])) == 2  # names made unique
+    assert list(rep["features"]) == list(FEATURES) and len(FEATURES) == 12
+    for k, row in rep["features"].items():
+        assert REQUIRED <= set(row), k
+        assert set(row["real"]) == set(row["distance"]) == set(rep["real"]), k
+        assert set(row["n"]) == {"sim", *rep["real"]}, k
+        assert row["band"] == "real spread" and row["pass"] in (True, False, None), k
+    assert rep["features"]["speed"]["n"]["sim"] == 80
+    assert rep["n_pass"] == sum(row["pass"] is True for row in rep["features"].values())
+    md = (out / "realism.md").read_text()
+    line = f"{rep['n_pass']} of {rep['n_features']} features pass"
+    assert line in md and line in printed
+    for k in FEATURES:
+        assert f"| `{k}` |" in md, k
+    assert "| `speed` | walking speed (track median) | m/s |" in md
+
+
+def test_scene_against_itself_and_a_copy_passes(scene):
+    rep = realism_report(scene, [scene, _copy(scene)])
+    rows = rep["features"]
+    evaluated = [k for k, row in rows.items() if row["pass"] is not None]
+    assert {"speed", "acceleration", "heading_rate", "corner_heading_change", "red_crossing_share",
+            "stop_share", "readability_tau2"} <= set(evaluated), evaluated
+    for k in evaluated:
+        assert rows[k]["pass"] is True, k
+        assert all(d == pytest.approx(0.0, abs=1e-9) for d in rows[k]["distance"].values()), k
+        assert rows[k]["real_spread"] == pytest.approx(0.0, abs=1e-9), k
+    assert rep["n_pass"] == rep["n_features"] == len(evaluated)
+
+
+def test_slowed_walkers_fail_on_speed(scene):
+    slow = _copy(scene, time_scale=2.0, name="slow")
+    rep = realism_report(slow, [scene, _copy(scene, jitter_m=0.002, name="jittered")])
+    row = rep["features"]["speed"]
+    assert 0 < row["real_spread"] < 0.05
+    assert row["sim"] == pytest.approx(row["real"][scene.name] / 2, rel=0.05)
+    assert min(row["distance"].values()) > 0.3 and row["pass"] is False
+    assert rep["n_pass"] < rep["n_features"]
+
+
+def test_one_real_site_uses_the_stated_band(scene):
+    slow = _copy(scene, time_scale=2.0, name="slow")
+    rep = realism_report(slow, [scene])
+    for k, row in rep["features"].items():
+        assert row["band"] == "stated" and row["real_spread"] is None, k
+        assert row["threshold"] == SINGLE_SITE_BAND[k], k
+    assert rep["features"]["speed"]["pass"] is False
+    same = realism_report(scene, [scene])["features"]
+    assert same["speed"]["pass"] is True and same["speed"]["band"] == "stated"
+
+
+def _walker(tid: str, t0: float) -> pd.DataFrame:
+    t = t0 + np.round(np.arange(0, 15.0, 0.1), 9)
+    return pd.DataFrame({"track_id": tid, "t": t, "x": -5.0 + (t - t0), "y": 0.5})
+
+
+def _signal_scene(starts) -> Scene:
+    """One signalled crosswalk from x = 0 to 8 m; walkers at 1 m/s from x = -5 m step onto it 5 s
+    after their start. The signal: red 0-10 s, green 10-30 s, yellow 30-33 s, then red."""
+    tracks = pd.concat([_walker(f"w{i}", t0) for i, t0 in enumerate(starts)], ignore_index=True)
+    xing = Crossing("x1", ((0.0, 0.0), (8.0, 0.0)), signal="s1",
+                    polygon=((0.0, -2.0), (8.0, -2.0), (8.0, 2.0), (0.0, 2.0)))
+    signals = pd.DataFrame({"t": [0.0, 10.0, 30.0, 33.0], "signal": "s1", "state": ["red", "green", "yellow", "red"]})
+    return Scene("hand", tracks, [], [xing], signals, 0.1)
+
+
+def test_red_crossing_share_on_a_hand_made_scene():
+    sc = _signal_scene([0.0, 10.0])  # steps on at about 5 s (red) and 15 s (green)
+    v = walker_statistics(sc, with_readability=False)
+    assert list(v["red_crossing_share"]) == [1.0, 0.0]
+    assert v["red_crossing_share"].mean() == 0.5
+    assert np.allclose(v["crosswalk_entry_offset"], 0.5)
+    yellow = walker_statistics(_signal_scene([0.0, 10.0, 26.0]), with_readability=False)  # third at 31 s: yellow
+    assert yellow["red_crossing_share"].mean() == pytest.approx(1 / 3)
+    rep = realism_report(sc, [sc])  # no corners: no corner events, no decision events
+    rows = rep["features"]
+    assert rows["red_crossing_share"]["sim"] == 0.5 and rows["red_crossing_share"]["pass"] is True
+    for k in ("corner_heading_change", "readability_tau1", "readability_tau3"):
+        assert rows[k]["pass"] is None and rows[k]["sim"] is None, k
+    assert rep["n_features"] + rep["n_not_evaluated"] == len(FEATURES)
+    from experiments.io import strict_jsonable
+
+    text = json.dumps(strict_jsonable({k: v for k, v in rep.items() if k != "_values"}), allow_nan=False)
+    assert not math.isnan(_strict(text)["features"]["speed"]["sim"])
 
 
 def test_realism_out_keeps_the_users_files(scenes, tmp_path, capsys):
