@@ -141,6 +141,7 @@ class Pedestrians:
     # behaviour (model "jupedsim"); defaults and their sources: README, "Pedestrian model"
     red_crossing: float = 0.15  # share of crossings that start on don't-walk
     cross_on_arrival: float = 0.5  # of those, the share who go on arrival (the rest after their endurance)
+    start_on_flash: float = 0.8  # share of walkers reaching the kerb at flashing don't-walk who still start
     endurance_s: tuple = (19.0, 53.0)  # waiting endurance: median and 95th percentile, s
     clear_s: float = 4.0  # a walker crossing against the signal needs no vehicle closer than this, s
     speed_under_65: tuple = (1.45, 0.19)  # desired speed, mean and sd, m/s (15th percentile 1.25)
@@ -165,7 +166,7 @@ class Pedestrians:
                f"{p}.stripe_width_m", "a width in 0.2..2 m", self.stripe_width_m)
         _check(isinstance(self.dawdling, (int, float)) and 0 <= self.dawdling <= 1, f"{p}.dawdling",
                "a value in 0..1", self.dawdling)
-        for name in ("red_crossing", "cross_on_arrival", "share_over_65"):
+        for name in ("red_crossing", "cross_on_arrival", "start_on_flash", "share_over_65"):
             v = getattr(self, name)
             _check(isinstance(v, (int, float)) and 0 <= v <= 1, f"{p}.{name}", "a share in 0..1", v)
         e = self.endurance_s

@@ -10,14 +10,17 @@ journey of waypoint, waiting-set and exit stages:
    drifts from there straight toward its crosswalk; the others have it inside the zone;
 2. for each crosswalk it takes, the **waiting set** at that crosswalk's kerb (slots in rows
    behind the kerb, across the crosswalk's width), active while its signal shows don't-walk
-   (flashing included), then a **waypoint** at a personal point just past the far kerb;
+   (flashing included: ``start_on_flash`` of those who reach it then still go), then a
+   **waypoint** at a personal point just past the far kerb;
 3. an **exit** at the far end of its last sidewalk.
 
 Behaviour (all :class:`scenarios.spec.Pedestrians` parameters; sources in the README):
 
 - **Patience.** ``red_crossing`` is the share of crossings that start on don't-walk. A walker
-  who reaches a kerb at don't-walk is impatient with probability ``red_crossing / P(arrive at
-  don't-walk)``; an impatient walker goes on arrival (share ``cross_on_arrival``) or after its
+  who reaches a kerb at don't-walk is made impatient when that keeps the share of crossings
+  started (or committed to start) on don't-walk at or below ``red_crossing`` (error diffusion on
+  the run's own counts, so the share holds whatever the demand, the plan and the arrivals at each
+  kerb are); an impatient walker goes on arrival (share ``cross_on_arrival``) or after its
   endurance (lognormal, median and 95th percentile ``endurance_s``, from a survival study of
   walkers at signalised crossings), drawn within the time left to the walk signal, and only when
   the road is clear (no vehicle within ``clear_s`` of the crosswalk). The others wait for the walk
@@ -51,9 +54,10 @@ from .signals import plan_phase
 BEHAVIOUR_SEED_OFFSET = 7919  # the behaviour draws' stream: spec.seed + this
 SLOT_SPACING_M = 0.7  # waiting-set slots: spacing across the crosswalk and between rows
 SLOT_ROWS = 3
+LANE_ACROSS = (0.2, 0.9)  # a walker's line over a crosswalk: this share of its half width, on its own side
 LAND_PAST_M = 1.0  # the personal waypoint past the far kerb, m onto the far sidewalk
 EXIT_DEPTH_M = 3.0  # exit polygon: the last metres of a sidewalk's far end
-ARRIVED_M = 3.0  # a walker within this of its waiting set's first slot has arrived at the kerb
+APPROACH_M = 1.2  # a walker's kerb waypoint: this far before the crosswalk, on its own side
 AGENT_RADIUS_M = 0.2
 CORNER_ROUNDING_M = 1.0  # obstacle corners of the walkable area rounded to this radius (agents stall on sharp ones)
 
@@ -110,12 +114,15 @@ class _Plan:
     choice: int = 0
     agent: int | None = None
     decided: bool = False
-    impatient: bool = False
+    impatient: dict = field(default_factory=dict)  # kerb stage -> crosses it against the signal
+    waits: tuple = ()  # a diagonal walker's seconds to walk at its two crosswalks, when it chose
     on_arrival: bool = False
+    on_flash: bool = False  # starts across at flashing don't-walk
     endurance_q: float = 0.5  # quantile of the endurance law (drawn once)
     arrived: dict = field(default_factory=dict)  # kerb stage -> arrival time
     go_at: dict = field(default_factory=dict)  # kerb stage -> time it crosses against the signal
     red_starts: list = field(default_factory=list)  # crossings it started on don't-walk (stage ids)
+    started: set = field(default_factory=set)  # kerb stages it has left
     crossings: int = 0
 
 
@@ -144,9 +151,10 @@ class Crowd:
         self.kerbs = self._kerbs()
         self.exits = {lane: self.sim.add_exit_stage(poly) for lane, poly in self._exit_polygons().items()}
         self.walkers = [self._with_speed(w, rng) for w in walkers]
-        plan_red = spec.signal
-        self.p_dont_walk = (plan_red.cycle_s - plan_red.walk_s) / plan_red.cycle_s  # arrivals at don't-walk
-        self.p_impatient = min(1.0, p.red_crossing / max(self.p_dont_walk, 1e-9))
+        self.n_started = 0  # crossings started, and of those on don't-walk ("red")
+        self.n_red = 0
+        self._committed = 0  # impatient walkers waiting to cross against the signal
+        self._patient = 0  # patient walkers waiting for the walk signal
         self.pending = [self._plan(w, rng) for w in self.walkers]
         self.pending.sort(key=lambda pl: pl.walker.depart)
         self.active: dict[int, _Plan] = {}
@@ -200,6 +208,22 @@ class Crowd:
                 out[lane] = strip.intersection(self.area)
         return out
 
+    def _landing(self, kerb: _Kerb, off: float, *, at_near: bool = False) -> tuple[float, float]:
+        """A point just past ``kerb``'s far end (``at_near``: just before its near end), ``off`` m
+        across; pulled toward the centre line (and the kerb) until it is walkable (a crosswalk wider
+        than the sidewalk it lands on)."""
+        from shapely import contains_xy
+
+        u = _dir(kerb.near, kerb.far)
+        end, step, dists = (kerb.near, -u, (APPROACH_M, 0.8, 0.4)) if at_near else (kerb.far, u, (LAND_PAST_M, 0.5, 0.0))
+        for past in dists:
+            for f in (1.0, 0.75, 0.5, 0.25, 0.0):
+                q = end + step * past + kerb.across * off * f
+                if contains_xy(self.area, *q):
+                    return float(q[0]), float(q[1])
+        q = kerb.far - u * 0.3
+        return float(q[0]), float(q[1])
+
     def _on_sidewalk(self, lane: str, from_far: float, lateral: float) -> tuple[float, float]:
         """The point ``from_far`` m from the far end of sidewalk ``lane``, ``lateral`` m to the left of
         its direction of travel toward the junction for ``in`` lanes (departPosLat's convention)."""
@@ -224,8 +248,8 @@ class Crowd:
         length = self.net.lane_length(here)
         from_far = w.decision_pos if here.startswith("in") else length - w.decision_pos
         lat = float(np.clip(w.lateral, -1.0, 1.0))
-        decision = self.sim.add_waypoint_stage(self._on_sidewalk(here, from_far, lat),
-                                               max(0.3, w.waypoint_radius))
+        decision_xy = self._on_sidewalk(here, from_far, lat)
+        decision = self.sim.add_waypoint_stage(decision_xy, max(0.3, w.waypoint_radius))
         n = len(self.net.corners)
         orders = []
         if w.route == "walk_on":
@@ -254,15 +278,17 @@ class Crowd:
         journeys = []
         for order in orders:
             stages, kerbs = [decision], [None]
+            came_from = decision_xy
             for kind, what in order:
-                if kind == "kerb":
+                if kind == "kerb":  # its kerb waypoint, the waiting set, its point past the far kerb
                     kerb = self.kerbs[what]
-                    stages.append(kerb.stage)
-                    kerbs.append(kerb)
-                    off = float(np.clip(rng.normal(0.0, 0.45 * kerb.half_width), -0.8, 0.8) * kerb.half_width)
-                    land = kerb.far + _dir(kerb.near, kerb.far) * LAND_PAST_M + kerb.across * off
-                    stages.append(self.sim.add_waypoint_stage((float(land[0]), float(land[1])), 0.8))
-                    kerbs.append(None)
+                    # walkers keep to the side of the crosswalk they come from (the edge nearest them)
+                    side = 1.0 if float((np.asarray(came_from) - kerb.near) @ kerb.across) >= 0 else -1.0
+                    off = side * float(rng.uniform(*LANE_ACROSS)) * kerb.half_width
+                    came_from = self._landing(kerb, off)
+                    stages += [self.sim.add_waypoint_stage(self._landing(kerb, off, at_near=True), 0.6), kerb.stage,
+                               self.sim.add_waypoint_stage(came_from, 0.8)]
+                    kerbs += [None, kerb, None]
                 else:
                     stages.append(self.exits[what])
                     kerbs.append(None)
@@ -270,9 +296,8 @@ class Crowd:
             for a, b in zip(stages[:-1], stages[1:]):
                 desc.set_transition_for_stage(a, jps.Transition.create_fixed_transition(b))
             journeys.append((self.sim.add_journey(desc), stages, kerbs))
-        impatient = bool(rng.random() < self.p_impatient)
-        return _Plan(w, journeys, impatient=impatient, on_arrival=bool(rng.random() < p.cross_on_arrival),
-                     endurance_q=float(rng.random()))
+        return _Plan(w, journeys, on_arrival=bool(rng.random() < p.cross_on_arrival),
+                     endurance_q=float(rng.random()), on_flash=bool(rng.random() < p.start_on_flash))
 
     # -- the step -------------------------------------------------------------------------------
     def _spawn(self, t: float) -> None:
@@ -312,14 +337,33 @@ class Crowd:
         law = lognorm(s=np.log(p95 / med) / 1.6448536, scale=med)
         return float(law.ppf(q * law.cdf(max(upto, 1e-6))))
 
-    def step(self, t: float, ped_state: dict[str, str], road_clear=None) -> None:
+    def _commit_red(self, t: float) -> bool:
+        """Whether a walker now waiting at don't-walk will cross against it: yes while the crossings
+        started or committed on don't-walk stay within ``red_crossing`` of all crossings started or
+        waiting (rounded to the nearest crossing)."""
+        # an impatient walker who is due but held by traffic counts as waiting, not as a red start
+        due = sum(1 for pl in self.active.values() for sid, go in pl.impatient.items()
+                  if go and sid in pl.go_at and pl.go_at[sid] <= t and sid not in pl.red_starts
+                  and sid not in pl.started)
+        total = self.n_started + self._committed + self._patient + 1
+        ok = self.n_red + self._committed - due + 1 <= self.spec.pedestrians.red_crossing * total + 0.5
+        if ok:
+            self._committed += 1
+        else:
+            self._patient += 1
+        return ok
+
+    def step(self, t: float, ped_state: dict[str, str], road_clear=None, blocked=None) -> None:
         """Advance ``dt`` from time ``t``. ``road_clear(crossing, t)`` says whether a walker may step
-        onto ``crossing`` against the signal (no vehicle close); None: always."""
+        onto ``crossing`` against the signal (no vehicle close); ``blocked(crossing)`` whether a
+        vehicle is on it or cannot stop before it, so that nobody steps on; None: always clear."""
         jps = self.jps
         self._ped_state = ped_state
+        held = {cid for cid in self.net.crossing_arm if blocked is not None and blocked(cid)}
         for (cid, _), kerb in self.kerbs.items():
             st = self.sim.get_stage(kerb.stage)
-            want = jps.WaitingSetState.INACTIVE if ped_state.get(cid) == "green" else jps.WaitingSetState.ACTIVE
+            free = ped_state.get(cid) == "green" and cid not in held
+            want = jps.WaitingSetState.INACTIVE if free else jps.WaitingSetState.ACTIVE
             if st.state != want:
                 st.state = want
         self._spawn(t)
@@ -330,33 +374,47 @@ class Crowd:
             if not pl.decided and sid != stages[0]:
                 pl.decided = True
                 if len(pl.journeys) == 2:  # a diagonal walker: the crosswalk that walks first
-                    waits = [self.time_to_walk(t, j[2][1].crossing) for j in pl.journeys]
-                    pl.choice = int(np.argmin(waits))
+                    waits = [self.time_to_walk(t, j[2][2].crossing) for j in pl.journeys]
+                    pl.choice, pl.waits = int(np.argmin(waits)), tuple(waits)
                     if pl.choice != 0:
                         jid, stages, kerbs = pl.journeys[pl.choice]
                         self.sim.switch_agent_journey(aid, jid, stages[1])
                         sid = stages[1]
                     pl.walker = replace(pl.walker, first="cross1" if
-                                        kerbs[1].crossing == self.net.corners[pl.walker.corner].crossing1 else "cross2")
+                                        kerbs[2].crossing == self.net.corners[pl.walker.corner].crossing1 else "cross2")
             kerb = self._kerb_by_stage.get(sid)
             if kerb is None:
                 continue
             i = stages.index(sid)
             state = ped_state.get(kerb.crossing)
-            go = state == "green"
+            go = state == "green" or (state == "yellow" and pl.on_flash and sid not in pl.arrived)
+            red = False
             if not go:
-                if sid not in pl.arrived and np.hypot(*(np.asarray(agent.position) - kerb.slots[0])) < ARRIVED_M:
+                if sid not in pl.arrived:  # at the kerb (its kerb waypoint passed) at don't-walk
                     pl.arrived[sid] = t
-                if sid in pl.arrived and pl.impatient and state == "red":
-                    if sid not in pl.go_at:
-                        left = self.time_to_walk(t, kerb.crossing)
-                        wait = 0.0 if pl.on_arrival else self._endurance(pl.endurance_q, max(0.0, left - 1.0))
-                        pl.go_at[sid] = t + wait
-                    go = t >= pl.go_at[sid] and (road_clear is None or road_clear(kerb.crossing, t))
-                    if go:
-                        pl.red_starts.append(sid)
+                if sid in pl.arrived and state == "red":
+                    if sid not in pl.impatient:
+                        pl.impatient[sid] = self._commit_red(t)
+                    if pl.impatient[sid]:
+                        if sid not in pl.go_at:
+                            left = self.time_to_walk(t, kerb.crossing)
+                            wait = 0.0 if pl.on_arrival else self._endurance(pl.endurance_q, max(0.0, left - 1.0))
+                            pl.go_at[sid] = t + wait
+                        go = red = t >= pl.go_at[sid] and (road_clear is None or road_clear(kerb.crossing, t))
+            if go and kerb.crossing in held:  # a vehicle is on the crosswalk or cannot stop: wait
+                go = red = False
             if go:
+                pl.started.add(sid)
                 pl.crossings += 1
+                self.n_started += 1
+                if red:
+                    pl.red_starts.append(sid)
+                    self.n_red += 1
+                decided = pl.impatient.get(sid)
+                if decided is True:  # crossed against the signal, or was blocked until it showed walk
+                    self._committed -= 1
+                elif decided is False:
+                    self._patient -= 1
                 self.sim.switch_agent_journey(aid, jid, stages[i + 1])
         self.sim.iterate(self.substeps)
         agents = list(self.sim.agents())

@@ -20,7 +20,7 @@ import numpy as np
 from .network import Network
 
 REACH_M = 80.0  # vehicles within this of the junction are watched
-HALF_VEHICLE_M = 1.2  # a crosswalk's polygon widened by this: where a vehicle's body meets it
+HALF_VEHICLE_M = 2.2  # a crosswalk's polygon widened by this: where a vehicle stops (half its width and 1 m to spare)
 STEPPING_ON_M = 1.0  # a walker this close to a crosswalk (and not waiting) claims it
 REACTION_S = 1.0
 COMFORT_DECEL = 3.0  # m/s^2, the deceleration the hold distance assumes
@@ -136,6 +136,13 @@ class VehicleGuard:
             return set()
         xy = positions[free]
         return {cid for cid, z in self._claim_zone.items() if contains_xy(z.context, xy[:, 0], xy[:, 1]).any()}
+
+    def committed(self, crossing: str) -> bool:
+        """A vehicle is on ``crossing`` or too close to stop before it (at 4.5 m/s^2): walkers wait."""
+        for _vid, d, v in self.approach.get(crossing, ()):
+            if d < 0.5 * v * REACTION_S + v * v / (2 * 4.5) + 1.0:
+                return True
+        return False
 
     def road_clear(self, crossing: str, clear_s: float) -> bool:
         """No vehicle bound for ``crossing`` reaches it within ``clear_s`` s (or is within 3 m of it,

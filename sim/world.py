@@ -125,7 +125,7 @@ class World:
         state = {lane: ped[self.net.crossing_arm[lane] % 2] for lane in self.net.crossing_arm}
         clear_s = self.spec.pedestrians.clear_s
         try:
-            crowd.step(t, state, road_clear=lambda cid, _t: guard.road_clear(cid, clear_s))
+            crowd.step(t, state, road_clear=lambda cid, _t: guard.road_clear(cid, clear_s), blocked=guard.committed)
         except Exception as e:  # noqa: BLE001 - JuPedSim raises its own types; say which model and geometry
             raise SimulationError(f"JuPedSim failed at t = {t:g} s on {where(self.spec)}: {e}") from None
         self.ids, self.positions = crowd.ids, crowd.positions
