@@ -192,11 +192,11 @@ def bench_simulation(peds_per_hour: float = 6500.0, duration_s: float = 600.0, r
         present.append(float(per_t[per_t.index > duration_s / 2].median()))
         trajs.append(tracks["track_id"].nunique())
     wall, loop = float(np.median(walls)), float(np.median(loops))
-    out = {"model": model, "jupedsim_step_s": peds.step_s if model == "jupedsim" else None,
+    out = {"model": model, "jupedsim_step_s": peds.step_s if model in ("jupedsim", "sumo-jupedsim") else None,
            "loop_sim_s_per_wall_s": duration_s / loop, "end_to_end_sim_s_per_wall_s": duration_s / wall,
            "trajectories_per_wall_s": float(np.median(trajs)) / wall,
            "pedestrians_present_median": float(np.median(present)), "wall_s_median": wall, "loop_s_median": loop}
-    what = f"{model}" + (f" (JuPedSim step {peds.step_s:g} s)" if model == "jupedsim" else "")
+    what = f"{model}" + (f" (JuPedSim step {peds.step_s:g} s)" if model in ("jupedsim", "sumo-jupedsim") else "")
     print(f"{what}: {duration_s:g} simulated s at 0.1 s with a median "
           f"{out['pedestrians_present_median']:.0f} pedestrians present "
           f"(second half), median of {repeats} runs:\n"

@@ -43,8 +43,10 @@ def register(sub) -> None:
     bs.add_argument("--duration", type=number(1, MAX_DURATION_S, unit="s"), default=600.0,
                     help="simulated seconds per run")
     bs.add_argument("--repeats", type=number(1, 100, integer=True), default=3, help="runs (the median is printed)")
-    bs.add_argument("--model", nargs="+", choices=("jupedsim", "striping"), default=["jupedsim", "striping"],
-                    help="pedestrian model(s) to time")
+    bs.add_argument("--model", nargs="+", choices=("jupedsim", "striping", "sumo-jupedsim"),
+                    default=["jupedsim", "striping", "sumo-jupedsim"],
+                    help="pedestrian model(s) to time: JuPedSim in-process, SUMO's striping, JuPedSim through "
+                    "SUMO's coupling")
     bs.add_argument("--jupedsim-step", type=number(0.01, 1.0, unit="s"), default=None,
                     help="JuPedSim update interval, s (default: the preset's pedestrians.step_s)")
     bs.set_defaults(func=cmd_bench_sim)
@@ -113,9 +115,15 @@ def cmd_bench(args) -> int:
 def cmd_bench_sim(args) -> int:
     from experiments.bench import bench_simulation
 
+    rtf = {}
     for model in args.model:
-        bench_simulation(peds_per_hour=args.peds_per_hour, duration_s=args.duration, repeats=args.repeats,
-                         model=model, step_s=args.jupedsim_step)
+        out = bench_simulation(peds_per_hour=args.peds_per_hour, duration_s=args.duration, repeats=args.repeats,
+                               model=model, step_s=args.jupedsim_step)
+        rtf[model] = out["loop_sim_s_per_wall_s"]
+    if "jupedsim" in rtf:
+        ratios = [f"{rtf['jupedsim'] / v:.2f}x {m}'s" for m, v in rtf.items() if m != "jupedsim"]
+        if ratios:
+            print("in-process JuPedSim runs at " + ", ".join(ratios) + " real-time factor (step + record loop)")
     return 0
 
 

@@ -50,6 +50,9 @@ from scenarios.spec import ScenarioSpec
 from .demand import Walker, _sidewalk
 from .network import Network
 from .signals import plan_phase
+from .walkable import CrowdError, _dir, walkable_area
+
+__all__ = ["Crowd", "CrowdError", "walkable_area"]
 
 BEHAVIOUR_SEED_OFFSET = 7919  # the behaviour draws' stream: spec.seed + this
 SLOT_SPACING_M = 0.7  # waiting-set slots: spacing across the crosswalk and between rows
@@ -59,36 +62,6 @@ LAND_PAST_M = 1.0  # the personal waypoint past the far kerb, m onto the far sid
 EXIT_DEPTH_M = 3.0  # exit polygon: the last metres of a sidewalk's far end
 APPROACH_M = 1.2  # a walker's kerb waypoint: this far before the crosswalk, on its own side
 AGENT_RADIUS_M = 0.2
-CORNER_ROUNDING_M = 1.0  # obstacle corners of the walkable area rounded to this radius (agents stall on sharp ones)
-
-
-class CrowdError(RuntimeError):
-    """The walkable area or a walker's journey could not be built."""
-
-
-def walkable_area(net: Network):
-    """The union of the network's sidewalks, walking areas and crossings, as one shapely Polygon."""
-    from shapely import LineString, Polygon, unary_union
-
-    parts = []
-    for lane_id, (shape, width) in net.lanes.items():
-        if lane_id.startswith(":C_w"):
-            parts.append(Polygon(shape).buffer(0))
-        elif lane_id.startswith(":C_c") or lane_id.endswith("_0") and lane_id[:2] in ("in", "ou"):
-            parts.append(LineString(shape).buffer(width / 2, cap_style="flat"))
-    area = unary_union(parts).buffer(CORNER_ROUNDING_M).buffer(-CORNER_ROUNDING_M).simplify(0.01)
-    if area.geom_type == "MultiPolygon":
-        big = max(area.geoms, key=lambda g: g.area)
-        if area.area - big.area > 1.0:
-            raise CrowdError(f"{net.net_file}: the walkable area falls apart into {len(area.geoms)} pieces "
-                             f"({area.area - big.area:.1f} m^2 beside the largest); expected one")
-        area = big
-    return area
-
-
-def _dir(a, b) -> np.ndarray:
-    d = np.asarray(b, float) - np.asarray(a, float)
-    return d / np.linalg.norm(d)
 
 
 @dataclass
@@ -138,14 +111,10 @@ class Crowd:
         self.jps, self.spec, self.net, self.dt = jps, spec, net, dt
         p = spec.pedestrians
         self.area = walkable_area(net)
-        models = {"CollisionFreeSpeed": jps.CollisionFreeSpeedModel,
-                  "CollisionFreeSpeedV2": jps.CollisionFreeSpeedModelV2,
-                  "GeneralizedCentrifugalForce": jps.GeneralizedCentrifugalForceModel,
-                  "SocialForce": jps.SocialForceModel}
-        if p.jupedsim_model not in ("CollisionFreeSpeed",):
+        if p.jupedsim_model != "CollisionFreeSpeed":
             raise CrowdError(f"pedestrians.jupedsim_model = {p.jupedsim_model!r}: the in-process model walks "
                              "CollisionFreeSpeed agents only; use model = 'sumo-jupedsim' for the others")
-        self.sim = jps.Simulation(model=models[p.jupedsim_model](range_geometry_repulsion=0.25), geometry=self.area, dt=p.step_s)
+        self.sim = jps.Simulation(model=jps.CollisionFreeSpeedModel(), geometry=self.area, dt=p.step_s)
         self.substeps = max(1, int(round(dt / p.step_s)))
         rng = np.random.default_rng(spec.seed + BEHAVIOUR_SEED_OFFSET)
         self.kerbs = self._kerbs()
@@ -215,7 +184,8 @@ class Crowd:
         from shapely import contains_xy
 
         u = _dir(kerb.near, kerb.far)
-        end, step, dists = (kerb.near, -u, (APPROACH_M, 0.8, 0.4)) if at_near else (kerb.far, u, (LAND_PAST_M, 0.5, 0.0))
+        end, step, dists = ((kerb.near, -u, (APPROACH_M, 0.8, 0.4)) if at_near
+                            else (kerb.far, u, (LAND_PAST_M, 0.5, 0.0)))
         for past in dists:
             for f in (1.0, 0.75, 0.5, 0.25, 0.0):
                 q = end + step * past + kerb.across * off * f

@@ -32,10 +32,9 @@ class VehicleGuard:
     """Holds SUMO's vehicles (``ls``: the libsumo module) before crosswalks walkers claim."""
 
     def __init__(self, ls, net: Network, *, exempt=("ego",), junction: str = "C"):
+        import traci.constants as tc
         from shapely import LineString, Point, Polygon
         from shapely.prepared import prep
-
-        import traci.constants as tc
 
         self.ls, self.exempt, self.junction = ls, set(exempt), junction
         self.polys = {x.id: Polygon(x.polygon) for x in net.crossings if x.polygon is not None}

@@ -109,7 +109,8 @@ def test_waiting_sets_hold_at_red_and_release_at_green(tmp_path):
     entries = _entries(world, net, states)
     assert len(entries) > 150
     on_red = [e for e in entries if e[3] == "red"]
-    assert len(on_red) <= 0.02 * len(entries), on_red[:5]  # only walkers released late in a walk phase
+    # only walkers released late in a walk phase, slowed in the crowd at the kerb
+    assert len(on_red) <= 0.03 * len(entries), on_red[:5]
     waited = [pl for pl in world.crowd.plans() if pl.arrived]
     assert len(waited) > 30  # walkers reached a kerb at don't-walk and waited there
     assert all(not pl.red_starts for pl in world.crowd.plans())
@@ -122,8 +123,8 @@ def test_impatient_walkers_go_early(busy):
     assert early, "somebody crosses on red at red_crossing = 0.15"
     entries = _entries(world, net, states)
     red = sum(e[3] == "red" for e in entries)
-    # 900 vehicles an hour leave fewer gaps: some impatient walkers wait for the walk signal after all
-    assert 0.03 <= red / len(entries) <= 0.18
+    # 900 vehicles an hour leave fewer gaps: impatient walkers wait for one, some until the walk signal
+    assert 0.05 <= red / len(entries) <= 0.20
 
 
 @pytest.mark.parametrize("share", [0.05, 0.15, 0.3])
@@ -142,7 +143,7 @@ def test_diagonal_walkers_take_the_crosswalk_that_walks_first(busy):
     for pl in diag:
         assert pl.waits[pl.choice] == min(pl.waits)
     first_entry = {}
-    for tid, cid, t, _ in sorted(_entries(world, net, states), key=lambda e: e[2]):
+    for tid, cid, _t, _ in sorted(_entries(world, net, states), key=lambda e: e[2]):
         first_entry.setdefault(tid, cid)
     checked = 0
     for pl in diag:

@@ -32,9 +32,7 @@ def test_jupedsim_scene_builds_and_records_its_model(jps_scene):
     meta = json.loads((out / "scene.json").read_text())
     assert meta["spec"]["pedestrians"]["model"] == "jupedsim"
     assert meta["pedestrian_model"]["model"] == "jupedsim"
-    opts = meta["pedestrian_model"]["options"]
-    assert opts[opts.index("--pedestrian.model") + 1] == "jupedsim"
-    assert opts[opts.index("--pedestrian.jupedsim.step-length") + 1] == f"{spec.pedestrians.step_s:g}"
+    assert meta["spec"]["pedestrians"]["red_crossing"] == spec.pedestrians.red_crossing  # in-process JuPedSim
     sc = load_scene(out)
     assert sorted(round(c.frame.angle_deg) for c in sc.corners) == sorted([spec.angle_deg, 180 - spec.angle_deg] * 2)
     assert sc.tracks["track_id"].nunique() > 100
@@ -82,14 +80,16 @@ def test_jupedsim_errors_are_reported_not_recorded(tmp_path):
     """SocialForce in a crowd pushes agents out of the walkable area; SUMO prints JuPedSim's error
     and carries on. The build must stop with the error instead of recording the scene."""
     spec = _spec(90.0, duration=200.0, peds_per_hour=6500.0)
-    spec = spec.with_overrides(pedestrians=replace(spec.pedestrians, jupedsim_model="SocialForce"))
+    spec = spec.with_overrides(pedestrians=replace(spec.pedestrians, model="sumo-jupedsim",
+                                                   jupedsim_model="SocialForce"))
     with pytest.raises(SimulationError, match="outside of accessible area"):
         simulate(spec, tmp_path / "s", progress=False)
     assert not (tmp_path / "s").exists()
 
 
 @pytest.mark.parametrize("section,change,field", [
-    ("pedestrians", {"model": "social"}, r"pedestrians.model: expected one of 'jupedsim', 'striping', got 'social'"),
+    ("pedestrians", {"model": "social"},
+     r"pedestrians.model: expected one of 'jupedsim', 'sumo-jupedsim', 'striping', got 'social'"),
     ("pedestrians", {"jupedsim_model": "Magic"}, "pedestrians.jupedsim_model"),
     ("pedestrians", {"step_s": 0.03}, "pedestrians.step_s: expected a step in 0.001..0.1 s that divides 0.1 s"),
     ("demand", {"route_mix": {"walk_on": 1.5, "cross1": -0.5}}, r"demand.route_mix.walk_on: expected a probability"),

@@ -31,7 +31,7 @@ def sumo_scenes(folder: Path) -> dict:
     """The quick scenes A and B, simulated (cut to ``SUMO_DURATION_S``) into ``folder``."""
     from dataclasses import replace
 
-    from scenarios.spec import load_spec
+    from scenarios.spec import Noise, load_spec
     from sim.simulate import simulate
     from tasnsc import load_scene
 
@@ -39,7 +39,12 @@ def sumo_scenes(folder: Path) -> dict:
     for key, name in (("A", "paper_a"), ("B", "paper_b")):
         d = folder / key
         if not (d / "scene.json").exists():
-            simulate(replace(load_spec(name), duration_s=SUMO_DURATION_S), d, progress=False)
+            spec = load_spec(name)
+            # the walkers the golden arrays were recorded on (0.3.0's "jupedsim": SUMO's coupling)
+            spec = replace(spec, duration_s=SUMO_DURATION_S, noise=Noise(),
+                           demand=replace(spec.demand, decision_m=(3.0, 15.0)),
+                           pedestrians=replace(spec.pedestrians, model="sumo-jupedsim"))
+            simulate(spec, d, progress=False)
         out[key] = load_scene(d)
     return out
 
