@@ -114,7 +114,8 @@ class Crowd:
         if p.jupedsim_model != "CollisionFreeSpeed":
             raise CrowdError(f"pedestrians.jupedsim_model = {p.jupedsim_model!r}: the in-process model walks "
                              "CollisionFreeSpeed agents only; use model = 'sumo-jupedsim' for the others")
-        self.sim = jps.Simulation(model=jps.CollisionFreeSpeedModel(), geometry=self.area, dt=p.step_s)
+        model = jps.CollisionFreeSpeedModel(range_geometry_repulsion=0.25)
+        self.sim = jps.Simulation(model=model, geometry=self.area, dt=p.step_s)
         self.substeps = max(1, int(round(dt / p.step_s)))
         rng = np.random.default_rng(spec.seed + BEHAVIOUR_SEED_OFFSET)
         self.kerbs = self._kerbs()

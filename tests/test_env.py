@@ -1,5 +1,7 @@
 """The gymnasium environment on real SUMO (libsumo), no mocks."""
 
+from dataclasses import replace
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -7,6 +9,7 @@ from gymnasium.utils.env_checker import check_env
 
 import sim
 from experiments.planners import CreepPlanner, Planner, run_episode
+from scenarios.spec import Noise
 from sim import gym_env, session
 from sim.env_layout import accel_to_action, action_to_accel
 
@@ -292,7 +295,7 @@ def test_env_walkers_are_the_recorded_scenes_walkers(tmp_path):
     finally:
         env.close()
     assert t_now == pytest.approx(20.1)
-    rec = run(spec, tmp_path, progress=False)
+    rec = run(replace(spec, noise=Noise()), tmp_path, progress=False)  # the env's walkers carry no tracking noise
     assert rec.walkers == env_walkers
     assert {w.reveals for w in env_walkers} == {True, False}  # the cue is exercised both ways
     tracks = {tid: g for tid, g in rec.tracks.groupby("track_id")}

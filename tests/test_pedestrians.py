@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from experiments.learnability import approach_curb, learnability
-from scenarios.spec import Pedestrians, ScenarioSpec, SpecError, load_spec
+from scenarios.spec import Noise, Pedestrians, ScenarioSpec, SpecError, load_spec
 from sim.simulate import SimulationError, run, simulate
 from tasnsc import entry_events, load_scene
 
@@ -17,7 +17,8 @@ pytestmark = pytest.mark.sumo
 def _spec(angle: float, *, duration: float = 240.0, seed: int = 7, **demand) -> ScenarioSpec:
     base = load_spec("orthogonal")
     d = replace(base.demand, **{"peds_per_hour": 2400.0, "vehicles_per_hour": 300.0, **demand})
-    return base.with_overrides(angle_deg=float(angle), duration_s=duration, seed=seed, demand=d)
+    # no tracking noise: these tests recover the built geometry from the tracks
+    return base.with_overrides(angle_deg=float(angle), duration_s=duration, seed=seed, demand=d, noise=Noise())
 
 
 @pytest.fixture(scope="module", params=[90.0, 60.0], ids=["90deg", "60deg"])
