@@ -50,9 +50,7 @@ from scenarios.spec import ScenarioSpec
 from .demand import Walker, _sidewalk
 from .network import Network
 from .signals import plan_phase
-from .walkable import CrowdError, _dir, walkable_area
-
-__all__ = ["Crowd", "CrowdError", "walkable_area"]
+from .walkable import CrowdError, _dir, _Kerb, walkable_area
 
 BEHAVIOUR_SEED_OFFSET = 7919  # the behaviour draws' stream: spec.seed + this
 SLOT_SPACING_M = 0.7  # waiting-set slots: spacing across the crosswalk and between rows
@@ -60,22 +58,9 @@ SLOT_ROWS = 3
 LANE_ACROSS = (0.2, 0.9)  # a walker's line over a crosswalk: this share of its half width, on its own side
 LAND_PAST_M = 1.0  # the personal waypoint past the far kerb, m onto the far sidewalk
 EXIT_DEPTH_M = 3.0  # exit polygon: the last metres of a sidewalk's far end
+CLEARANCE_M = 0.5  # waypoints and waiting slots at least this far from a wall (agents crowd and stall there)
 APPROACH_M = 1.2  # a walker's kerb waypoint: this far before the crosswalk, on its own side
 AGENT_RADIUS_M = 0.2
-
-
-@dataclass
-class _Kerb:
-    """One end of a crosswalk: its waiting set, the far end's point and direction."""
-
-    crossing: str  # lane id
-    corner: int  # the corner this end belongs to
-    near: np.ndarray
-    far: np.ndarray
-    across: np.ndarray  # unit, perpendicular to the crosswalk
-    half_width: float
-    stage: int = -1
-    slots: list = field(default_factory=list)
 
 
 @dataclass
@@ -111,6 +96,7 @@ class Crowd:
         self.jps, self.spec, self.net, self.dt = jps, spec, net, dt
         p = spec.pedestrians
         self.area = walkable_area(net)
+        self._clear = self.area.buffer(-CLEARANCE_M)  # where waypoints and slots may lie
         if p.jupedsim_model != "CollisionFreeSpeed":
             raise CrowdError(f"pedestrians.jupedsim_model = {p.jupedsim_model!r}: the in-process model walks "
                              "CollisionFreeSpeed agents only; use model = 'sumo-jupedsim' for the others")
@@ -155,7 +141,7 @@ class Crowd:
                 for row in range(SLOT_ROWS):
                     for col in (0, -1, 1, -2, 2):
                         q = near - u * (0.45 + SLOT_SPACING_M * row) + n * (SLOT_SPACING_M * col)
-                        if abs(SLOT_SPACING_M * col) <= width / 2 - 0.3 and contains_xy(self.area, *q):
+                        if abs(SLOT_SPACING_M * col) <= width / 2 - 0.3 and contains_xy(self._clear, *q):
                             slots.append((float(q[0]), float(q[1])))
                 if not slots:
                     raise CrowdError(f"{self.net.net_file}: no room to wait at the kerb of crossing {cid} "
@@ -190,7 +176,7 @@ class Crowd:
         for past in dists:
             for f in (1.0, 0.75, 0.5, 0.25, 0.0):
                 q = end + step * past + kerb.across * off * f
-                if contains_xy(self.area, *q):
+                if contains_xy(self._clear, *q):
                     return float(q[0]), float(q[1])
         q = kerb.far - u * 0.3
         return float(q[0]), float(q[1])
@@ -317,7 +303,8 @@ class Crowd:
                   if go and sid in pl.go_at and pl.go_at[sid] <= t and sid not in pl.red_starts
                   and sid not in pl.started)
         total = self.n_started + self._committed + self._patient + 1
-        ok = self.n_red + self._committed - due + 1 <= self.spec.pedestrians.red_crossing * total + 0.5
+        # (a walker held by traffic may still find a gap before the walk signal: counted as half a red start)
+        ok = self.n_red + self._committed - 0.5 * due + 1 <= self.spec.pedestrians.red_crossing * total + 0.5
         if ok:
             self._committed += 1
         else:
@@ -397,5 +384,5 @@ class Crowd:
         self.free = np.array([a.stage_id not in self._kerb_by_stage for a in agents], bool)
 
     def plans(self) -> list[_Plan]:
-        """Every walker's plan and what it did (finished, present and not yet departed)."""
+        """Every walker's plan and what it did (finished, present, not yet departed)."""
         return [*self.done, *self.active.values(), *self.pending]

@@ -106,15 +106,22 @@ class VehicleGuard:
             lane, pos, v = r[lane_v], r[pos_v], r[speed_v]
             if lane not in self.meets:
                 continue
+            stop = v * REACTION_S + v * v / (2 * COMFORT_DECEL) + HOLD_MARGIN_M
+            on, wait_for = False, None  # over some crosswalk now; distance to the claimed one it stops for
             for ln, off in self._chain(lane, self._next_edge(vid, lane)):
                 for cid, s_in, s_out in self.meets.get(ln, ()):
                     d = off + s_in - pos
                     if off + s_out - pos + VEHICLE_LENGTH_M < 0:
                         continue  # the whole vehicle is past it
                     approach.setdefault(cid, []).append((vid, d, v))
-                    stop = v * REACTION_S + v * v / (2 * COMFORT_DECEL) + HOLD_MARGIN_M
-                    if cid in claimed and d > -0.5 and (d < stop or vid in self.held):
-                        hold.add(vid)
+                    if d < -(HALF_VEHICLE_M - 1.0):
+                        on = True
+                    if cid in claimed and d > -0.5 and (d < stop or vid in self.held) and wait_for is None:
+                        wait_for = d
+            # over one crosswalk, a vehicle is not held for the next until it has cleared the first (unless
+            # it must stop now): held there, walkers on the first would pass its bumper
+            if wait_for is not None and not (on and wait_for > 1.0):
+                hold.add(vid)
         self.approach = approach
         for vid in hold - self.held:
             ls.vehicle.setSpeed(vid, 0.0)

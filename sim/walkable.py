@@ -3,6 +3,8 @@ walking areas and crosswalks as one polygon."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from .network import Network
@@ -39,3 +41,15 @@ def _dir(a, b) -> np.ndarray:
     return d / np.linalg.norm(d)
 
 
+@dataclass
+class _Kerb:
+    """One end of a crosswalk: its waiting set, the far end's point and direction."""
+
+    crossing: str  # lane id
+    corner: int  # the corner this end belongs to
+    near: np.ndarray
+    far: np.ndarray
+    across: np.ndarray  # unit, perpendicular to the crosswalk
+    half_width: float
+    stage: int = -1
+    slots: list = field(default_factory=list)

@@ -10,14 +10,15 @@ from sim.network import build
 
 pytestmark = pytest.mark.sumo
 
-# corners measured by the XML parser before sumolib (netconvert of the sumo wheel in pyproject):
+# corners measured by the XML parser before sumolib (netconvert of the sumo wheel in pyproject; orthogonal:
+# zone 8.5 m since its crosswalks are 6 m wide):
 # id -> (point, curb1, curb2, zone, crossing1, crossing2)
 BEFORE = {
     "orthogonal": {
-        "c0": ((6.4, 6.4), (1.0, 0.0), (0.0, 1.0), 7.5, ":C_c1_0", ":C_c0_0"),
-        "c1": ((-6.4, 6.4), (0.0, 1.0), (-1.0, 0.0), 7.5, ":C_c0_0", ":C_c3_0"),
-        "c2": ((-6.4, -6.4), (-1.0, 0.0), (0.0, -1.0), 7.5, ":C_c3_0", ":C_c2_0"),
-        "c3": ((6.4, -6.4), (0.0, -1.0), (1.0, 0.0), 7.5, ":C_c2_0", ":C_c1_0"),
+        "c0": ((6.4, 6.4), (1.0, 0.0), (0.0, 1.0), 8.5, ":C_c1_0", ":C_c0_0"),
+        "c1": ((-6.4, 6.4), (0.0, 1.0), (-1.0, 0.0), 8.5, ":C_c0_0", ":C_c3_0"),
+        "c2": ((-6.4, -6.4), (-1.0, 0.0), (0.0, -1.0), 8.5, ":C_c3_0", ":C_c2_0"),
+        "c3": ((6.4, -6.4), (0.0, -1.0), (1.0, 0.0), 8.5, ":C_c2_0", ":C_c1_0"),
     },
     "skew60": {
         "c0": ((11.085963308087734, 6.4), (1.0, 0.0), (0.4999420980309897, 0.866058830921071), 9.5, ":C_c1_0",
