@@ -120,6 +120,8 @@ class Crowd:
         self.free = np.zeros(0, bool)  # per present walker: not waiting at (or heading for) a kerb
         self._kerb_by_stage = {k.stage: k for k in self.kerbs.values()}
         self._ped_state: dict[str, str] = {}
+        self._ws_free: dict[int, bool] = {}  # waiting set -> inactive (walk) as last set
+        self._stage: dict[int, int] = {}  # agent -> its stage after the last iterate
 
     # -- geometry -------------------------------------------------------------------------------
     def _kerbs(self) -> dict[tuple[str, int], _Kerb]:
@@ -319,16 +321,18 @@ class Crowd:
         self._ped_state = ped_state
         held = {cid for cid in self.net.crossing_arm if blocked is not None and blocked(cid)}
         for (cid, _), kerb in self.kerbs.items():
-            st = self.sim.get_stage(kerb.stage)
             free = ped_state.get(cid) == "green" and cid not in held
-            want = jps.WaitingSetState.INACTIVE if free else jps.WaitingSetState.ACTIVE
-            if st.state != want:
-                st.state = want
+            if self._ws_free.get(kerb.stage) != free:
+                self._ws_free[kerb.stage] = free
+                self.sim.get_stage(kerb.stage).state = (jps.WaitingSetState.INACTIVE if free
+                                                        else jps.WaitingSetState.ACTIVE)
         self._spawn(t)
         for aid, pl in self.active.items():
-            agent = self.sim.agent(aid)
+            # stages change only in iterate(): last step's reading holds (new walkers: their first stage)
+            sid = self._stage.get(aid, pl.journeys[0][1][0])
+            if pl.decided and sid not in self._kerb_by_stage:
+                continue  # walking between waypoints: nothing to decide
             jid, stages, kerbs = pl.journeys[pl.choice]
-            sid = agent.stage_id
             if not pl.decided and sid != stages[0]:
                 pl.decided = True
                 if len(pl.journeys) == 2:  # a diagonal walker: the crosswalk that walks first
@@ -375,13 +379,18 @@ class Crowd:
                     self._patient -= 1
                 self.sim.switch_agent_journey(aid, jid, stages[i + 1])
         self.sim.iterate(self.substeps)
-        agents = list(self.sim.agents())
-        present = {a.id for a in agents}
-        for aid in [a for a in self.active if a not in present]:  # reached their exit
+        ids, stages_now, positions = [], {}, []
+        for a in self.sim.agents():
+            ids.append(a.id)
+            stages_now[a.id] = a.stage_id
+            positions.append(a.position)
+        for aid in [a for a in self.active if a not in stages_now]:  # reached their exit
             self.done.append(self.active.pop(aid))
-        self.ids = tuple(self.active[a.id].walker.id for a in agents)
-        self.positions = [tuple(a.position) for a in agents]
-        self.free = np.array([a.stage_id not in self._kerb_by_stage for a in agents], bool)
+        self._stage = stages_now
+        self.ids = tuple(self.active[a].walker.id for a in ids)
+        self.positions = [tuple(p) for p in positions]
+        kerb_stages = self._kerb_by_stage
+        self.free = np.array([stages_now[a] not in kerb_stages for a in ids], bool)
 
     def plans(self) -> list[_Plan]:
         """Every walker's plan and what it did (finished, present, not yet departed)."""
