@@ -122,6 +122,7 @@ class Crowd:
         self._ped_state: dict[str, str] = {}
         self._ws_free: dict[int, bool] = {}  # waiting set -> inactive (walk) as last set
         self._stage: dict[int, int] = {}  # agent -> its stage after the last iterate
+        self._watch: set[int] = set()  # agents undecided or at a kerb
 
     # -- geometry -------------------------------------------------------------------------------
     def _kerbs(self) -> dict[tuple[str, int], _Kerb]:
@@ -260,12 +261,16 @@ class Crowd:
 
     # -- the step -------------------------------------------------------------------------------
     def _spawn(self, t: float) -> None:
+        """Add the walkers due by ``t`` (``pending`` is sorted by departure; a walker whose spot is
+        taken tries again next step, before the later ones)."""
         jps = self.jps
+        n_due = 0
+        while n_due < len(self.pending) and self.pending[n_due].walker.depart <= t + 1e-9:
+            n_due += 1
+        if not n_due:
+            return
         keep = []
-        for pl in self.pending:
-            if pl.walker.depart > t + 1e-9:
-                keep.append(pl)
-                continue
+        for pl in self.pending[:n_due]:
             w = pl.walker
             side = 1 if w.approach == "curb1" else 2
             pos = self._on_sidewalk(_sidewalk(w.corner, side), w.depart_pos, float(np.clip(w.lateral, -1.0, 1.0)))
@@ -278,7 +283,8 @@ class Crowd:
                 keep.append(pl)
                 continue
             self.active[pl.agent] = pl
-        self.pending = keep
+            self._watch.add(pl.agent)
+        self.pending = keep + self.pending[n_due:]
 
     def time_to_walk(self, t: float, crossing: str) -> float:
         """Seconds until ``crossing`` next shows walk (0 while it does)."""
@@ -327,11 +333,12 @@ class Crowd:
                 self.sim.get_stage(kerb.stage).state = (jps.WaitingSetState.INACTIVE if free
                                                         else jps.WaitingSetState.ACTIVE)
         self._spawn(t)
-        for aid, pl in self.active.items():
+        for aid in self._watch:  # undecided, or at a kerb: the others walk between waypoints
+            pl = self.active[aid]
             # stages change only in iterate(): last step's reading holds (new walkers: their first stage)
             sid = self._stage.get(aid, pl.journeys[0][1][0])
             if pl.decided and sid not in self._kerb_by_stage:
-                continue  # walking between waypoints: nothing to decide
+                continue
             jid, stages, kerbs = pl.journeys[pl.choice]
             if not pl.decided and sid != stages[0]:
                 pl.decided = True
@@ -380,16 +387,18 @@ class Crowd:
                 self.sim.switch_agent_journey(aid, jid, stages[i + 1])
         self.sim.iterate(self.substeps)
         ids, stages_now, positions = [], {}, []
-        for a in self.sim.agents():
-            ids.append(a.id)
-            stages_now[a.id] = a.stage_id
+        for a in self.sim._obj.agents():  # the native agents: jupedsim.Agent wraps each in Python per call
+            aid = a.id
+            ids.append(aid)
+            stages_now[aid] = a.stage_id
             positions.append(a.position)
-        for aid in [a for a in self.active if a not in stages_now]:  # reached their exit
-            self.done.append(self.active.pop(aid))
+        active, kerb_stages = self.active, self._kerb_by_stage
+        for aid in [a for a in active if a not in stages_now]:  # reached their exit
+            self.done.append(active.pop(aid))
         self._stage = stages_now
-        self.ids = tuple(self.active[a].walker.id for a in ids)
+        self._watch = {a for a in ids if not active[a].decided or stages_now[a] in kerb_stages}
+        self.ids = tuple(active[a].walker.id for a in ids)
         self.positions = [tuple(p) for p in positions]
-        kerb_stages = self._kerb_by_stage
         self.free = np.array([stages_now[a] not in kerb_stages for a in ids], bool)
 
     def plans(self) -> list[_Plan]:
