@@ -49,7 +49,7 @@ from scenarios.spec import ScenarioSpec
 
 from .demand import Walker, _sidewalk
 from .network import Network
-from .signals import plan_phase
+from .signals import time_to_walk
 from .walkable import CrowdError, _dir, _Kerb, walkable_area
 
 BEHAVIOUR_SEED_OFFSET = 7919  # the behaviour draws' stream: spec.seed + this
@@ -119,7 +119,6 @@ class Crowd:
         self.positions: list[tuple[float, float]] = []
         self.free = np.zeros(0, bool)  # per present walker: not waiting at (or heading for) a kerb
         self._kerb_by_stage = {k.stage: k for k in self.kerbs.values()}
-        self._ped_state: dict[str, str] = {}
         self._ws_free: dict[int, bool] = {}  # waiting set -> inactive (walk) as last set
         self._stage: dict[int, int] = {}  # agent -> its stage after the last iterate
         self._watch: set[int] = set()  # agents undecided or at a kerb
@@ -288,11 +287,7 @@ class Crowd:
 
     def time_to_walk(self, t: float, crossing: str) -> float:
         """Seconds until ``crossing`` next shows walk (0 while it does)."""
-        arm = self.net.crossing_arm[crossing]
-        for k in range(int(self.spec.signal.cycle_s * 10) + 1):
-            if plan_phase(self.spec.signal, t + 0.1 * k)[1][arm % 2] == "green":
-                return 0.1 * k
-        return float("inf")
+        return time_to_walk(self.spec.signal, self.net.crossing_arm[crossing] % 2, t)
 
     def _endurance(self, q: float, upto: float) -> float:
         """The ``q`` quantile of the endurance law truncated to ``[0, upto]`` s."""
@@ -324,7 +319,6 @@ class Crowd:
         onto ``crossing`` against the signal (no vehicle close); ``blocked(crossing)`` whether a
         vehicle is on it or cannot stop before it, so that nobody steps on; None: always clear."""
         jps = self.jps
-        self._ped_state = ped_state
         held = {cid for cid in self.net.crossing_arm if blocked is not None and blocked(cid)}
         for (cid, _), kerb in self.kerbs.items():
             free = ped_state.get(cid) == "green" and cid not in held

@@ -31,6 +31,14 @@ def plan_phase(plan: SignalPlan, t: float) -> tuple[list[str], list[str]]:
     return veh, ped
 
 
+def time_to_walk(plan: SignalPlan, road: int, t: float) -> float:
+    """Seconds from ``t`` until the crossings over ``road`` (0: A, 1: B) next show walk (0 while they do)."""
+    for k in range(int(plan.cycle_s * 10) + 1):
+        if plan_phase(plan, t + 0.1 * k)[1][road] == "green":
+            return 0.1 * k
+    return float("inf")
+
+
 class SignalController:
     """Sets the traffic light ``tls_id`` of a running simulation (``ls``: the libsumo module) to
     ``spec.signal``'s plan; the link indices are read from SUMO at run time (they move with
