@@ -327,7 +327,7 @@ class Crowd:
                 self.sim.get_stage(kerb.stage).state = (jps.WaitingSetState.INACTIVE if free
                                                         else jps.WaitingSetState.ACTIVE)
         self._spawn(t)
-        for aid in self._watch:  # undecided, or at a kerb: the others walk between waypoints
+        for aid in sorted(self._watch):  # undecided or at a kerb, in spawn order (ids go on across runs)
             pl = self.active[aid]
             # stages change only in iterate(): last step's reading holds (new walkers: their first stage)
             sid = self._stage.get(aid, pl.journeys[0][1][0])

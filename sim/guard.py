@@ -116,9 +116,11 @@ class VehicleGuard:
                     approach.setdefault(cid, []).append((vid, d, v))
                     if d < -(HALF_VEHICLE_M - 1.0):
                         on = True
-                    if cid in claimed and d > -0.5 and (d < stop or vid in self.held) and wait_for is None:
+                    if (cid in claimed and d > -(HALF_VEHICLE_M - 0.3) and (d < stop or vid in self.held)
+                            and wait_for is None):
                         wait_for = d
-            # over one crosswalk, a vehicle is not held for the next until it has cleared the first (unless
+            # held until its front reaches the crosswalk itself (the zone is widened by HALF_VEHICLE_M); over one
+            # crosswalk, a vehicle is not held for the next until it has cleared the first (unless
             # it must stop now): held there, walkers on the first would pass its bumper
             if wait_for is not None and not (on and wait_for > 1.0):
                 hold.add(vid)
@@ -144,8 +146,11 @@ class VehicleGuard:
         return {cid for cid, z in self._claim_zone.items() if contains_xy(z.context, xy[:, 0], xy[:, 1]).any()}
 
     def committed(self, crossing: str) -> bool:
-        """A vehicle is on ``crossing`` or too close to stop before it (at 4.5 m/s^2): walkers wait."""
-        for _vid, d, v in self.approach.get(crossing, ()):
+        """A vehicle is on ``crossing`` or too close to stop before it (at 4.5 m/s^2): walkers wait.
+        A vehicle held (and stopped) for walkers does not count: it waits for them, they go."""
+        for vid, d, v in self.approach.get(crossing, ()):
+            if vid in self.held and v < 0.5:
+                continue
             if d < 0.5 * v * REACTION_S + v * v / (2 * 4.5) + 1.0:
                 return True
         return False

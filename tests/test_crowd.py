@@ -161,13 +161,12 @@ def test_diagonal_walkers_take_the_crosswalk_that_walks_first(busy):
 
 def test_vehicles_rarely_come_within_1_m_of_a_walker_on_a_crosswalk(busy):
     """The issue's target is never. Measured at 900 vehicles an hour on this preset's 6 m crosswalks:
-    1-2% of the steps with a walker on a crosswalk, with contact at worst (turning vehicles whose
-    internal lane meets the crosswalk obliquely, and walkers who pass a held vehicle's bumper). This
-    bounds it until the walkers see vehicles."""
+    1.4% of the steps with a walker on a crosswalk, with contact at worst (turning vehicles whose
+    internal lane meets the crosswalk twice, braking too late; walkers crossing in front of a held
+    vehicle). This bounds it until the walkers see vehicles."""
     _world, _net, _states, (closest, share_close) = busy
     assert np.isfinite(closest)
-    # measured 1.3% and 2.2% of the steps on two machines (library versions move the crowd's details)
-    assert share_close < 0.05, (closest, share_close)
+    assert share_close < 0.02, (closest, share_close)
 
 
 def test_same_seed_same_tracks(tmp_path):
@@ -175,6 +174,8 @@ def test_same_seed_same_tracks(tmp_path):
 
     spec = _spec(150.0, red_crossing=0.2)
     a = run(spec, tmp_path / "a", progress=False).tracks
+    # another run in between: JuPedSim's agent ids go on across simulations of a process
+    run(replace(spec, seed=spec.seed + 1, duration_s=60.0), tmp_path / "other", progress=False)
     b = run(spec, tmp_path / "b", progress=False).tracks
     assert len(a) > 1000
     assert a.equals(b)
