@@ -32,7 +32,6 @@ class VehicleGuard:
     """Holds SUMO's vehicles (``ls``: the libsumo module) before crosswalks walkers claim."""
 
     def __init__(self, ls, net: Network, *, exempt=("ego",), junction: str = "C"):
-        import traci.constants as tc
         from shapely import LineString, Point, Polygon
         from shapely.prepared import prep
 
@@ -57,8 +56,8 @@ class VehicleGuard:
         self._chains: dict[tuple[str, str], list[tuple[str, float]]] = {}
         self._routes: dict[str, str | None] = {}
         self.held: set[str] = set()
-        self.vars = (tc.VAR_LANE_ID, tc.VAR_LANEPOSITION, tc.VAR_SPEED)
-        ls.junction.subscribeContext(junction, tc.CMD_GET_VEHICLE_VARIABLE, REACH_M, list(self.vars))
+        self.vars = (ls.VAR_LANE_ID, ls.VAR_LANEPOSITION, ls.VAR_SPEED)  # libsumo's own constants
+        ls.junction.subscribeContext(junction, ls.CMD_GET_VEHICLE_VARIABLE, REACH_M, list(self.vars))
         self.approach: dict[str, list[tuple[str, float, float]]] = {}  # crossing -> [(vehicle, distance, speed)]
 
     def _chain(self, lane: str, next_edge: str | None) -> list[tuple[str, float]]:

@@ -4,7 +4,8 @@ tests/golden/predictions.py, which also regenerates the file when a change means
 
 import numpy as np
 import pytest
-from golden.predictions import GOLDEN, compute
+
+from tests.golden.predictions import GOLDEN, compute
 
 pytestmark = pytest.mark.sumo
 
