@@ -16,7 +16,6 @@ import itertools
 import sys
 import tempfile
 import time
-from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,10 +23,13 @@ sys.path.insert(0, str(ROOT))
 
 
 def with_setting(spec, key: str, value):
+    """``spec`` with one field (``section.name`` or ``name``) set, validated as a scenario file is."""
+    from scenarios.spec import ScenarioSpec
+
+    d = spec.to_dict()
     sec, name = key.split(".") if "." in key else (None, key)
-    if sec is None:
-        return replace(spec, **{name: value})
-    return replace(spec, **{sec: replace(getattr(spec, sec), **{name: value})})
+    (d[sec] if sec else d)[name] = list(value) if isinstance(value, tuple) else value
+    return ScenarioSpec.from_dict(d, where=f"--set {key}")
 
 
 def parse_value(v: str):

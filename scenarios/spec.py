@@ -153,6 +153,9 @@ class Pedestrians:
                self.model)
         _check(self.jupedsim_model in JUPEDSIM_MODELS, f"{p}.jupedsim_model",
                f"one of {', '.join(JUPEDSIM_MODELS)}", self.jupedsim_model)
+        _check(self.model != "jupedsim" or self.jupedsim_model == "CollisionFreeSpeed", f"{p}.jupedsim_model",
+               "'CollisionFreeSpeed' with model = 'jupedsim' (the in-process model walks those agents only; "
+               "use model = 'sumo-jupedsim' for the others)", self.jupedsim_model)
         ok = isinstance(self.step_s, (int, float)) and 0.001 <= self.step_s <= 0.1
         _check(ok and abs(0.1 / self.step_s - round(0.1 / self.step_s)) < 1e-6, f"{p}.step_s",
                "a step in 0.001..0.1 s that divides 0.1 s (0.1, 0.05, 0.02, 0.01, ...)", self.step_s)

@@ -46,11 +46,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from scenarios.spec import ScenarioSpec
+from tasnsc.curbside.geometry import unit
 
 from .demand import Walker, _sidewalk
 from .network import Network
 from .signals import time_to_walk
-from .walkable import CrowdError, _dir, _Kerb, walkable_area
+from .walkable import CrowdError, _Kerb, walkable_area
 
 BEHAVIOUR_SEED_OFFSET = 7919  # the behaviour draws' stream: spec.seed + this
 SLOT_SPACING_M = 0.7  # waiting-set slots: spacing across the crosswalk and between rows
@@ -81,7 +82,6 @@ class _Plan:
     go_at: dict = field(default_factory=dict)  # kerb stage -> time it crosses against the signal
     red_starts: list = field(default_factory=list)  # crossings it started on don't-walk (stage ids)
     started: set = field(default_factory=set)  # kerb stages it has left
-    crossings: int = 0
 
 
 class Crowd:
@@ -97,9 +97,6 @@ class Crowd:
         p = spec.pedestrians
         self.area = walkable_area(net)
         self._clear = self.area.buffer(-CLEARANCE_M)  # where waypoints and slots may lie
-        if p.jupedsim_model != "CollisionFreeSpeed":
-            raise CrowdError(f"pedestrians.jupedsim_model = {p.jupedsim_model!r}: the in-process model walks "
-                             "CollisionFreeSpeed agents only; use model = 'sumo-jupedsim' for the others")
         model = jps.CollisionFreeSpeedModel(range_geometry_repulsion=0.25)
         self.sim = jps.Simulation(model=model, geometry=self.area, dt=p.step_s)
         self.substeps = max(1, int(round(dt / p.step_s)))
@@ -136,7 +133,7 @@ class Crowd:
                 shape, width = self.net.lanes[cid]
                 a, b = shape[0], shape[-1]
                 near, far = (a, b) if np.linalg.norm(a - c.point) <= np.linalg.norm(b - c.point) else (b, a)
-                u = _dir(near, far)
+                u = unit(far - near)
                 n = np.array([-u[1], u[0]])
                 kerb = _Kerb(cid, k, near, far, n, width / 2)
                 slots = []
@@ -161,7 +158,7 @@ class Crowd:
             for lane in (f"in{m}_0", f"out{m}_0"):
                 shape, width = self.net.lanes[lane]
                 far = shape[0] if lane.startswith("in") else shape[-1]
-                inward = _dir(far, shape[-1] if lane.startswith("in") else shape[0])
+                inward = unit((shape[-1] if lane.startswith("in") else shape[0]) - far)
                 strip = LineString([far, far + EXIT_DEPTH_M * inward]).buffer(width / 2 - 0.05, cap_style="flat")
                 out[lane] = strip.intersection(self.area)
         return out
@@ -172,7 +169,7 @@ class Crowd:
         than the sidewalk it lands on)."""
         from shapely import contains_xy
 
-        u = _dir(kerb.near, kerb.far)
+        u = unit(kerb.far - kerb.near)
         end, step, dists = ((kerb.near, -u, (APPROACH_M, 0.8, 0.4)) if at_near
                             else (kerb.far, u, (LAND_PAST_M, 0.5, 0.0)))
         for past in dists:
@@ -188,7 +185,7 @@ class Crowd:
         its direction of travel toward the junction for ``in`` lanes (departPosLat's convention)."""
         shape, _ = self.net.lanes[lane]
         start, end = (shape[0], shape[-1])
-        d = _dir(start, end)
+        d = unit(end - start)
         pos = from_far if lane.startswith("in") else np.linalg.norm(end - start) - from_far
         q = start + d * pos + np.array([-d[1], d[0]]) * lateral
         return float(q[0]), float(q[1])
@@ -368,7 +365,6 @@ class Crowd:
                 go = red = False
             if go:
                 pl.started.add(sid)
-                pl.crossings += 1
                 self.n_started += 1
                 if red:
                     pl.red_starts.append(sid)

@@ -64,6 +64,7 @@ class SignalController:
                 self.kind.append(("veh", arm % 2, direction == "s"))
         self.crossing_lanes = sorted({k[2] for k in self.kind if k[0] == "ped"})
         self._last = None
+        self.pedestrian_state: dict[str, str] = {}  # crossing lane -> green / yellow / red, as last applied
 
     def phase(self, t: float):
         """(vehicle state per road, pedestrian state per road crossed) at time ``t``; see :func:`plan_phase`."""
@@ -81,7 +82,8 @@ class SignalController:
                 chars.append("G" if ped[kind[1]] == "green" else "r")
         state = "".join(chars)
         self.ls.trafficlight.setRedYellowGreenState(self.tls, state)
-        rec = {f"ped_{lane}": ped[k[1]] for lane, k in ((k[2], k) for k in self.kind if k[0] == "ped")}
+        self.pedestrian_state = {lane: ped[k[1]] for lane, k in ((k[2], k) for k in self.kind if k[0] == "ped")}
+        rec = {f"ped_{lane}": st for lane, st in self.pedestrian_state.items()}
         if rec != self._last:
             self._last = rec
             return rec

@@ -36,11 +36,6 @@ def walkable_area(net: Network):
     return area
 
 
-def _dir(a, b) -> np.ndarray:
-    d = np.asarray(b, float) - np.asarray(a, float)
-    return d / np.linalg.norm(d)
-
-
 @dataclass
 class _Kerb:
     """One end of a crosswalk: its waiting set, the far end's point and direction."""

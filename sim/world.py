@@ -121,11 +121,10 @@ class World:
         crowd, guard = self.crowd, self.guard
         xy = np.asarray(crowd.positions, float).reshape(-1, 2)
         guard.update(guard.claimed(xy, crowd.free))
-        _veh, ped = self.controller.phase(t)
-        state = {lane: ped[self.net.crossing_arm[lane] % 2] for lane in self.net.crossing_arm}
         clear_s = self.spec.pedestrians.clear_s
         try:
-            crowd.step(t, state, road_clear=lambda cid, _t: guard.road_clear(cid, clear_s), blocked=guard.committed)
+            crowd.step(t, self.controller.pedestrian_state, road_clear=lambda cid, _t: guard.road_clear(cid, clear_s),
+                       blocked=guard.committed)
         except Exception as e:  # noqa: BLE001 - JuPedSim raises its own types; say which model and geometry
             raise SimulationError(f"JuPedSim failed at t = {t:g} s on {where(self.spec)}: {e}") from None
         self.ids, self.positions = crowd.ids, crowd.positions

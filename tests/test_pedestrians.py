@@ -92,6 +92,8 @@ def test_jupedsim_errors_are_reported_not_recorded(tmp_path):
     ("pedestrians", {"model": "social"},
      r"pedestrians.model: expected one of 'jupedsim', 'sumo-jupedsim', 'striping', got 'social'"),
     ("pedestrians", {"jupedsim_model": "Magic"}, "pedestrians.jupedsim_model"),
+    ("pedestrians", {"jupedsim_model": "SocialForce"},
+     "pedestrians.jupedsim_model: expected 'CollisionFreeSpeed' with model = 'jupedsim'"),
     ("pedestrians", {"step_s": 0.03}, "pedestrians.step_s: expected a step in 0.001..0.1 s that divides 0.1 s"),
     ("demand", {"route_mix": {"walk_on": 1.5, "cross1": -0.5}}, r"demand.route_mix.walk_on: expected a probability"),
     ("demand", {"curb2_share": 1.2}, r"demand.curb2_share: expected a probability in 0..1"),
