@@ -2,9 +2,9 @@
 
 SUMO's vehicles yield to SUMO's own persons only. With the walkers in JuPedSim
 (:mod:`sim.crowd`), :class:`VehicleGuard` holds any vehicle (but the exempt ones, the env's
-``ego``) whose path reaches a claimed crosswalk (a walker on it, or stepping onto it) within
-its stopping distance, at speed 0 (``vehicle.setSpeed``), and hands it back to SUMO once the
-crosswalk is clear. It also tells a walker who would cross against the signal whether the road
+``ego``) whose path reaches a claimed crosswalk (a walker on it, or stepping onto it) to the
+speed from which it stops before it at a comfortable deceleration (``vehicle.setSpeed``), and
+hands it back to SUMO once the crosswalk is clear. It also tells a walker who would cross against the signal whether the road
 is clear (:meth:`road_clear`).
 
 Paths are lane chains read from the network once: a vehicle's lane, then the junction's
@@ -22,9 +22,10 @@ from .network import Network
 REACH_M = 80.0  # vehicles within this of the junction are watched
 HALF_VEHICLE_M = 2.2  # a crosswalk's polygon widened by this: where a vehicle stops (half its width and 1 m to spare)
 STEPPING_ON_M = 1.0  # a walker this close to a crosswalk (and not waiting) claims it
-REACTION_S = 1.0
+REACTION_S = 1.0  # walkers: the reaction time they grant a vehicle before it must brake
 COMFORT_DECEL = 3.0  # m/s^2, the deceleration the hold distance assumes
-HOLD_MARGIN_M = 2.0
+STOP_SPARE_M = 1.0  # held vehicles aim to stop this far before a widened zone
+STOP_LINE_M = -(HALF_VEHICLE_M - 0.3)  # a vehicle's front may stop this far into a widened zone (0.3 m short)
 VEHICLE_LENGTH_M = 5.0
 
 
@@ -58,7 +59,7 @@ class VehicleGuard:
         self.held: set[str] = set()
         self.vars = (ls.VAR_LANE_ID, ls.VAR_LANEPOSITION, ls.VAR_SPEED)  # libsumo's own constants
         ls.junction.subscribeContext(junction, ls.CMD_GET_VEHICLE_VARIABLE, REACH_M, list(self.vars))
-        self.approach: dict[str, list[tuple[str, float, float]]] = {}  # crossing -> [(vehicle, distance, speed)]
+        self.approach: dict[str, list[tuple[str, float, float, bool]]] = {}  # crossing -> [(vehicle, distance, speed, yields)]
 
     def _chain(self, lane: str, next_edge: str | None) -> list[tuple[str, float]]:
         """(lane, offset of its start from ``lane``'s start) along the path from ``lane`` to ``next_edge``."""
@@ -92,45 +93,75 @@ class VehicleGuard:
             self._routes[vid] = route[1] if len(route) > 1 else None
         return self._routes[vid] if not lane.startswith((":", "out")) else None
 
+    def _reach(self, vid: str, lane: str, pos: float) -> list[tuple[str, float, float]]:
+        """The crosswalks on the vehicle's path, nearest first: (crosswalk, distance from its front
+        to the widened zone, to the zone's far side), merged over the chain (a turn's internal lane
+        and the next edge can both meet one crosswalk); those the whole vehicle has passed are left
+        out."""
+        out: dict[str, tuple[float, float]] = {}
+        for ln, off in self._chain(lane, self._next_edge(vid, lane)):
+            for cid, s_in, s_out in self.meets.get(ln, ()):
+                d_in, d_out = off + s_in - pos, off + s_out - pos
+                if cid in out:
+                    d_in, d_out = min(d_in, out[cid][0]), max(d_out, out[cid][1])
+                out[cid] = (d_in, d_out)
+        return sorted(((cid, *r) for cid, r in out.items() if r[1] + VEHICLE_LENGTH_M >= 0), key=lambda r: r[1])
+
+    @staticmethod
+    def can_stop(d: float, v: float, hard: bool = False) -> bool:
+        """Whether a vehicle at speed ``v`` can stop (4.5 m/s^2) with its front at most
+        :data:`STOP_LINE_M` into a zone ``d`` m ahead: after half a reaction and with 1 m to spare,
+        or, ``hard`` (braking now, for a walker on the crosswalk), at all."""
+        if hard:
+            return d - STOP_LINE_M >= v * v / (2 * 4.5)
+        return d - STOP_LINE_M >= 0.5 * v * REACTION_S + v * v / (2 * 4.5) + 1.0
+
     def update(self, claimed: set[str]) -> None:
-        """Read the vehicles near the junction; hold those bound for a ``claimed`` crosswalk."""
+        """Read the vehicles near the junction; slow those bound for a ``claimed`` crosswalk so
+        that they stop before it.
+
+        A vehicle is slowed to the speed from which :data:`COMFORT_DECEL` stops it at the edge of
+        the claimed crosswalk's zone (widened by :data:`HALF_VEHICLE_M`), when it can still stop
+        and, stopped there, its body is clear of the crosswalk before (the two crosswalks of a right
+        turn leave no room between them). Otherwise it is stopped before that earlier crosswalk,
+        outside the junction, if it can be; one that can do neither drives on (walkers wait for
+        it: :meth:`committed`).
+        """
         ls = self.ls
         res = ls.junction.getContextSubscriptionResults(self.junction) or {}
         lane_v, pos_v, speed_v = self.vars
-        approach: dict[str, list[tuple[str, float, float]]] = {}
-        hold = set()
+        approach: dict[str, list[tuple[str, float, float, bool]]] = {}
+        cap: dict[str, float] = {}
         for vid, r in res.items():
             if vid in self.exempt:
                 continue
             lane, pos, v = r[lane_v], r[pos_v], r[speed_v]
             if lane not in self.meets:
                 continue
-            stop = v * REACTION_S + v * v / (2 * COMFORT_DECEL) + HOLD_MARGIN_M
-            on, wait_for = False, None  # over some crosswalk now; distance to the claimed one it stops for
-            for ln, off in self._chain(lane, self._next_edge(vid, lane)):
-                for cid, s_in, s_out in self.meets.get(ln, ()):
-                    d = off + s_in - pos
-                    if off + s_out - pos + VEHICLE_LENGTH_M < 0:
-                        continue  # the whole vehicle is past it
-                    approach.setdefault(cid, []).append((vid, d, v))
-                    if d < -(HALF_VEHICLE_M - 1.0):
-                        on = True
-                    if (cid in claimed and d > -(HALF_VEHICLE_M - 0.3) and (d < stop or vid in self.held)
-                            and wait_for is None):
-                        wait_for = d
-            # held until its front reaches the crosswalk itself (the zone is widened by HALF_VEHICLE_M); over one
-            # crosswalk, a vehicle is not held for the next until it has cleared the first (unless
-            # it must stop now): held there, walkers on the first would pass its bumper
-            if wait_for is not None and not (on and wait_for > 1.0):
-                hold.add(vid)
+            path = self._reach(vid, lane, pos)
+            for k, (cid, d, _out) in enumerate(path):
+                room = k == 0 or d - VEHICLE_LENGTH_M >= path[k - 1][2]
+                # where it stops for a walker: before this crosswalk, or before the one it would stand on
+                stops = [x for x in ((d if room else None), (path[k - 1][1] if k else None))
+                         if x is not None and x > STOP_LINE_M]
+                # walkers grant a reaction and a margin; braking for a walker already there uses all it has
+                yields = any(self.can_stop(x, v) for x in stops)
+                approach.setdefault(cid, []).append((vid, d, v, yields))
+                stop_at = next((x for x in stops if self.can_stop(x, v, hard=True)), None)
+                if cid not in claimed or stop_at is None:
+                    continue
+                held = vid in self.held
+                allowed = float(np.sqrt(2.0 * COMFORT_DECEL * max(stop_at - STOP_SPARE_M, 0.0)))
+                if allowed < v + 0.5 or held:
+                    cap[vid] = min(cap.get(vid, np.inf), allowed)
         self.approach = approach
-        for vid in hold - self.held:
-            ls.vehicle.setSpeed(vid, 0.0)
+        for vid, c in cap.items():
+            ls.vehicle.setSpeed(vid, c if c > 0.1 else 0.0)
         present = set(res)
-        for vid in self.held - hold:
+        for vid in self.held - set(cap):
             if vid in present:
                 ls.vehicle.setSpeed(vid, -1.0)
-        self.held = hold
+        self.held = set(cap)
         for vid in list(self._routes):
             if vid not in present:
                 del self._routes[vid]
@@ -145,19 +176,20 @@ class VehicleGuard:
         return {cid for cid, z in self._claim_zone.items() if contains_xy(z.context, xy[:, 0], xy[:, 1]).any()}
 
     def committed(self, crossing: str) -> bool:
-        """A vehicle is on ``crossing`` or too close to stop before it (at 4.5 m/s^2): walkers wait.
+        """A vehicle bound for ``crossing`` could not yield on it: it is on it, too close to stop
+        (:meth:`can_stop`), or it would stop with its body on the crosswalk before; walkers wait.
         A vehicle held (and stopped) for walkers does not count: it waits for them, they go."""
-        for vid, d, v in self.approach.get(crossing, ()):
+        for vid, _d, v, yields in self.approach.get(crossing, ()):
             if vid in self.held and v < 0.5:
                 continue
-            if d < 0.5 * v * REACTION_S + v * v / (2 * 4.5) + 1.0:
+            if not yields:
                 return True
         return False
 
     def road_clear(self, crossing: str, clear_s: float) -> bool:
         """No vehicle bound for ``crossing`` reaches it within ``clear_s`` s (or is within 3 m of it,
         or on it); stopped vehicles further off do not count."""
-        for _vid, d, v in self.approach.get(crossing, ()):
+        for _vid, d, v, _yields in self.approach.get(crossing, ()):
             if d < 3.0:
                 return False
             if v > 0.5 and d / v < clear_s:
