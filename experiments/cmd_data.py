@@ -98,6 +98,10 @@ def register(sub) -> None:
     force_opt(icv)
     track_columns_opt(icv)
     icv.add_argument("--name", default=None, help="scene name")
+    icv.add_argument("--label-col", default=None, metavar="COL",
+                     help="column of per-sample labels to keep (a string per row, e.g. moving, starting, stopping, "
+                          "waiting); 'tasnsc evaluate' then reports every block per label (per_label), a sample "
+                          "taking the label of its walker's last observed row")
     bad_tracks_opt(icv)
     icv.set_defaults(func=cmd_import_csv)
 
@@ -273,8 +277,13 @@ def cmd_import_csv(args) -> int:
     from tasnsc.data.adapters.csv import import_csv
 
     sc = import_csv(args.tracks, args.corners, track_col=args.track_col, t_col=args.t_col, x_col=args.x_col,
-                    y_col=args.y_col, time_scale=args.time_scale, name=args.name, bad_tracks=args.bad_tracks)
+                    y_col=args.y_col, time_scale=args.time_scale, name=args.name, bad_tracks=args.bad_tracks,
+                    label_col=args.label_col)
     sc = save_imported(sc, args.out, force=args.force)
     _report_import(sc)
-    print(f"{sc.name}: {sc.tracks['track_id'].nunique()} tracks, {len(sc.corners)} corners -> {args.out}")
+    labels = ""
+    if sc.has_labels:
+        counts = sc.tracks["label"].value_counts()
+        labels = ", labels " + ", ".join(f"{k} ({v} rows)" for k, v in counts.items())
+    print(f"{sc.name}: {sc.tracks['track_id'].nunique()} tracks, {len(sc.corners)} corners{labels} -> {args.out}")
     return 0

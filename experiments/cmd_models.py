@@ -74,7 +74,10 @@ def register(sub) -> None:
     e.add_argument("--out", required=True, metavar="DIR", help="output folder")
     e.add_argument("--obs", type=WINDOW_S, default=2.5, help="observed window, s")
     e.add_argument("--future", type=WINDOW_S, default=5.0,
-                   help="predicted horizon, s (at most the model's own horizon)")
+                   help="predicted horizon scored, s (at most the model's own horizon). Short clips: a track "
+                        "gives samples only if it spans --obs + --future; a --future below the model's horizon "
+                        "scores the first seconds of its paths and lets shorter tracks count (metrics.json "
+                        "'coverage' says how many tracks were too short)")
     e.add_argument("--zone", type=ZONE_M, default=None, help="corner zone size, m (default: each corner's own)")
     e.add_argument("--stride", type=number(0, 3600, lo_open=True, unit="s"), default=1.0,
                    help="sliding-window stride, s")
@@ -194,22 +197,23 @@ def cmd_evaluate(args) -> int:
     from experiments.plugins import describe, read_model_file
     from experiments.results import mark_empty
     from tasnsc import ProtocolConfig, load_scene
-    from tasnsc.evaluation.evaluate import evaluate
+    from tasnsc.evaluation.evaluate import check_track_lengths, evaluate
 
     out = check_out_folder(args.out)
     trained_here = not is_model_file(args.model)
     if trained_here:  # a model name or plugin: trained in this process, not cached
         model = make_model(args.model, args.split_seed, parse_params(args.param, args.params))
-        check_windows(model, args)
-        src = args.train_scene or args.scene
-        fit_on_train_split(model, src, test_frac=args.test_frac, split_seed=args.split_seed, bad_tracks=args.bad_tracks)
-        print(f"trained {args.model} in this process on the train split of {src} (not cached)")
     else:
         model = read_model_file(args.model, args.plugin)
-        check_windows(model, args)
+    check_windows(model, args)
     scene, split = split_scene(load_scene(args.scene, bad_tracks=args.bad_tracks), args.split, args.test_frac,
                                args.split_seed)
     cfg = ProtocolConfig(obs_s=args.obs, fut_s=args.future, zone_m=args.zone, stride_s=args.stride)
+    check_track_lengths(scene, cfg, getattr(model, "dt", scene.dt))  # before any training: short clips
+    if trained_here:
+        src = args.train_scene or args.scene
+        fit_on_train_split(model, src, test_frac=args.test_frac, split_seed=args.split_seed, bad_tracks=args.bad_tracks)
+        print(f"trained {args.model} in this process on the train split of {src} (not cached)")
     metrics = mark_empty(evaluate(model, scene, cfg, windows=not args.no_windows, seed=args.split_seed,
                                   taus=args.tau))
     win_n = metrics.get("windows", {}).get("n_samples", 0)
@@ -238,6 +242,9 @@ def cmd_evaluate(args) -> int:
                   f"{b['min_fde_6']:.2f} m, miss rate {100 * b['miss_rate_2m']:.0f}%")
         else:
             print(f"{scene.name}: no decision events at tau {tau} s in the {split['used']} split")
+    c = metrics["coverage"]
+    print(f"{scene.name}: {c['n_tracks_used']} of {c['n_tracks']} tracks give samples, {c['n_tracks_too_short']} "
+          f"shorter than --obs + --future = {c['needed_s']:g} s (lower --future to score short clips)")
     w = metrics.get("windows")
     if w is not None and w.get("n_samples"):
         print(f"{scene.name}: {w['n_samples']} sliding windows of {w.get('n_tracks', n_tracks)} tracks, accuracy "

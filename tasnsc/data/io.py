@@ -20,7 +20,7 @@ import pandas as pd
 
 from ..curbside.geometry import assign_crossings, polygon_centreline
 from .files import staged_dir, staging_prefix, sweep_stale
-from .scene import DEFAULT_ZONE_M, Corner, Crossing, Scene, SceneError
+from .scene import DEFAULT_ZONE_M, LABEL_COLUMN, Corner, Crossing, Scene, SceneError
 from .validation import check_tracks, validate_signals, validate_tracks
 
 
@@ -28,9 +28,20 @@ def _read_table(path: Path) -> pd.DataFrame:
     try:
         if path.suffix == ".parquet":
             return pd.read_parquet(path)
-        return pd.read_csv(path)
+        return read_csv_keeping_labels(path, LABEL_COLUMN)
     except Exception as e:  # pragma: no cover - pandas' own message is kept
         raise SceneError(f"{path}: cannot read table: {e}") from e
+
+
+def read_csv_keeping_labels(path, label_col: str | None) -> pd.DataFrame:
+    """A CSV file as a table, its column ``label_col`` (when there is one) read as written:
+    strings, without pandas turning ``NA``, ``None`` or ``null`` into NaN or ``01`` into 1
+    (labels are names, not numbers). An empty cell stays an empty string.
+    """
+    df = pd.read_csv(path)
+    if label_col is not None and label_col in df.columns:
+        df[label_col] = pd.read_csv(path, usecols=[label_col], dtype=str, keep_default_na=False)[label_col]
+    return df
 
 
 def _vec(d: dict, key: str, where: str):
@@ -210,8 +221,9 @@ def save_scene(scene: Scene, folder, *, fmt: str = "parquet", force: bool = Fals
 
 
 def write_scene_files(scene: Scene, folder: Path, *, fmt: str = "parquet") -> None:
-    """Write the scene's files (and the tasnsc marker) into the existing folder ``folder``."""
-    cols = [c for c in ("track_id", "t", "x", "y", "vx", "vy") if c in scene.tracks.columns]
+    """Write the scene's files (and the tasnsc marker) into the existing folder ``folder``; the
+    tracks keep their optional columns (velocities, the label column)."""
+    cols = [c for c in ("track_id", "t", "x", "y", "vx", "vy", LABEL_COLUMN) if c in scene.tracks.columns]
     tracks = scene.tracks[cols]
     if fmt == "parquet":
         tracks.to_parquet(folder / "tracks.parquet", index=False)

@@ -2,7 +2,9 @@
 
 Folder layout (see ``docs``/README):
 
-- ``tracks.parquet`` or ``tracks.csv``: ``track_id`` (str), ``t`` (s), ``x``, ``y`` (m).
+- ``tracks.parquet`` or ``tracks.csv``: ``track_id`` (str), ``t`` (s), ``x``, ``y`` (m), and
+  optionally ``label`` (str): a per-sample situation (e.g. moving, starting, stopping, waiting;
+  ``tasnsc import-csv --label-col``) that the evaluation reports its blocks by.
 - ``signals.csv`` (optional): ``t`` (s), ``signal`` (id), ``state`` in ``red|yellow|green``;
   a state holds until the next row of the same signal (an exact repeat of a row is dropped with a
   warning; two states of one signal at one time are refused). Pedestrian walk = green,
@@ -32,6 +34,8 @@ SIGNAL_STATES = ("red", "yellow", "green")
 #: walk indicator of a pedestrian signal state: walk 1, flashing 0.5, don't walk or unknown 0
 WALK_VALUE = {"green": 1.0, "yellow": 0.5, "red": 0.0}
 DEFAULT_ZONE_M = 4.0
+#: the optional per-sample label column of a tracks table (a string per row)
+LABEL_COLUMN = "label"
 
 
 def walk_value(state: str | None) -> float:
@@ -120,16 +124,23 @@ class Crossing:
 
 @dataclass(frozen=True)
 class Track:
-    """One walker's track: sample times and positions."""
+    """One walker's track: sample times, positions and, when the scene has a label column, the
+    label of each sample."""
 
     id: str
     t: np.ndarray  # (n,) s
     xy: np.ndarray  # (n, 2) m
+    labels: np.ndarray | None = None  # (n,) str, or None: the scene has no label column
+
+    def label_at(self, i: int) -> str | None:
+        """The label of sample ``i`` (None when the scene has no label column)."""
+        return None if self.labels is None else str(self.labels[i])
 
 
 @dataclass
 class Scene:
-    """One intersection recording in memory. ``tracks`` has columns track_id, t, x, y."""
+    """One intersection recording in memory. ``tracks`` has columns track_id, t, x, y (and
+    optionally :data:`LABEL_COLUMN`)."""
 
     name: str
     tracks: pd.DataFrame
@@ -161,11 +172,17 @@ class Scene:
         order = order[codes[order] >= 0]
         t = self.tracks["t"].to_numpy(float)[order]
         xy = self.tracks[["x", "y"]].to_numpy(float)[order]
+        labels = self.tracks[LABEL_COLUMN].to_numpy(object)[order] if self.has_labels else None
         bounds = np.searchsorted(codes[order], np.arange(len(uniques) + 1))
         del order, codes
         for k, tid in enumerate(uniques):
             a, b = bounds[k], bounds[k + 1]
-            yield Track(str(tid), t[a:b], xy[a:b])
+            yield Track(str(tid), t[a:b], xy[a:b], None if labels is None else labels[a:b])
+
+    @property
+    def has_labels(self) -> bool:
+        """Whether the tracks carry a per-sample label column (:data:`LABEL_COLUMN`)."""
+        return LABEL_COLUMN in self.tracks.columns
 
     def corner(self, corner_id: str) -> Corner:
         """Corner ``corner_id`` of this scene; KeyError naming the known ids."""
@@ -222,7 +239,11 @@ class Scene:
 
     # -- transforms --------------------------------------------------------------------------
     def resampled_tracks(self, dt: float) -> Iterator[Track]:
-        """The tracks of :meth:`resampled`, one at a time (no table built, the tracks not cached)."""
+        """The tracks of :meth:`resampled`, one at a time (no table built, the tracks not cached).
+
+        A label holds from its sample until the next one: each grid time takes the label of the
+        last sample at or before it (as a signal state holds until its next row).
+        """
         if not dt > 0:
             raise ValueError(f"dt: expected > 0 s, got {dt}")
         for tr in self._build_tracks():
@@ -233,23 +254,31 @@ class Scene:
             xy = np.empty((len(grid), 2))
             xy[:, 0] = np.interp(grid, tr.t, tr.xy[:, 0])
             xy[:, 1] = np.interp(grid, tr.t, tr.xy[:, 1])
-            yield Track(tr.id, grid, xy)
+            labels = None
+            if tr.labels is not None:
+                at = np.clip(np.searchsorted(tr.t, grid + 1e-9, side="right") - 1, 0, len(tr.t) - 1)
+                labels = tr.labels[at]
+            yield Track(tr.id, grid, xy, labels)
 
     def resampled(self, dt: float) -> Scene:
         """Tracks linearly interpolated onto a fixed step ``dt`` (s), grid at multiples of dt."""
-        ids, lens, ts, xys = [], [], [], []
+        ids, lens, ts, xys, labs = [], [], [], [], []
         for tr in self.resampled_tracks(dt):
             ids.append(tr.id)
             lens.append(len(tr.t))
             ts.append(tr.t)
             xys.append(tr.xy)
+            labs.append(tr.labels)
+        cols = ["track_id", "t", "x", "y"] + ([LABEL_COLUMN] if self.has_labels else [])
         if ids:
             xy = np.concatenate(xys)
             del xys
             tracks = pd.DataFrame({"track_id": np.repeat(np.array(ids, dtype=object), lens), "t": np.concatenate(ts),
                                    "x": xy[:, 0], "y": xy[:, 1]})
+            if self.has_labels:
+                tracks[LABEL_COLUMN] = np.concatenate(labs)
         else:
-            tracks = self.tracks.iloc[:0][["track_id", "t", "x", "y"]]
+            tracks = self.tracks.iloc[:0][cols]
         return Scene(self.name, tracks, self.corners, self.crossings, self.signals, dt, self.source, dict(self.meta))
 
     def subset(self, track_ids) -> Scene:

@@ -10,7 +10,22 @@ import warnings
 import numpy as np
 import pandas as pd
 
-from .scene import SIGNAL_STATES, Corner, SceneError
+from .scene import LABEL_COLUMN, SIGNAL_STATES, Corner, SceneError
+
+
+def validate_labels(values: pd.Series, where: str, column: str = LABEL_COLUMN, *, line_offset: int | None = None
+                    ) -> np.ndarray:
+    """A per-sample label column as stripped strings; a :class:`SceneError` naming ``where``, the
+    column and the first row (or file line, ``line_offset`` + row) with an empty or NaN label,
+    since a sample without a label would silently drop out of the evaluation's ``per_label`` blocks.
+    """
+    missing = values.isna().to_numpy() | (values.astype(str).str.strip() == "").to_numpy()
+    if missing.any():
+        i = int(missing.argmax())
+        at = f"row {i}" if line_offset is None else f"line {i + line_offset} (data row {i})"
+        raise SceneError(f"{where}: {at}: label column {column!r} is empty or NaN ({int(missing.sum())} such rows); "
+                         "expected a label on every row (e.g. moving, starting, stopping, waiting)")
+    return values.astype(str).str.strip().to_numpy(object)
 
 
 def validate_tracks(df: pd.DataFrame, where: str) -> pd.DataFrame:
@@ -38,6 +53,8 @@ def validate_tracks(df: pd.DataFrame, where: str) -> pd.DataFrame:
     for opt in ("vx", "vy"):
         if opt in df.columns:
             out[opt] = pd.to_numeric(df[opt], errors="coerce").to_numpy(float)
+    if LABEL_COLUMN in df.columns:
+        out[LABEL_COLUMN] = validate_labels(df[LABEL_COLUMN].reset_index(drop=True), where)
     # rows of one track must be contiguous and strictly increasing in time
     tid = out["track_id"].to_numpy()
     t = out["t"].to_numpy()

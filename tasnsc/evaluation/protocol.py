@@ -26,7 +26,7 @@ import numpy as np
 
 from ..data.manoeuvres import Manoeuvre
 from ..data.motion import MOVING_SPEED, observed_speed
-from ..data.scene import Scene, nearest_corner
+from ..data.scene import Scene, Track, nearest_corner
 
 #: seconds before the decision at which decision events end their observation (``--tau``)
 DECISION_TAUS_S = (1.0, 2.0, 3.0)
@@ -69,11 +69,25 @@ class Sample:
     signal: np.ndarray = field(default_factory=lambda: np.zeros(2))  # walk indicators at t0
     standing: bool = False  # slower than MOVING_SPEED over the observation's last second (decision events)
     t_decision: float | None = None  # when the walker committed (decision events), s
+    row_label: str | None = None  # the tracks' label at the last observed row (None: the scene has no labels)
 
 
 def steps(seconds: float, dt: float) -> int:
     """Number of ``dt`` steps in ``seconds`` (rounded)."""
     return int(round(seconds / dt))
+
+
+def min_track_steps(cfg: ProtocolConfig, dt: float) -> int:
+    """Steps of ``dt`` a track must span to give any sample: an observation of ``cfg.obs_s`` and a
+    future of ``cfg.fut_s`` (``obs_s + fut_s`` on the grid). Every sample set (entry and decision
+    events, sliding windows) needs at least this much, so a shorter track can never give a sample.
+    """
+    return steps(cfg.obs_s, dt) + steps(cfg.fut_s, dt)
+
+
+def too_short(track: Track, cfg: ProtocolConfig, dt: float) -> bool:
+    """Whether ``track`` (sampled every ``dt``) is shorter than :func:`min_track_steps`."""
+    return len(track.t) - 1 < min_track_steps(cfg, dt)
 
 
 def label_manoeuvres(q: np.ndarray, margin: float = KERB_MARGIN_M) -> np.ndarray:
@@ -125,7 +139,7 @@ def entry_events(scene: Scene, cfg: ProtocolConfig = ProtocolConfig()) -> tuple[
                 samples.append(Sample(
                     tr.id, corner.id, float(tr.t[i]), tr.xy[i - n_obs + 1:i + 1].copy(),
                     tr.xy[i + 1:i + 1 + n_fut].copy(), label_manoeuvre(q[i:i + 1 + n_lab]), "corner",
-                    scene.walk_signal(corner, tr.t[i])[0]))
+                    scene.walk_signal(corner, tr.t[i])[0], row_label=tr.label_at(i)))
     return samples, skipped
 
 
@@ -211,7 +225,7 @@ def decision_events(scene: Scene, cfg: ProtocolConfig = ProtocolConfig(),
                 samples.append(Sample(tr.id, corner.id, float(tr.t[e]), obs, tr.xy[e + 1:e + 1 + n_fut].copy(),
                                       label, "decision", scene.walk_signal(corner, tr.t[e])[0],
                                       standing=observed_speed(obs, dt) < MOVING_SPEED,
-                                      t_decision=float(tr.t[d])))
+                                      t_decision=float(tr.t[d]), row_label=tr.label_at(e)))
     return samples, skipped
 
 
@@ -231,7 +245,7 @@ def sliding_windows(scene: Scene, cfg: ProtocolConfig = ProtocolConfig()) -> lis
             q = corner.frame.to_curb(tr.xy[i:i + 1 + n_lab])
             out.append(Sample(tr.id, corner.id, float(tr.t[i]), tr.xy[i - n_obs + 1:i + 1].copy(),
                               tr.xy[i + 1:i + 1 + n_fut].copy(), label_manoeuvre(q), "window",
-                              scene.walk_signal(corner, tr.t[i])[0]))
+                              scene.walk_signal(corner, tr.t[i])[0], row_label=tr.label_at(int(i))))
     return out
 
 

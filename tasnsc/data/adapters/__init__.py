@@ -12,7 +12,7 @@ import pandas as pd
 
 from ..files import staged_dir
 from ..io import atomic_replace_dir, check_output_dir, load_scene, write_scene_files
-from ..scene import Scene, SceneError
+from ..scene import LABEL_COLUMN, Scene, SceneError
 
 
 def note_dropped(dropped: dict, reason: str, mask, line_no) -> None:
@@ -31,7 +31,8 @@ def note_dropped(dropped: dict, reason: str, mask, line_no) -> None:
 
 
 def clean_tracks(df: pd.DataFrame, where: str, *, line_no=None) -> tuple[pd.DataFrame, dict]:
-    """Rows ``track_id, t, x, y`` -> the rows a scene can hold, and what was dropped and why.
+    """Rows ``track_id, t, x, y`` (and an optional label column, kept row by row) -> the rows a
+    scene can hold, and what was dropped and why.
 
     Dropped (each counted, first file lines named): an empty or non-numeric time or position,
     a repeated time within a track (the first row is kept), and tracks left with one sample.
@@ -53,6 +54,8 @@ def clean_tracks(df: pd.DataFrame, where: str, *, line_no=None) -> tuple[pd.Data
         bad |= b
         out[col] = vals
     out["track_id"] = out["track_id"].astype(str)
+    if LABEL_COLUMN in df.columns:  # the per-sample labels ride along with their rows
+        out[LABEL_COLUMN] = df[LABEL_COLUMN].to_numpy(object)
     out["_line"] = lines
     out = out[~bad].sort_values(["track_id", "t"], kind="stable")
     dup = out.duplicated(["track_id", "t"], keep="first").to_numpy()

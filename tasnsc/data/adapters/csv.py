@@ -1,7 +1,8 @@
 """Generic CSV adapter: a user's own tracks CSV plus a corners JSON -> a scene.
 
-Tracks: one row per sample with a track id, a time (s) and a position (m); the column names
-are configurable. Corners JSON: either a list of corners or an object with ``corners`` (and
+Tracks: one row per sample with a track id, a time (s), a position (m) and optionally a label
+(a situation such as moving, starting, stopping, waiting; kept as the scene's ``label`` column,
+see :data:`tasnsc.data.scene.LABEL_COLUMN`); the column names are configurable. Corners JSON: either a list of corners or an object with ``corners`` (and
 optionally ``crossings``, ``name``, ``dt``), each corner ``{id, point, curb1, curb2[, zone]}``.
 Rows are sorted by track and time on the way in; rows with an empty or non-numeric time or
 position, repeated times and single-sample tracks are dropped and counted (``meta["dropped_rows"]``,
@@ -16,27 +17,31 @@ import numpy as np
 import pandas as pd
 
 from ...curbside.geometry import assign_crossings
-from ..io import parse_corners, parse_crossings, read_json
-from ..scene import Scene, SceneError
-from ..validation import check_tracks, validate_tracks
+from ..io import parse_corners, parse_crossings, read_csv_keeping_labels, read_json
+from ..scene import LABEL_COLUMN, Scene, SceneError
+from ..validation import check_tracks, validate_labels, validate_tracks
 from . import clean_tracks
 
 
 def read_tracks_csv(tracks_csv, *, track_col: str = "track_id", t_col: str = "t", x_col: str = "x",
-                    y_col: str = "y", time_scale: float = 1.0) -> tuple[pd.DataFrame, dict]:
-    """A tracks CSV as the common track table (track_id, t, x, y), and the rows dropped: reason ->
-    their count and first file lines (see :func:`tasnsc.data.adapters.clean_tracks`).
+                    y_col: str = "y", time_scale: float = 1.0, label_col: str | None = None) -> tuple[pd.DataFrame, dict]:
+    """A tracks CSV as the common track table (track_id, t, x, y, and ``label`` from ``label_col``
+    when given), and the rows dropped: reason -> their count and first file lines (see
+    :func:`tasnsc.data.adapters.clean_tracks`).
     """
     tracks_csv = Path(tracks_csv)
     if not tracks_csv.exists():
         raise SceneError(f"{tracks_csv}: no such tracks file")
     try:
-        raw = pd.read_csv(tracks_csv)
+        raw = read_csv_keeping_labels(tracks_csv, label_col)
     except pd.errors.EmptyDataError:
         raise SceneError(f"{tracks_csv}: empty file; expected a header with columns "
                          f"{track_col}, {t_col}, {x_col}, {y_col}") from None
-    for role, col, opt in (("track id", track_col, "--track-col"), ("time", t_col, "--t-col"),
-                           ("x", x_col, "--x-col"), ("y", y_col, "--y-col")):
+    roles = [("track id", track_col, "--track-col"), ("time", t_col, "--t-col"), ("x", x_col, "--x-col"),
+             ("y", y_col, "--y-col")]
+    if label_col is not None:
+        roles.append(("label", label_col, "--label-col"))
+    for role, col, opt in roles:
         if col not in raw.columns:
             raise SceneError(f"{tracks_csv}: missing {role} column {col!r} (found {list(raw.columns)}); "
                              f"name the column with {opt}")
@@ -48,6 +53,8 @@ def read_tracks_csv(tracks_csv, *, track_col: str = "track_id", t_col: str = "t"
     df = pd.DataFrame({"track_id": raw[track_col].astype(str),
                        "t": pd.to_numeric(raw[t_col], errors="coerce") * time_scale,
                        "x": raw[x_col], "y": raw[y_col]})
+    if label_col is not None:
+        df[LABEL_COLUMN] = validate_labels(raw[label_col], str(tracks_csv), label_col, line_offset=2)
     df, dropped = clean_tracks(df, str(tracks_csv))
     tracks = validate_tracks(df, str(tracks_csv))
     return tracks, dropped
@@ -68,8 +75,9 @@ def read_corners_file(path) -> tuple[list, list, dict]:
 
 def import_csv(tracks_csv, corners_json, *, track_col: str = "track_id", t_col: str = "t", x_col: str = "x",
                y_col: str = "y", time_scale: float = 1.0, name: str | None = None,
-               bad_tracks: str = "refuse") -> Scene:
-    """Read ``tracks_csv`` and ``corners_json``; ``time_scale`` converts the time column to s (0.001 for ms).
+               bad_tracks: str = "refuse", label_col: str | None = None) -> Scene:
+    """Read ``tracks_csv`` and ``corners_json``; ``time_scale`` converts the time column to s (0.001 for ms);
+    ``label_col``: a column of per-sample labels to keep (the scene's ``label`` column; None: none).
 
     The tracks are checked as a scene folder's are (:func:`tasnsc.data.validation.check_tracks`, ``bad_tracks``).
     """
@@ -79,7 +87,7 @@ def import_csv(tracks_csv, corners_json, *, track_col: str = "track_id", t_col: 
     if not corners_json.exists():
         raise SceneError(f"{corners_json}: no such corners file")
     tracks, dropped = read_tracks_csv(tracks_csv, track_col=track_col, t_col=t_col, x_col=x_col, y_col=y_col,
-                                      time_scale=time_scale)
+                                      time_scale=time_scale, label_col=label_col)
     corners, crossings, meta = read_corners_file(corners_json)
     try:
         dt = float(meta.get("dt", 0.1))
