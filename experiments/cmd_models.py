@@ -209,7 +209,10 @@ def cmd_evaluate(args) -> int:
     scene, split = split_scene(load_scene(args.scene, bad_tracks=args.bad_tracks), args.split, args.test_frac,
                                args.split_seed)
     cfg = ProtocolConfig(obs_s=args.obs, fut_s=args.future, zone_m=args.zone, stride_s=args.stride)
-    check_track_lengths(scene, cfg, getattr(model, "dt", scene.dt))  # before any training: short clips
+    try:  # before any training: a scene of clips too short for the windows asked
+        check_track_lengths(scene, cfg, getattr(model, "dt", scene.dt))
+    except ValueError as e:
+        raise ValueError(f"{args.scene}: {e} (nothing was written)") from None
     if trained_here:
         src = args.train_scene or args.scene
         fit_on_train_split(model, src, test_frac=args.test_frac, split_seed=args.split_seed, bad_tracks=args.bad_tracks)

@@ -113,7 +113,15 @@ def test_future_longer_than_the_model_horizon_is_refused(small, tmp_path, capsys
 def test_nothing_to_score_is_an_error(small, tmp_path, capsys):
     scene = write_scene(tmp_path / "short", walk(n=10))  # 1 s tracks: no 2.5 s + 5 s window fits
     fails(["evaluate", "--model", small / "cv.npz", "--scene", scene, "--out", tmp_path / "o", "--split", "all"],
-          capsys, tmp_path, "nothing to score", "0 corner entry events", "0 sliding windows", "nothing was written")
+          capsys, tmp_path, "every one of the 2 tracks is shorter than --obs 2.5 s + --future 5 s = 7.5 s",
+          "the longest spans 0.9 s", "shorten --obs too", "nothing was written")
+
+
+def test_nothing_to_score_without_windows_is_an_error(small, tmp_path, capsys):
+    scene = write_scene(tmp_path / "far", walk(n=120, x0=20.0))  # long enough, but never at a corner
+    fails(["evaluate", "--model", small / "cv.npz", "--scene", scene, "--out", tmp_path / "o", "--split", "all",
+           "--no-windows", "--tau", "2"], capsys, tmp_path, "nothing to score", "0 corner entry events",
+          "0 sliding windows", "nothing was written")
 
 
 def test_no_corner_events_is_a_marked_empty_result(small, tmp_path, capsys):

@@ -120,7 +120,7 @@ def check_track_lengths(scene: Scene, cfg: ProtocolConfig, dt: float | None = No
     if cov.track_ids and cov.too_short == cov.track_ids:
         room = cov.longest_s - cfg.obs_s
         advice = (f"score short clips with a shorter --future (at most {room:.3g} s here, below the model's horizon)"
-                  if room >= grid.dt else f"shorten --obs too (the longest track spans {cov.longest_s:.3g} s)")
+                  if room >= grid.dt else f"shorten --obs too, so that --obs + --future fit in {cov.longest_s:.3g} s")
         raise ValueError(f"{scene.name}: every one of the {len(cov.track_ids)} tracks is shorter than --obs "
                          f"{cfg.obs_s:g} s + --future {cfg.fut_s:g} s = {cov.needed_s:.3g} s (the longest spans "
                          f"{cov.longest_s:.3g} s), so no sample can be scored with a {cfg.fut_s:g} s horizon; "
