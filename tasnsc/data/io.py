@@ -222,7 +222,8 @@ def save_scene(scene: Scene, folder, *, fmt: str = "parquet", force: bool = Fals
 
 def write_scene_files(scene: Scene, folder: Path, *, fmt: str = "parquet") -> None:
     """Write the scene's files (and the tasnsc marker) into the existing folder ``folder``; the
-    tracks keep their optional columns (velocities, the label column)."""
+    tracks keep their optional columns (velocities, the label column).
+    """
     cols = [c for c in ("track_id", "t", "x", "y", "vx", "vy", LABEL_COLUMN) if c in scene.tracks.columns]
     tracks = scene.tracks[cols]
     if fmt == "parquet":

@@ -125,7 +125,8 @@ class Crossing:
 @dataclass(frozen=True)
 class Track:
     """One walker's track: sample times, positions and, when the scene has a label column, the
-    label of each sample."""
+    label of each sample.
+    """
 
     id: str
     t: np.ndarray  # (n,) s
@@ -140,7 +141,8 @@ class Track:
 @dataclass
 class Scene:
     """One intersection recording in memory. ``tracks`` has columns track_id, t, x, y (and
-    optionally :data:`LABEL_COLUMN`)."""
+    optionally :data:`LABEL_COLUMN`).
+    """
 
     name: str
     tracks: pd.DataFrame
@@ -276,7 +278,7 @@ class Scene:
             tracks = pd.DataFrame({"track_id": np.repeat(np.array(ids, dtype=object), lens), "t": np.concatenate(ts),
                                    "x": xy[:, 0], "y": xy[:, 1]})
             if self.has_labels:
-                tracks[LABEL_COLUMN] = np.concatenate(labs)
+                tracks[LABEL_COLUMN] = np.concatenate([lab for lab in labs if lab is not None])
         else:
             tracks = self.tracks.iloc[:0][cols]
         return Scene(self.name, tracks, self.corners, self.crossings, self.signals, dt, self.source, dict(self.meta))

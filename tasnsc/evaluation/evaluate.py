@@ -227,7 +227,8 @@ def _evaluate_decisions(model, scene: Scene, cfg: ProtocolConfig, taus, *, seed:
     """:func:`evaluate_decisions` and the ids of the tracks giving at least one decision event."""
     horizon_s = getattr(model, "horizon_s", cfg.fut_s)
     cov = cov or TrackCoverage.of(scene, scene, cfg)
-    out, used = {}, set()
+    out: dict = {}
+    used: set[str] = set()
     for tau in taus:
         events, skipped = decision_events(scene, cfg, float(tau))
         used.update(s.track_id for s in events)

@@ -2,8 +2,9 @@
 
 Tracks: one row per sample with a track id, a time (s), a position (m) and optionally a label
 (a situation such as moving, starting, stopping, waiting; kept as the scene's ``label`` column,
-see :data:`tasnsc.data.scene.LABEL_COLUMN`); the column names are configurable. Corners JSON: either a list of corners or an object with ``corners`` (and
-optionally ``crossings``, ``name``, ``dt``), each corner ``{id, point, curb1, curb2[, zone]}``.
+see :data:`tasnsc.data.scene.LABEL_COLUMN`); the column names are configurable. Corners JSON:
+either a list of corners or an object with ``corners`` (and optionally ``crossings``, ``name``,
+``dt``), each corner ``{id, point, curb1, curb2[, zone]}``.
 Rows are sorted by track and time on the way in; rows with an empty or non-numeric time or
 position, repeated times and single-sample tracks are dropped and counted (``meta["dropped_rows"]``,
 first file lines named); everything else is validated exactly as a scene folder is.
@@ -24,7 +25,8 @@ from . import clean_tracks
 
 
 def read_tracks_csv(tracks_csv, *, track_col: str = "track_id", t_col: str = "t", x_col: str = "x",
-                    y_col: str = "y", time_scale: float = 1.0, label_col: str | None = None) -> tuple[pd.DataFrame, dict]:
+                    y_col: str = "y", time_scale: float = 1.0,
+                    label_col: str | None = None) -> tuple[pd.DataFrame, dict]:
     """A tracks CSV as the common track table (track_id, t, x, y, and ``label`` from ``label_col``
     when given), and the rows dropped: reason -> their count and first file lines (see
     :func:`tasnsc.data.adapters.clean_tracks`).
