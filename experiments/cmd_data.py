@@ -275,6 +275,7 @@ def cmd_corners(args) -> int:
 def cmd_import_csv(args) -> int:
     from tasnsc.data.adapters import save_imported
     from tasnsc.data.adapters.csv import import_csv
+    from tasnsc.data.scene import LABEL_COLUMN
 
     sc = import_csv(args.tracks, args.corners, track_col=args.track_col, t_col=args.t_col, x_col=args.x_col,
                     y_col=args.y_col, time_scale=args.time_scale, name=args.name, bad_tracks=args.bad_tracks,
@@ -283,7 +284,7 @@ def cmd_import_csv(args) -> int:
     _report_import(sc)
     labels = ""
     if sc.has_labels:
-        counts = sc.tracks["label"].value_counts()
+        counts = sc.tracks[LABEL_COLUMN].value_counts()
         labels = ", labels " + ", ".join(f"{k} ({v} rows)" for k, v in counts.items())
     print(f"{sc.name}: {sc.tracks['track_id'].nunique()} tracks, {len(sc.corners)} corners{labels} -> {args.out}")
     return 0

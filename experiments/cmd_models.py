@@ -246,8 +246,9 @@ def cmd_evaluate(args) -> int:
         else:
             print(f"{scene.name}: no decision events at tau {tau} s in the {split['used']} split")
     c = metrics["coverage"]
+    hint = " (a lower --future scores short clips)" if c["n_tracks_too_short"] else ""
     print(f"{scene.name}: {c['n_tracks_used']} of {c['n_tracks']} tracks give samples, {c['n_tracks_too_short']} "
-          f"shorter than --obs + --future = {c['needed_s']:g} s (lower --future to score short clips)")
+          f"shorter than --obs + --future = {c['needed_s']:g} s{hint}")
     w = metrics.get("windows")
     if w is not None and w.get("n_samples"):
         print(f"{scene.name}: {w['n_samples']} sliding windows of {w.get('n_tracks', n_tracks)} tracks, accuracy "

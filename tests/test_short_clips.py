@@ -176,3 +176,25 @@ def test_labels_are_names_not_numbers_or_nan(tmp_path):
     df.to_csv(csv, index=False)
     sc = import_csv(csv, corners, track_col="pid", t_col="time", x_col="px", y_col="py", label_col="situation")
     assert set(sc.tracks["label"]) == {"NA", "01"}
+
+
+def test_import_csv_cli_refuses_a_missing_label_column(tmp_path, capsys):
+    csv, corners = write_clips(tmp_path)
+    assert main(["import-csv", "--tracks", str(csv), "--corners", str(corners), "--track-col", "pid",
+                 "--t-col", "time", "--x-col", "px", "--y-col", "py", "--label-col", "phase",
+                 "--out", str(tmp_path / "scene")]) == 2
+    err = " ".join(capsys.readouterr().err.split())
+    assert "missing label column 'phase'" in err and "'situation'" in err and "--label-col" in err
+    assert not (tmp_path / "scene").exists()
+
+
+@pytest.mark.parametrize("command, fragments", [
+    ("evaluate", ("below the model's horizon", "short clips", "coverage")),
+    ("import-csv", ("--label-col", "per_label", "last observed row")),
+])
+def test_help_says_how_to_score_short_clips_and_labels(command, fragments, capsys):
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    out = " ".join(capsys.readouterr().out.split()).lower()
+    for f in fragments:
+        assert f.lower() in out, f
