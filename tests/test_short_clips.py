@@ -198,3 +198,18 @@ def test_help_says_how_to_score_short_clips_and_labels(command, fragments, capsy
     out = " ".join(capsys.readouterr().out.split()).lower()
     for f in fragments:
         assert f.lower() in out, f
+
+
+def test_too_short_is_exactly_shorter_than_obs_plus_future(tmp_path):
+    from tasnsc.evaluation.evaluate import TrackCoverage
+    from tasnsc.evaluation.protocol import ProtocolConfig, sliding_windows
+
+    csv = tmp_path / "edge.csv"
+    pd.concat([_walker("fits", 3.0, 2.0), _walker("short", 2.9, 3.0)]).to_csv(csv, index=False)
+    corners = tmp_path / "corners.json"
+    corners.write_text(json.dumps({"corners": CORNERS, "dt": DT}))
+    sc = import_csv(csv, corners, track_col="pid", t_col="time", x_col="px", y_col="py")
+    cfg = ProtocolConfig(obs_s=1.0, fut_s=2.0)
+    cov = TrackCoverage.of(sc, sc, cfg)
+    assert cov.too_short == {"short"} and cov.needed_s == pytest.approx(3.0)
+    assert {w.track_id for w in sliding_windows(sc, cfg)} == {"fits"}  # the one track the coverage calls usable
