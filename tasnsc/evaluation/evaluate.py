@@ -94,8 +94,8 @@ class TrackCoverage:
         longest track's span (``longest_track_s``), both on the model's grid.
         """
         return {"n_tracks": len(self.track_ids), "n_tracks_used": len(used & self.track_ids),
-                "n_tracks_too_short": len(self.too_short), "needed_s": self.needed_s,
-                "longest_track_s": self.longest_s}
+                "n_tracks_too_short": len(self.too_short), "needed_s": round(self.needed_s, 6),
+                "longest_track_s": round(self.longest_s, 6)}
 
 
 def by_label(samples: list[Sample], labels: list[str]) -> dict[str, list[int]]:
