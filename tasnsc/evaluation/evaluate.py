@@ -64,14 +64,13 @@ class TrackCoverage:
         a track the resampling drops (under two grid steps) counts as too short.
         """
         ids = frozenset(map(str, scene.tracks["track_id"].unique()))
-        spans = {tr.id: float(tr.t[-1] - tr.t[0]) for tr in grid.track_list}
+        longest = max((float(tr.t[-1] - tr.t[0]) for tr in grid.track_list), default=0.0)
         long_enough = {tr.id for tr in grid.track_list if not too_short(tr, cfg, grid.dt)}
         by_label: dict[str, frozenset[str]] = {}
         if scene.has_labels:
             for lab, g in scene.tracks.groupby(LABEL_COLUMN, sort=True)["track_id"]:
                 by_label[str(lab)] = frozenset(map(str, g.unique()))
-        return cls(ids, ids - long_enough, by_label, max(spans.values(), default=0.0),
-                   min_track_steps(cfg, grid.dt) * grid.dt)
+        return cls(ids, ids - long_enough, by_label, longest, min_track_steps(cfg, grid.dt) * grid.dt)
 
     @property
     def labels(self) -> list[str]:
@@ -86,7 +85,6 @@ class TrackCoverage:
         ids = self.track_ids if label is None else self.by_label.get(label, frozenset())
         return {"n_tracks": len(ids), "n_tracks_used": len({s.track_id for s in samples} & ids),
                 "n_tracks_too_short": len(self.too_short & ids)}
-
 
     def summary(self, used: set[str]) -> dict:
         """The whole evaluation's ``coverage``: :meth:`block` with ``used`` the tracks giving a sample
