@@ -4,13 +4,16 @@ SUMO's vehicles yield to SUMO's own persons only. With the walkers in JuPedSim
 (:mod:`sim.crowd`), :class:`VehicleGuard` holds any vehicle (but the exempt ones, the env's
 ``ego``) whose path reaches a claimed crosswalk (a walker on it, or stepping onto it) to the
 speed from which it stops before it at a comfortable deceleration (``vehicle.setSpeed``), and
-hands it back to SUMO once the crosswalk is clear. It also tells a walker who would cross against the signal whether the road
-is clear (:meth:`road_clear`).
+hands it back to SUMO once the crosswalk is clear. It tells walkers when a vehicle could not
+yield (:meth:`committed`), and a walker who would cross against the signal whether the road is
+clear (:meth:`road_clear`).
 
 Paths are lane chains read from the network once: a vehicle's lane, then the junction's
 internal lanes toward the next edge of its route, then that edge's lane; each lane knows where
-(arc length) it meets each crosswalk's polygon, widened by half a vehicle. One context
-subscription on the junction reads every nearby vehicle's lane, position and speed per step.
+(arc length) its corridor (a vehicle wide) meets each crosswalk's zone (the polygon widened by
+:data:`CLEARANCE_M`): on a skewed corner a vehicle's front corner meets the zone before the
+centre of its bumper. One context subscription on the junction reads every nearby vehicle's
+lane, position and speed per step.
 """
 
 from __future__ import annotations
@@ -20,12 +23,13 @@ import numpy as np
 from .network import Network
 
 REACH_M = 80.0  # vehicles within this of the junction are watched
-HALF_VEHICLE_M = 2.2  # a crosswalk's polygon widened by this: where a vehicle stops (half its width and 1 m to spare)
+CLEARANCE_M = 1.5  # a crosswalk's zone: its polygon widened by this, met by a vehicle's corridor
+HALF_WIDTH_M = 1.0  # half a vehicle's corridor (SUMO's passenger cars are 1.8 m wide)
 STEPPING_ON_M = 1.0  # a walker this close to a crosswalk (and not waiting) claims it
 REACTION_S = 1.0  # walkers: the reaction time they grant a vehicle before it must brake
 COMFORT_DECEL = 3.0  # m/s^2, the deceleration the hold distance assumes
-STOP_SPARE_M = 1.0  # held vehicles aim to stop this far before a widened zone
-STOP_LINE_M = -(HALF_VEHICLE_M - 0.3)  # a vehicle's front may stop this far into a widened zone (0.3 m short)
+STOP_SPARE_M = 1.0  # held vehicles aim to stop this far before a crosswalk's zone
+STOP_LINE_M = -0.4  # a vehicle's front corners may stop this far into a crosswalk's zone (1.1 m short)
 VEHICLE_LENGTH_M = 5.0
 
 
@@ -46,20 +50,23 @@ class VehicleGuard:
                 continue  # crossings, walking areas, sidewalks
             line = LineString(shape)
             self.length[lane] = float(line.length)
+            corridor = line.buffer(HALF_WIDTH_M, cap_style="flat")  # what a vehicle's body sweeps
             hits = []
             for cid, p in self.polys.items():
-                inter = line.intersection(p.buffer(HALF_VEHICLE_M))
+                inter = corridor.intersection(p.buffer(CLEARANCE_M))
                 if inter.is_empty:
                     continue
-                s = [line.project(Point(c)) for g in getattr(inter, "geoms", [inter]) for c in g.coords]
+                s = [line.project(Point(c)) for g in getattr(inter, "geoms", [inter]) for c in g.exterior.coords]
                 hits.append((cid, float(min(s)), float(max(s))))
             self.meets[lane] = hits
         self._chains: dict[tuple[str, str], list[tuple[str, float]]] = {}
         self._routes: dict[str, str | None] = {}
+        self._seen: dict[str, dict[str, tuple[float, float]]] = {}  # vehicle -> crosswalk -> zone by odometer
         self.held: set[str] = set()
-        self.vars = (ls.VAR_LANE_ID, ls.VAR_LANEPOSITION, ls.VAR_SPEED)  # libsumo's own constants
+        self.vars = (ls.VAR_LANE_ID, ls.VAR_LANEPOSITION, ls.VAR_SPEED, ls.VAR_DISTANCE)  # libsumo's own constants
         ls.junction.subscribeContext(junction, ls.CMD_GET_VEHICLE_VARIABLE, REACH_M, list(self.vars))
-        self.approach: dict[str, list[tuple[str, float, float, bool]]] = {}  # crossing -> [(vehicle, distance, speed, yields)]
+        # crossing -> [(vehicle, distance, speed, whether it can still yield)]
+        self.approach: dict[str, list[tuple[str, float, float, bool]]] = {}
 
     def _chain(self, lane: str, next_edge: str | None) -> list[tuple[str, float]]:
         """(lane, offset of its start from ``lane``'s start) along the path from ``lane`` to ``next_edge``."""
@@ -93,19 +100,21 @@ class VehicleGuard:
             self._routes[vid] = route[1] if len(route) > 1 else None
         return self._routes[vid] if not lane.startswith((":", "out")) else None
 
-    def _reach(self, vid: str, lane: str, pos: float) -> list[tuple[str, float, float]]:
+    def _reach(self, vid: str, lane: str, pos: float, odo: float) -> list[tuple[str, float, float]]:
         """The crosswalks on the vehicle's path, nearest first: (crosswalk, distance from its front
-        to the widened zone, to the zone's far side), merged over the chain (a turn's internal lane
-        and the next edge can both meet one crosswalk); those the whole vehicle has passed are left
-        out."""
-        out: dict[str, tuple[float, float]] = {}
+        to the zone, to the zone's far side), merged over the chain (a turn's internal lane and the
+        next edge can both meet one crosswalk) and kept, by the vehicle's odometer ``odo``, after
+        its front has left the lane that meets them, until the whole vehicle is past."""
+        seen = self._seen.setdefault(vid, {})
         for ln, off in self._chain(lane, self._next_edge(vid, lane)):
             for cid, s_in, s_out in self.meets.get(ln, ()):
-                d_in, d_out = off + s_in - pos, off + s_out - pos
-                if cid in out:
-                    d_in, d_out = min(d_in, out[cid][0]), max(d_out, out[cid][1])
-                out[cid] = (d_in, d_out)
-        return sorted(((cid, *r) for cid, r in out.items() if r[1] + VEHICLE_LENGTH_M >= 0), key=lambda r: r[1])
+                a_in, a_out = odo + off + s_in - pos, odo + off + s_out - pos
+                if cid in seen:
+                    a_in, a_out = min(a_in, seen[cid][0]), max(a_out, seen[cid][1])
+                seen[cid] = (a_in, a_out)
+        for cid in [c for c, (_a, b) in seen.items() if b - odo + VEHICLE_LENGTH_M < 0]:
+            del seen[cid]
+        return sorted(((cid, a - odo, b - odo) for cid, (a, b) in seen.items()), key=lambda r: r[1])
 
     @staticmethod
     def can_stop(d: float, v: float, hard: bool = False) -> bool:
@@ -121,7 +130,7 @@ class VehicleGuard:
         that they stop before it.
 
         A vehicle is slowed to the speed from which :data:`COMFORT_DECEL` stops it at the edge of
-        the claimed crosswalk's zone (widened by :data:`HALF_VEHICLE_M`), when it can still stop
+        the claimed crosswalk's zone (widened by :data:`CLEARANCE_M`), when it can still stop
         and, stopped there, its body is clear of the crosswalk before (the two crosswalks of a right
         turn leave no room between them). Otherwise it is stopped before that earlier crosswalk,
         outside the junction, if it can be; one that can do neither drives on (walkers wait for
@@ -129,7 +138,7 @@ class VehicleGuard:
         """
         ls = self.ls
         res = ls.junction.getContextSubscriptionResults(self.junction) or {}
-        lane_v, pos_v, speed_v = self.vars
+        lane_v, pos_v, speed_v, odo_v = self.vars
         approach: dict[str, list[tuple[str, float, float, bool]]] = {}
         cap: dict[str, float] = {}
         for vid, r in res.items():
@@ -138,7 +147,7 @@ class VehicleGuard:
             lane, pos, v = r[lane_v], r[pos_v], r[speed_v]
             if lane not in self.meets:
                 continue
-            path = self._reach(vid, lane, pos)
+            path = self._reach(vid, lane, pos, r[odo_v])
             for k, (cid, d, _out) in enumerate(path):
                 room = k == 0 or d - VEHICLE_LENGTH_M >= path[k - 1][2]
                 # where it stops for a walker: before this crosswalk, or before the one it would stand on
@@ -162,9 +171,9 @@ class VehicleGuard:
             if vid in present:
                 ls.vehicle.setSpeed(vid, -1.0)
         self.held = set(cap)
-        for vid in list(self._routes):
-            if vid not in present:
-                del self._routes[vid]
+        for memo in (self._routes, self._seen):
+            for vid in [v for v in memo if v not in present]:
+                del memo[vid]
 
     def claimed(self, positions: np.ndarray, free: np.ndarray) -> set[str]:
         """Crosswalks with a walker (rows of ``positions`` where ``free``: not waiting) on or at them."""

@@ -159,14 +159,12 @@ def test_diagonal_walkers_take_the_crosswalk_that_walks_first(busy):
     assert checked > 20
 
 
-def test_vehicles_rarely_come_within_1_m_of_a_walker_on_a_crosswalk(busy):
-    """The issue's target is never. Measured at 900 vehicles an hour on this preset's 6 m crosswalks:
-    1.4% of the steps with a walker on a crosswalk, with contact at worst (turning vehicles whose
-    internal lane meets the crosswalk twice, braking too late; walkers crossing in front of a held
-    vehicle). This bounds it until the walkers see vehicles."""
+def test_no_vehicle_comes_within_1_m_of_a_walker_on_a_crosswalk(busy):
+    """The issue's target: never, over 15 minutes at 900 vehicles and 2400 walkers an hour, red
+    crossings included (the vehicle's rectangle against every walker on a crosswalk, each step)."""
     _world, _net, _states, (closest, share_close) = busy
     assert np.isfinite(closest)
-    assert share_close < 0.02, (closest, share_close)
+    assert closest >= 1.0, (closest, share_close)
 
 
 def test_same_seed_same_tracks(tmp_path):
