@@ -376,20 +376,20 @@ class Crowd:
                     self._patient -= 1
                 self.sim.switch_agent_journey(aid, jid, stages[i + 1])
         self.sim.iterate(self.substeps)
-        ids, stages_now, positions = [], {}, []
-        for a in self.sim._obj.agents():  # the native agents: jupedsim.Agent wraps each in Python per call
-            aid = a.id
-            ids.append(aid)
-            stages_now[aid] = a.stage_id
-            positions.append(a.position)
+        agents = list(self.sim._obj.agents())  # the native agents: jupedsim.Agent wraps each in Python per call
+        ids = [a.id for a in agents]
+        stage_list = [a.stage_id for a in agents]
+        stages_now = dict(zip(ids, stage_list))
         active, kerb_stages = self.active, self._kerb_by_stage
-        for aid in [a for a in active if a not in stages_now]:  # reached their exit
-            self.done.append(active.pop(aid))
+        if len(active) > len(ids):
+            for aid in [a for a in active if a not in stages_now]:  # reached their exit
+                self.done.append(active.pop(aid))
         self._stage = stages_now
-        self._watch = {a for a in ids if not active[a].decided or stages_now[a] in kerb_stages}
-        self.ids = tuple(active[a].walker.id for a in ids)
-        self.positions = [tuple(p) for p in positions]
-        self.free = np.array([stages_now[a] not in kerb_stages for a in ids], bool)
+        free = [sid not in kerb_stages for sid in stage_list]
+        self._watch = {a for a, f in zip(ids, free) if not f or not active[a].decided}
+        self.ids = tuple([active[a].walker.id for a in ids])
+        self.positions = [a.position for a in agents]
+        self.free = np.array(free, bool)
 
     def plans(self) -> list[_Plan]:
         """Every walker's plan and what it did (finished, present, not yet departed)."""

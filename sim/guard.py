@@ -62,6 +62,8 @@ class VehicleGuard:
         self._chains: dict[tuple[str, str], list[tuple[str, float]]] = {}
         self._routes: dict[str, str | None] = {}
         self._seen: dict[str, dict[str, tuple[float, float]]] = {}  # vehicle -> crosswalk -> zone by odometer
+        self._lane_of: dict[str, str] = {}  # vehicle -> its lane at the last update
+        self._merged: dict[tuple[str, str], list[tuple[str, float, float]]] = {}
         self.held: set[str] = set()
         self.vars = (ls.VAR_LANE_ID, ls.VAR_LANEPOSITION, ls.VAR_SPEED, ls.VAR_DISTANCE)  # libsumo's own constants
         ls.junction.subscribeContext(junction, ls.CMD_GET_VEHICLE_VARIABLE, REACH_M, list(self.vars))
@@ -100,18 +102,31 @@ class VehicleGuard:
             self._routes[vid] = route[1] if len(route) > 1 else None
         return self._routes[vid] if not lane.startswith((":", "out")) else None
 
+    def _lane_meets(self, lane: str, next_edge: str | None) -> list[tuple[str, float, float]]:
+        """(crosswalk, start, end of its zone) in m from ``lane``'s start along the chain toward
+        ``next_edge``, merged per crosswalk (a turn's internal lane and the next edge can both meet
+        one)."""
+        key = (lane, next_edge or "")
+        if key not in self._merged:
+            out: dict[str, tuple[float, float]] = {}
+            for ln, off in self._chain(lane, next_edge):
+                for cid, s_in, s_out in self.meets.get(ln, ()):
+                    a, b = off + s_in, off + s_out
+                    out[cid] = (min(a, out[cid][0]), max(b, out[cid][1])) if cid in out else (a, b)
+            self._merged[key] = [(cid, a, b) for cid, (a, b) in out.items()]
+        return self._merged[key]
+
     def _reach(self, vid: str, lane: str, pos: float, odo: float) -> list[tuple[str, float, float]]:
         """The crosswalks on the vehicle's path, nearest first: (crosswalk, distance from its front
-        to the zone, to the zone's far side), merged over the chain (a turn's internal lane and the
-        next edge can both meet one crosswalk) and kept, by the vehicle's odometer ``odo``, after
-        its front has left the lane that meets them, until the whole vehicle is past."""
+        to the zone, to the zone's far side), kept by the vehicle's odometer ``odo`` after its front
+        has left the lane that meets them, until the whole vehicle is past."""
         seen = self._seen.setdefault(vid, {})
-        for ln, off in self._chain(lane, self._next_edge(vid, lane)):
-            for cid, s_in, s_out in self.meets.get(ln, ()):
-                a_in, a_out = odo + off + s_in - pos, odo + off + s_out - pos
-                if cid in seen:
-                    a_in, a_out = min(a_in, seen[cid][0]), max(a_out, seen[cid][1])
-                seen[cid] = (a_in, a_out)
+        if self._lane_of.get(vid) != lane:  # along one lane, odometer minus lane position is constant
+            self._lane_of[vid] = lane
+            base = odo - pos
+            for cid, a, b in self._lane_meets(lane, self._next_edge(vid, lane)):
+                a, b = base + a, base + b
+                seen[cid] = (min(a, seen[cid][0]), max(b, seen[cid][1])) if cid in seen else (a, b)
         for cid in [c for c, (_a, b) in seen.items() if b - odo + VEHICLE_LENGTH_M < 0]:
             del seen[cid]
         return sorted(((cid, a - odo, b - odo) for cid, (a, b) in seen.items()), key=lambda r: r[1])
@@ -171,7 +186,7 @@ class VehicleGuard:
             if vid in present:
                 ls.vehicle.setSpeed(vid, -1.0)
         self.held = set(cap)
-        for memo in (self._routes, self._seen):
+        for memo in (self._routes, self._seen, self._lane_of):
             for vid in [v for v in memo if v not in present]:
                 del memo[vid]
 

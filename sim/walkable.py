@@ -26,7 +26,9 @@ def walkable_area(net: Network):
             parts.append(Polygon(shape).buffer(0))
         elif lane_id.startswith(":C_c") or lane_id.endswith("_0") and lane_id[:2] in ("in", "ou"):
             parts.append(LineString(shape).buffer(width / 2, cap_style="flat"))
-    area = unary_union(parts).buffer(CORNER_ROUNDING_M).buffer(-CORNER_ROUNDING_M).simplify(0.01)
+    # rounded with 4 segments a quarter circle and simplified to 5 cm: JuPedSim's cost grows with the walls' vertices
+    r = CORNER_ROUNDING_M
+    area = unary_union(parts).buffer(r, quad_segs=4).buffer(-r, quad_segs=4).simplify(0.05)
     if area.geom_type == "MultiPolygon":
         big = max(area.geoms, key=lambda g: g.area)
         if area.area - big.area > 1.0:
