@@ -16,6 +16,21 @@ junction centre:
    (netconvert builds them so, and the SinD crosswalks are), so the curb runs perpendicular to the
    crosswalk, away from the centre, through the crosswalk's end on the corner's side (where the
    walkers' straight run ends); the corner point is where the two curbs meet.
+3. **A crosswalk pair** (one camera at one corner, or ``n_corners=1``). The two crosswalks are the
+   walking lines walkers wait at (:class:`tasnsc.data.walking_lines.Waits`) and then walk along,
+   at 30-150 degrees to each other; each curb runs perpendicular to its crosswalk through the
+   median waiting place on the corner's side (walkers who leave it away from where the two
+   crosswalks' lines meet). No ring round a junction is needed.
+
+In the crosswalk methods a curb passes through the corner-side waiting places when at least
+:data:`MIN_WAITERS` walkers waited there, else through the end of the walkers' straight run.
+Corners at an angle outside :data:`ANGLE_OK_DEG`, or further than :data:`MEET_OK_M` from where
+their walkers' lines meet, warn (:class:`CornerWarning`); so does a result with fewer corners
+than asked for. ``bootstrap`` resamples the walkers (track ids, with replacement, seeded), reruns
+the same method and matches each resample's corners to the estimate by nearest point (one to
+one): the spread of the point (m) and of the angle (deg) is each corner's uncertainty, and a
+corner found in fewer than half the resamples, or spread wider than :data:`SD_OK_M` /
+:data:`SD_OK_DEG`, warns.
 
 Stated assumptions, and where they fail: arms straight near the junction; for the crosswalk
 method, crosswalks perpendicular to their road (a skewed zebra tilts the curb by its skew) and a
@@ -26,13 +41,17 @@ errors against a scene's known corners.
 
 from __future__ import annotations
 
+import warnings
+from dataclasses import dataclass, field
+
 import numpy as np
 import pandas as pd
 from scipy.optimize import linear_sum_assignment
 
 from ..curbside.geometry import angle_between, line_intersection
+from .adapters.lanelet import CornerWarning
 from .scene import Corner, Crossing, SceneError
-from .walking_lines import Segment, moving_samples, walking_segments
+from .walking_lines import Segment, Waits, track_samples, walking_segments
 
 #: Arms: radial lines within this of each other (deg); sidewalk half-band (m); kerb percentile.
 ARM_DEG = 20.0
@@ -42,6 +61,19 @@ KERB_PCT = 0.5
 MIN_ARM_SHARE = 0.2
 #: Tangential: a segment's direction is within this of perpendicular to the centre's ray (deg).
 TANGENTIAL_DEG = 40.0
+#: Crosswalk pair: waiting places within this of a crosswalk's line (m), leaving along it (deg).
+WAIT_BAND_M = 2.0
+WAIT_ALIGN_DEG = 30.0
+#: Waiting walkers that place a curb (fewer: the end of the straight run places it).
+MIN_WAITERS = 2
+#: Plausible corners: angle between the curbs (deg); distance from where the walkers' lines meet (m).
+ANGLE_OK_DEG = (45.0, 135.0)
+MEET_OK_M = 10.0
+#: Bootstrap: a corner whose point or angle spreads wider than this (sd, m / deg) warns.
+SD_OK_M = 1.0
+SD_OK_DEG = 5.0
+#: Fewest moving samples worth estimating from.
+MIN_SAMPLES = 50
 
 
 def _turn_sign(a: np.ndarray, b: np.ndarray) -> float:
@@ -55,43 +87,218 @@ def _meet(p, d, q, e) -> np.ndarray | None:
     return line_intersection(p, d, q, e)
 
 
+@dataclass(frozen=True)
+class _Samples:
+    """The walkers' moving samples and waiting places, kept by track so walkers can be resampled."""
+
+    pos: np.ndarray
+    head: np.ndarray
+    w: np.ndarray
+    tid: np.ndarray
+    waits: Waits
+    n_walkers: int
+
+    @classmethod
+    def of(cls, tracks: pd.DataFrame, step_s: float) -> _Samples:
+        """The samples of ``tracks`` every ``step_s`` (s)."""
+        pos, head, w, tid, waits = track_samples(tracks, step_s)
+        return cls(pos, head, w, tid, waits, int(tracks["track_id"].nunique()))
+
+    def resample(self, rng: np.random.Generator) -> _Samples:
+        """As many walkers drawn with replacement; a walker drawn twice counts as two walkers."""
+        picks = rng.integers(self.n_walkers, size=self.n_walkers)
+        cols: dict[str, list] = {k: [] for k in ("pos", "head", "w", "tid", "wpos", "wdir", "wtid")}
+        by_m, by_w = _rows_by_track(self.tid, self.n_walkers), _rows_by_track(self.waits.tid, self.n_walkers)
+        for new, old in enumerate(picks):
+            m, q = by_m[old], by_w[old]
+            cols["pos"].append(self.pos[m])
+            cols["head"].append(self.head[m])
+            cols["w"].append(self.w[m])
+            cols["tid"].append(np.full(len(m), new))
+            cols["wpos"].append(self.waits.pos[q])
+            cols["wdir"].append(self.waits.direction[q])
+            cols["wtid"].append(np.full(len(q), new))
+        c = {k: np.concatenate(v) for k, v in cols.items()}
+        return _Samples(c["pos"].reshape(-1, 2), c["head"].reshape(-1, 2), c["w"], c["tid"].astype(int),
+                        Waits(c["wpos"].reshape(-1, 2), c["wdir"].reshape(-1, 2), c["wtid"].astype(int)),
+                        self.n_walkers)
+
+
+def _rows_by_track(tid: np.ndarray, n: int) -> list[np.ndarray]:
+    """Row indices of each track ``0..n-1``."""
+    order = np.argsort(tid, kind="stable")
+    cuts = np.searchsorted(tid[order], np.arange(n + 1))
+    return [order[cuts[k]:cuts[k + 1]] for k in range(n)]
+
+
+@dataclass
+class _Found:
+    """A corner candidate: point, curb directions, supporting walkers, where its walkers' lines meet."""
+
+    point: np.ndarray
+    curb1: np.ndarray
+    curb2: np.ndarray
+    support: int
+    meet: np.ndarray
+
+
+@dataclass
+class _Result:
+    """What one method found: corners (best first), the crosswalks used, report fields, or why not."""
+
+    method: str
+    found: list[_Found] = field(default_factory=list)
+    crosswalks: list[Segment] = field(default_factory=list)
+    info: dict = field(default_factory=dict)
+    why: str = ""
+
+
 def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float = 0.3, min_tracks: int = 3,
-                     where: str = "tracks", zone: float | None = None) -> tuple[list[Corner], list[Crossing], dict]:
+                     where: str = "tracks", zone: float | None = None, bootstrap: int = 0,
+                     seed: int = 0) -> tuple[list[Corner], list[Crossing], dict]:
     """Corners (and the crosswalks they were found from) estimated from ``tracks`` (track_id, t, x, y).
 
-    Returns ``(corners, crossings, report)``; raises :class:`SceneError` naming what was found when
-    the tracks do not show enough crosswalks.
+    Returns ``(corners, crossings, report)``. Fewer corners than ``n_corners`` (the ones the data
+    supports), implausible corners and, with ``bootstrap`` resamples, uncertain ones warn
+    (:class:`CornerWarning`; the messages also in ``report["warnings"]``); the spread of each
+    corner is in ``report["corners"]``. Raises :class:`SceneError` naming what was found when the
+    tracks show no corner at all.
     """
     for col in ("track_id", "t", "x", "y"):
         if col not in tracks.columns:
             raise SceneError(f"{where}: missing column {col!r}; expected track_id, t, x, y")
     if n_corners < 1:
         raise SceneError(f"{where}: n_corners is {n_corners}; expected >= 1")
-    n_walkers = int(tracks["track_id"].nunique())
-    pos, head, w, tid = moving_samples(tracks, step_s)
-    need = max(n_corners, 2)
-    if len(pos) < 50:
-        raise SceneError(f"{where}: found {n_walkers} walkers with {len(pos)} moving samples; "
-                         f"too few to estimate corners (expected walkers crossing at least {need} crosswalks)")
+    if bootstrap < 0:
+        raise SceneError(f"{where}: bootstrap is {bootstrap}; expected >= 0 resamples (0: none)")
+    smp = _Samples.of(tracks, step_s)
+    if len(smp.pos) < MIN_SAMPLES:
+        raise SceneError(f"{where}: found {smp.n_walkers} walkers with {len(smp.pos)} moving samples; "
+                         f"too few to estimate corners (expected walkers crossing at least "
+                         f"{max(n_corners, 2)} crosswalks)")
+    order = ("pair", "sidewalks", "ring") if n_corners == 1 else ("sidewalks", "ring", "pair")
+    res, tried = _best(smp, n_corners, min_tracks, order)
+    if res is None:
+        raise SceneError(f"{where}: found {smp.n_walkers} walkers but no corner: "
+                         + "; ".join(f"{r.method}: {r.why}" for r in tried))
     kw = {} if zone is None else {"zone": zone}
-    start = np.median(pos, axis=0)
-    c_arm = start
+    found = res.found[:n_corners]
+    corners = [Corner.from_curbs(f"c{k}", tuple(f.point), tuple(f.curb1), tuple(f.curb2), **kw)
+               for k, f in enumerate(found)]
+    crossings = [Crossing(f"x{k}", (tuple(float(v) for v in s.end(0)), tuple(float(v) for v in s.end(1))))
+                 for k, s in enumerate(res.crosswalks)]
+    rows = [{"id": c.id, "walkers": f.support, "from_lines_meet_m": round(float(np.hypot(*(f.point - f.meet))), 2)}
+            for c, f in zip(corners, found)]
+    if bootstrap:
+        for row, spread in zip(rows, _bootstrap(smp, corners, res.method, n_corners, min_tracks, bootstrap, seed)):
+            row.update(spread)
+    notes = _checks(corners, rows, n_corners, res, tried)
+    report = {"method": _METHOD_NAMES[res.method], "walkers": smp.n_walkers, "moving_samples": int(len(smp.pos)),
+              "waiting_places": int(len(smp.waits.pos)), **res.info, "corners": rows,
+              "bootstrap": {"resamples": bootstrap, "seed": seed}, "warnings": notes}
+    for m in notes:
+        warnings.warn(f"{where}: {m}", CornerWarning, stacklevel=2)
+    return corners, crossings, report
+
+
+_METHOD_NAMES = {"sidewalks": "sidewalks", "ring": "crosswalks", "pair": "crosswalk pair"}
+
+
+def _run(smp: _Samples, method: str, n_corners: int, min_tracks: int) -> _Result:
+    """One method on ``smp``."""
+    if method == "sidewalks":
+        return _by_sidewalks(smp, min_tracks)
+    if method == "ring":
+        return _by_ring(smp, n_corners, min_tracks)
+    return _by_pair(smp, min_tracks)
+
+
+def _best(smp: _Samples, n_corners: int, min_tracks: int, order) -> tuple[_Result | None, list[_Result]]:
+    """The first method in ``order`` finding ``n_corners`` corners, else the one finding most (None: none)."""
+    tried = []
+    for method in order:
+        r = _run(smp, method, n_corners, min_tracks)
+        tried.append(r)
+        if len(r.found) >= n_corners:
+            return r, tried
+    best = max(tried, key=lambda r: len(r.found))
+    return (best if best.found else None), tried
+
+
+def _checks(corners: list[Corner], rows: list[dict], n_corners: int, res: _Result, tried: list[_Result]) -> list[str]:
+    """Warnings: fewer corners than asked, implausible angles and points, uncertain corners."""
+    notes = []
+    if len(corners) < n_corners:
+        others = "; ".join(f"{r.method}: {r.why}" for r in tried if r is not res and r.why)
+        notes.append(f"found {len(corners)} of the {n_corners} corners asked for ({_METHOD_NAMES[res.method]}"
+                     f"{': ' + res.why if res.why else ''}{'; ' + others if others else ''})")
+    lo, hi = ANGLE_OK_DEG
+    for c, row in zip(corners, rows):
+        name = f"corner {c.id} at ({c.point[0]:.1f}, {c.point[1]:.1f})"
+        if not lo <= c.frame.angle_deg <= hi:
+            notes.append(f"{name}: angle {c.frame.angle_deg:.1f} deg; expected {lo:g}-{hi:g} deg")
+        if row["from_lines_meet_m"] > MEET_OK_M:
+            notes.append(f"{name}: {row['from_lines_meet_m']:.1f} m from where its walkers' lines meet; "
+                         f"expected within {MEET_OK_M:g} m")
+        if "found_share" in row and row["found_share"] < 0.5:
+            notes.append(f"{name}: found in only {row['found_share']:.0%} of the bootstrap resamples; "
+                         f"too few walkers to trust it")
+        elif row.get("point_sd_m", 0.0) > SD_OK_M or row.get("angle_sd_deg", 0.0) > SD_OK_DEG:
+            notes.append(f"{name}: uncertain, sd of the point {row['point_sd_m']:.2f} m (expected <= {SD_OK_M:g}), "
+                         f"of the angle {row['angle_sd_deg']:.1f} deg (expected <= {SD_OK_DEG:g})")
+    return notes
+
+
+def _bootstrap(smp: _Samples, corners: list[Corner], method: str, n_corners: int, min_tracks: int,
+               n: int, seed: int) -> list[dict]:
+    """Per corner: sd of its point (m, radial) and angle (deg) over ``n`` walker resamples, and the
+    share of resamples that found it (matched one to one by nearest point).
+    """
+    rng = np.random.default_rng(seed)
+    pts: list[list] = [[] for _ in corners]
+    angs: list[list] = [[] for _ in corners]
+    for _ in range(n):
+        found = _run(smp.resample(rng), method, n_corners, min_tracks).found[:n_corners]
+        if not found:
+            continue
+        d = np.array([[np.hypot(*(f.point - np.asarray(c.point))) for f in found] for c in corners])
+        for i, j in zip(*linear_sum_assignment(d)):
+            f = found[j]
+            pts[i].append(f.point)
+            angs[i].append(Corner.from_curbs("b", tuple(f.point), tuple(f.curb1), tuple(f.curb2)).frame.angle_deg)
+    out = []
+    for p, a in zip(pts, angs):
+        if len(p) < 2:
+            out.append({"point_sd_m": float("nan"), "angle_sd_deg": float("nan"), "found_share": len(p) / n})
+            continue
+        sd = float(np.sqrt(np.var(np.asarray(p), axis=0, ddof=1).sum()))
+        out.append({"point_sd_m": round(sd, 3), "angle_sd_deg": round(float(np.std(a, ddof=1)), 3),
+                    "found_share": round(len(p) / n, 3)})
+    return out
+
+
+def _by_sidewalks(smp: _Samples, min_tracks: int) -> _Result:
+    """Method 1: neighbouring arms' sidewalk curbs (see the module docstring)."""
+    pos, head, w, tid = smp.pos, smp.head, smp.w, smp.tid
+    c_arm = np.median(pos, axis=0)
+    found: list[_Found] = []
     for _ in range(3):  # the point the arms' sidewalks converge on, then the arms around it
         radial = ~_tangential_samples(pos, head, c_arm) & (np.hypot(*(pos - c_arm).T) > 2.0)
         found, c_next = _corners_from_sidewalks(pos[radial], head[radial], w[radial], tid[radial], c_arm, min_tracks)
         if c_next is None or np.hypot(*(c_next - c_arm)) < 0.05:
             break
         c_arm = c_next
-    if len(found) >= n_corners:
-        found.sort(key=lambda c: -c[3])
-        corners = [Corner.from_curbs(f"c{k}", tuple(pt), tuple(u1), tuple(u2), **kw)
-                   for k, (pt, u1, u2, _s) in enumerate(found[:n_corners])]
-        report = {"method": "sidewalks", "walkers": n_walkers, "moving_samples": int(len(pos)),
-                  "centre": [float(v) for v in c_arm]}
-        return corners, [], report
-    # too few walkers along the arms: the crosswalk ring around the junction
-    centre = start
+    found.sort(key=lambda f: -f.support)
+    why = "" if found else f"no two neighbouring sidewalk arms walked by at least {min_tracks} walkers each"
+    return _Result("sidewalks", found, [], {"centre": [float(v) for v in c_arm]}, why)
+
+
+def _by_ring(smp: _Samples, n_corners: int, min_tracks: int) -> _Result:
+    """Method 2: neighbouring crosswalks of the ring round the junction (see the module docstring)."""
+    pos, head, w, tid = smp.pos, smp.head, smp.w, smp.tid
+    centre = np.median(pos, axis=0)
     tang: list[Segment] = []
+    segs: list[Segment] = []
     for _ in range(2):  # the centre of the crosswalk ring, then the ring again around it
         keep = _tangential_samples(pos, head, centre)
         segs = walking_segments(pos[keep], head[keep], w[keep], tid[keep], min_tracks=min_tracks)
@@ -101,43 +308,116 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
         top = tang[:max(n_corners, 2)]
         centre = np.average([s.centre for s in top], axis=0, weights=[s.weight for s in top])
     ring_n = n_corners if n_corners > 2 else n_corners + 1
-    if len(tang) < min(ring_n, need):
-        raise SceneError(f"{where}: found {n_walkers} walkers and {len(tang)} crosswalk lines walked by at least "
-                         f"{min_tracks} of them; need {need} crosswalks for {n_corners} corners")
+    need = min(ring_n, max(n_corners, 2))
+    if len(tang) < need:
+        return _Result("ring", why=f"{len(tang)} crosswalk lines round a centre walked by at least {min_tracks} "
+                                   f"walkers; need {need}")
     xw = sorted(tang[:ring_n], key=lambda s: np.arctan2(*(s.centre - centre)[::-1]))
-    candidates = []
+    reach = 2.0 * max(float(np.hypot(*(s.centre - centre))) for s in xw)
+    found = []
     for k in range(len(xw)):
         a, b = xw[k], xw[(k + 1) % len(xw)]
-        if a is b:
-            continue
-        c = _corner_between(a, b, centre)
-        if c is not None:
-            candidates.append(c)
-    if len(candidates) < n_corners:
-        raise SceneError(f"{where}: found {len(xw)} crosswalks but only {len(candidates)} corners between "
-                         f"neighbouring ones; expected {n_corners}")
-    reach = 2.0 * max(float(np.hypot(*(s.centre - centre))) for s in xw)
-    # not where the lines merely meet far off
-    candidates = [c for c in candidates if np.hypot(*(c[0] - centre)) <= reach]
-    if len(candidates) < n_corners:
-        raise SceneError(f"{where}: found {n_walkers} walkers and {len(xw)} crosswalks but only {len(candidates)} "
-                         f"plausible corners between neighbouring ones (within {reach:.0f} m of their centre); "
-                         f"expected {n_corners}")
-    candidates.sort(key=lambda c: -c[3])
-    corners, crossings = [], []
-    for k, (pt, u1, u2, _support) in enumerate(candidates[:n_corners]):
-        corners.append(Corner.from_curbs(f"c{k}", tuple(pt), tuple(u1), tuple(u2), **kw))
-    for k, s in enumerate(xw):
-        (x0, y0), (x1, y1) = s.end(0), s.end(1)
-        crossings.append(Crossing(f"x{k}", ((float(x0), float(y0)), (float(x1), float(y1)))))
-    report = {"method": "crosswalks", "walkers": n_walkers, "moving_samples": int(len(pos)), "lines": len(segs),
-              "crosswalks": [{"id": f"x{k}", "walkers": s.n_tracks, "length_m": round(s.length, 2)}
-                             for k, s in enumerate(xw)],
-              "centre": [float(v) for v in centre]}
-    return corners, crossings, report
+        c = None if a is b else _corner_between(a, b, centre, smp.waits)
+        if c is not None and np.hypot(*(c.point - centre)) <= reach:  # not where the lines merely meet far off
+            found.append(c)
+    found.sort(key=lambda f: -f.support)
+    info = {"lines": len(segs), "centre": [float(v) for v in centre],
+            "crosswalks": [{"id": f"x{k}", "walkers": s.n_tracks, "length_m": round(s.length, 2)}
+                           for k, s in enumerate(xw)]}
+    why = "" if len(found) >= n_corners else (f"{len(xw)} crosswalks but {len(found)} plausible corners between "
+                                              f"neighbouring ones (within {reach:.0f} m of their centre)")
+    return _Result("ring", found, xw, info, why)
 
 
-def _corners_from_sidewalks(pos, head, w, tid, centre, min_tracks):
+def _waiters(s: Segment, waits: Waits) -> np.ndarray:
+    """Which waiting places lie on crosswalk ``s`` (within :data:`WAIT_BAND_M`, inside its extent
+    +- 3 m) and leave along it (within :data:`WAIT_ALIGN_DEG`).
+    """
+    rel = waits.pos - s.centre
+    along = rel @ s.direction
+    off = np.abs(rel @ np.array([-s.direction[1], s.direction[0]]))
+    aligned = np.abs(waits.direction @ s.direction) > np.cos(np.radians(WAIT_ALIGN_DEG))
+    return (off < WAIT_BAND_M) & aligned & (along > s.s0 - 3.0) & (along < s.s1 + 3.0)
+
+
+def _curb_point(s: Segment, meet: np.ndarray, waits: Waits, fallback: np.ndarray) -> tuple[np.ndarray, int]:
+    """Where crosswalk ``s`` crosses the corner's curb, and how many waiting walkers placed it.
+
+    The corner's side of the road is the side of ``meet`` (where the corner's two crosswalks'
+    lines meet, inside the block): its waiters leave away from ``meet``. Their median place along
+    the crosswalk marks the curb; with fewer than :data:`MIN_WAITERS` of them, ``fallback`` (the end
+    of the walkers' straight run).
+    """
+    on = _waiters(s, waits)
+    away = np.einsum("ij,ij->i", waits.pos - meet, waits.direction) > 0
+    mine = on & away
+    n = len(np.unique(waits.tid[mine]))
+    if n < MIN_WAITERS:
+        return fallback, n
+    along = float(np.median((waits.pos[mine] - meet) @ s.direction))
+    return meet + along * s.direction, n
+
+
+def _by_pair(smp: _Samples, min_tracks: int) -> _Result:
+    """Method 3: corners of pairs of crosswalks that walkers wait at (see the module docstring).
+
+    Every pair at 30-150 degrees whose curbs are both placed by corner-side waiting walkers, and
+    whose corner lies within :data:`MEET_OK_M` of where the two crosswalks' lines meet, gives a
+    corner; corners within :data:`SIDEWALK_M` of a better-supported one are the same corner. They
+    are ranked by distance from the middle of the recorded area: a camera at one corner has its
+    corner in the middle of its view.
+    """
+    segs = _dedupe(walking_segments(smp.pos, smp.head, smp.w, smp.tid, min_tracks=min_tracks))
+    xw = [s for s in segs if len(np.unique(smp.waits.tid[_waiters(s, smp.waits)])) >= min_tracks]
+    pairs = []
+    for i, a in enumerate(xw):
+        for b in xw[i + 1:]:
+            if 30.0 <= angle_between(a.direction, b.direction) <= 150.0:
+                f = _pair_corner(a, b, smp.waits)
+                if f is not None:
+                    pairs.append((f, a, b))
+    pairs.sort(key=lambda p: -p[0].support)
+    kept: list[tuple[_Found, Segment, Segment]] = []
+    for p in pairs:
+        if all(np.hypot(*(p[0].point - k[0].point)) > SIDEWALK_M for k in kept):
+            kept.append(p)
+    lo, hi = np.percentile(smp.pos, [2, 98], axis=0)
+    middle = 0.5 * (lo + hi)
+    kept.sort(key=lambda p: float(np.hypot(*(p[0].point - middle))))
+    used = _dedupe([s for _, a, b in kept for s in (a, b)])
+    info = {"lines": len(segs), "middle": [float(v) for v in middle],
+            "crosswalks": [{"id": f"x{k}", "walkers": s.n_tracks, "length_m": round(s.length, 2),
+                            "waiting_walkers": int(len(np.unique(smp.waits.tid[_waiters(s, smp.waits)])))}
+                           for k, s in enumerate(used)]}
+    why = "" if kept else (f"{len(segs)} walking lines, {len(xw)} of them crosswalks (at least {min_tracks} walkers "
+                           f"waiting at them, then walking along), {len(pairs)} pairs at 30-150 deg to each other "
+                           f"with at least {MIN_WAITERS} walkers waiting on the corner's side of both")
+    return _Result("pair", [k[0] for k in kept], used, info, why)
+
+
+def _pair_corner(a: Segment, b: Segment, waits: Waits) -> _Found | None:
+    """The corner of crosswalks ``a`` and ``b``: curbs perpendicular to them through their corner-side
+    waiting places; None without :data:`MIN_WAITERS` there on both, or far from where their lines meet.
+    """
+    meet = _meet(a.centre, a.direction, b.centre, b.direction)
+    if meet is None:
+        return None
+    qa, na = _curb_point(a, meet, waits, a.centre)
+    qb, nb = _curb_point(b, meet, waits, b.centre)
+    if min(na, nb) < MIN_WAITERS:
+        return None
+    ra = np.array([-a.direction[1], a.direction[0]])
+    rb = np.array([-b.direction[1], b.direction[0]])
+    pt = _meet(qa, ra, qb, rb)
+    if pt is None or np.hypot(*(pt - meet)) > MEET_OK_M:
+        return None
+    # each curb points from the corner towards its crosswalk (the road runs on beyond the crosswalk)
+    ra = ra if ra @ (qa - pt if np.hypot(*(qa - pt)) > 0.1 else meet - pt) > 0 else -ra
+    rb = rb if rb @ (qb - pt if np.hypot(*(qb - pt)) > 0.1 else meet - pt) > 0 else -rb
+    return _Found(pt, ra, rb, na + nb, meet)
+
+
+def _corners_from_sidewalks(pos, head, w, tid, centre, min_tracks) -> tuple[list[_Found], np.ndarray | None]:
     """Corners where the road-side edges of neighbouring arms' sidewalks meet.
 
     An arm is a bundle of radial walking lines; its sidewalks are the lines left and right of the
@@ -192,7 +472,7 @@ def _corners_from_sidewalks(pos, head, w, tid, centre, min_tracks):
                 continue
             lat = (pos[near] - centre) @ nrm  # left of the arm's axis > 0
             edges[side] = float(np.percentile(lat, KERB_PCT if side > 0 else 100 - KERB_PCT))
-        info.append((ang, d, nrm, edges, sum(sg.n_tracks for _, _, sg in arm)))
+        info.append((ang, d, nrm, edges, sum(sg.n_tracks for _, _, sg in arm), sides))
     info.sort(key=lambda a: a[0])
     out = []
     for k in range(len(info)):
@@ -206,7 +486,9 @@ def _corners_from_sidewalks(pos, head, w, tid, centre, min_tracks):
         pb = centre + b[3][-1] * b[2]
         pt = _meet(pa, a[1], pb, b[1])
         if pt is not None:
-            out.append((pt, a[1], b[1], min(a[4], b[4])))
+            sa, sb = a[5][1], b[5][-1]  # the two sidewalks' walking lines
+            meet = _meet(sa.centre, sa.direction, sb.centre, sb.direction)
+            out.append(_Found(pt, a[1], b[1], min(a[4], b[4]), pt if meet is None else meet))
     return out, new_centre
 
 
@@ -239,23 +521,31 @@ def _dedupe(segs: list[Segment]) -> list[Segment]:
     return out
 
 
-def _corner_between(a: Segment, b: Segment, centre: np.ndarray):
-    """The corner shared by neighbouring crosswalks ``a`` and ``b``: point, curb directions, support."""
+def _corner_between(a: Segment, b: Segment, centre: np.ndarray, waits: Waits) -> _Found | None:
+    """The corner shared by neighbouring crosswalks ``a`` and ``b`` of the ring round ``centre``.
+
+    Each curb runs perpendicular to its crosswalk, away from the centre, through the corner-side
+    waiting places (:func:`_curb_point`), else through the crosswalk's end nearest the other one.
+    """
     ra = np.array([-a.direction[1], a.direction[0]])
     rb = np.array([-b.direction[1], b.direction[0]])
     if ra @ (a.centre - centre) < 0:
         ra = -ra
     if rb @ (b.centre - centre) < 0:
         rb = -rb
-    ea = min((a.end(0), a.end(1)), key=lambda p: np.hypot(*(p - b.centre)))
-    eb = min((b.end(0), b.end(1)), key=lambda p: np.hypot(*(p - a.centre)))
-    pt = _meet(ea, ra, eb, rb)
-    if pt is None:
-        return None
     angle = np.degrees(np.arccos(np.clip(ra @ rb, -1, 1)))
     if not 15.0 < angle < 165.0:
         return None
-    return pt, ra, rb, min(a.n_tracks, b.n_tracks)
+    ea = min((a.end(0), a.end(1)), key=lambda p: np.hypot(*(p - b.centre)))
+    eb = min((b.end(0), b.end(1)), key=lambda p: np.hypot(*(p - a.centre)))
+    meet = _meet(a.centre, a.direction, b.centre, b.direction)
+    if meet is not None:
+        ea, _ = _curb_point(a, meet, waits, ea)
+        eb, _ = _curb_point(b, meet, waits, eb)
+    pt = _meet(ea, ra, eb, rb)
+    if pt is None:
+        return None
+    return _Found(pt, ra, rb, min(a.n_tracks, b.n_tracks), pt if meet is None else meet)
 
 
 def corner_errors(estimated: list[Corner], truth: list[Corner]) -> pd.DataFrame:

@@ -48,28 +48,88 @@ class Segment:
         return self.s1 - self.s0
 
 
-def moving_samples(tracks: pd.DataFrame, step_s: float):
-    """Positions, unit headings, step lengths and track indices of moving samples every ``step_s``."""
-    pos, head, w, tid = [], [], [], []
-    for k, (_, g) in enumerate(tracks.sort_values(["track_id", "t"]).groupby("track_id", sort=False)):
-        t = g["t"].to_numpy(float)
-        p = g[["x", "y"]].to_numpy(float)
-        if len(t) < 3 or t[-1] - t[0] < 2 * step_s:
+#: A waiting place: a walker standing (slower than MOVING_SPEED) for at least this long (s) ...
+WAIT_S = 2.0
+#: ... and then walking off; its departure direction is towards where it is this far on (m).
+DEPART_M = 2.0
+
+
+@dataclass(frozen=True)
+class Waits:
+    """Waiting places: where walkers stood before walking off, and which way they went.
+
+    Walkers wait at the kerb of a crosswalk for the signal, so waiting places mark the curbs.
+    """
+
+    pos: np.ndarray  # (k, 2) mean position while standing, m
+    direction: np.ndarray  # (k, 2) unit direction of departure
+    tid: np.ndarray  # (k,) track index (as in :func:`moving_samples`)
+
+
+def _track_arrays(tracks: pd.DataFrame):
+    """Per track, its times and positions, sorted by time: pandas' groupby without its per-group cost."""
+    tid_codes, _ = pd.factorize(tracks["track_id"], sort=True)
+    t_all = tracks["t"].to_numpy(float)
+    xy_all = tracks[["x", "y"]].to_numpy(float)
+    order = np.lexsort((t_all, tid_codes))
+    codes = tid_codes[order]
+    bounds = np.flatnonzero(np.diff(codes)) + 1
+    for a, b in zip(np.r_[0, bounds], np.r_[bounds, len(order)]):
+        yield t_all[order[a:b]], xy_all[order[a:b]]
+
+
+def _resampled(t: np.ndarray, p: np.ndarray, step_s: float) -> np.ndarray | None:
+    """One track's positions every ``step_s`` (linear interpolation); None when too short."""
+    if len(t) < 3 or t[-1] - t[0] < 2 * step_s:
+        return None
+    grid = np.arange(t[0], t[-1] + 1e-9, step_s)
+    return np.column_stack([np.interp(grid, t, p[:, 0]), np.interp(grid, t, p[:, 1])])
+
+
+def _track_waits(q: np.ndarray, still: np.ndarray, step_s: float):
+    """Waiting places of one resampled track ``q``: (position, unit departure direction) pairs."""
+    out = []
+    edges = np.diff(np.r_[0, still.astype(int), 0])
+    for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+        if (b - a) * step_s < WAIT_S:
             continue
-        grid = np.arange(t[0], t[-1] + 1e-9, step_s)
-        q = np.column_stack([np.interp(grid, t, p[:, 0]), np.interp(grid, t, p[:, 1])])
+        here = q[a:b + 1].mean(axis=0)
+        later = q[b + 1:]
+        far = np.flatnonzero(np.hypot(*(later - here).T) >= DEPART_M)
+        if not len(far):
+            continue  # stood until the end of the track: no departure
+        d = later[far[0]] - here
+        out.append((here, d / np.hypot(*d)))
+    return out
+
+
+def track_samples(tracks: pd.DataFrame, step_s: float):
+    """Moving samples (as :func:`moving_samples`) and the waiting places (:class:`Waits`) of ``tracks``."""
+    pos, head, w, tid, waits = [], [], [], [], []
+    for k, (t, p) in enumerate(_track_arrays(tracks)):
+        q = _resampled(t, p, step_s)
+        if q is None:
+            continue
         d = np.diff(q, axis=0)
         step = np.hypot(d[:, 0], d[:, 1])
         ok = step / step_s > MOVING_SPEED
+        waits += [(here, dep, k) for here, dep in _track_waits(q, ~ok, step_s)]
         if not ok.any():
             continue
         pos.append(0.5 * (q[:-1] + q[1:])[ok])
         head.append(d[ok] / step[ok, None])
         w.append(step[ok])
         tid.append(np.full(int(ok.sum()), k))
+    wt = Waits(np.array([x[0] for x in waits]).reshape(-1, 2), np.array([x[1] for x in waits]).reshape(-1, 2),
+               np.array([x[2] for x in waits], int))
     if not pos:
-        return np.empty((0, 2)), np.empty((0, 2)), np.empty(0), np.empty(0, int)
-    return np.concatenate(pos), np.concatenate(head), np.concatenate(w), np.concatenate(tid)
+        return np.empty((0, 2)), np.empty((0, 2)), np.empty(0), np.empty(0, int), wt
+    return np.concatenate(pos), np.concatenate(head), np.concatenate(w), np.concatenate(tid), wt
+
+
+def moving_samples(tracks: pd.DataFrame, step_s: float):
+    """Positions, unit headings, step lengths and track indices of moving samples every ``step_s``."""
+    return track_samples(tracks, step_s)[:4]
 
 
 def _axial_mean(theta: np.ndarray, weights: np.ndarray) -> float:
