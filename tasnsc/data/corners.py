@@ -63,7 +63,7 @@ MIN_ARM_SHARE = 0.2
 TANGENTIAL_DEG = 40.0
 #: Crosswalk pair: waiting places within this of a crosswalk's line (m), leaving along it (deg).
 WAIT_BAND_M = 2.0
-WAIT_ALIGN_DEG = 30.0
+WAIT_ALIGN_DEG = 15.0
 #: Waiting walkers that place a curb (fewer: the end of the straight run places it).
 MIN_WAITERS = 2
 #: Plausible corners: angle between the curbs (deg); distance from where the walkers' lines meet (m).
@@ -72,6 +72,13 @@ MEET_OK_M = 10.0
 #: Bootstrap: a corner whose point or angle spreads wider than this (sd, m / deg) warns.
 SD_OK_M = 1.0
 SD_OK_DEG = 5.0
+#: Corners closer than this (m) are one corner found twice (no road is that narrow).
+SAME_CORNER_M = 4.0
+#: Bootstrap: a corner found in fewer than this share of the resamples, or spread wider than
+#: these (sd, m / deg), is not placed by the data: dropped.
+MIN_FOUND_SHARE = 0.5
+SD_DROP_M = 2.0
+SD_DROP_DEG = 10.0
 #: Fewest moving samples worth estimating from.
 MIN_SAMPLES = 50
 
@@ -169,8 +176,8 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
             raise SceneError(f"{where}: missing column {col!r}; expected track_id, t, x, y")
     if n_corners < 1:
         raise SceneError(f"{where}: n_corners is {n_corners}; expected >= 1")
-    if bootstrap < 0:
-        raise SceneError(f"{where}: bootstrap is {bootstrap}; expected >= 0 resamples (0: none)")
+    if bootstrap < 0 or bootstrap == 1:
+        raise SceneError(f"{where}: bootstrap is {bootstrap}; expected 0 (none) or at least 2 resamples")
     smp = _Samples.of(tracks, step_s)
     if len(smp.pos) < MIN_SAMPLES:
         raise SceneError(f"{where}: found {smp.n_walkers} walkers with {len(smp.pos)} moving samples; "
@@ -185,14 +192,16 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
     found = res.found[:n_corners]
     corners = [Corner.from_curbs(f"c{k}", tuple(f.point), tuple(f.curb1), tuple(f.curb2), **kw)
                for k, f in enumerate(found)]
-    crossings = [Crossing(f"x{k}", (tuple(float(v) for v in s.end(0)), tuple(float(v) for v in s.end(1))))
-                 for k, s in enumerate(res.crosswalks)]
     rows = [{"id": c.id, "walkers": f.support, "from_lines_meet_m": round(float(np.hypot(*(f.point - f.meet))), 2)}
             for c, f in zip(corners, found)]
+    notes: list[str] = []
     if bootstrap:
         for row, spread in zip(rows, _bootstrap(smp, corners, res.method, n_corners, min_tracks, bootstrap, seed)):
             row.update(spread)
-    notes = _checks(corners, rows, n_corners, res, tried)
+        corners, rows, notes = _supported(corners, rows, where, smp.n_walkers)
+    crossings = [Crossing(f"x{k}", (tuple(float(v) for v in s.end(0)), tuple(float(v) for v in s.end(1))))
+                 for k, s in enumerate(res.crosswalks)]
+    notes += _checks(corners, rows, n_corners, res, tried)
     report = {"method": _METHOD_NAMES[res.method], "walkers": smp.n_walkers, "moving_samples": int(len(smp.pos)),
               "waiting_places": int(len(smp.waits.pos)), **res.info, "corners": rows,
               "bootstrap": {"resamples": bootstrap, "seed": seed}, "warnings": notes}
@@ -207,10 +216,22 @@ _METHOD_NAMES = {"sidewalks": "sidewalks", "ring": "crosswalks", "pair": "crossw
 def _run(smp: _Samples, method: str, n_corners: int, min_tracks: int) -> _Result:
     """One method on ``smp``."""
     if method == "sidewalks":
-        return _by_sidewalks(smp, min_tracks)
-    if method == "ring":
-        return _by_ring(smp, n_corners, min_tracks)
-    return _by_pair(smp, min_tracks)
+        res = _by_sidewalks(smp, min_tracks)
+    elif method == "ring":
+        res = _by_ring(smp, n_corners, min_tracks)
+    else:
+        res = _by_pair(smp, min_tracks)
+    res.found = _distinct(res.found)
+    return res
+
+
+def _distinct(found: list[_Found]) -> list[_Found]:
+    """``found`` (best first) without the corners within :data:`SAME_CORNER_M` of a better one."""
+    out: list[_Found] = []
+    for f in found:
+        if all(np.hypot(*(f.point - o.point)) >= SAME_CORNER_M for o in out):
+            out.append(f)
+    return out
 
 
 def _best(smp: _Samples, n_corners: int, min_tracks: int, order) -> tuple[_Result | None, list[_Result]]:
@@ -240,13 +261,33 @@ def _checks(corners: list[Corner], rows: list[dict], n_corners: int, res: _Resul
         if row["from_lines_meet_m"] > MEET_OK_M:
             notes.append(f"{name}: {row['from_lines_meet_m']:.1f} m from where its walkers' lines meet; "
                          f"expected within {MEET_OK_M:g} m")
-        if "found_share" in row and row["found_share"] < 0.5:
-            notes.append(f"{name}: found in only {row['found_share']:.0%} of the bootstrap resamples; "
-                         f"too few walkers to trust it")
-        elif row.get("point_sd_m", 0.0) > SD_OK_M or row.get("angle_sd_deg", 0.0) > SD_OK_DEG:
+        if (row.get("point_sd_m") or 0.0) > SD_OK_M or (row.get("angle_sd_deg") or 0.0) > SD_OK_DEG:
             notes.append(f"{name}: uncertain, sd of the point {row['point_sd_m']:.2f} m (expected <= {SD_OK_M:g}), "
                          f"of the angle {row['angle_sd_deg']:.1f} deg (expected <= {SD_OK_DEG:g})")
     return notes
+
+
+def _supported(corners: list[Corner], rows: list[dict], where: str, n_walkers: int):
+    """The corners the bootstrap places: found in at least :data:`MIN_FOUND_SHARE` of the resamples
+    and spread no wider than :data:`SD_DROP_M` / :data:`SD_DROP_DEG`. Returns them, their rows and
+    a note per corner dropped; SceneError naming the spreads when none is left.
+    """
+    keep, dropped = [], []
+    for k, (c, row) in enumerate(zip(corners, rows)):
+        spread = f"found in {row['found_share']:.0%} of the bootstrap resamples of the {n_walkers} walkers"
+        if row["point_sd_m"] is not None:
+            spread += f", sd of the point {row['point_sd_m']:.2f} m, of the angle {row['angle_sd_deg']:.1f} deg"
+        if (row["found_share"] >= MIN_FOUND_SHARE and row["point_sd_m"] is not None
+                and row["point_sd_m"] <= SD_DROP_M and row["angle_sd_deg"] <= SD_DROP_DEG):
+            keep.append(k)
+        else:
+            dropped.append(f"corner {c.id} at ({c.point[0]:.1f}, {c.point[1]:.1f}) dropped: {spread} (expected "
+                           f">= {MIN_FOUND_SHARE:.0%}, <= {SD_DROP_M:g} m, <= {SD_DROP_DEG:g} deg)")
+    if not keep:
+        raise SceneError(f"{where}: no corner placed by the walkers: " + "; ".join(dropped)
+                         + ". More walkers crossing each corner's two crosswalks are needed (bootstrap 0 keeps "
+                         "the estimate regardless)")
+    return [corners[k] for k in keep], [rows[k] for k in keep], dropped
 
 
 def _bootstrap(smp: _Samples, corners: list[Corner], method: str, n_corners: int, min_tracks: int,
@@ -269,7 +310,7 @@ def _bootstrap(smp: _Samples, corners: list[Corner], method: str, n_corners: int
     out = []
     for p, a in zip(pts, angs):
         if len(p) < 2:
-            out.append({"point_sd_m": float("nan"), "angle_sd_deg": float("nan"), "found_share": len(p) / n})
+            out.append({"point_sd_m": None, "angle_sd_deg": None, "found_share": round(len(p) / n, 3)})
             continue
         sd = float(np.sqrt(np.var(np.asarray(p), axis=0, ddof=1).sum()))
         out.append({"point_sd_m": round(sd, 3), "angle_sd_deg": round(float(np.std(a, ddof=1)), 3),
@@ -364,11 +405,11 @@ def _by_pair(smp: _Samples, min_tracks: int) -> _Result:
     Every pair at 30-150 degrees whose curbs are both placed by corner-side waiting walkers, and
     whose corner lies within :data:`MEET_OK_M` of where the two crosswalks' lines meet, gives a
     corner; corners within :data:`SIDEWALK_M` of a better-supported one are the same corner. They
-    are ranked by distance from the middle of the recorded area: a camera at one corner has its
-    corner in the middle of its view.
+    are ranked by distance from the middle of the recorded area (a camera at one corner has its
+    corner in the middle of its view), corners at an angle within :data:`ANGLE_OK_DEG` first.
     """
     segs = _dedupe(walking_segments(smp.pos, smp.head, smp.w, smp.tid, min_tracks=min_tracks))
-    xw = [s for s in segs if len(np.unique(smp.waits.tid[_waiters(s, smp.waits)])) >= min_tracks]
+    xw = [s for s in segs if len(np.unique(smp.waits.tid[_waiters(s, smp.waits)])) >= MIN_WAITERS]
     pairs = []
     for i, a in enumerate(xw):
         for b in xw[i + 1:]:
@@ -383,16 +424,22 @@ def _by_pair(smp: _Samples, min_tracks: int) -> _Result:
             kept.append(p)
     lo, hi = np.percentile(smp.pos, [2, 98], axis=0)
     middle = 0.5 * (lo + hi)
-    kept.sort(key=lambda p: float(np.hypot(*(p[0].point - middle))))
+    kept.sort(key=lambda p: (not _plausible_angle(p[0]), float(np.hypot(*(p[0].point - middle)))))
     used = _dedupe([s for _, a, b in kept for s in (a, b)])
     info = {"lines": len(segs), "middle": [float(v) for v in middle],
             "crosswalks": [{"id": f"x{k}", "walkers": s.n_tracks, "length_m": round(s.length, 2),
                             "waiting_walkers": int(len(np.unique(smp.waits.tid[_waiters(s, smp.waits)])))}
                            for k, s in enumerate(used)]}
-    why = "" if kept else (f"{len(segs)} walking lines, {len(xw)} of them crosswalks (at least {min_tracks} walkers "
+    why = "" if kept else (f"{len(segs)} walking lines, {len(xw)} of them crosswalks (at least {MIN_WAITERS} walkers "
                            f"waiting at them, then walking along), {len(pairs)} pairs at 30-150 deg to each other "
                            f"with at least {MIN_WAITERS} walkers waiting on the corner's side of both")
     return _Result("pair", [k[0] for k in kept], used, info, why)
+
+
+def _plausible_angle(f: _Found) -> bool:
+    """Whether the angle between the corner's curbs is within :data:`ANGLE_OK_DEG`."""
+    angle = float(angle_between(f.curb1, f.curb2))
+    return ANGLE_OK_DEG[0] <= angle <= ANGLE_OK_DEG[1]
 
 
 def _pair_corner(a: Segment, b: Segment, waits: Waits) -> _Found | None:

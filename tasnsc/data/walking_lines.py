@@ -148,18 +148,20 @@ def walking_segments(pos, head, w, tid, *, max_lines: int = 24, min_tracks: int 
                      min_length: float = 4.0) -> list[Segment]:
     """Hough-detected straight walking stretches, strongest first."""
     theta = np.mod(np.arctan2(head[:, 1], head[:, 0]), np.pi)
+    rho_all = -pos[:, 0] * np.sin(theta) + pos[:, 1] * np.cos(theta)
     left = np.ones(len(pos), bool)
     total = float(w.sum())
     n_th = int(round(180 / THETA_BIN_DEG))
+    th_bin = np.minimum((theta / np.pi * n_th).astype(int), n_th - 1)
     segments: list[Segment] = []
     for _ in range(max_lines):
         if left.sum() < 10:
             break
-        th, p, ww = theta[left], pos[left], w[left]
-        rho = -p[:, 0] * np.sin(th) + p[:, 1] * np.cos(th)
+        rho, ww = rho_all[left], w[left]
         lo, hi = float(rho.min()) - 1.0, float(rho.max()) + 1.0
         n_rho = max(2, int(np.ceil((hi - lo) / RHO_BIN_M)))
-        h, _, _ = np.histogram2d(th, rho, bins=[n_th, n_rho], range=[[0, np.pi], [lo, hi]], weights=ww)
+        r_bin = np.minimum(((rho - lo) / (hi - lo) * n_rho).astype(int), n_rho - 1)
+        h = np.bincount(th_bin[left] * n_rho + r_bin, weights=ww, minlength=n_th * n_rho).reshape(n_th, n_rho)
         h = gaussian_filter(h, sigma=(2.0, 2.0), mode=("wrap", "constant"))
         i, j = np.unravel_index(int(np.argmax(h)), h.shape)
         if h[i, j] <= 0 or ww.sum() < 0.01 * total:
@@ -167,13 +169,17 @@ def walking_segments(pos, head, w, tid, *, max_lines: int = 24, min_tracks: int 
         th0: float = (i + 0.5) * np.pi / n_th
         rho0: float = lo + (j + 0.5) * (hi - lo) / n_rho
         idx = np.flatnonzero(left)
+        # the refits move the line by about a bin: only samples in a loose band round it can be inliers
+        nrm = np.array([-np.sin(th0), np.cos(th0)])
+        dth = np.abs((theta[idx] - th0 + np.pi / 2) % np.pi - np.pi / 2)
+        cand = idx[(dth < np.radians(INLIER_DEG + 10.0)) & (np.abs(pos[idx] @ nrm - rho0) < INLIER_M + 2.0)]
         inl = np.zeros(len(pos), bool)
         for _ in range(3):  # refit on the inliers of the current line
             nrm = np.array([-np.sin(th0), np.cos(th0)])
-            dth = np.abs((theta[idx] - th0 + np.pi / 2) % np.pi - np.pi / 2)
-            near = (dth < np.radians(INLIER_DEG)) & (np.abs(pos[idx] @ nrm - rho0) < INLIER_M)
+            dth = np.abs((theta[cand] - th0 + np.pi / 2) % np.pi - np.pi / 2)
+            near = (dth < np.radians(INLIER_DEG)) & (np.abs(pos[cand] @ nrm - rho0) < INLIER_M)
             inl[:] = False
-            inl[idx[near]] = True
+            inl[cand[near]] = True
             if near.sum() < 5:
                 break
             th0 = _axial_mean(theta[inl], w[inl])
