@@ -21,6 +21,9 @@ from experiments.cliargs import (
 )
 from experiments.cliopts import bad_tracks_opt, force_opt, tau_opt, track_columns_opt
 
+#: ``tasnsc corners --bootstrap`` default: walker resamples (seeded) for the corners' uncertainty
+CORNER_BOOTSTRAP = 30
+
 
 def register(sub) -> None:
     """The scene subcommands: synth, scenarios, simulate, learnability, realism, plot-scene,
@@ -110,6 +113,9 @@ def register(sub) -> None:
     cn.add_argument("--n-corners", type=number(1, 16, integer=True), default=4, help="how many corners to estimate")
     cn.add_argument("--min-walkers", type=number(1, 1000, integer=True), default=3,
                     help="walkers a sidewalk or crosswalk line needs to count")
+    cn.add_argument("--bootstrap", type=number(0, 10000, integer=True), default=CORNER_BOOTSTRAP, metavar="N",
+                    help="walker resamples for each corner's uncertainty (sd of point and angle; corners the "
+                    "resamples do not place are dropped); 0: off")
     cn.add_argument("--out", required=True, metavar="JSON", help="corners file to write")
     cn.add_argument("--force", action="store_true", help="replace --out if it exists")
     track_columns_opt(cn)
@@ -234,29 +240,57 @@ def cmd_import_sind(args) -> int:
     return 0
 
 
+def _corner_tracks(args):
+    """The tracks ``tasnsc corners`` reads: (tracks, true corners or None, dt or None, where)."""
+    if args.scene:
+        from tasnsc import load_scene
+
+        sc = load_scene(args.scene)
+        return sc.tracks, sc.corners, sc.dt, str(args.scene)
+    from tasnsc.data.adapters.csv import read_tracks_csv
+    from tasnsc.data.scene import SceneError
+
+    path = Path(args.tracks)
+    folder = path if path.is_dir() else path.parent
+    if (folder / "scene.json").exists() and (path.is_dir() or path.suffix.lower() != ".csv"):
+        raise SceneError(f"{path}: {'a scene folder' if path.is_dir() else 'part of the scene folder ' + str(folder)}"
+                         f"; --tracks expects a tracks CSV: use --scene {folder}")
+    tracks, _ = read_tracks_csv(path, track_col=args.track_col, t_col=args.t_col, x_col=args.x_col,
+                                y_col=args.y_col, time_scale=args.time_scale)
+    return tracks, None, None, str(path)
+
+
+def _corner_line(c, row: dict) -> str:
+    """One corner on screen: point and angle, each with its bootstrap sd when there is one."""
+    p_sd = f" +- {row['point_sd_m']:.2f}" if row.get("point_sd_m") is not None else ""
+    a_sd = f" +- {row['angle_sd_deg']:.1f}" if row.get("angle_sd_deg") is not None else ""
+    return (f"  {c.id}: point ({c.point[0]:.2f}, {c.point[1]:.2f}){p_sd} m, angle {c.frame.angle_deg:.1f}{a_sd} deg, "
+            f"{row['walkers']} walkers")
+
+
 def cmd_corners(args) -> int:
+    import warnings
+
+    from tasnsc.data.adapters.lanelet import CornerWarning
     from tasnsc.data.corners import corner_errors, corners_json, estimate_corners
 
     from .io import write_json_atomic
 
     out = check_out_file(args.out, force=args.force)
-    truth, dt = None, None
-    if args.scene:
-        from tasnsc import load_scene
-
-        sc = load_scene(args.scene)
-        tracks, truth, dt, where = sc.tracks, sc.corners, sc.dt, str(args.scene)
-    else:
-        from tasnsc.data.adapters.csv import read_tracks_csv
-
-        tracks, _ = read_tracks_csv(args.tracks, track_col=args.track_col, t_col=args.t_col, x_col=args.x_col,
-                                    y_col=args.y_col, time_scale=args.time_scale)
-        where = str(args.tracks)
-    corners, crossings, report = estimate_corners(tracks, n_corners=args.n_corners, min_tracks=args.min_walkers,
-                                                  where=where)
-    print(f"{where}: {report['walkers']} walkers; corners from {report['method']}")
-    for c in corners:
-        print(f"  {c.id}: point ({c.point[0]:.2f}, {c.point[1]:.2f}) m, angle {c.frame.angle_deg:.1f} deg")
+    tracks, truth, dt, where = _corner_tracks(args)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", CornerWarning)
+        corners, crossings, report = estimate_corners(tracks, n_corners=args.n_corners, min_tracks=args.min_walkers,
+                                                      where=where, bootstrap=args.bootstrap)
+    boot = f", sd over {args.bootstrap} walker resamples" if args.bootstrap else ""
+    print(f"{where}: {report['walkers']} walkers; {len(corners)} corners from {report['method']}{boot}")
+    for c, row in zip(corners, report["corners"]):
+        print(_corner_line(c, row))
+    for w in caught:
+        if issubclass(w.category, CornerWarning):
+            print(f"warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if truth is not None:
         err = corner_errors(corners, truth)
         report["errors_vs_scene"] = err.round(3).to_dict(orient="records")

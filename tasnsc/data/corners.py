@@ -196,7 +196,9 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
             for c, f in zip(corners, found)]
     notes: list[str] = []
     if bootstrap:
-        for row, spread in zip(rows, _bootstrap(smp, corners, res.method, n_corners, min_tracks, bootstrap, seed)):
+        start = np.asarray(res.info["centre"]) if "centre" in res.info else None
+        for row, spread in zip(rows, _bootstrap(smp, corners, res.method, n_corners, min_tracks, bootstrap, seed,
+                                                start)):
             row.update(spread)
         corners, rows, notes = _supported(corners, rows, where, smp.n_walkers)
     crossings = [Crossing(f"x{k}", (tuple(float(v) for v in s.end(0)), tuple(float(v) for v in s.end(1))))
@@ -213,12 +215,14 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
 _METHOD_NAMES = {"sidewalks": "sidewalks", "ring": "crosswalks", "pair": "crosswalk pair"}
 
 
-def _run(smp: _Samples, method: str, n_corners: int, min_tracks: int) -> _Result:
-    """One method on ``smp``."""
+def _run(smp: _Samples, method: str, n_corners: int, min_tracks: int, start: np.ndarray | None = None) -> _Result:
+    """One method on ``smp``; ``start``: a junction centre found before, taken in one pass (default: from
+    the samples' median, iterated).
+    """
     if method == "sidewalks":
-        res = _by_sidewalks(smp, min_tracks)
+        res = _by_sidewalks(smp, min_tracks, start)
     elif method == "ring":
-        res = _by_ring(smp, n_corners, min_tracks)
+        res = _by_ring(smp, n_corners, min_tracks, start)
     else:
         res = _by_pair(smp, min_tracks)
     res.found = _distinct(res.found)
@@ -291,15 +295,16 @@ def _supported(corners: list[Corner], rows: list[dict], where: str, n_walkers: i
 
 
 def _bootstrap(smp: _Samples, corners: list[Corner], method: str, n_corners: int, min_tracks: int,
-               n: int, seed: int) -> list[dict]:
+               n: int, seed: int, start: np.ndarray | None = None) -> list[dict]:
     """Per corner: sd of its point (m, radial) and angle (deg) over ``n`` walker resamples, and the
-    share of resamples that found it (matched one to one by nearest point).
+    share of resamples that found it (matched one to one by nearest point); ``start``: the estimate's
+    junction centre, which each resample takes in one pass rather than iterating to its own.
     """
     rng = np.random.default_rng(seed)
     pts: list[list] = [[] for _ in corners]
     angs: list[list] = [[] for _ in corners]
     for _ in range(n):
-        found = _run(smp.resample(rng), method, n_corners, min_tracks).found[:n_corners]
+        found = _run(smp.resample(rng), method, n_corners, min_tracks, start).found[:n_corners]
         if not found:
             continue
         d = np.array([[np.hypot(*(f.point - np.asarray(c.point))) for f in found] for c in corners])
@@ -318,12 +323,12 @@ def _bootstrap(smp: _Samples, corners: list[Corner], method: str, n_corners: int
     return out
 
 
-def _by_sidewalks(smp: _Samples, min_tracks: int) -> _Result:
+def _by_sidewalks(smp: _Samples, min_tracks: int, start: np.ndarray | None = None) -> _Result:
     """Method 1: neighbouring arms' sidewalk curbs (see the module docstring)."""
     pos, head, w, tid = smp.pos, smp.head, smp.w, smp.tid
-    c_arm = np.median(pos, axis=0)
+    c_arm = np.median(pos, axis=0) if start is None else start
     found: list[_Found] = []
-    for _ in range(3):  # the point the arms' sidewalks converge on, then the arms around it
+    for _ in range(3 if start is None else 1):  # the point the arms' sidewalks converge on, then the arms around it
         radial = ~_tangential_samples(pos, head, c_arm) & (np.hypot(*(pos - c_arm).T) > 2.0)
         found, c_next = _corners_from_sidewalks(pos[radial], head[radial], w[radial], tid[radial], c_arm, min_tracks)
         if c_next is None or np.hypot(*(c_next - c_arm)) < 0.05:
@@ -334,13 +339,13 @@ def _by_sidewalks(smp: _Samples, min_tracks: int) -> _Result:
     return _Result("sidewalks", found, [], {"centre": [float(v) for v in c_arm]}, why)
 
 
-def _by_ring(smp: _Samples, n_corners: int, min_tracks: int) -> _Result:
+def _by_ring(smp: _Samples, n_corners: int, min_tracks: int, start: np.ndarray | None = None) -> _Result:
     """Method 2: neighbouring crosswalks of the ring round the junction (see the module docstring)."""
     pos, head, w, tid = smp.pos, smp.head, smp.w, smp.tid
-    centre = np.median(pos, axis=0)
+    centre = np.median(pos, axis=0) if start is None else start
     tang: list[Segment] = []
     segs: list[Segment] = []
-    for _ in range(2):  # the centre of the crosswalk ring, then the ring again around it
+    for _ in range(2 if start is None else 1):  # the centre of the crosswalk ring, then the ring again around it
         keep = _tangential_samples(pos, head, centre)
         segs = walking_segments(pos[keep], head[keep], w[keep], tid[keep], min_tracks=min_tracks)
         tang = _dedupe(sorted((s for s in segs if _is_tangential(s, centre)), key=lambda s: -s.weight))
@@ -615,8 +620,14 @@ def corner_errors(estimated: list[Corner], truth: list[Corner]) -> pd.DataFrame:
 
 
 def corners_json(corners: list[Corner], crossings: list[Crossing], report: dict, *, dt: float | None = None) -> dict:
-    """The corners file ``import-csv`` reads, with the estimation report under ``estimated_from_tracks``."""
-    out: dict = {"corners": [c.to_dict() for c in corners],
+    """The corners file ``import-csv`` reads, with the estimation report under ``estimated_from_tracks``.
+
+    Each corner also carries its uncertainty when the report has one (``point_sd_m``,
+    ``angle_sd_deg``, ``found_share`` of the bootstrap resamples); ``import-csv`` ignores those keys.
+    """
+    spread = {row["id"]: {k: row[k] for k in ("point_sd_m", "angle_sd_deg", "found_share") if k in row}
+              for row in report.get("corners", [])}
+    out: dict = {"corners": [{**c.to_dict(), **spread.get(c.id, {})} for c in corners],
                  "crossings": [x.to_dict() for x in crossings],
                  "estimated_from_tracks": report}
     if dt is not None:

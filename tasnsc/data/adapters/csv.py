@@ -30,11 +30,18 @@ def read_tracks_csv(tracks_csv, *, track_col: str = "track_id", t_col: str = "t"
     tracks_csv = Path(tracks_csv)
     if not tracks_csv.exists():
         raise SceneError(f"{tracks_csv}: no such tracks file")
+    expected = f"a CSV text file with a header naming the columns {track_col}, {t_col}, {x_col}, {y_col}"
+    if tracks_csv.is_dir():
+        raise SceneError(f"{tracks_csv}: a folder, not a tracks file; expected {expected}")
     try:
         raw = pd.read_csv(tracks_csv)
     except pd.errors.EmptyDataError:
         raise SceneError(f"{tracks_csv}: empty file; expected a header with columns "
                          f"{track_col}, {t_col}, {x_col}, {y_col}") from None
+    except UnicodeDecodeError:
+        raise SceneError(f"{tracks_csv}: not a CSV text file ({_kind_of(tracks_csv)}); expected {expected}") from None
+    except pd.errors.ParserError as e:
+        raise SceneError(f"{tracks_csv}: not a readable CSV ({str(e).strip()}); expected {expected}") from None
     for role, col, opt in (("track id", track_col, "--track-col"), ("time", t_col, "--t-col"),
                            ("x", x_col, "--x-col"), ("y", y_col, "--y-col")):
         if col not in raw.columns:
@@ -51,6 +58,17 @@ def read_tracks_csv(tracks_csv, *, track_col: str = "track_id", t_col: str = "t"
     df, dropped = clean_tracks(df, str(tracks_csv))
     tracks = validate_tracks(df, str(tracks_csv))
     return tracks, dropped
+
+
+def _kind_of(path: Path) -> str:
+    """What a file that is not a CSV looks like, from its first bytes (the common binary track formats)."""
+    with open(path, "rb") as f:
+        head = f.read(8)
+    for magic, kind in ((b"PAR1", "a parquet file"), (b"\x89HDF", "an HDF5 file"), (b"PK", "a zip archive"),
+                        (b"\x93NUMPY", "a NumPy array"), (b"\x1f\x8b", "a gzip file")):
+        if head.startswith(magic):
+            return kind
+    return "binary, or text not in UTF-8"
 
 
 def read_corners_file(path) -> tuple[list, list, dict]:
