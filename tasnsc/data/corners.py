@@ -257,6 +257,9 @@ def _checks(corners: list[Corner], rows: list[dict], n_corners: int, res: _Resul
         others = "; ".join(f"{r.method}: {r.why}" for r in tried if r is not res and r.why)
         notes.append(f"found {len(corners)} of the {n_corners} corners asked for ({_METHOD_NAMES[res.method]}"
                      f"{': ' + res.why if res.why else ''}{'; ' + others if others else ''})")
+    if n_corners == 1 and res is not tried[0]:
+        notes.append(f"the corner is from {_METHOD_NAMES[res.method]}, not from a crosswalk pair ({tried[0].why}); "
+                     f"in one camera's view that can place it metres off")
     lo, hi = ANGLE_OK_DEG
     for c, row in zip(corners, rows):
         name = f"corner {c.id} at ({c.point[0]:.1f}, {c.point[1]:.1f})"
@@ -297,7 +300,8 @@ def _supported(corners: list[Corner], rows: list[dict], where: str, n_walkers: i
 def _bootstrap(smp: _Samples, corners: list[Corner], method: str, n_corners: int, min_tracks: int,
                n: int, seed: int, start: np.ndarray | None = None) -> list[dict]:
     """Per corner: sd of its point (m, radial) and angle (deg) over ``n`` walker resamples, and the
-    share of resamples that found it (matched one to one by nearest point); ``start``: the estimate's
+    share of resamples that found it (matched one to one by nearest point, within
+    :data:`SAME_CORNER_M`); ``start``: the estimate's
     junction centre, which each resample takes in one pass rather than iterating to its own.
     """
     rng = np.random.default_rng(seed)
@@ -309,6 +313,8 @@ def _bootstrap(smp: _Samples, corners: list[Corner], method: str, n_corners: int
             continue
         d = np.array([[np.hypot(*(f.point - np.asarray(c.point))) for f in found] for c in corners])
         for i, j in zip(*linear_sum_assignment(d)):
+            if d[i, j] >= SAME_CORNER_M:
+                continue  # another corner: this one was not found
             f = found[j]
             pts[i].append(f.point)
             angs[i].append(Corner.from_curbs("b", tuple(f.point), tuple(f.curb1), tuple(f.curb2)).frame.angle_deg)
@@ -386,8 +392,10 @@ def _waiters(s: Segment, waits: Waits) -> np.ndarray:
     return (off < WAIT_BAND_M) & aligned & (along > s.s0 - 3.0) & (along < s.s1 + 3.0)
 
 
-def _curb_point(s: Segment, meet: np.ndarray, waits: Waits, fallback: np.ndarray) -> tuple[np.ndarray, int]:
-    """Where crosswalk ``s`` crosses the corner's curb, and how many waiting walkers placed it.
+def _curb_point(s: Segment, meet: np.ndarray, waits: Waits,
+                fallback: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
+    """Where crosswalk ``s`` crosses the corner's curb, how many waiting walkers placed it, and the
+    crosswalk's direction from the corner into the road.
 
     The corner's side of the road is the side of ``meet`` (where the corner's two crosswalks'
     lines meet, inside the block): its waiters leave away from ``meet``. Their median place along
@@ -399,9 +407,11 @@ def _curb_point(s: Segment, meet: np.ndarray, waits: Waits, fallback: np.ndarray
     mine = on & away
     n = len(np.unique(waits.tid[mine]))
     if n < MIN_WAITERS:
-        return fallback, n
-    along = float(np.median((waits.pos[mine] - meet) @ s.direction))
-    return meet + along * s.direction, n
+        return fallback, n, s.direction
+    rel = waits.pos[mine] - meet
+    along = float(np.median(rel @ s.direction))
+    into_road = s.direction if float(np.sum(waits.direction[mine] @ s.direction)) > 0 else -s.direction
+    return meet + along * s.direction, n, into_road
 
 
 def _by_pair(smp: _Samples, min_tracks: int) -> _Result:
@@ -454,8 +464,8 @@ def _pair_corner(a: Segment, b: Segment, waits: Waits) -> _Found | None:
     meet = _meet(a.centre, a.direction, b.centre, b.direction)
     if meet is None:
         return None
-    qa, na = _curb_point(a, meet, waits, a.centre)
-    qb, nb = _curb_point(b, meet, waits, b.centre)
+    qa, na, ua = _curb_point(a, meet, waits, a.centre)
+    qb, nb, ub = _curb_point(b, meet, waits, b.centre)
     if min(na, nb) < MIN_WAITERS:
         return None
     ra = np.array([-a.direction[1], a.direction[0]])
@@ -463,9 +473,10 @@ def _pair_corner(a: Segment, b: Segment, waits: Waits) -> _Found | None:
     pt = _meet(qa, ra, qb, rb)
     if pt is None or np.hypot(*(pt - meet)) > MEET_OK_M:
         return None
-    # each curb points from the corner towards its crosswalk (the road runs on beyond the crosswalk)
-    ra = ra if ra @ (qa - pt if np.hypot(*(qa - pt)) > 0.1 else meet - pt) > 0 else -ra
-    rb = rb if rb @ (qb - pt if np.hypot(*(qb - pt)) > 0.1 else meet - pt) > 0 else -rb
+    # each curb points away from the other road, which the other crosswalk's waiters walk into
+    # (holds however close a crosswalk runs to the corner)
+    ra = ra if ra @ ub < 0 else -ra
+    rb = rb if rb @ ua < 0 else -rb
     return _Found(pt, ra, rb, na + nb, meet)
 
 
@@ -592,8 +603,8 @@ def _corner_between(a: Segment, b: Segment, centre: np.ndarray, waits: Waits) ->
     eb = min((b.end(0), b.end(1)), key=lambda p: np.hypot(*(p - a.centre)))
     meet = _meet(a.centre, a.direction, b.centre, b.direction)
     if meet is not None:
-        ea, _ = _curb_point(a, meet, waits, ea)
-        eb, _ = _curb_point(b, meet, waits, eb)
+        ea = _curb_point(a, meet, waits, ea)[0]
+        eb = _curb_point(b, meet, waits, eb)[0]
     pt = _meet(ea, ra, eb, rb)
     if pt is None:
         return None
