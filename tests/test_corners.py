@@ -1,6 +1,7 @@
 """Corners estimated from tracks alone (``tasnsc corners``): accuracy, file format, bad input."""
 
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -8,8 +9,9 @@ import pytest
 
 from experiments.cli import main
 from tasnsc.data.adapters.csv import import_csv
-from tasnsc.data.corners import corner_errors, estimate_corners
-from tasnsc.data.scene import SceneError
+from tasnsc.data.adapters.lanelet import CornerWarning
+from tasnsc.data.corners import ANGLE_OK_DEG, MEET_OK_M, corner_errors, estimate_corners
+from tasnsc.data.scene import Corner, SceneError
 from tasnsc.data.synthetic import make_intersection
 
 SIND = Path(__file__).resolve().parents[2] / "shared" / "data" / "sind"
@@ -31,15 +33,18 @@ def test_cli_writes_a_corners_file_import_csv_reads(tmp_path, capsys):
     csv = tmp_path / "tracks.csv"
     sc.tracks.rename(columns={"t": "time"}).to_csv(csv, index=False)
     out = tmp_path / "corners.json"
-    assert main(["corners", "--tracks", str(csv), "--t-col", "time", "--out", str(out)]) == 0
+    assert main(["corners", "--tracks", str(csv), "--t-col", "time", "--bootstrap", "8", "--out", str(out)]) == 0
+    assert "+-" in capsys.readouterr().out  # the uncertainty on screen
     meta = json.loads(out.read_text())
     assert len(meta["corners"]) == 4 and meta["estimated_from_tracks"]["walkers"] == sc.tracks.track_id.nunique()
+    for c in meta["corners"]:  # each corner's bootstrap spread, in the file import-csv reads
+        assert 0 <= c["point_sd_m"] < 1.0 and 0 <= c["angle_sd_deg"] < 5.0 and c["found_share"] >= 0.5, c
     imported = import_csv(csv, out, t_col="time")
     assert len(imported.corners) == 4
     angles = np.sort([c.frame.angle_deg for c in imported.corners])
     assert np.abs(angles - [75, 75, 105, 105]).max() < 1.0, angles
     before = out.read_bytes()
-    assert main(["corners", "--tracks", str(csv), "--t-col", "time", "--out", str(out)]) == 2
+    assert main(["corners", "--tracks", str(csv), "--t-col", "time", "--bootstrap", "0", "--out", str(out)]) == 2
     assert "exists" in capsys.readouterr().err and out.read_bytes() == before
 
 
@@ -62,3 +67,90 @@ def test_corners_on_sind_changchun_against_its_map(tmp_path):
     # 49 walkers, mostly on the crosswalks: the crosswalk method, errors of a few metres (measured 1.6-4.5 m)
     assert rep["method"] == "crosswalks" and len(err) == 4
     assert err.point_m.max() < 6.0 and err.angle_deg.max() < 6.0, err
+
+
+def _camera_view(sc, corner: Corner, radius: float = 12.0):
+    """The samples one camera at ``corner`` sees: within ``radius`` m of its point."""
+    tr = sc.tracks
+    return tr[np.hypot(tr.x - corner.point[0], tr.y - corner.point[1]) < radius]
+
+
+@pytest.mark.parametrize("angle", [90.0, 60.0])
+def test_one_camera_at_one_corner_finds_it_from_two_crosswalks(angle):
+    # no ring round the junction in view: the corner's two crosswalks and their waiting places
+    sc = make_intersection(angle, 400, seed=31)
+    for corner in (sc.corners[0], sc.corners[1]):  # the obtuse and the acute corner at 60 degrees
+        view = _camera_view(sc, corner)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", CornerWarning)  # a clean estimate: no warning
+            est, crossings, rep = estimate_corners(view, n_corners=1, bootstrap=10, where="view.csv")
+        err = corner_errors(est, [corner])
+        assert rep["method"] == "crosswalk pair" and len(est) == 1 and len(crossings) == 2, rep
+        assert err.point_m[0] < 1.5 and err.angle_deg[0] < 8.0 and err.curb_deg[0] < 8.0, err
+        row = rep["corners"][0]
+        assert 0 < row["point_sd_m"] < 0.5 and 0 < row["angle_sd_deg"] < 3.0 and row["found_share"] > 0.9, row
+
+
+@pytest.mark.parametrize("angle", [90.0, 60.0])
+@pytest.mark.parametrize("view", ["junction", "camera"])
+def test_sixteen_walkers_give_supported_corners_or_a_clear_refusal(angle, view):
+    sc = make_intersection(angle, 400, seed=33)
+    tracks = sc.tracks if view == "junction" else _camera_view(sc, sc.corners[0])
+    few = tracks[tracks.track_id.isin(tracks.track_id.unique()[:16])]
+    n = 4 if view == "junction" else 1
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", CornerWarning)
+            est, _, rep = estimate_corners(few, n_corners=n, bootstrap=20, where="few.csv")
+    except SceneError as e:
+        assert "few.csv" in str(e) and "16 walkers" in str(e), e  # names the file and what was found
+        return
+    err = corner_errors(est, sc.corners)
+    assert len(err) == len(est) >= 1
+    assert err.point_m.max() < 1.5 and err.angle_deg.max() < 8.0, err
+    if len(est) < n:
+        assert any("of the 4 corners asked for" in str(w.message) for w in caught)
+
+
+def test_implausible_corners_warn():
+    # a corner at 155 degrees, 12 m from where its walkers' lines meet (as 16 walkers gave before)
+    from tasnsc.data import corners as C
+
+    f = C._Found(np.array([20.0, 0.0]), np.array([1.0, 0.0]), np.array([np.cos(np.radians(155)),
+                 np.sin(np.radians(155))]), 5, np.array([8.0, 0.0]))
+    c = Corner.from_curbs("c0", tuple(f.point), tuple(f.curb1), tuple(f.curb2))
+    assert not ANGLE_OK_DEG[0] <= c.frame.angle_deg <= ANGLE_OK_DEG[1]
+    rows = [{"id": "c0", "walkers": 5, "from_lines_meet_m": 12.0}]
+    res = C._Result("ring", [f])
+    notes = C._checks([c], rows, 4, res, [res])
+    assert any("angle 155.0 deg" in m for m in notes), notes
+    assert any(f"12.0 m from where its walkers' lines meet; expected within {MEET_OK_M:g} m" in m for m in notes)
+    assert any("found 1 of the 4 corners" in m for m in notes), notes
+
+
+def test_the_bootstrap_is_seeded():
+    view = _camera_view(make_intersection(90.0, 200, seed=32), make_intersection(90.0, 1, seed=32).corners[0])
+    a = estimate_corners(view, n_corners=1, bootstrap=6, seed=4)[2]["corners"]
+    b = estimate_corners(view, n_corners=1, bootstrap=6, seed=4)[2]["corners"]
+    c = estimate_corners(view, n_corners=1, bootstrap=6, seed=5)[2]["corners"]
+    assert a == b and a != c
+    with pytest.raises(SceneError, match="bootstrap is 1; expected 0"):
+        estimate_corners(view, n_corners=1, bootstrap=1)
+
+
+def test_a_file_that_is_not_a_csv_or_a_scene_folder_is_named(tmp_path, capsys):
+    sc = make_intersection(90.0, 20, seed=1)
+    pq = tmp_path / "tracks.parquet"
+    sc.tracks.to_parquet(pq)
+    out = tmp_path / "c.json"
+    assert main(["corners", "--tracks", str(pq), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert str(pq) in err and "parquet" in err and "expected a CSV" in err and "codec" not in err, err
+    scene = tmp_path / "scene"
+    assert main(["synth", "--tracks", "20", "--out", str(scene)]) == 0
+    capsys.readouterr()
+    for given in (scene, next(scene.glob("tracks.*"))):
+        assert main(["corners", "--tracks", str(given), "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert str(given) in err and f"use --scene {scene}" in err, err
+    assert not out.exists()

@@ -147,6 +147,7 @@ class _Found:
     curb2: np.ndarray
     support: int
     meet: np.ndarray
+    crosswalks: tuple = ()  # the crosswalk pair it was found from (crosswalk-pair method)
 
 
 @dataclass
@@ -201,8 +202,8 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
                                                 start)):
             row.update(spread)
         corners, rows, notes = _supported(corners, rows, where, smp.n_walkers)
-    crossings = [Crossing(f"x{k}", (tuple(float(v) for v in s.end(0)), tuple(float(v) for v in s.end(1))))
-                 for k, s in enumerate(res.crosswalks)]
+    used = res.crosswalks if res.method != "pair" else _crosswalks_of(found, corners)
+    crossings = [Crossing(f"x{k}", (_xy(s.end(0)), _xy(s.end(1)))) for k, s in enumerate(used)]
     notes += _checks(corners, rows, n_corners, res, tried)
     report = {"method": _METHOD_NAMES[res.method], "walkers": smp.n_walkers, "moving_samples": int(len(smp.pos)),
               "waiting_places": int(len(smp.waits.pos)), **res.info, "corners": rows,
@@ -210,6 +211,19 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
     for m in notes:
         warnings.warn(f"{where}: {m}", CornerWarning, stacklevel=2)
     return corners, crossings, report
+
+
+def _xy(p: np.ndarray) -> tuple[float, float]:
+    return float(p[0]), float(p[1])
+
+
+def _crosswalks_of(found: list[_Found], corners: list[Corner]) -> list[Segment]:
+    """The crosswalks the corners kept (of ``found``, matched by point) were found from, each once."""
+    used: list[Segment] = []
+    for f in found:
+        if any(np.allclose(f.point, c.point) for c in corners):
+            used += [x for x in f.crosswalks if all(x is not u for u in used)]
+    return used
 
 
 _METHOD_NAMES = {"sidewalks": "sidewalks", "ring": "crosswalks", "pair": "crosswalk pair"}
@@ -431,6 +445,7 @@ def _by_pair(smp: _Samples, min_tracks: int) -> _Result:
             if 30.0 <= angle_between(a.direction, b.direction) <= 150.0:
                 f = _pair_corner(a, b, smp.waits)
                 if f is not None:
+                    f.crosswalks = (a, b)
                     pairs.append((f, a, b))
     pairs.sort(key=lambda p: -p[0].support)
     kept: list[tuple[_Found, Segment, Segment]] = []
@@ -440,15 +455,14 @@ def _by_pair(smp: _Samples, min_tracks: int) -> _Result:
     lo, hi = np.percentile(smp.pos, [2, 98], axis=0)
     middle = 0.5 * (lo + hi)
     kept.sort(key=lambda p: (not _plausible_angle(p[0]), float(np.hypot(*(p[0].point - middle)))))
-    used = _dedupe([s for _, a, b in kept for s in (a, b)])
     info = {"lines": len(segs), "middle": [float(v) for v in middle],
-            "crosswalks": [{"id": f"x{k}", "walkers": s.n_tracks, "length_m": round(s.length, 2),
-                            "waiting_walkers": int(len(np.unique(smp.waits.tid[_waiters(s, smp.waits)])))}
-                           for k, s in enumerate(used)]}
+            "crosswalk_lines": [{"walkers": s.n_tracks, "length_m": round(s.length, 2),
+                                 "waiting_walkers": int(len(np.unique(smp.waits.tid[_waiters(s, smp.waits)])))}
+                                for s in xw]}
     why = "" if kept else (f"{len(segs)} walking lines, {len(xw)} of them crosswalks (at least {MIN_WAITERS} walkers "
                            f"waiting at them, then walking along), {len(pairs)} pairs at 30-150 deg to each other "
                            f"with at least {MIN_WAITERS} walkers waiting on the corner's side of both")
-    return _Result("pair", [k[0] for k in kept], used, info, why)
+    return _Result("pair", [k[0] for k in kept], [], info, why)
 
 
 def _plausible_angle(f: _Found) -> bool:
@@ -519,7 +533,7 @@ def _corners_from_sidewalks(pos, head, w, tid, centre, min_tracks) -> tuple[list
         ang = float(np.angle(z))
         d = np.array([np.cos(ang), np.sin(ang)])
         nrm = np.array([-d[1], d[0]])
-        sides = {}
+        sides: dict[int, Segment] = {}
         for _, _, sg in arm:
             side = 1 if nrm @ (sg.centre - centre) > 0 else -1
             if side in sides and sides[side].weight >= sg.weight:
