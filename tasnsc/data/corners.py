@@ -72,6 +72,9 @@ MEET_OK_M = 10.0
 #: Bootstrap: a corner whose point or angle spreads wider than this (sd, m / deg) warns.
 SD_OK_M = 1.0
 SD_OK_DEG = 5.0
+#: A one-corner estimate further than this (m) from the middle of the recorded area warns: a
+#: camera's own corner is near the middle of its view, so this may be a neighbouring corner.
+MIDDLE_OK_M = 5.0
 #: Corners closer than this (m) are one corner found twice (no road is that narrow).
 SAME_CORNER_M = 4.0
 #: Bootstrap: a corner found in fewer than this share of the resamples, or spread wider than
@@ -274,6 +277,12 @@ def _checks(corners: list[Corner], rows: list[dict], n_corners: int, res: _Resul
     if n_corners == 1 and res is not tried[0]:
         notes.append(f"the corner is from {_METHOD_NAMES[res.method]}, not from a crosswalk pair ({tried[0].why}); "
                      f"in one camera's view that can place it metres off")
+    if n_corners == 1 and corners and "middle" in res.info:
+        off = float(np.hypot(*(np.asarray(corners[0].point) - res.info["middle"])))
+        if off > MIDDLE_OK_M:
+            notes.append(f"corner {corners[0].id} is {off:.1f} m from the middle of the recorded area (expected within "
+                         f"{MIDDLE_OK_M:g} m for one camera at one corner): it may be a neighbouring corner, the "
+                         f"camera's own having too few walkers waiting at its crosswalks")
     lo, hi = ANGLE_OK_DEG
     for c, row in zip(corners, rows):
         name = f"corner {c.id} at ({c.point[0]:.1f}, {c.point[1]:.1f})"
