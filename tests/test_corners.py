@@ -159,14 +159,18 @@ def test_a_file_that_is_not_a_csv_or_a_scene_folder_is_named(tmp_path, capsys):
 @pytest.mark.parametrize("angle", [90.0, 60.0])
 @pytest.mark.parametrize("seed", [33, 34])
 def test_a_thin_camera_view_is_right_or_warns(angle, seed):
-    # 48 walkers in one camera's view: the camera's corner within 1.5 m and 8 degrees, or a warning
-    # saying why not (a neighbouring corner, or not from the crosswalk pair)
+    # 48 walkers in one camera's view: the camera's corner within 1.5 m and 8 degrees, a warning
+    # saying why not (a neighbouring corner), or a refusal naming what is missing
     sc = make_intersection(angle, 400, seed=seed)
     view = _camera_view(sc, sc.corners[0])
     few = view[view.track_id.isin(view.track_id.unique()[:48])]
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", CornerWarning)
-        est, _, rep = estimate_corners(few, n_corners=1, bootstrap=20)
+        try:
+            est, _, rep = estimate_corners(few, n_corners=1, bootstrap=20)
+        except SceneError as e:
+            assert "48 walkers" in str(e), e
+            return
     err = corner_errors(est, [sc.corners[0]])
     if err.point_m[0] >= 1.5 or err.angle_deg[0] >= 8.0:
         assert any(issubclass(w.category, CornerWarning) for w in caught), (err, rep)

@@ -20,17 +20,24 @@ junction centre:
    walking lines walkers wait at (:class:`tasnsc.data.walking_lines.Waits`) and then walk along,
    at 30-150 degrees to each other; each curb runs perpendicular to its crosswalk through the
    median waiting place on the corner's side (walkers who leave it away from where the two
-   crosswalks' lines meet). No ring round a junction is needed.
+   crosswalks' lines meet), pointing away from the other road. No ring round a junction is
+   needed; of several corners in view, the one nearest the middle of the recorded area comes
+   first (a camera looks at its corner), and one further than :data:`MIDDLE_OK_M` warns.
+   ``n_corners=1`` uses this method alone (in one camera's view the sidewalk and ring methods
+   placed the corner 9-10 m off on the SUMO scenes), ``n_corners`` > 1 tries it last.
 
 In the crosswalk methods a curb passes through the corner-side waiting places when at least
 :data:`MIN_WAITERS` walkers waited there, else through the end of the walkers' straight run.
 Corners at an angle outside :data:`ANGLE_OK_DEG`, or further than :data:`MEET_OK_M` from where
 their walkers' lines meet, warn (:class:`CornerWarning`); so does a result with fewer corners
-than asked for. ``bootstrap`` resamples the walkers (track ids, with replacement, seeded), reruns
-the same method and matches each resample's corners to the estimate by nearest point (one to
-one): the spread of the point (m) and of the angle (deg) is each corner's uncertainty, and a
-corner found in fewer than half the resamples, or spread wider than :data:`SD_OK_M` /
-:data:`SD_OK_DEG`, warns.
+than asked for (the ones found are returned). ``bootstrap`` resamples the walkers (track ids,
+with replacement, seeded), reruns the same method and matches each resample's corners to the
+estimate by nearest point (one to one, within :data:`SAME_CORNER_M`): the spread of the point
+(m) and of the angle (deg) is each corner's uncertainty. Spread wider than :data:`SD_OK_M` /
+:data:`SD_OK_DEG` warns; found in fewer than :data:`MIN_FOUND_SHARE` of the resamples, or spread
+wider than :data:`SD_DROP_M` / :data:`SD_DROP_DEG`, the corner is dropped (with a warning), and
+with none left the estimate is refused. The spread is the walkers' sampling spread, not the
+method's bias (walkers wait a little behind the kerb; on SinD they cut corners).
 
 Stated assumptions, and where they fail: arms straight near the junction; for the crosswalk
 method, crosswalks perpendicular to their road (a skewed zebra tilts the curb by its skew) and a
@@ -187,11 +194,13 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
         raise SceneError(f"{where}: found {smp.n_walkers} walkers with {len(smp.pos)} moving samples; "
                          f"too few to estimate corners (expected walkers crossing at least "
                          f"{max(n_corners, 2)} crosswalks)")
-    order = ("pair", "sidewalks", "ring") if n_corners == 1 else ("sidewalks", "ring", "pair")
+    # one corner: the crosswalk pair only (in one camera's view the other methods place it metres off)
+    order = ("pair",) if n_corners == 1 else ("sidewalks", "ring", "pair")
     res, tried = _best(smp, n_corners, min_tracks, order)
     if res is None:
+        hint = "; for a recording of the whole junction, ask for more corners" if n_corners == 1 else ""
         raise SceneError(f"{where}: found {smp.n_walkers} walkers but no corner: "
-                         + "; ".join(f"{r.method}: {r.why}" for r in tried))
+                         + "; ".join(f"{_METHOD_NAMES[r.method]}: {r.why}" for r in tried) + hint)
     kw = {} if zone is None else {"zone": zone}
     found = res.found[:n_corners]
     corners = [Corner.from_curbs(f"c{k}", tuple(f.point), tuple(f.curb1), tuple(f.curb2), **kw)
@@ -217,6 +226,7 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
 
 
 def _xy(p: np.ndarray) -> tuple[float, float]:
+    """A point as the plain float pair a :class:`Crossing` holds."""
     return float(p[0]), float(p[1])
 
 
@@ -274,9 +284,6 @@ def _checks(corners: list[Corner], rows: list[dict], n_corners: int, res: _Resul
         others = "; ".join(f"{r.method}: {r.why}" for r in tried if r is not res and r.why)
         notes.append(f"found {len(corners)} of the {n_corners} corners asked for ({_METHOD_NAMES[res.method]}"
                      f"{': ' + res.why if res.why else ''}{'; ' + others if others else ''})")
-    if n_corners == 1 and res is not tried[0]:
-        notes.append(f"the corner is from {_METHOD_NAMES[res.method]}, not from a crosswalk pair ({tried[0].why}); "
-                     f"in one camera's view that can place it metres off")
     if n_corners == 1 and corners and "middle" in res.info:
         off = float(np.hypot(*(np.asarray(corners[0].point) - res.info["middle"])))
         if off > MIDDLE_OK_M:

@@ -4,6 +4,8 @@ Used by :mod:`tasnsc.data.corners`. Moving samples (speed above :data:`tasnsc.da
 vote in a space of (heading mod 180 deg, perpendicular offset), weighted by the distance walked;
 the strongest line is taken, refined (axial mean heading, weighted-median offset), its inliers
 are removed, and so on. Each line is split into segments where its walkers leave gaps.
+:func:`track_samples` also returns the walkers' waiting places (:class:`Waits`: standing at least
+:data:`WAIT_S`, then walking off), which mark the kerbs of signalised crosswalks.
 """
 
 from __future__ import annotations
