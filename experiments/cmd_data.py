@@ -283,7 +283,8 @@ def cmd_corners(args) -> int:
         corners, crossings, report = estimate_corners(tracks, n_corners=args.n_corners, min_tracks=args.min_walkers,
                                                       where=where, bootstrap=args.bootstrap)
     boot = f", sd over {args.bootstrap} walker resamples" if args.bootstrap else ""
-    print(f"{where}: {report['walkers']} walkers; {len(corners)} corners from {report['method']}{boot}")
+    print(f"{where}: {report['walkers']} walkers; {len(corners)} corner{'s' * (len(corners) != 1)} from "
+          f"{report['method']}{boot}")
     for c, row in zip(corners, report["corners"]):
         print(_corner_line(c, row))
     for w in caught:
