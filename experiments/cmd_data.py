@@ -265,7 +265,7 @@ def _corner_line(c, row: dict) -> str:
     p_sd = f" +- {row['point_sd_m']:.2f}" if row.get("point_sd_m") is not None else ""
     a_sd = f" +- {row['angle_sd_deg']:.1f}" if row.get("angle_sd_deg") is not None else ""
     return (f"  {c.id}: point ({c.point[0]:.2f}, {c.point[1]:.2f}){p_sd} m, angle {c.frame.angle_deg:.1f}{a_sd} deg, "
-            f"{row['walkers']} walkers")
+            f"support {row['support']} walkers")
 
 
 def cmd_corners(args) -> int:

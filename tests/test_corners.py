@@ -120,7 +120,7 @@ def test_implausible_corners_warn():
                  np.sin(np.radians(155))]), 5, np.array([8.0, 0.0]))
     c = Corner.from_curbs("c0", tuple(f.point), tuple(f.curb1), tuple(f.curb2))
     assert not ANGLE_OK_DEG[0] <= c.frame.angle_deg <= ANGLE_OK_DEG[1]
-    rows = [{"id": "c0", "walkers": 5, "from_lines_meet_m": 12.0}]
+    rows = [{"id": "c0", "support": 5, "from_lines_meet_m": 12.0}]
     res = C._Result("ring", [f])
     notes = C._checks([c], rows, 4, res, [res])
     assert any("angle 155.0 deg" in m for m in notes), notes

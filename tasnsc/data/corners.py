@@ -150,7 +150,11 @@ def _rows_by_track(tid: np.ndarray, n: int) -> list[np.ndarray]:
 
 @dataclass
 class _Found:
-    """A corner candidate: point, curb directions, supporting walkers, where its walkers' lines meet."""
+    """A corner candidate: point, curb directions, support, where its walkers' lines meet.
+
+    Support: the walkers on the lines it was found from (one on two lines counts twice); for a
+    crosswalk pair, the walkers waiting on the corner's side of its two crosswalks.
+    """
 
     point: np.ndarray
     curb1: np.ndarray
@@ -178,9 +182,11 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
 
     Returns ``(corners, crossings, report)``. Fewer corners than ``n_corners`` (the ones the data
     supports), implausible corners and, with ``bootstrap`` resamples, uncertain ones warn
-    (:class:`CornerWarning`; the messages also in ``report["warnings"]``); the spread of each
-    corner is in ``report["corners"]``. Raises :class:`SceneError` naming what was found when the
-    tracks show no corner at all.
+    (:class:`CornerWarning`; the messages also in ``report["warnings"]``); per corner,
+    ``report["corners"]`` has its support, its distance from where its walkers' lines meet and,
+    with ``bootstrap``, its spread (``point_sd_m``, ``angle_sd_deg``, ``found_share``); corners the
+    resamples do not place are dropped. Raises :class:`SceneError` naming what was found when the
+    tracks show no corner at all, or the bootstrap places none.
     """
     for col in ("track_id", "t", "x", "y"):
         if col not in tracks.columns:
@@ -205,7 +211,7 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
     found = res.found[:n_corners]
     corners = [Corner.from_curbs(f"c{k}", tuple(f.point), tuple(f.curb1), tuple(f.curb2), **kw)
                for k, f in enumerate(found)]
-    rows = [{"id": c.id, "walkers": f.support, "from_lines_meet_m": round(float(np.hypot(*(f.point - f.meet))), 2)}
+    rows = [{"id": c.id, "support": f.support, "from_lines_meet_m": round(float(np.hypot(*(f.point - f.meet))), 2)}
             for c, f in zip(corners, found)]
     notes: list[str] = []
     if bootstrap:
