@@ -287,7 +287,7 @@ def _checks(corners: list[Corner], rows: list[dict], n_corners: int, res: _Resul
     """Warnings: fewer corners than asked, implausible angles and points, uncertain corners."""
     notes = []
     if len(corners) < n_corners:
-        others = "; ".join(f"{r.method}: {r.why}" for r in tried if r is not res and r.why)
+        others = "; ".join(f"{_METHOD_NAMES[r.method]}: {r.why}" for r in tried if r is not res and r.why)
         notes.append(f"found {len(corners)} of the {n_corners} corners asked for ({_METHOD_NAMES[res.method]}"
                      f"{': ' + res.why if res.why else ''}{'; ' + others if others else ''})")
     if n_corners == 1 and corners and "middle" in res.info:
