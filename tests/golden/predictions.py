@@ -6,7 +6,15 @@ The fingerprint of each prediction is its weights, its fallback flag, its number
 its paths projected on three fixed random directions (``(k, 3)``), so that any change of a path
 coordinate beyond 1e-12 m shows while the file stays small.
 
-Regenerate (only when a change is *meant* to move predictions, and say so in the commit)::
+Bit for bit holds on one platform only: the fits iterate (GP hyper-parameters, dictionary
+learning), so a BLAS kernel or a SIMD path of another CPU moves weights by about 1e-5 and, rarely,
+flips a discrete choice (seen: 1.4% of one model's predictions). :func:`platform` names what
+decides this (CPU, BLAS kernels, NumPy/SciPy/scikit-learn versions); the file beside the arrays
+records it, and ``tests/test_golden.py`` compares to 1e-12 where it matches, and otherwise checks
+that all but a few predictions agree to 1e-3 (:data:`PORTABLE_TOL`, :data:`PORTABLE_SHARE`).
+
+Regenerate (only when a change is *meant* to move predictions, or to move the platform the strict
+check runs on, and say so in the commit)::
 
     python -m tests.golden.predictions --write
 """
@@ -21,6 +29,11 @@ from pathlib import Path
 import numpy as np
 
 GOLDEN = Path(__file__).with_name("predictions.npz")
+PLATFORM = Path(__file__).with_name("predictions.platform.json")
+#: off the recorded platform: a prediction agrees when its weights and projected paths are within
+#: this, and every array must agree on at least this share of its predictions
+PORTABLE_TOL = 1e-3
+PORTABLE_SHARE = 0.9
 #: SUMO quick scenes, cut to a short run: enough tracks to train every model
 SUMO_DURATION_S = 240.0
 MODELS = ("tasnsc", "tasnsc-signal", "tasnsc-paper", "asnsc", "knn", "cv")
@@ -101,6 +114,29 @@ def compute(folder: Path) -> dict[str, np.ndarray]:
     return out
 
 
+def platform() -> dict:
+    """What decides the golden arrays to the last bit besides the code: CPU, BLAS, library versions."""
+    import platform as pf
+
+    import numpy
+    import scipy
+    import sklearn
+    from threadpoolctl import threadpool_info
+
+    cpu = pf.processor() or pf.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), cpu)
+    except OSError:
+        pass
+    feats = getattr(numpy._core._multiarray_umath, "__cpu_features__", {})
+    return {"machine": pf.machine(), "cpu": cpu,
+            "simd": sorted(k for k, on in feats.items() if on and k.startswith(("AVX", "FMA"))),
+            "blas": sorted({f"{d.get('internal_api')} {d.get('version')} {d.get('architecture')}"
+                            for d in threadpool_info() if d.get("user_api") == "blas"}),
+            "numpy": numpy.__version__, "scipy": scipy.__version__, "scikit-learn": sklearn.__version__}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--write", action="store_true", help="write tests/golden/predictions.npz")
@@ -110,8 +146,11 @@ def main(argv=None) -> int:
     if args.write:
         tmp = GOLDEN.with_suffix(".tmp.npz")
         np.savez_compressed(tmp, **arrays)
+        ptmp = PLATFORM.with_suffix(".tmp")
+        ptmp.write_text(json.dumps(platform(), indent=1) + "\n")
         tmp.replace(GOLDEN)
-        print(json.dumps({"written": str(GOLDEN), "arrays": len(arrays)}))
+        ptmp.replace(PLATFORM)
+        print(json.dumps({"written": str(GOLDEN), "arrays": len(arrays), "platform": platform()}))
     return 0
 
 
