@@ -135,18 +135,27 @@ def check_out_folder(path, what: str = "--out") -> Path:
     return path
 
 
-def check_out_file(path, what: str = "--out", suffixes=None, *, force: bool | None = None) -> Path:
-    """An output file: not a folder, with one of ``suffixes`` (if given), in a writable folder;
-    with ``force=False`` also not an existing file (``None``: not checked)."""
+def check_out_file(path, what: str = "--out", suffixes=None, *, force: bool = False) -> Path:
+    """An output file: not a link, not a folder, with one of ``suffixes`` (if given), in a writable
+    folder, and not an existing file unless ``force`` (a lone file records no writer, so any
+    existing one may be the user's). Checked before any work."""
+    import os
+
+    from tasnsc.data.io import OutputExistsError
+
     path = Path(path)
-    if force is False and path.is_file():
-        raise ValueError(f"{what} {path}: exists; choose a new file name or pass --force to replace it")
+    if path.is_symlink():
+        raise OutputExistsError(f"{what} {path}: is a symbolic link (to {os.readlink(path)}); tasnsc never writes "
+                                "through a link, even with --force: give the file's own path (nothing was written)")
     if path.is_dir():
         raise ValueError(f"{what} {path}: is a folder; expected a file name"
                          + (f" ending in {' or '.join(suffixes)}" if suffixes else ""))
     if suffixes and path.suffix.lower() not in suffixes:
         raise ValueError(f"{what} {path}: expected a file name ending in {' or '.join(suffixes)}, "
                          f"got {path.suffix or 'no extension'}")
+    if not force and path.exists():
+        raise OutputExistsError(f"{what} {path}: exists; choose a new file name or pass --force to replace it "
+                                "(nothing was written)")
     check_out_folder(path.parent, what=f"{what} {path}: folder")
     return path
 

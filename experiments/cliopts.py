@@ -31,10 +31,19 @@ def track_columns_opt(sp) -> None:
                     help="multiply the time column by this to get s (0.001 for ms)")
 
 
-def force_opt(sp) -> None:
-    """``--force`` for commands writing a folder."""
-    sp.add_argument("--force", action="store_true",
-                    help="replace --out even if it holds files tasnsc did not write (their contents are lost)")
+#: ``--force`` help by what the command writes (the rules: :mod:`experiments.outputs`)
+FORCE_HELP = {
+    "scene": "replace --out even if it holds files tasnsc did not write (their contents are lost)",
+    "folder": "write into --out even if it holds files this command did not write there (files of the names it "
+              "writes are replaced, the others kept); never through a symbolic link",
+    "file": "replace the output file if it exists (never through a symbolic link)",
+}
+
+
+def force_opt(sp, kind: str = "scene") -> None:
+    """``--force``: let the command use an output that holds something it did not write; ``kind``
+    (``scene``, ``folder`` or ``file``) picks the help saying what is then replaced."""
+    sp.add_argument("--force", action="store_true", help=FORCE_HELP[kind])
 
 
 def bad_tracks_opt(sp) -> None:

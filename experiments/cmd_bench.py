@@ -15,7 +15,7 @@ from experiments.cliargs import (
     number_list,
     parse_params,
 )
-from experiments.cliopts import param_opts
+from experiments.cliopts import force_opt, param_opts
 
 
 def register(sub) -> None:
@@ -99,7 +99,7 @@ def register(sub) -> None:
     bd.add_argument("--no-synthetic", action="store_true", help="leave out the synthetic corners")
     bd.add_argument("--seed", type=SEED, default=0, help="seed of the models and of the splits")
     bd.add_argument("--out", default=None, metavar="FILE.md", help="also write the table here (and FILE.csv)")
-    bd.add_argument("--force", action="store_true", help="replace --out if it exists")
+    force_opt(bd, "file")
     bd.add_argument("--quiet", action="store_true", help="no progress bar")
     bd.set_defaults(func=cmd_bench_datasets)
 
@@ -162,6 +162,8 @@ def cmd_bench_datasets(args) -> int:
     from tasnsc.data.files import atomic_write
 
     out = check_out_file(args.out, suffixes=(".md",), force=args.force) if args.out else None
+    if out is not None:  # its table as CSV beside it
+        check_out_file(out.with_suffix(".csv"), "--out (its .csv)", force=args.force)
     try:
         given = [parse_dataset(t) for t in args.scene or []]
     except ValueError as e:

@@ -56,6 +56,7 @@ def register(sub) -> None:
     lb.add_argument("--seed", type=SEED, default=0, help="seed of the folds")
     lb.add_argument("--json", default=None, metavar="PATH",
                     help="also write the numbers as JSON (a folder for several scenes)")
+    force_opt(lb, "file")
     tau_opt(lb)
     lb.set_defaults(func=cmd_learnability)
 
@@ -68,14 +69,15 @@ def register(sub) -> None:
     rl.add_argument("--sim", required=True, metavar="SCENE", help="simulated scene folder")
     rl.add_argument("--real", required=True, action="append", metavar="SCENE", help="real scene folder (repeatable)")
     rl.add_argument("--out", required=True, metavar="DIR", help="report folder (realism.json, realism.md, realism.png)")
-    rl.add_argument("--force", action="store_true",
-                    help="write into --out even if it holds other files (they are kept)")
+    force_opt(rl, "folder")
     rl.set_defaults(func=cmd_realism)
 
     ps = sub.add_parser("plot-scene", help="draw a scene's tracks over its outline and crosswalks (PNG)",
                         formatter_class=fmt)
     ps.add_argument("scene", metavar="DIR", help="scene folder")
-    ps.add_argument("--out", default=None, metavar="PNG", help="output file (default: DIR/scene.png)")
+    ps.add_argument("--out", default=None, metavar="PNG",
+                    help="output file (default: DIR/scene.png, which a scene folder tasnsc wrote may replace)")
+    force_opt(ps, "file")
     bad_tracks_opt(ps)
     ps.add_argument("--max-tracks", type=number(1, MAX_TRACKS, integer=True), default=400,
                     help="draw at most this many tracks")
@@ -121,7 +123,7 @@ def register(sub) -> None:
                     help="walker resamples for each corner's uncertainty (sd of point and angle; corners the "
                     "resamples do not place are dropped); 0: off")
     cn.add_argument("--out", required=True, metavar="JSON", help="corners file to write")
-    cn.add_argument("--force", action="store_true", help="replace --out if it exists")
+    force_opt(cn, "file")
     track_columns_opt(cn)
     cn.set_defaults(func=cmd_corners)
 
@@ -178,15 +180,37 @@ def cmd_simulate(args) -> int:
 def cmd_learnability(args) -> int:
     from experiments.io import write_json_atomic
     from experiments.learnability import format_learnability, learnability
+    from experiments.outputs import check_out_dir, output_dir
     from tasnsc import ProtocolConfig, load_scene
 
+    several = len(args.scene) > 1
+    if args.json:
+        if several:
+            check_out_dir(args.json, "learnability", force=args.force, what="--json")
+        else:
+            check_out_file(args.json, "--json", suffixes=(".json",), force=args.force)
     cfg = ProtocolConfig(obs_s=args.obs, fut_s=args.future, zone_m=args.zone)
+    results = {}
     for d in args.scene:
-        r = learnability(load_scene(d), cfg, folds=args.folds, seed=args.seed, taus=args.tau)
-        print(format_learnability(r))
-        if args.json:
-            write_json_atomic(Path(args.json) if len(args.scene) == 1 else Path(args.json) / f"{Path(d).name}.json", r)
+        sc = load_scene(d)
+        check_folds(args.folds, sc, d)
+        results[d] = learnability(sc, cfg, folds=args.folds, seed=args.seed, taus=args.tau)
+        print(format_learnability(results[d]))
+    if args.json and several:
+        with output_dir(args.json, "learnability", force=args.force, what="--json") as folder:
+            for d, r in results.items():
+                write_json_atomic(folder / f"{Path(d).name}.json", r)
+    elif args.json:
+        write_json_atomic(Path(args.json), results[args.scene[0]])
     return 0
+
+
+def check_folds(folds: int, scene, where) -> None:
+    """Refuse ``--folds`` above the scene's number of tracks: the cross-validation is by track."""
+    n = scene.tracks["track_id"].nunique()
+    if folds > n:
+        raise ValueError(f"--folds {folds}: {where} has {n} tracks; expected --folds in [2, {max(n, 2)}] "
+                         "(the classifier is cross-validated by track)")
 
 
 def cmd_realism(args) -> int:
@@ -203,8 +227,11 @@ def cmd_realism(args) -> int:
 def cmd_plot_scene(args) -> int:
     from experiments.plots import plot_scene
     from tasnsc import load_scene
+    from tasnsc.data.io import OUTPUT_MARKER
 
-    out = check_out_file(Path(args.out) if args.out else Path(args.scene) / "scene.png", suffixes=PLOT_SUFFIXES)
+    own = args.out is None and (Path(args.scene) / OUTPUT_MARKER).is_file()  # a scene folder's own picture
+    out = check_out_file(Path(args.out) if args.out else Path(args.scene) / "scene.png", suffixes=PLOT_SUFFIXES,
+                         force=args.force or own)
     plot_scene(load_scene(args.scene, bad_tracks=args.bad_tracks), out, max_tracks=args.max_tracks)
     print(f"wrote {out}")
     return 0
@@ -229,7 +256,9 @@ def cmd_import_sind(args) -> int:
     from tasnsc.data.adapters import save_imported
     from tasnsc.data.adapters.lanelet import CornerWarning
     from tasnsc.data.adapters.sind import import_sind
+    from tasnsc.data.io import check_output_dir
 
+    check_output_dir(args.out, force=args.force)  # before the import
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", CornerWarning)  # reported below, once
         sc = import_sind(args.src, name=args.name, clock=args.clock)
@@ -310,8 +339,10 @@ def cmd_corners(args) -> int:
 def cmd_import_csv(args) -> int:
     from tasnsc.data.adapters import save_imported
     from tasnsc.data.adapters.csv import import_csv
+    from tasnsc.data.io import check_output_dir
     from tasnsc.data.scene import LABEL_COLUMN
 
+    check_output_dir(args.out, force=args.force)  # before the import
     sc = import_csv(args.tracks, args.corners, track_col=args.track_col, t_col=args.t_col, x_col=args.x_col,
                     y_col=args.y_col, time_scale=args.time_scale, name=args.name, bad_tracks=args.bad_tracks,
                     label_col=args.label_col)

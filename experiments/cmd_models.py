@@ -12,13 +12,12 @@ from experiments.cliargs import (
     ZONE_M,
     _HelpFormatter,
     check_out_file,
-    check_out_folder,
     number,
     number_list,
     param_value,
     parse_params,
 )
-from experiments.cliopts import param_opts, plugin_opt, split_opts, tau_opt
+from experiments.cliopts import force_opt, param_opts, plugin_opt, split_opts, tau_opt
 from experiments.models import (
     MODELS,
     TUNABLE_MODELS,
@@ -40,7 +39,7 @@ def register(sub) -> None:
                         "'tasnsc.predictors' (see 'tasnsc models')")
     t.add_argument("--out", required=True, metavar="FILE", help="model file to write (.npz)")
     t.add_argument("--seed", type=SEED, default=0, help="model seed")
-    t.add_argument("--force", action="store_true", help="replace an existing --out file")
+    force_opt(t, "file")
     param_opts(t)
     split_opts(t, "train")
     t.set_defaults(func=cmd_train)
@@ -58,7 +57,7 @@ def register(sub) -> None:
     ca.add_argument("--tracks", type=number(1, MAX_TRACKS, integer=True), default=None,
                     help="use only this many tracks of the split (seeded draw): how few the site needs")
     ca.add_argument("--seed", type=SEED, default=0, help="seed of the window and track draws")
-    ca.add_argument("--force", action="store_true", help="replace an existing --out file")
+    force_opt(ca, "file")
     split_opts(ca, "train")
     ca.set_defaults(func=cmd_calibrate)
 
@@ -71,7 +70,9 @@ def register(sub) -> None:
                    help="training scene for --model NAME; None: the --scene folder")
     param_opts(e)
     e.add_argument("--scene", required=True, metavar="DIR", help="scene folder to test on")
-    e.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    e.add_argument("--out", required=True, metavar="DIR",
+                   help="output folder (metrics.json, split.json); new, empty, or written by an earlier evaluate")
+    force_opt(e, "folder")
     e.add_argument("--obs", type=WINDOW_S, default=2.5, help="observed window, s")
     e.add_argument("--future", type=WINDOW_S, default=5.0,
                    help="predicted horizon scored, s (at most the model's own horizon). Short clips: a track "
@@ -99,6 +100,7 @@ def register(sub) -> None:
                     help="a parameter and its values (repeatable; replaces --atoms/--lams), "
                          "e.g. density_bandwidth=0.2,0.3,0.5")
     tn.add_argument("--out", default=None, metavar="JSON", help="write the best parameters here (for train --params)")
+    force_opt(tn, "file")
     tn.add_argument("--seed", type=SEED, default=0, help="seed of the validation split and the models")
     tn.add_argument("--quiet", action="store_true", help="no progress bar")
     split_opts(tn, "train")
@@ -108,6 +110,7 @@ def register(sub) -> None:
                         "in the world and curbside frames", formatter_class=fmt)
     pm.add_argument("model", metavar="FILE", help="TASNSC or ASNSC model file")
     pm.add_argument("--out", required=True, metavar="DIR", help="output folder for the PNGs")
+    force_opt(pm, "folder")
     pm.add_argument("--scene", default=None, metavar="DIR", help="also draw this scene's walkers in both frames")
     pm.add_argument("--corner", default=None, help="corner id for the frames picture; None: the first corner")
     pm.set_defaults(func=cmd_plot_model)
@@ -194,12 +197,13 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
+    from experiments.outputs import check_out_dir, output_dir
     from experiments.plugins import describe, read_model_file
     from experiments.results import mark_empty
     from tasnsc import ProtocolConfig, load_scene
     from tasnsc.evaluation.evaluate import check_track_lengths, evaluate
 
-    out = check_out_folder(args.out)
+    check_out_dir(args.out, "evaluate", force=args.force)
     trained_here = not is_model_file(args.model)
     if trained_here:  # a model name or plugin: trained in this process, not cached
         model = make_model(args.model, args.split_seed, parse_params(args.param, args.params))
@@ -233,8 +237,9 @@ def cmd_evaluate(args) -> int:
     metrics["protocol"] = cfg.to_dict()
     from experiments.io import write_json_atomic
 
-    write_json_atomic(out / "split.json", {"seed": args.split_seed, "test_frac": args.test_frac, **split})
-    write_json_atomic(out / "metrics.json", metrics)
+    with output_dir(args.out, "evaluate", force=args.force) as out:
+        write_json_atomic(out / "split.json", {"seed": args.split_seed, "test_frac": args.test_frac, **split})
+        write_json_atomic(out / "metrics.json", metrics)
     n_tracks = scene.tracks["track_id"].nunique()
     for tau, b in metrics.get("decisions", {}).items():
         if b.get("n_samples"):
@@ -289,6 +294,9 @@ def cmd_tune(args) -> int:
     from experiments.tune import tune
     from tasnsc import load_scene
 
+    if args.out:
+        check_out_file(args.out, suffixes=(".json",), force=args.force)
+
     grid = {}
     for g in args.grid:
         name, eq, values = g.partition("=")
@@ -313,12 +321,16 @@ def cmd_tune(args) -> int:
 
 def cmd_plot_model(args) -> int:
     from experiments.model_plots import plot_model
+    from experiments.outputs import check_out_dir, output_dir
     from tasnsc import load_scene
     from tasnsc.predictors.persist import read_model
 
-    out = check_out_folder(args.out)
+    check_out_dir(args.out, "plot-model", force=args.force)
     scene = load_scene(args.scene) if args.scene else None
-    for p in plot_model(read_model(args.model), out, scene, args.corner):
+    model = read_model(args.model)
+    with output_dir(args.out, "plot-model", force=args.force) as out:
+        written = plot_model(model, out, scene, args.corner)
+    for p in written:
         print(f"wrote {p}")
     return 0
 

@@ -13,13 +13,12 @@ from experiments.cliargs import (
     MAX_DURATION_S,
     SEED,
     _HelpFormatter,
-    check_out_folder,
     model_list,
     number,
     number_list,
     parse_params,
 )
-from experiments.cliopts import exec_opts, models_opt, param_opts, plugin_opt, split_opts, tau_opt
+from experiments.cliopts import exec_opts, force_opt, models_opt, param_opts, plugin_opt, split_opts, tau_opt
 from experiments.models import MODELS, fit_on_train_split, is_model_file, make_model, split_scene
 from experiments.sweep import SWEEP_MODELS
 
@@ -30,6 +29,7 @@ def register(sub) -> None:
     rp = sub.add_parser("reproduce", help="the paper's Table I on the A-like and B-like SUMO scenes, from nothing",
                         formatter_class=fmt)
     rp.add_argument("--out", required=True, metavar="DIR", help="study folder (rerun to resume)")
+    force_opt(rp, "folder")
     rp.add_argument("--quick", action="store_true", help="shorter simulations (about a third of the data)")
     rp.add_argument("--scale", type=number(0, 10, lo_open=True), default=None,
                     help="scale the simulated durations by this factor")
@@ -57,6 +57,7 @@ def register(sub) -> None:
     sw.add_argument("--duration", type=number(1, MAX_DURATION_S, unit="s"), default=None,
                     help="simulated seconds per scene (default 900, quick 240)")
     sw.add_argument("--out", required=True, metavar="DIR", help="sweep folder (rerun to resume)")
+    force_opt(sw, "folder")
     models_opt(sw, ",".join(SWEEP_MODELS))
     param_opts(sw, "set on every model the sweep trains (a model that learns nothing is left as it is)")
     tau_opt(sw)
@@ -73,6 +74,7 @@ def register(sub) -> None:
     param_opts(rb, "set on every --model NAME trained here")
     plugin_opt(rb)
     rb.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    force_opt(rb, "folder")
     rb.add_argument("--kinds", default="angle,rotation,shift", help="which perturbations (angle, rotation, shift)")
     rb.add_argument("--draws", type=number(1, 100, integer=True), default=3, help="draws per error level")
     rb.add_argument("--seed", type=SEED, default=0, help="seed of the perturbations")
@@ -86,6 +88,7 @@ def register(sub) -> None:
     pl = sub.add_parser("planner-study", help="scripted planners with and without predictions in the gymnasium env",
                         formatter_class=fmt)
     pl.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    force_opt(pl, "folder")
     pl.add_argument("--episodes", type=number(1, 10_000, integer=True), default=30, help="seeded episodes per planner")
     pl.add_argument("--model", default=None, metavar="FILE", help="TASNSC model file (none: train one on a SUMO run)")
     pl.add_argument("--scenario", default="orthogonal", help="scenario preset or TOML file")
@@ -101,21 +104,26 @@ def register(sub) -> None:
 def cmd_reproduce(args) -> int:
     import time
 
+    from experiments.outputs import check_out_dir, output_dir
     from experiments.pipeline import reproduce
 
-    check_out_folder(args.out)
+    check_out_dir(args.out, "reproduce", force=args.force)
     params = parse_params(args.param, args.params)
     models = model_list(args.models)
     t0 = time.perf_counter()
     if args.real:
-        from experiments.real_study import reproduce_real
+        from experiments.real_study import check_real_folds, reproduce_real
 
-        df = reproduce_real(Path(args.out), Path(args.real), quick=args.quick, workers=args.workers,
-                            ray_address=args.ray, seed=args.seed, progress=not args.quiet, scale=args.scale,
-                            folds=args.folds, models=models, params=params, taus=args.tau)
+        check_real_folds(Path(args.real), args.folds)
+        with output_dir(args.out, "reproduce", force=args.force):
+            df = reproduce_real(Path(args.out), Path(args.real), quick=args.quick, workers=args.workers,
+                                ray_address=args.ray, seed=args.seed, progress=not args.quiet, scale=args.scale,
+                                folds=args.folds, models=models, params=params, taus=args.tau)
     else:
-        df = reproduce(Path(args.out), quick=args.quick, workers=args.workers, ray_address=args.ray, seed=args.seed,
-                       progress=not args.quiet, scale=args.scale, models=models, params=params, taus=args.tau)
+        with output_dir(args.out, "reproduce", force=args.force):
+            df = reproduce(Path(args.out), quick=args.quick, workers=args.workers, ray_address=args.ray,
+                           seed=args.seed, progress=not args.quiet, scale=args.scale, models=models, params=params,
+                           taus=args.tau)
     print((Path(args.out) / "table.md").read_text())
     print(f"{len(df)} rows -> {Path(args.out) / 'table.csv'} ({time.perf_counter() - t0:.0f} s)")
     return 0
@@ -124,14 +132,17 @@ def cmd_reproduce(args) -> int:
 def cmd_sweep(args) -> int:
     import time
 
+    from experiments.outputs import check_out_dir, output_dir
     from experiments.sweep import sweep
 
-    check_out_folder(args.out)
+    check_out_dir(args.out, "sweep", force=args.force)
     params = parse_params(args.param, args.params)
+    models = model_list(args.models, SWEEP_MODELS)
     t0 = time.perf_counter()
-    df = sweep(Path(args.out), args.train_angle, args.test_angles, seeds=args.seeds, quick=args.quick,
-               duration_s=args.duration, workers=args.workers, ray_address=args.ray, progress=not args.quiet,
-               models=model_list(args.models, SWEEP_MODELS), params=params, taus=args.tau)
+    with output_dir(args.out, "sweep", force=args.force):
+        df = sweep(Path(args.out), args.train_angle, args.test_angles, seeds=args.seeds, quick=args.quick,
+                   duration_s=args.duration, workers=args.workers, ray_address=args.ray, progress=not args.quiet,
+                   models=models, params=params, taus=args.tau)
     print((Path(args.out) / "sweep.md").read_text())
     cols = ["model", "test_angle", "accuracy", "accuracy_ci_lo", "accuracy_ci_hi", "mhd", "n_samples"]
     print("Corner entry events (the paper's protocol):")
@@ -141,11 +152,12 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_robustness(args) -> int:
+    from experiments.outputs import check_out_dir, output_dir
     from experiments.plugins import read_model_file
     from experiments.robustness import KINDS, crossover_lines, robustness
     from tasnsc import ConstantVelocity, load_scene
 
-    out = check_out_folder(args.out)
+    out = check_out_dir(args.out, "robustness", force=args.force)
     kinds = {}
     for k in args.kinds.split(","):
         k = k.strip()
@@ -174,15 +186,16 @@ def cmd_robustness(args) -> int:
                                               split_seed=args.split_seed)
             print(f"trained {spec} in this process on the train split of {src} (not cached)")
     models.setdefault("cv", ConstantVelocity())
-    summary = robustness(models, scene, out, kinds=kinds, draws=args.draws, seed=args.seed, progress=not args.quiet,
-                         estimated=estimated)
     from experiments.io import write_json_atomic
 
-    write_json_atomic(out / "config.json", {"command": "robustness", "models": list(models), "params": params,
-                                            "scene": str(args.scene), "train_scene": args.train_scene,
-                                            "kinds": list(kinds), "draws": args.draws, "seed": args.seed,
-                                            "split": {"used": args.split, "test_frac": args.test_frac,
-                                                      "seed": args.split_seed}})
+    with output_dir(out, "robustness", force=args.force):
+        summary = robustness(models, scene, out, kinds=kinds, draws=args.draws, seed=args.seed,
+                             progress=not args.quiet, estimated=estimated)
+        write_json_atomic(out / "config.json", {"command": "robustness", "models": list(models), "params": params,
+                                                "scene": str(args.scene), "train_scene": args.train_scene,
+                                                "kinds": list(kinds), "draws": args.draws, "seed": args.seed,
+                                                "split": {"used": args.split, "test_frac": args.test_frac,
+                                                          "seed": args.split_seed}})
     print(summary.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
     for line in crossover_lines(summary, kinds):
         print(line)
@@ -191,12 +204,14 @@ def cmd_robustness(args) -> int:
 
 
 def cmd_planner_study(args) -> int:
+    from experiments.outputs import check_out_dir, output_dir
     from experiments.planners import planner_study
 
-    check_out_folder(args.out)
-    planner_study(Path(args.out), episodes=args.episodes, model=args.model, scenario=args.scenario,
-                  time_limit_s=args.time_limit, progress=not args.quiet,
-                  models=model_list(args.models, ()) if args.models else ())
+    check_out_dir(args.out, "planner-study", force=args.force)
+    models = model_list(args.models, ()) if args.models else ()
+    with output_dir(args.out, "planner-study", force=args.force):
+        planner_study(Path(args.out), episodes=args.episodes, model=args.model, scenario=args.scenario,
+                      time_limit_s=args.time_limit, progress=not args.quiet, models=models)
     print((Path(args.out) / "planners.md").read_text())
     return 0
 

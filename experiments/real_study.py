@@ -35,6 +35,23 @@ def find_sind(real_dir: Path) -> dict[str, Path]:
     return found
 
 
+def check_real_folds(real_dir: Path, folds: int) -> None:
+    """Refuse ``--folds`` outside [2, tracks] for any SinD site under ``real_dir``, before any work:
+    each site is cross-validated by track, so a fold needs at least one track (the count is the
+    distinct ``track_id`` of the site's ``Ped_smoothed_tracks.csv``, before the import drops any)."""
+    import pandas as pd
+
+    for name, src in find_sind(real_dir).items():
+        path = Path(src) / "Ped_smoothed_tracks.csv"
+        try:
+            n = pd.read_csv(path, usecols=["track_id"])["track_id"].nunique()
+        except (OSError, ValueError) as e:
+            raise ValueError(f"{path}: cannot count its tracks ({e}); expected a column track_id") from None
+        if not 2 <= folds <= n:
+            raise ValueError(f"--folds {folds}: site {name} ({path}) has {n} tracks; expected --folds in [2, {n}] "
+                             "(one track at least per fold; nothing was done)")
+
+
 REAL_BASE_COLUMNS = ["algorithm", "tr", "train", "test", "protocol", "n_tracks", "n_windows", "win_accuracy",
                      "win_accuracy_ci_lo", "win_accuracy_ci_hi", "win_ade", "win_fde", "win_fde_ci_lo",
                      "win_fde_ci_hi", "win_mhd", "win_top1", "win_nll_5s", "win_fallback_share", "n_events",

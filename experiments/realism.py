@@ -246,31 +246,18 @@ def _verdict(rep: dict, k: str) -> str:
     return {True: "pass", False: "FAIL", None: "–"}[rep["features"][k]["pass"]]
 
 
-def check_out(out: Path, force: bool) -> Path:
-    """``out`` may be new, or hold only this report's own files (replaced); anything else needs ``force``."""
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out}: a file is in the way; expected a folder")
-    if out.is_dir() and not force:
-        foreign = sorted(p.name for p in out.iterdir() if p.name not in OWN_FILES)
-        if foreign:
-            raise ValueError(f"--out {out}: holds files this report did not write ({', '.join(foreign[:3])}); "
-                             f"choose an empty folder or pass --force (those files are kept, "
-                             f"{', '.join(OWN_FILES)} replaced)")
-    return out
-
-
 def write_report(sim: Scene, reals: list[Scene], out: Path, *, force: bool = False) -> dict:
     """Write ``realism.json`` (strict JSON), ``realism.md`` and ``realism.png`` into ``out``; return
     the JSON's content."""
     from .io import write_json_atomic, write_text_atomic
+    from .outputs import check_out_dir, output_dir
 
-    out = check_out(out, force)
+    check_out_dir(out, "realism", force=force)  # before any work (rules: experiments.outputs)
     rep = realism_report(sim, reals)
-    out.mkdir(parents=True, exist_ok=True)
-    realism_figure(rep, out / "realism.png")
     body = {k: v for k, v in rep.items() if k != "_values"}
-    write_json_atomic(out / "realism.json", body)
-    write_text_atomic(out / "realism.md", f"# Realism: {rep['sim']} against {', '.join(rep['real'])}\n\n"
-                      + to_markdown(rep) + "\n![histograms](realism.png)\n")
+    with output_dir(out, "realism", force=force) as out:
+        realism_figure(rep, out / "realism.png")
+        write_json_atomic(out / "realism.json", body)
+        write_text_atomic(out / "realism.md", f"# Realism: {rep['sim']} against {', '.join(rep['real'])}\n\n"
+                          + to_markdown(rep) + "\n![histograms](realism.png)\n")
     return body

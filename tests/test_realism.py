@@ -150,7 +150,7 @@ def test_realism_out_keeps_the_users_files(scenes, tmp_path, capsys):
     out.mkdir()
     (out / "notes.txt").write_text("mine")
     assert main(["realism", "--sim", str(a), "--real", str(b), "--out", str(out)]) == 2
-    assert "holds files this report did not write (notes.txt)" in capsys.readouterr().err
+    assert "holds files 'tasnsc realism' did not write (notes.txt)" in capsys.readouterr().err
     assert main(["realism", "--sim", str(a), "--real", str(b), "--out", str(out), "--force"]) == 0
     assert (out / "notes.txt").read_text() == "mine" and (out / "realism.md").exists()
 

@@ -189,10 +189,14 @@ def check_output_dir(dest, *, force: bool = False) -> Path:
     Fine: a missing path, an empty folder, or a folder holding only the files a scene save writes
     (the marker, scene.json, tracks, signals, SUMO net and routes, scene.png). Refused unless
     ``force``: a folder with anything else in it, even one tasnsc wrote first. Always refused:
-    a file (or link) in the way; tasnsc never renames a user's file aside.
+    a file or a symbolic link in the way; tasnsc never renames a user's file aside, nor writes
+    through a link.
     """
     dest = Path(dest)
-    if dest.is_symlink() or (dest.exists() and not dest.is_dir()):
+    if dest.is_symlink():
+        raise OutputExistsError(f"{dest}: is a symbolic link; tasnsc never writes through a link, even with "
+                                "--force: give a folder path without links (nothing was written)")
+    if dest.exists() and not dest.is_dir():
         raise OutputExistsError(f"{dest}: is a file, not a folder; choose another output folder (nothing was written)")
     if not dest.exists() or force:
         return dest
