@@ -57,14 +57,27 @@ def _owns(command: str, name: str) -> bool:
 
 
 def read_manifest(folder: Path) -> dict | None:
-    """The folder's manifest ({command, files}), or None when it has none or it does not parse."""
+    """The folder's manifest ({command, files}), or None when it has none or it does not parse.
+
+    A study folder written before manifests existed is recognised by its ``config.json`` (whose
+    ``command`` names the study): it counts as holding the study's own names only."""
     try:
         m = json.loads((Path(folder) / MANIFEST).read_text())
     except (OSError, ValueError):
-        return None
+        return _legacy_manifest(Path(folder))
     if not isinstance(m, dict) or not isinstance(m.get("files"), list):
         return None
     return m
+
+
+def _legacy_manifest(folder: Path) -> dict | None:
+    """``{command, files: []}`` from an older study folder's ``config.json``, else None."""
+    try:
+        cfg = json.loads((folder / "config.json").read_text())
+    except (OSError, ValueError):
+        return None
+    command = str(cfg.get("command", "")).split(" ")[0] if isinstance(cfg, dict) else ""
+    return {"command": command, "files": []} if command in ("reproduce", "sweep", "robustness") else None
 
 
 def _stat_key(p: Path):
@@ -140,8 +153,10 @@ def _write_manifest(folder: Path, command: str, files) -> None:
 def output_dir(path, command: str, *, force: bool = False, what: str = "--out"):
     """``with output_dir(out, "evaluate", force=...) as out:``: check ``out``
     (:func:`check_out_dir`), make it, record in its manifest what the command owns there, and, when
-    the block ends (also on an error or interrupt), add every name the block created or replaced."""
+    the block ends (also on an error or interrupt), add every name the block created or replaced.
+    A folder it made that is still empty then (the command failed first) is removed."""
     path = check_out_dir(path, command, force=force, what=what)
+    created = not path.exists()
     path.mkdir(parents=True, exist_ok=True)
     man = read_manifest(path)
     owned = set(man["files"]) if man is not None and man.get("command") == command else set()
@@ -161,4 +176,8 @@ def output_dir(path, command: str, *, force: bool = False, what: str = "--out"):
             if p.name not in before or _stat_key(p) != before[p.name]:
                 owned.add(p.name)
         owned = {n for n in owned if (path / n).exists()}
-        _write_manifest(path, command, owned)
+        if created and not any(p.name != MANIFEST for p in path.iterdir()):
+            (path / MANIFEST).unlink()  # it failed before writing anything: leave no trace
+            path.rmdir()
+        else:
+            _write_manifest(path, command, owned)

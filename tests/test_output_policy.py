@@ -172,3 +172,13 @@ def test_plot_scene_replaces_a_scene_folders_own_picture(small, tmp_path):
     assert main(["plot-scene", str(scene), "--out", str(png)]) == 0
     assert main(["plot-scene", str(scene), "--out", str(png)]) == 2
     assert main(["plot-scene", str(scene), "--out", str(png), "--force"]) == 0
+
+
+def test_a_study_folder_from_before_manifests_resumes(tmp_path):
+    out = tmp_path / "old-run"
+    (out / "models").mkdir(parents=True)
+    (out / "config.json").write_text(json.dumps({"command": "reproduce --real"}))
+    (out / "table.md").write_text("old table")
+    assert check_out_dir(out, "reproduce") == out
+    with pytest.raises(OutputExistsError, match="sweep"):
+        check_out_dir(out, "sweep")
