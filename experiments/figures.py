@@ -56,8 +56,28 @@ def draw_prediction(ax, scene, event, pred, title: str, *, min_half_m: float = 8
     ax.legend(fontsize=5.5, loc="best", framealpha=0.85)
 
 
-def prediction_figures(out: Path, scenes: dict[str, str], seed: int = 0) -> list[Path]:
-    """For each test scene: ASNSC same-scene, TASNSC same-scene, TASNSC transfer (rows: examples)."""
+def figure_columns(out: Path, models, test: str, other: str, seed: int = 0) -> list[tuple[str, str, str, Path]]:
+    """The columns of a test scene's prediction picture, ``(model, trained on, title, model file)``:
+    the paper's (ASNSC same-scene, TASNSC same-scene, TASNSC transfer) for those of them the study
+    has, else up to three of the study's models trained on the test scene; only columns whose model
+    file exists (a study of models that save no file has no picture)."""
+    from experiments.models import model_label
+    from experiments.study import safe_name
+
+    def file(m, tr):
+        return Path(out) / "models" / f"{safe_name(m)}-{tr}-s{seed}.npz"
+
+    paper = [("asnsc", test, f"ASNSC trained on {test}"), ("tasnsc", test, f"TASNSC trained on {test}"),
+             ("tasnsc", other, f"TASNSC trained on {other}")]
+    cols = [c for c in paper if c[0] in models]
+    if not cols:
+        cols = [(m, test, f"{model_label(m)[0]} trained on {test}") for m in models]
+    return [(m, tr, title, file(m, tr)) for m, tr, title in cols if file(m, tr).is_file()][:3]
+
+
+def prediction_figures(out: Path, scenes: dict[str, str], seed: int = 0, models=("asnsc", "tasnsc")) -> list[Path]:
+    """For each test scene, a row per example event and a column per :func:`figure_columns`
+    (the paper's: ASNSC same-scene, TASNSC same-scene, TASNSC transfer)."""
     from experiments.models import split_scene
     from tasnsc import entry_events, load_model, load_scene
 
@@ -71,14 +91,15 @@ def prediction_figures(out: Path, scenes: dict[str, str], seed: int = 0) -> list
         ex = _examples(scene, events)
         if not ex:
             continue
-        cols = [("asnsc", test, f"ASNSC trained on {test}"), ("tasnsc", test, f"TASNSC trained on {test}"),
-                ("tasnsc", other, f"TASNSC trained on {other}")]
-        models = {(m, tr): load_model(out / "models" / f"{m}-{tr}-s{seed}.npz") for m, tr, _ in cols}
-        fig, axes = plt.subplots(len(ex), 3, figsize=(11, 3.7 * len(ex)), squeeze=False)
+        cols = figure_columns(out, models, test, other, seed)
+        if not cols:
+            continue
+        loaded = {(m, tr): load_model(f) for m, tr, _, f in cols}
+        fig, axes = plt.subplots(len(ex), len(cols), figsize=(11 * len(cols) / 3, 3.7 * len(ex)), squeeze=False)
         for i, e in enumerate(ex):
             corner = scene.corner(e.corner_id)
-            for j, (m, tr, title) in enumerate(cols):
-                pred = models[(m, tr)].predict(e.obs, corner, e.signal)
+            for j, (m, tr, title, _) in enumerate(cols):
+                pred = loaded[(m, tr)].predict(e.obs, corner, e.signal)
                 draw_prediction(axes[i, j], scene, e, pred,
                                 f"{title}\ntest {test}: {e.label} at corner {e.corner_id}, track {e.track_id}")
         fig.tight_layout()

@@ -157,7 +157,7 @@ def reproduce(out: Path, *, quick: bool = False, workers: int | None = None, ray
     _atomic_text(out / "decisions.md", "".join(decision_markdown(df, t) + "\n" for t in tau_keys))
     from .figures import prediction_figures
 
-    prediction_figures(out, scenes, seed=seed)
+    prediction_figures(out, scenes, seed=seed, models=study.models)
     write_learnability(out, scenes)
     study.write_config("reproduce", quick=quick, scale=factor, seed=seed, split={"test_frac": 0.15, "seed": 0},
                        scenarios={k: ran_spec(scenes[k]) for k in specs})
