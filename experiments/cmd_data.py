@@ -316,8 +316,10 @@ def cmd_corners(args) -> int:
         corners, crossings, report = estimate_corners(tracks, n_corners=args.n_corners, min_tracks=args.min_walkers,
                                                       where=where, bootstrap=args.bootstrap)
     boot = f", sd over {args.bootstrap} walker resamples" if args.bootstrap else ""
+    ox, oy = report["local_origin"]
+    frame = f"; estimated about a local origin ({ox:.0f}, {oy:.0f}) m, points in the data's frame" if ox or oy else ""
     print(f"{where}: {report['walkers']} walkers; {len(corners)} corner{'s' * (len(corners) != 1)} from "
-          f"{report['method']}{boot}")
+          f"{report['method']}{boot}{frame}")
     for c, row in zip(corners, report["corners"]):
         print(_corner_line(c, row))
     for w in caught:

@@ -174,3 +174,46 @@ def test_a_thin_camera_view_is_right_or_warns(angle, seed):
     err = corner_errors(est, [sc.corners[0]])
     if err.point_m[0] >= 1.5 or err.angle_deg[0] >= 8.0:
         assert any(issubclass(w.category, CornerWarning) for w in caught), (err, rep)
+
+
+@pytest.mark.parametrize("shift", [(512_340.0, 5_012_350.0), (-3.3e5, 4.4e6)])
+def test_real_world_coordinates_give_the_same_corners_shifted(shift):
+    """UTM-like coordinates (issue 26.7): a local origin (10 m grid) is subtracted, so the
+    Hough space is sized by the data's extent; the corners are those of the unshifted tracks,
+    shifted back."""
+    sc = make_intersection(75.0, 160, seed=3)
+    moved = sc.tracks.assign(x=sc.tracks.x + shift[0], y=sc.tracks.y + shift[1])
+    est, xs, rep = estimate_corners(sc.tracks, bootstrap=4)
+    est_m, xs_m, rep_m = estimate_corners(moved, bootstrap=4)
+    assert len(est_m) == len(est) == 4 and rep_m["method"] == rep["method"]
+    for a, b in zip(est, est_m):
+        assert np.allclose(np.subtract(b.point, shift), a.point, atol=1e-5), (a, b)
+        assert np.allclose(b.curb1, a.curb1, atol=1e-6) and np.allclose(b.curb2, a.curb2, atol=1e-6)
+    for a, b in zip(xs, xs_m):
+        assert np.allclose(np.subtract(b.centreline, shift), a.centreline, atol=1e-5)
+    assert np.allclose(np.subtract(rep_m["local_origin"], shift), rep["local_origin"], atol=1e-6)
+    assert np.allclose(np.subtract(rep_m["centre"], shift), rep["centre"], atol=1e-5)
+    assert [r["point_sd_m"] for r in rep_m["corners"]] == pytest.approx([r["point_sd_m"] for r in rep["corners"]],
+                                                                      abs=1e-6)
+    assert corner_errors(est, sc.corners).point_m.max() < 2.0
+
+
+def test_tracks_spanning_too_far_are_refused():
+    sc = make_intersection(90.0, 160, seed=11)
+    far = sc.tracks.copy()
+    far.loc[far.index[:50], "x"] += 1e5  # one walker's positions 100 km off (a unit or column mix-up)
+    with pytest.raises(SceneError, match=r"far.csv: the tracks span 10\d{4} m in x .* at most 5000 m across"):
+        estimate_corners(far, where="far.csv")
+
+
+def test_any_real_world_offset_estimates_the_corners():
+    """An offset off the origin's 10 m grid moves the local frame by metres: the corners are
+    still found, as accurately as the unshifted synthetic ones are (< 2 m)."""
+    sc = make_intersection(90.0, 160, seed=11)
+    shift = np.array([512_345.6, 5_012_678.9])
+    est, _, rep = estimate_corners(sc.tracks.assign(x=sc.tracks.x + shift[0], y=sc.tracks.y + shift[1]))
+    origin = np.asarray(rep["local_origin"])
+    assert np.all(origin % 10 == 0) and np.hypot(*(origin - shift)) < 15.0, origin  # at the junction
+    back = [Corner.from_curbs(c.id, tuple(np.subtract(c.point, shift)), c.curb1, c.curb2) for c in est]
+    err = corner_errors(back, sc.corners)
+    assert len(err) == 4 and err.point_m.max() < 2.0 and err.angle_deg.max() < 1.0, err

@@ -39,6 +39,12 @@ wider than :data:`SD_DROP_M` / :data:`SD_DROP_DEG`, the corner is dropped (with 
 with none left the estimate is refused. The spread is the walkers' sampling spread, not the
 method's bias (walkers wait a little behind the kerb; on SinD they cut corners).
 
+Coordinates may be in any metric frame (UTM-like values, x about 5e5 m and y about 5e6 m, too):
+the estimate subtracts a local origin (the walkers' median position rounded to 10 m,
+:func:`local_origin`; none for a frame already centred on its junction), so its grids and Hough
+spaces are sized by the data's extent, and adds it back to every point it returns; the report
+records it (``local_origin``). Tracks spanning more than :data:`MAX_EXTENT_M` are refused.
+
 Stated assumptions, and where they fail: arms straight near the junction; for the crosswalk
 method, crosswalks perpendicular to their road (a skewed zebra tilts the curb by its skew) and a
 crosswalk end where the walkers stop walking straight (where walkers cut from one crosswalk to
@@ -48,6 +54,7 @@ errors against a scene's known corners.
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from dataclasses import dataclass, field
 
@@ -195,7 +202,8 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
         raise SceneError(f"{where}: n_corners is {n_corners}; expected >= 1")
     if bootstrap < 0 or bootstrap == 1:
         raise SceneError(f"{where}: bootstrap is {bootstrap}; expected 0 (none) or at least 2 resamples")
-    smp = _Samples.of(tracks, step_s)
+    origin = local_origin(tracks, where)
+    smp = _Samples.of(_shifted(tracks, -origin), step_s)
     if len(smp.pos) < MIN_SAMPLES:
         raise SceneError(f"{where}: found {smp.n_walkers} walkers with {len(smp.pos)} moving samples; "
                          f"too few to estimate corners (expected walkers crossing at least "
@@ -219,16 +227,77 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
         for row, spread in zip(rows, _bootstrap(smp, corners, res.method, n_corners, min_tracks, bootstrap, seed,
                                                 start)):
             row.update(spread)
+    corners, found, res = _to_world(corners, found, res, origin)  # from here on, the data's own frame
+    if bootstrap:
         corners, rows, notes = _supported(corners, rows, where, smp.n_walkers)
     used = res.crosswalks if res.method != "pair" else _crosswalks_of(found, corners)
-    crossings = [Crossing(f"x{k}", (_xy(s.end(0)), _xy(s.end(1)))) for k, s in enumerate(used)]
+    crossings = [Crossing(f"x{k}", (_xy(s.end(0) + origin), _xy(s.end(1) + origin))) for k, s in enumerate(used)]
     notes += _checks(corners, rows, n_corners, res, tried)
     report = {"method": _METHOD_NAMES[res.method], "walkers": smp.n_walkers, "moving_samples": int(len(smp.pos)),
               "waiting_places": int(len(smp.waits.pos)), **res.info, "corners": rows,
-              "bootstrap": {"resamples": bootstrap, "seed": seed}, "warnings": notes}
+              "bootstrap": {"resamples": bootstrap, "seed": seed}, "local_origin": [float(v) for v in origin],
+              "warnings": notes}
     for m in notes:
         warnings.warn(f"{where}: {m}", CornerWarning, stacklevel=2)
     return corners, crossings, report
+
+
+#: The widest recording (m, x or y) ``estimate_corners`` takes: one junction, or a few, in view. The
+#: Hough space of its walking lines grows with the extent (180 x extent / 0.25 m bins: 3.5 million,
+#: 28 MB, at this width), never with the coordinates' absolute values (a local origin is subtracted).
+MAX_EXTENT_M = 5000.0
+
+
+#: The local origin is the walkers' median position rounded to this (m): near the junction, where
+#: the walking lines' Hough votes are sharpest (a sample's offset vote moves by its heading error
+#: times its distance from the origin along its line: a junction 470 m from the origin gave no
+#: line at all), and a shift of the frame by whole multiples of it changes no estimate.
+ORIGIN_GRID_M = 10.0
+#: A frame whose walkers' median is within this of 0 (m) is already centred on its junction (the
+#: SUMO, synthetic and SinD scenes): it is used as given, so those estimates are unchanged. (The
+#: votes' binning depends on the origin at the metre scale too: on the SinD Changchun sample the
+#: corner points are 1.6-4.5 m off at its own origin, 6-9 m at origins 1-11 m away.)
+CENTRED_M = 30.0
+
+
+def local_origin(tracks: pd.DataFrame, where: str = "tracks") -> np.ndarray:
+    """The local origin the estimate works from (m): 0 for a frame already centred on its junction
+    (the walkers' median within :data:`CENTRED_M` of 0), else the median rounded to
+    :data:`ORIGIN_GRID_M`; so grids are sized by the data's extent and not by its absolute values
+    (UTM-like coordinates, x about 5e5 m, y about 5e6 m, asked for 54 GiB). Raises
+    :class:`SceneError` when the tracks span more than :data:`MAX_EXTENT_M`, or hold no finite position.
+    """
+    xy = np.column_stack([pd.to_numeric(tracks["x"], errors="coerce"), pd.to_numeric(tracks["y"], errors="coerce")])
+    xy = xy[np.isfinite(xy).all(axis=1)]
+    if not len(xy):
+        raise SceneError(f"{where}: no finite x, y position; expected coordinates in metres")
+    span = xy.max(axis=0) - xy.min(axis=0)
+    if span.max() > MAX_EXTENT_M:
+        raise SceneError(f"{where}: the tracks span {span[0]:.0f} m in x and {span[1]:.0f} m in y; corners are "
+                         f"estimated for one junction in view (expected at most {MAX_EXTENT_M:g} m across, and "
+                         "positions in metres: use --time-scale/--x-col/--y-col as needed, or the tracks of one "
+                         "intersection)")
+    mid = np.median(xy, axis=0)
+    if np.hypot(*mid) <= CENTRED_M:
+        return np.zeros(2)
+    return np.round(mid / ORIGIN_GRID_M) * ORIGIN_GRID_M
+
+
+def _shifted(tracks: pd.DataFrame, by: np.ndarray) -> pd.DataFrame:
+    """``tracks`` with ``by`` (m) added to x and y."""
+    out = tracks.copy()
+    out["x"] = pd.to_numeric(out["x"], errors="coerce") + float(by[0])
+    out["y"] = pd.to_numeric(out["y"], errors="coerce") + float(by[1])
+    return out
+
+
+def _to_world(corners: list[Corner], found: list[_Found], res: _Result, origin: np.ndarray):
+    """Corners, candidates and the method's centre / middle moved from the local frame back by ``origin``."""
+    moved = [dataclasses.replace(c, point=_xy(np.asarray(c.point) + origin)) for c in corners]
+    found = [dataclasses.replace(f, point=f.point + origin, meet=f.meet + origin) for f in found]
+    info = {k: ([float(a + b) for a, b in zip(v, origin)] if k in ("centre", "middle") else v)
+            for k, v in res.info.items()}
+    return moved, found, dataclasses.replace(res, info=info)
 
 
 def _xy(p: np.ndarray) -> tuple[float, float]:
@@ -240,7 +309,7 @@ def _crosswalks_of(found: list[_Found], corners: list[Corner]) -> list[Segment]:
     """The crosswalks the corners kept (of ``found``, matched by point) were found from, each once."""
     used: list[Segment] = []
     for f in found:
-        if any(np.allclose(f.point, c.point) for c in corners):
+        if any(np.allclose(f.point, c.point, rtol=0.0, atol=1e-6) for c in corners):  # not relative: UTM
             used += [x for x in f.crosswalks if all(x is not u for u in used)]
     return used
 
