@@ -17,6 +17,7 @@ from experiments.cliargs import (
     ZONE_M,
     _HelpFormatter,
     check_out_file,
+    check_window_steps,
     number,
 )
 from experiments.cliopts import bad_tracks_opt, force_opt, tau_opt, track_columns_opt
@@ -194,6 +195,7 @@ def cmd_learnability(args) -> int:
     for d in args.scene:
         sc = load_scene(d)
         check_folds(args.folds, sc, d)
+        check_window_steps(args, sc.dt, f"the scene {d}")
         results[d] = learnability(sc, cfg, folds=args.folds, seed=args.seed, taus=args.tau)
         print(format_learnability(results[d]))
     if args.json and several:
@@ -206,11 +208,12 @@ def cmd_learnability(args) -> int:
 
 
 def check_folds(folds: int, scene, where) -> None:
-    """Refuse ``--folds`` above the scene's number of tracks: the cross-validation is by track."""
+    """Refuse ``--folds`` above the scene's number of tracks (before any work): more folds than
+    walkers leave folds without a walker of their own."""
     n = scene.tracks["track_id"].nunique()
     if folds > n:
         raise ValueError(f"--folds {folds}: {where} has {n} tracks; expected --folds in [2, {max(n, 2)}] "
-                         "(the classifier is cross-validated by track)")
+                         "(at most one fold per walker)")
 
 
 def cmd_realism(args) -> int:

@@ -7,10 +7,12 @@ from pathlib import Path
 
 from experiments.cliargs import (
     MAX_TRACKS,
+    PARAM_COMMANDS,
     SEED,
     WINDOW_S,
     ZONE_M,
     _HelpFormatter,
+    check_model_params,
     check_out_file,
     number,
     number_list,
@@ -205,10 +207,18 @@ def cmd_evaluate(args) -> int:
 
     check_out_dir(args.out, "evaluate", force=args.force)
     trained_here = not is_model_file(args.model)
+    params = parse_params(args.param, args.params)
     if trained_here:  # a model name or plugin: trained in this process, not cached
-        model = make_model(args.model, args.split_seed, parse_params(args.param, args.params))
+        model = make_model(args.model, args.split_seed, params)
     else:
+        if params:
+            raise ValueError(f"--param/--params {params}: --model {args.model} is a model file, trained already, "
+                             "so evaluate has no model to set them on (they would be ignored); model parameters are "
+                             f"taken by: {', '.join(PARAM_COMMANDS)}; e.g. tasnsc train --param ... --out FILE, "
+                             "then evaluate FILE")
         model = read_model_file(args.model, args.plugin)
+        settings = {k: getattr(model, k) for k in ("dt", "horizon_s") if isinstance(getattr(model, k, None), float)}
+        check_model_params(settings, where=f"--model {args.model}: its")
     check_windows(model, args)
     scene, split = split_scene(load_scene(args.scene, bad_tracks=args.bad_tracks), args.split, args.test_frac,
                                args.split_seed)

@@ -26,7 +26,8 @@ def tune(scenes, *, model: str = "tasnsc", grid: dict | None = None, atoms=(8, 1
         raise ValueError(f"--model: expected one of {', '.join(TUNABLE_MODELS)} (cv has nothing to tune), "
                          f"got {model!r}")
     grid = dict(grid) if grid else {"n_atoms": [int(k) for k in atoms], "lam": [float(v) for v in lams]}
-    make_model(model, seed, {k: v[0] for k, v in grid.items()})  # unknown names fail here, before any fit
+    for i in range(max(len(v) for v in grid.values())):  # unknown names and bad values fail here, before any fit
+        make_model(model, seed, {k: v[min(i, len(v) - 1)] for k, v in grid.items()})
     fit, val = [], []
     for sc in scenes:
         a, b = split_tracks(sc.tracks["track_id"].unique(), val_frac, seed)
