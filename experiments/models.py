@@ -13,7 +13,7 @@ TUNABLE_MODELS = tuple(m for m, e in registry.entries().items() if e.learns)
 def make_model(name: str, seed: int = 0, params: dict | None = None):
     """A fresh model by study name, plugin path (``module:Class``) or entry point name, with
     ``params`` (``--model-param name=value``) set on it; their values are checked against
-    :data:`experiments.cliargs.PARAM_BOUNDS` and the model's path length (ValueError naming them)."""
+    :data:`experiments.modelparams.PARAM_BOUNDS` and the model's path length (ValueError naming them)."""
     if name not in MODELS:
         from experiments.plugins import make_plugin
 
@@ -21,7 +21,7 @@ def make_model(name: str, seed: int = 0, params: dict | None = None):
     else:
         model = registry.get(name).make(seed, params)
     if params:
-        from experiments.cliargs import check_model_params
+        from experiments.modelparams import check_model_params
 
         takes = model.get_params() if hasattr(model, "get_params") else {}
         check_model_params(params, takes, where=f"--param (model {name})")

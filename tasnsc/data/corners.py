@@ -41,9 +41,10 @@ method's bias (walkers wait a little behind the kerb; on SinD they cut corners).
 
 Coordinates may be in any metric frame (UTM-like values, x about 5e5 m and y about 5e6 m, too):
 the estimate subtracts a local origin (the walkers' median position rounded to 10 m,
-:func:`local_origin`; none for a frame already centred on its junction), so its grids and Hough
+:func:`tasnsc.data.local_frame.local_origin`; none for a frame already centred on its junction), so its grids and Hough
 spaces are sized by the data's extent, and adds it back to every point it returns; the report
-records it (``local_origin``). Tracks spanning more than :data:`MAX_EXTENT_M` are refused.
+records it (``local_origin``). Tracks spanning more than
+:data:`tasnsc.data.local_frame.MAX_EXTENT_M` are refused.
 
 Stated assumptions, and where they fail: arms straight near the junction; for the crosswalk
 method, crosswalks perpendicular to their road (a skewed zebra tilts the curb by its skew) and a
@@ -64,6 +65,7 @@ from scipy.optimize import linear_sum_assignment
 
 from ..curbside.geometry import angle_between, line_intersection
 from .adapters.lanelet import CornerWarning
+from .local_frame import local_origin, shifted
 from .scene import Corner, Crossing, SceneError
 from .walking_lines import Segment, Waits, track_samples, walking_segments
 
@@ -203,7 +205,7 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
     if bootstrap < 0 or bootstrap == 1:
         raise SceneError(f"{where}: bootstrap is {bootstrap}; expected 0 (none) or at least 2 resamples")
     origin = local_origin(tracks, where)
-    smp = _Samples.of(_shifted(tracks, -origin), step_s)
+    smp = _Samples.of(shifted(tracks, -origin), step_s)
     if len(smp.pos) < MIN_SAMPLES:
         raise SceneError(f"{where}: found {smp.n_walkers} walkers with {len(smp.pos)} moving samples; "
                          f"too few to estimate corners (expected walkers crossing at least "
@@ -240,55 +242,6 @@ def estimate_corners(tracks: pd.DataFrame, *, n_corners: int = 4, step_s: float 
     for m in notes:
         warnings.warn(f"{where}: {m}", CornerWarning, stacklevel=2)
     return corners, crossings, report
-
-
-#: The widest recording (m, x or y) ``estimate_corners`` takes: one junction, or a few, in view. The
-#: Hough space of its walking lines grows with the extent (180 x extent / 0.25 m bins: 3.5 million,
-#: 28 MB, at this width), never with the coordinates' absolute values (a local origin is subtracted).
-MAX_EXTENT_M = 5000.0
-
-
-#: The local origin is the walkers' median position rounded to this (m): near the junction, where
-#: the walking lines' Hough votes are sharpest (a sample's offset vote moves by its heading error
-#: times its distance from the origin along its line: a junction 470 m from the origin gave no
-#: line at all), and a shift of the frame by whole multiples of it changes no estimate.
-ORIGIN_GRID_M = 10.0
-#: A frame whose walkers' median is within this of 0 (m) is already centred on its junction (the
-#: SUMO, synthetic and SinD scenes): it is used as given, so those estimates are unchanged. (The
-#: votes' binning depends on the origin at the metre scale too: on the SinD Changchun sample the
-#: corner points are 1.6-4.5 m off at its own origin, 6-9 m at origins 1-11 m away.)
-CENTRED_M = 30.0
-
-
-def local_origin(tracks: pd.DataFrame, where: str = "tracks") -> np.ndarray:
-    """The local origin the estimate works from (m): 0 for a frame already centred on its junction
-    (the walkers' median within :data:`CENTRED_M` of 0), else the median rounded to
-    :data:`ORIGIN_GRID_M`; so grids are sized by the data's extent and not by its absolute values
-    (UTM-like coordinates, x about 5e5 m, y about 5e6 m, asked for 54 GiB). Raises
-    :class:`SceneError` when the tracks span more than :data:`MAX_EXTENT_M`, or hold no finite position.
-    """
-    xy = np.column_stack([pd.to_numeric(tracks["x"], errors="coerce"), pd.to_numeric(tracks["y"], errors="coerce")])
-    xy = xy[np.isfinite(xy).all(axis=1)]
-    if not len(xy):
-        raise SceneError(f"{where}: no finite x, y position; expected coordinates in metres")
-    span = xy.max(axis=0) - xy.min(axis=0)
-    if span.max() > MAX_EXTENT_M:
-        raise SceneError(f"{where}: the tracks span {span[0]:.0f} m in x and {span[1]:.0f} m in y; corners are "
-                         f"estimated for one junction in view (expected at most {MAX_EXTENT_M:g} m across, and "
-                         "positions in metres: use --time-scale/--x-col/--y-col as needed, or the tracks of one "
-                         "intersection)")
-    mid = np.median(xy, axis=0)
-    if np.hypot(*mid) <= CENTRED_M:
-        return np.zeros(2)
-    return np.round(mid / ORIGIN_GRID_M) * ORIGIN_GRID_M
-
-
-def _shifted(tracks: pd.DataFrame, by: np.ndarray) -> pd.DataFrame:
-    """``tracks`` with ``by`` (m) added to x and y."""
-    out = tracks.copy()
-    out["x"] = pd.to_numeric(out["x"], errors="coerce") + float(by[0])
-    out["y"] = pd.to_numeric(out["y"], errors="coerce") + float(by[1])
-    return out
 
 
 def _to_world(corners: list[Corner], found: list[_Found], res: _Result, origin: np.ndarray):
