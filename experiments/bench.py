@@ -285,6 +285,12 @@ def bench_quality(models=("tasnsc", "tasnsc-paper", "knn", "cv"), *, geometry: s
     from tasnsc.data.synthetic import make_intersection
     from tasnsc.evaluation.evaluate import evaluate
 
+    takers = [m for m in models if m.startswith("tasnsc")]
+    if params and not takers:
+        raise ValueError(f"--param/--params {params}: bench quality sets them on the TASNSC models only, and "
+                         f"--models {','.join(models)} has none (they would be ignored); add tasnsc to --models")
+    for name in takers:  # a bad parameter fails here, before any scene is drawn
+        make_model(name, 0, params)
     base = 500 if validation else 900
     tests = {a: make_intersection(a, n_tracks // 2, seed=base + int(a), geometry=geometry, cue=cue)
              for a in (90.0, 60.0)}

@@ -110,3 +110,10 @@ def test_learnability_windows_and_folds(argv, fragment, small, tmp_path, capsys)
 def test_tune_checks_every_grid_value_before_fitting(small, tmp_path, capsys):
     refused(["tune", "--scene", small / "scene", "--grid", "n_atoms=4,0", "--quiet"], capsys, tmp_path,
             "n_atoms=0: expected an integer in [1, 1000]")
+
+
+def test_bench_quality_refuses_parameters_no_model_takes(tmp_path, capsys):
+    refused(["bench", "quality", "--models", "knn,cv", "--param", "n_atoms=3", "--quiet"], capsys, tmp_path,
+            "bench quality sets them on the TASNSC models only", "would be ignored")
+    refused(["bench", "quality", "--models", "tasnsc", "--param", "dt=0", "--quiet"], capsys, tmp_path,
+            "dt=0: expected a number in [0.01, 1] s")

@@ -182,3 +182,22 @@ def test_a_study_folder_from_before_manifests_resumes(tmp_path):
     assert check_out_dir(out, "reproduce") == out
     with pytest.raises(OutputExistsError, match="sweep"):
         check_out_dir(out, "sweep")
+
+
+def test_bench_datasets_checks_its_csv_too(small, tmp_path, capsys):
+    (tmp_path / "t.csv").write_text("the user's")
+    rc = run("bench datasets", WRITERS["bench datasets"][2](small), tmp_path / "t.md")
+    assert rc == 2 and "t.csv: exists" in capsys.readouterr().err
+    assert (tmp_path / "t.csv").read_text() == "the user's" and not (tmp_path / "t.md").exists()
+
+
+def test_learnability_json_folder_for_several_scenes(small, tmp_path, capsys):
+    out = tmp_path / "learn"
+    out.mkdir()
+    (out / "scene.json").write_text("the user's")  # a name it would write, in a folder it did not make
+    argv = ["learnability", str(small / "scene"), str(small / "scene"), "--json", str(out)]
+    assert main(argv) == 2
+    assert "--force" in capsys.readouterr().err and (out / "scene.json").read_text() == "the user's"
+    new = tmp_path / "learn2"
+    assert main(argv[:-1] + [str(new)]) == 0 and main(argv[:-1] + [str(new)]) == 0  # reruns into its own
+    assert json.loads((new / "scene.json").read_text())["n_events"] >= 0
