@@ -112,7 +112,9 @@ def register(sub) -> None:
     icv.set_defaults(func=cmd_import_csv)
 
     cn = sub.add_parser("corners", help="estimate corners (point, two curbs) from tracks alone, for recordings "
-                        "without a map; writes the corners file import-csv reads", formatter_class=fmt)
+                        "without a map; writes the corners file import-csv reads. Coordinates may be in any metric "
+                        "frame (UTM-like too): the estimate works about a local origin near the walkers, printed, "
+                        "and writes points in the data's own frame", formatter_class=fmt)
     src = cn.add_mutually_exclusive_group(required=True)
     src.add_argument("--tracks", metavar="CSV", help="tracks CSV, one row per sample (columns as for import-csv)")
     src.add_argument("--scene", metavar="DIR", help="scene folder: estimate from its tracks and report the "

@@ -201,3 +201,16 @@ def test_learnability_json_folder_for_several_scenes(small, tmp_path, capsys):
     new = tmp_path / "learn2"
     assert main(argv[:-1] + [str(new)]) == 0 and main(argv[:-1] + [str(new)]) == 0  # reruns into its own
     assert json.loads((new / "scene.json").read_text())["n_events"] >= 0
+
+
+def test_a_link_inside_the_output_folder_is_refused_even_with_force(small, tmp_path, capsys):
+    args = WRITERS["evaluate"][2](small)
+    out = tmp_path / "ev"
+    assert run("evaluate", args, out) == 0
+    users = tmp_path / "users.json"
+    users.write_text("the user's")
+    (out / "metrics.json").unlink()
+    (out / "metrics.json").symlink_to(users)  # its own name, now a link to the user's file
+    assert run("evaluate", [*args, "--force"], out) == 2
+    assert "symbolic links (metrics.json)" in capsys.readouterr().err
+    assert users.read_text() == "the user's" and (out / "metrics.json").is_symlink()
