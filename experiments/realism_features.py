@@ -21,6 +21,8 @@ STOP_S = 1.0  # a stop lasts at least this long
 SPEED_WINDOW_S = 1.0  # speeds, headings and their rates of change are differences over this window
 MIN_MOVING = 5  # a track needs this many moving samples for its speed, acceleration and heading rate
 WAIT_NEAR_M = 6.0  # a walker waits for the signal within this distance of where it steps onto the crosswalk
+REENTRY_S = 3.0  # stays on one crosswalk apart by less than this are one crossing
+CROSSED_SHARE = 0.5  # a crossing gets at least this share of the way across
 SIDEWALK_REACH_M = 25.0
 SIDEWALK_MAX_M = 6.0
 READABILITY_TAUS_S = (1.0, 2.0, 3.0)
@@ -96,6 +98,27 @@ def _curb_distance(scene: Scene, tr, moving: np.ndarray) -> float | None:
     return float(np.median(lat)) if lat else None
 
 
+def _crossing_starts(inside: np.ndarray, along: np.ndarray, t: np.ndarray) -> list[int]:
+    """Where a track starts crossing: the first sample of each stay on the crosswalk (stays apart
+    by less than :data:`REENTRY_S` merged: a walker waiting at the kerb, or tracking noise, steps
+    in and out) that gets at least :data:`CROSSED_SHARE` of the way across; a walker who touches
+    the crosswalk's end and turns away has not crossed."""
+    starts = np.flatnonzero(inside & ~np.r_[False, inside[:-1]])
+    ends = np.flatnonzero(inside & ~np.r_[inside[1:], False])
+    out: list[int] = []
+    k = 0
+    while k < len(starts):
+        j = k
+        while j + 1 < len(starts) and t[starts[j + 1]] - t[ends[j]] < REENTRY_S:
+            j += 1
+        run = np.arange(starts[k], ends[j] + 1)
+        on = run[inside[run]]
+        if np.ptp(along[on]) >= CROSSED_SHARE:
+            out.append(int(starts[k]))
+        k = j + 1
+    return out
+
+
 def _crosswalk_entries(scene: Scene, tr, v: np.ndarray, dt: np.ndarray, out: dict) -> None:
     """Append this track's crosswalk entries to ``crosswalk_entry_offset``, ``red_crossing_share``
     and ``wait_at_dont_walk``."""
@@ -107,9 +130,9 @@ def _crosswalk_entries(scene: Scene, tr, v: np.ndarray, dt: np.ndarray, out: dic
         line = np.asarray(x.centreline, float)
         poly = Polygon(x.polygon) if x.polygon is not None else LineString(line).buffer(2.0, cap_style="flat")
         inside = contains_xy(poly, tr.xy[:, 0], tr.xy[:, 1])
-        for i in np.flatnonzero(inside[1:] & ~inside[:-1]) + 1:
-            a, b = line[0], line[-1]
-            u = (b - a) / np.linalg.norm(b - a)
+        a, b = line[0], line[-1]
+        u = (b - a) / np.linalg.norm(b - a)
+        for i in _crossing_starts(inside, (tr.xy - a) @ u / np.linalg.norm(b - a), tr.t):
             out["crosswalk_entry_offset"].append(abs(float((tr.xy[i] - a) @ np.array([-u[1], u[0]]))))
             if x.signal is None or not has_signals:
                 continue

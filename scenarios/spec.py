@@ -187,11 +187,19 @@ class Pedestrians:
     def sumo_options(self) -> list[str]:
         """Command-line options for ``sumo``."""
         if self.model in ("striping", "jupedsim"):  # in-process JuPedSim: SUMO carries no persons
-            return ["--pedestrian.model", "striping", "--pedestrian.striping.stripe-width", f"{self.stripe_width_m:g}",
+            opts = ["--pedestrian.model", "striping", "--pedestrian.striping.stripe-width", f"{self.stripe_width_m:g}",
                     "--pedestrian.striping.dawdling", f"{self.dawdling:g}"]
+            if self.model == "jupedsim":  # vehicles held for walkers inside the junction can lock it
+                # (each waiting for a foe that waits for it) with no teleports: SUMO's own remedy
+                opts += ["--ignore-junction-blocker", f"{JUNCTION_BLOCKER_S:g}"]
+            return opts
         return ["--pedestrian.model", "jupedsim", "--pedestrian.jupedsim.model", self.jupedsim_model,
                 "--pedestrian.jupedsim.step-length", f"{self.step_s:g}",
                 "--pedestrian.jupedsim.exit-tolerance", f"{self.exit_tolerance_m:g}"]
+
+
+#: in-process walkers: a vehicle standing this long (s) in the junction stops blocking its foes
+JUNCTION_BLOCKER_S = 10.0
 
 
 @dataclass(frozen=True)

@@ -56,6 +56,7 @@ from .walkable import CrowdError, _Kerb, walkable_area
 BEHAVIOUR_SEED_OFFSET = 7919  # the behaviour draws' stream: spec.seed + this
 SLOT_SPACING_M = 0.7  # waiting-set slots: spacing across the crosswalk and between rows
 SLOT_ROWS = 3
+SLOT_BACK_M = 0.9  # the first row of waiting places, m back from the crosswalk (walkers overshoot by 0.5 m)
 LANE_ACROSS = (0.2, 0.9)  # a walker's line over a crosswalk: this share of its half width, on its own side
 LAND_PAST_M = 1.0  # the personal waypoint past the far kerb, m onto the far sidewalk
 EXIT_DEPTH_M = 3.0  # exit polygon: the last metres of a sidewalk's far end
@@ -115,15 +116,14 @@ class Crowd:
         self.ids: tuple[str, ...] = ()
         self.positions: list[tuple[float, float]] = []
         self.free = np.zeros(0, bool)  # per present walker: not waiting at (or heading for) a kerb
-        self._kerb_by_stage = {k.stage: k for k in self.kerbs.values()}
+        self._kerb_by_stage = {st: k for k in self.kerbs.values() for st in k.stages.values()}
         self._ws_free: dict[int, bool] = {}  # waiting set -> inactive (walk) as last set
         self._stage: dict[int, int] = {}  # agent -> its stage after the last iterate
         self._watch: set[int] = set()  # agents undecided or at a kerb
 
     # -- geometry -------------------------------------------------------------------------------
     def _kerbs(self) -> dict[tuple[str, int], _Kerb]:
-        """A waiting set at each end of each crosswalk, keyed by (crossing lane, corner index)."""
-        from shapely import contains_xy
+        """Two waiting sets at each end of each crosswalk, keyed by (crossing lane, corner index)."""
 
         out = {}
         for k, c in enumerate(self.net.corners):
@@ -136,19 +136,33 @@ class Crowd:
                 u = unit(far - near)
                 n = np.array([-u[1], u[0]])
                 kerb = _Kerb(cid, k, near, far, n, width / 2)
-                slots = []
-                for row in range(SLOT_ROWS):
-                    for col in (0, -1, 1, -2, 2):
-                        q = near - u * (0.45 + SLOT_SPACING_M * row) + n * (SLOT_SPACING_M * col)
-                        if abs(SLOT_SPACING_M * col) <= width / 2 - 0.3 and contains_xy(self._clear, *q):
-                            slots.append((float(q[0]), float(q[1])))
-                if not slots:
-                    raise CrowdError(f"{self.net.net_file}: no room to wait at the kerb of crossing {cid} "
-                                     f"by corner c{k}")
-                kerb.slots = slots
-                kerb.stage = self.sim.add_waiting_set_stage(slots)
+                for side in (1, -1):  # one waiting set each side of the centre line: walkers keep to theirs
+                    slots = self._slots(kerb, side)
+                    if not slots:
+                        raise CrowdError(f"{self.net.net_file}: no room to wait at the kerb of crossing {cid} "
+                                         f"by corner c{k}")
+                    kerb.slots[side] = slots
+                    kerb.stages[side] = self.sim.add_waiting_set_stage(slots)
                 out[(cid, k)] = kerb
         return out
+
+    def _slots(self, kerb: _Kerb, side: int) -> list[tuple[float, float]]:
+        """Waiting places on ``side`` (+1 or -1 across) of ``kerb``'s crosswalk, in rows back from
+        the kerb; in each row the walkers' own lines (:data:`LANE_ACROSS`) fill first."""
+        from shapely import contains_xy
+
+        u = unit(kerb.far - kerb.near)
+        offs = [SLOT_SPACING_M * (0.5 + j) for j in range(8)]
+        offs = [o for o in offs if o <= kerb.half_width - 0.3] or [0.0]
+        mid = 0.5 * sum(LANE_ACROSS) * kerb.half_width
+        offs.sort(key=lambda o: abs(o - mid))
+        slots = []
+        for row in range(SLOT_ROWS):
+            for o in offs:
+                q = kerb.near - u * (SLOT_BACK_M + SLOT_SPACING_M * row) + kerb.across * side * o
+                if contains_xy(self._clear, *q):
+                    slots.append((float(q[0]), float(q[1])))
+        return slots
 
     def _exit_polygons(self) -> dict[str, object]:
         from shapely import LineString
@@ -160,7 +174,7 @@ class Crowd:
                 far = shape[0] if lane.startswith("in") else shape[-1]
                 inward = unit((shape[-1] if lane.startswith("in") else shape[0]) - far)
                 strip = LineString([far, far + EXIT_DEPTH_M * inward]).buffer(width / 2 - 0.05, cap_style="flat")
-                out[lane] = strip.intersection(self.area)
+                out[lane] = strip.intersection(self.area).convex_hull  # JuPedSim takes convex exits only
         return out
 
     def _landing(self, kerb: _Kerb, off: float, *, at_near: bool = False) -> tuple[float, float]:
@@ -242,7 +256,8 @@ class Crowd:
                     side = 1.0 if float((np.asarray(came_from) - kerb.near) @ kerb.across) >= 0 else -1.0
                     off = side * float(rng.uniform(*LANE_ACROSS)) * kerb.half_width
                     came_from = self._landing(kerb, off)
-                    stages += [self.sim.add_waypoint_stage(self._landing(kerb, off, at_near=True), 0.6), kerb.stage,
+                    stages += [self.sim.add_waypoint_stage(self._landing(kerb, off, at_near=True), 0.6),
+                               kerb.stages[int(side)],
                                self.sim.add_waypoint_stage(came_from, 0.8)]
                     kerbs += [None, kerb, None]
                 else:
@@ -319,10 +334,11 @@ class Crowd:
         held = {cid for cid in self.net.crossing_arm if blocked is not None and blocked(cid)}
         for (cid, _), kerb in self.kerbs.items():
             free = ped_state.get(cid) == "green" and cid not in held
-            if self._ws_free.get(kerb.stage) != free:
-                self._ws_free[kerb.stage] = free
-                self.sim.get_stage(kerb.stage).state = (jps.WaitingSetState.INACTIVE if free
-                                                        else jps.WaitingSetState.ACTIVE)
+            for stage in kerb.stages.values():
+                if self._ws_free.get(stage) != free:
+                    self._ws_free[stage] = free
+                    self.sim.get_stage(stage).state = (jps.WaitingSetState.INACTIVE if free
+                                                       else jps.WaitingSetState.ACTIVE)
         self._spawn(t)
         for aid in sorted(self._watch):  # undecided or at a kerb, in spawn order (ids go on across runs)
             pl = self.active[aid]

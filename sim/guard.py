@@ -30,6 +30,7 @@ REACTION_S = 1.0  # walkers: the reaction time they grant a vehicle before it mu
 COMFORT_DECEL = 3.0  # m/s^2, the deceleration the hold distance assumes
 STOP_SPARE_M = 1.0  # held vehicles aim to stop this far before a crosswalk's zone
 STOP_LINE_M = -0.4  # a vehicle's front corners may stop this far into a crosswalk's zone (1.1 m short)
+HELD_LINE_M = -(CLEARANCE_M - 0.1)  # a held vehicle that overshot its aim stays held to 0.1 m short of the crosswalk
 VEHICLE_LENGTH_M = 5.0
 
 
@@ -132,13 +133,13 @@ class VehicleGuard:
         return sorted(((cid, a - odo, b - odo) for cid, (a, b) in seen.items()), key=lambda r: r[1])
 
     @staticmethod
-    def can_stop(d: float, v: float, hard: bool = False) -> bool:
-        """Whether a vehicle at speed ``v`` can stop (4.5 m/s^2) with its front at most
-        :data:`STOP_LINE_M` into a zone ``d`` m ahead: after half a reaction and with 1 m to spare,
-        or, ``hard`` (braking now, for a walker on the crosswalk), at all."""
+    def can_stop(d: float, v: float, hard: bool = False, line: float = STOP_LINE_M) -> bool:
+        """Whether a vehicle at speed ``v`` can stop (4.5 m/s^2) with its front at most ``line``
+        into a zone ``d`` m ahead: after half a reaction and with 1 m to spare, or, ``hard``
+        (braking now, for a walker on the crosswalk), at all."""
         if hard:
-            return d - STOP_LINE_M >= v * v / (2 * 4.5)
-        return d - STOP_LINE_M >= 0.5 * v * REACTION_S + v * v / (2 * 4.5) + 1.0
+            return d - line >= v * v / (2 * 4.5)
+        return d - line >= 0.5 * v * REACTION_S + v * v / (2 * 4.5) + 1.0
 
     def update(self, claimed: set[str]) -> None:
         """Read the vehicles near the junction; slow those bound for a ``claimed`` crosswalk so
@@ -163,18 +164,21 @@ class VehicleGuard:
             if lane not in self.meets:
                 continue
             path = self._reach(vid, lane, pos, r[odo_v])
+            held = vid in self.held
+            # a vehicle that stopped for walkers a little past its aim stays held (it is not on the
+            # crosswalk itself); any other must stop short of STOP_LINE_M
+            line = HELD_LINE_M if held and v < 0.5 else STOP_LINE_M
             for k, (cid, d, _out) in enumerate(path):
                 room = k == 0 or d - VEHICLE_LENGTH_M >= path[k - 1][2]
                 # where it stops for a walker: before this crosswalk, or before the one it would stand on
                 stops = [x for x in ((d if room else None), (path[k - 1][1] if k else None))
-                         if x is not None and x > STOP_LINE_M]
+                         if x is not None and x > line]
                 # walkers grant a reaction and a margin; braking for a walker already there uses all it has
-                yields = any(self.can_stop(x, v) for x in stops)
+                yields = any(self.can_stop(x, v, line=line) for x in stops)
                 approach.setdefault(cid, []).append((vid, d, v, yields))
-                stop_at = next((x for x in stops if self.can_stop(x, v, hard=True)), None)
+                stop_at = next((x for x in stops if self.can_stop(x, v, hard=True, line=line)), None)
                 if cid not in claimed or stop_at is None:
                     continue
-                held = vid in self.held
                 allowed = float(np.sqrt(2.0 * COMFORT_DECEL * max(stop_at - STOP_SPARE_M, 0.0)))
                 if allowed < v + 0.5 or held:
                     cap[vid] = min(cap.get(vid, np.inf), allowed)
@@ -202,9 +206,10 @@ class VehicleGuard:
     def committed(self, crossing: str) -> bool:
         """A vehicle bound for ``crossing`` could not yield on it: it is on it, too close to stop
         (:meth:`can_stop`), or it would stop with its body on the crosswalk before; walkers wait.
-        A vehicle held (and stopped) for walkers does not count: it waits for them, they go."""
-        for vid, _d, v, yields in self.approach.get(crossing, ()):
-            if vid in self.held and v < 0.5:
+        A vehicle held (and stopped) before it for walkers does not count: it waits for them, they
+        go; one held for the next crosswalk with its tail over this one does."""
+        for vid, d, v, yields in self.approach.get(crossing, ()):
+            if vid in self.held and v < 0.5 and d > HELD_LINE_M:  # stopped short of it (not with its tail over it)
                 continue
             if not yields:
                 return True

@@ -26,9 +26,7 @@ def walkable_area(net: Network):
             parts.append(Polygon(shape).buffer(0))
         elif lane_id.startswith(":C_c") or lane_id.endswith("_0") and lane_id[:2] in ("in", "ou"):
             parts.append(LineString(shape).buffer(width / 2, cap_style="flat"))
-    # rounded with 4 segments a quarter circle and simplified to 5 cm: JuPedSim's cost grows with the walls' vertices
-    r = CORNER_ROUNDING_M
-    area = unary_union(parts).buffer(r, quad_segs=4).buffer(-r, quad_segs=4).simplify(0.05)
+    area = unary_union(parts).buffer(CORNER_ROUNDING_M).buffer(-CORNER_ROUNDING_M).simplify(0.01)
     if area.geom_type == "MultiPolygon":
         big = max(area.geoms, key=lambda g: g.area)
         if area.area - big.area > 1.0:
@@ -40,7 +38,8 @@ def walkable_area(net: Network):
 
 @dataclass
 class _Kerb:
-    """One end of a crosswalk: its waiting set, the far end's point and direction."""
+    """One end of a crosswalk: its waiting sets (one each side of the centre line), the far end's
+    point and direction."""
 
     crossing: str  # lane id
     corner: int  # the corner this end belongs to
@@ -48,5 +47,5 @@ class _Kerb:
     far: np.ndarray
     across: np.ndarray  # unit, perpendicular to the crosswalk
     half_width: float
-    stage: int = -1
-    slots: list = field(default_factory=list)
+    stages: dict = field(default_factory=dict)  # side (+1, -1 across) -> waiting set stage id
+    slots: dict = field(default_factory=dict)  # side -> its waiting places

@@ -145,5 +145,8 @@ def test_corners_from_tracks_match_the_built_network(jps_scene):
     est, _, rep = estimate_corners(sc.tracks)
     err = corner_errors(est, sc.corners)
     assert rep["method"] == "sidewalks" and len(err) == 4
-    assert err.point_m.max() < 1.0, err
+    # walkers waiting spread along the kerb (both sides of a crosswalk's centre line, as at SinD)
+    # pull the sidewalks' road-side edge out: up to 1.3 m on this scene (0.6 m when they all
+    # waited at the centre line); the issue's bound for corners from tracks is 1.5 m
+    assert err.point_m.max() < 1.5, err
     assert err.angle_deg.max() < 1.0 and err.curb_deg.max() < 1.0, err

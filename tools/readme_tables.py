@@ -1,0 +1,104 @@
+"""README tables against the code: rerun the commands that made them and show the drift.
+
+The README marks each table (or text) a command writes::
+
+    <!-- generated: quick table.md -->
+    ...the file's text, as the command wrote it...
+    <!-- end generated -->
+
+``quick`` names a study (:data:`STUDIES`: the command that writes its run folder), ``table.md``
+the file in that folder. ``python tools/readme_tables.py`` runs every named study into a
+temporary folder (or reads ``--run quick=DIR``, a finished run), compares each block with the
+file and prints a unified diff per block that moved; the exit status is 1 when any did (0 when
+none). ``--write`` puts the new text into the README (atomically: a temporary file, then a
+rename). Run it before a release, so that drift shows before users see it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import difflib
+import os
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+#: study -> the command that writes its run folder (``{out}``: the folder)
+STUDIES = {
+    "quick": ["tasnsc", "reproduce", "--quick", "--out", "{out}"],
+}
+BLOCK = re.compile(r"(<!-- generated: (?P<study>[\w-]+) (?P<file>[^\s>]+) -->\n)(?P<body>.*?)(<!-- end generated -->)",
+                   re.S)
+
+
+def blocks(text: str) -> list[tuple[str, str, str]]:
+    """(study, file, body) of every generated block of ``text``, in order."""
+    return [(m["study"], m["file"], m["body"]) for m in BLOCK.finditer(text)]
+
+
+def run_study(study: str, out: Path) -> Path:
+    """Run ``study``'s command into ``out`` (its output shown as it comes); the folder."""
+    if study not in STUDIES:
+        raise SystemExit(f"README: unknown study {study!r} in a generated block; known: {sorted(STUDIES)}")
+    cmd = [a.format(out=out) for a in STUDIES[study]]
+    print("$ " + " ".join(cmd), file=sys.stderr, flush=True)
+    subprocess.run(cmd, check=True)
+    return out
+
+
+def refreshed(text: str, runs: dict[str, Path]) -> tuple[str, list[str]]:
+    """``text`` with every block's body replaced by its file from ``runs`` (study -> folder),
+    and a unified diff per block that moved."""
+    diffs: list[str] = []
+
+    def swap(m: re.Match) -> str:
+        path = runs[m["study"]] / m["file"]
+        if not path.exists():
+            raise SystemExit(f"{path}: no such file (README block 'generated: {m['study']} {m['file']}')")
+        new = path.read_text()
+        if not new.endswith("\n"):
+            new += "\n"
+        if new != m["body"]:
+            diffs.append("".join(difflib.unified_diff(m["body"].splitlines(True), new.splitlines(True),
+                                                      f"README.md [{m['study']} {m['file']}]", str(path))))
+        return m.group(1) + new + m.group(5)
+
+    return BLOCK.sub(swap, text), diffs
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--readme", type=Path, default=Path(__file__).resolve().parents[1] / "README.md")
+    ap.add_argument("--run", action="append", default=[], metavar="STUDY=DIR",
+                    help="read a finished run of STUDY from DIR instead of running it")
+    ap.add_argument("--write", action="store_true", help="write the new text into the README")
+    args = ap.parse_args(argv)
+    text = args.readme.read_text()
+    found = blocks(text)
+    if not found:
+        print(f"{args.readme}: no generated blocks", file=sys.stderr)
+        return 0
+    given = {}
+    for item in args.run:
+        study, sep, folder = item.partition("=")
+        if not sep or not Path(folder).is_dir():
+            raise SystemExit(f"--run {item!r}: expected STUDY=DIR with an existing folder")
+        given[study] = Path(folder)
+    with tempfile.TemporaryDirectory() as tmp:
+        runs = {s: given.get(s) or run_study(s, Path(tmp) / s) for s in dict.fromkeys(b[0] for b in found)}
+        new, diffs = refreshed(text, runs)
+    for d in diffs:
+        print(d)
+    print(f"{len(found)} generated blocks, {len(diffs)} moved", file=sys.stderr)
+    if args.write and diffs:
+        part = args.readme.with_name(args.readme.name + ".tmp")
+        part.write_text(new)
+        os.replace(part, args.readme)
+        print(f"-> {args.readme}", file=sys.stderr)
+    return 1 if diffs and not args.write else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
