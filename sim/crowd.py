@@ -51,15 +51,10 @@ from tasnsc.curbside.geometry import unit
 from .demand import Walker, _sidewalk
 from .network import Network
 from .signals import time_to_walk
-from .walkable import CrowdError, _Kerb, walkable_area
+from .walkable import LANE_ACROSS, CrowdError, _Kerb, exit_polygons, waiting_slots, walkable_area
 
 BEHAVIOUR_SEED_OFFSET = 7919  # the behaviour draws' stream: spec.seed + this
-SLOT_SPACING_M = 0.7  # waiting-set slots: spacing across the crosswalk and between rows
-SLOT_ROWS = 3
-SLOT_BACK_M = 0.9  # the first row of waiting places, m back from the crosswalk (walkers overshoot by 0.5 m)
-LANE_ACROSS = (0.2, 0.9)  # a walker's line over a crosswalk: this share of its half width, on its own side
 LAND_PAST_M = 1.0  # the personal waypoint past the far kerb, m onto the far sidewalk
-EXIT_DEPTH_M = 3.0  # exit polygon: the last metres of a sidewalk's far end
 CLEARANCE_M = 0.5  # waypoints and waiting slots at least this far from a wall (agents crowd and stall there)
 APPROACH_M = 1.2  # a walker's kerb waypoint: this far before the crosswalk, on its own side
 AGENT_RADIUS_M = 0.2
@@ -103,7 +98,7 @@ class Crowd:
         self.substeps = max(1, int(round(dt / p.step_s)))
         rng = np.random.default_rng(spec.seed + BEHAVIOUR_SEED_OFFSET)
         self.kerbs = self._kerbs()
-        self.exits = {lane: self.sim.add_exit_stage(poly) for lane, poly in self._exit_polygons().items()}
+        self.exits = {lane: self.sim.add_exit_stage(poly) for lane, poly in exit_polygons(self.net, self.area).items()}
         self.walkers = [self._with_speed(w, rng) for w in walkers]
         self.n_started = 0  # crossings started, and of those on don't-walk ("red")
         self.n_red = 0
@@ -137,44 +132,13 @@ class Crowd:
                 n = np.array([-u[1], u[0]])
                 kerb = _Kerb(cid, k, near, far, n, width / 2)
                 for side in (1, -1):  # one waiting set each side of the centre line: walkers keep to theirs
-                    slots = self._slots(kerb, side)
+                    slots = waiting_slots(kerb, side, self._clear)
                     if not slots:
                         raise CrowdError(f"{self.net.net_file}: no room to wait at the kerb of crossing {cid} "
                                          f"by corner c{k}")
                     kerb.slots[side] = slots
                     kerb.stages[side] = self.sim.add_waiting_set_stage(slots)
                 out[(cid, k)] = kerb
-        return out
-
-    def _slots(self, kerb: _Kerb, side: int) -> list[tuple[float, float]]:
-        """Waiting places on ``side`` (+1 or -1 across) of ``kerb``'s crosswalk, in rows back from
-        the kerb; in each row the walkers' own lines (:data:`LANE_ACROSS`) fill first."""
-        from shapely import contains_xy
-
-        u = unit(kerb.far - kerb.near)
-        offs = [SLOT_SPACING_M * (0.5 + j) for j in range(8)]
-        offs = [o for o in offs if o <= kerb.half_width - 0.3] or [0.0]
-        mid = 0.5 * sum(LANE_ACROSS) * kerb.half_width
-        offs.sort(key=lambda o: abs(o - mid))
-        slots = []
-        for row in range(SLOT_ROWS):
-            for o in offs:
-                q = kerb.near - u * (SLOT_BACK_M + SLOT_SPACING_M * row) + kerb.across * side * o
-                if contains_xy(self._clear, *q):
-                    slots.append((float(q[0]), float(q[1])))
-        return slots
-
-    def _exit_polygons(self) -> dict[str, object]:
-        from shapely import LineString
-
-        out = {}
-        for m in range(len(self.net.corners)):
-            for lane in (f"in{m}_0", f"out{m}_0"):
-                shape, width = self.net.lanes[lane]
-                far = shape[0] if lane.startswith("in") else shape[-1]
-                inward = unit((shape[-1] if lane.startswith("in") else shape[0]) - far)
-                strip = LineString([far, far + EXIT_DEPTH_M * inward]).buffer(width / 2 - 0.05, cap_style="flat")
-                out[lane] = strip.intersection(self.area).convex_hull  # JuPedSim takes convex exits only
         return out
 
     def _landing(self, kerb: _Kerb, off: float, *, at_near: bool = False) -> tuple[float, float]:

@@ -7,9 +7,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tasnsc.curbside.geometry import unit
+
 from .network import Network
 
 CORNER_ROUNDING_M = 1.0  # obstacle corners of the walkable area rounded to this radius (agents stall on sharp ones)
+SLOT_SPACING_M = 0.7  # waiting-set slots: spacing across the crosswalk and between rows
+SLOT_ROWS = 3
+SLOT_BACK_M = 0.9  # the first row of waiting places, m back from the crosswalk (walkers overshoot by 0.5 m)
+LANE_ACROSS = (0.2, 0.9)  # a walker's line over a crosswalk: this share of its half width, on its own side
+EXIT_DEPTH_M = 3.0  # exit polygon: the last metres of a sidewalk's far end
 
 
 class CrowdError(RuntimeError):
@@ -49,3 +56,40 @@ class _Kerb:
     half_width: float
     stages: dict = field(default_factory=dict)  # side (+1, -1 across) -> waiting set stage id
     slots: dict = field(default_factory=dict)  # side -> its waiting places
+
+
+
+def waiting_slots(kerb: _Kerb, side: int, clear) -> list[tuple[float, float]]:
+    """Waiting places on ``side`` (+1 or -1 across) of ``kerb``'s crosswalk, in rows back from
+    the kerb, inside ``clear`` (the walkable area kept off its walls); in each row the walkers'
+    own lines (:data:`LANE_ACROSS`) fill first."""
+    from shapely import contains_xy
+
+    u = unit(kerb.far - kerb.near)
+    offs = [SLOT_SPACING_M * (0.5 + j) for j in range(8)]
+    offs = [o for o in offs if o <= kerb.half_width - 0.3] or [0.0]
+    mid = 0.5 * sum(LANE_ACROSS) * kerb.half_width
+    offs.sort(key=lambda o: abs(o - mid))
+    slots = []
+    for row in range(SLOT_ROWS):
+        for o in offs:
+            q = kerb.near - u * (SLOT_BACK_M + SLOT_SPACING_M * row) + kerb.across * side * o
+            if contains_xy(clear, *q):
+                slots.append((float(q[0]), float(q[1])))
+    return slots
+
+
+def exit_polygons(net: Network, area) -> dict[str, object]:
+    """Each sidewalk's exit: its last :data:`EXIT_DEPTH_M` m inside ``area``, as a convex polygon
+    (JuPedSim takes convex exits only)."""
+    from shapely import LineString
+
+    out = {}
+    for m in range(len(net.corners)):
+        for lane in (f"in{m}_0", f"out{m}_0"):
+            shape, width = net.lanes[lane]
+            far = shape[0] if lane.startswith("in") else shape[-1]
+            inward = unit((shape[-1] if lane.startswith("in") else shape[0]) - far)
+            strip = LineString([far, far + EXIT_DEPTH_M * inward]).buffer(width / 2 - 0.05, cap_style="flat")
+            out[lane] = strip.intersection(area).convex_hull
+    return out
