@@ -28,6 +28,7 @@ from pathlib import Path
 #: study -> the command that writes its run folder (``{out}``: the folder)
 STUDIES = {
     "quick": ["tasnsc", "reproduce", "--quick", "--out", "{out}"],
+    "planners": ["tasnsc", "planner-study", "--episodes", "20", "--out", "{out}"],
 }
 BLOCK = re.compile(r"(<!-- generated: (?P<study>[\w-]+) (?P<file>[^\s>]+) -->\n)(?P<body>.*?)(<!-- end generated -->)",
                    re.S)
