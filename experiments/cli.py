@@ -27,8 +27,38 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     for group in GROUPS:
         group.register(sub)
+    _add_plugin_timeout(sub)
     _help_ranges(p)
     return p
+
+
+def _add_plugin_timeout(sub) -> None:
+    """``--plugin-timeout`` on every command that takes a model (``--model``, ``--models``, ``--plugin``, or
+    ``check-predictor``'s argument)."""
+    from tasnsc.predictors.gate import DEFAULT_TIMEOUT_S
+
+    for name, sp in sub.choices.items():
+        opts = {o for a in sp._actions for o in a.option_strings}
+        takes_model = bool(opts & {"--model", "--models", "--plugin"}) or name == "check-predictor"
+        if takes_model and "--plugin-timeout" not in opts:
+            sp.add_argument("--plugin-timeout", type=float, default=None, metavar="SECONDS",
+                            help="the time limit of each call of a plugin predictor (fit, predict_batch); a call "
+                                 f"that overruns it stops the command (default {DEFAULT_TIMEOUT_S:g} s; 0: no limit)")
+
+
+def _set_plugin_timeout(args) -> None:
+    """``--plugin-timeout`` into the environment, where plugin calls (and worker processes) read it."""
+    import math
+    import os
+
+    from tasnsc.predictors.gate import TIMEOUT_ENV
+
+    value = getattr(args, "plugin_timeout", None)
+    if value is None:
+        return
+    if not math.isfinite(value) or value < 0:
+        raise ValueError(f"--plugin-timeout {value:g}: expected a number of seconds >= 0 (0: no limit)")
+    os.environ[TIMEOUT_ENV] = repr(float(value))
 
 
 class Terminated(KeyboardInterrupt):
@@ -48,8 +78,14 @@ def main(argv=None) -> int:
     old = None
     if threading.current_thread() is threading.main_thread():
         old = signal.signal(signal.SIGTERM, _on_sigterm)
+    from tasnsc.predictors.gate import PredictionError
+
     try:
+        _set_plugin_timeout(args)
         return int(args.func(args) or 0)
+    except PredictionError as e:  # a predictor broke the contract: a failure, not a usage error
+        print(f"tasnsc {args.command}: error: {e}", file=sys.stderr)
+        return 1
     except (ValueError, FileNotFoundError, KeyError, RuntimeError) as e:
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e
         print(f"tasnsc {args.command}: error: {msg}", file=sys.stderr)

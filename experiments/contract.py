@@ -6,7 +6,24 @@ from __future__ import annotations
 
 import numpy as np
 
+from tasnsc.predictors.gate import PluginError, PredictionError, gated_predict_batch, guarded_call
+
 from .plugins import can_save, is_builtin, resolve_class
+
+
+def _same(a, b) -> bool:
+    """Whether two predictions agree (NaN equal to NaN: the finiteness rule reports those)."""
+    return bool(np.allclose(a.paths, b.paths, equal_nan=True) and np.allclose(a.weights, b.weights, equal_nan=True))
+
+
+def _failure(what: str, e: Exception, hint: str = "") -> str:
+    """A failed call as a contract failure: what the predictor raised (unwrapped from the guard's
+    :class:`PluginError`), or how the guard stopped it (an exit, the time limit)."""
+    if isinstance(e, PluginError) and isinstance(e.__cause__, Exception):
+        e = e.__cause__
+    elif isinstance(e, PluginError):
+        return f"{what}: {e}"
+    return f"{what}: raised {type(e).__name__}: {e}{hint}"
 
 
 def check_predictor(spec: str, params: dict | None = None, *, seed: int = 0) -> list[str]:
@@ -21,6 +38,12 @@ def check_predictor(spec: str, params: dict | None = None, *, seed: int = 0) -> 
 
     def build():
         return make_model(spec, seed, params)
+
+    def fit(m):
+        return guarded_call(m, "fit", m.fit, [train])
+
+    def predict(m):
+        return guarded_call(m, "predict_batch", m.predict_batch, obs, corners, signals)
 
     if not is_builtin(spec):
         resolve_class(spec)  # an unknown name or module is a usage error, not a broken rule
@@ -43,15 +66,15 @@ def check_predictor(spec: str, params: dict | None = None, *, seed: int = 0) -> 
         return fails
     H = int(round(model.horizon_s / model.dt))
     try:
-        fitted = model.fit([train])
-    except Exception as e:  # noqa: BLE001
-        return [f"fit: raised {type(e).__name__}: {e}; expected fit(list of Scene) to return the fitted model"]
+        fitted = fit(model)
+    except Exception as e:  # noqa: BLE001 - reported as a failure
+        return [_failure("fit", e, "; expected fit(list of Scene) to return the fitted model")]
     if fitted is not model:
         fails.append("fit: expected to return self (the fitted model)")
     try:
-        preds = model.predict_batch(obs, corners, signals)
+        preds = predict(model)
     except Exception as e:  # noqa: BLE001
-        return fails + [f"predict_batch: raised {type(e).__name__}: {e}"]
+        return fails + [_failure("predict_batch", e)]
     if not isinstance(preds, list) or len(preds) != len(obs):
         return fails + [f"predict_batch: expected a list of {len(obs)} Prediction objects, got {type(preds).__name__}"
                         f" of length {len(preds) if hasattr(preds, '__len__') else '?'}"]
@@ -80,9 +103,14 @@ def check_predictor(spec: str, params: dict | None = None, *, seed: int = 0) -> 
             fails.append(f"prediction {i}: paths start {gap:.1f} m from the last observed point; expected world-frame "
                          f"paths starting near it (within 3 m after one step of {model.dt:g} s)")
             break
+    if not fails:  # the rules above hold: the gate checks them again, and that inputs stay unchanged
+        try:
+            gated_predict_batch(model, [np.array(o) for o in obs], corners, [np.array(g) for g in signals])
+        except PredictionError as e:
+            fails.append(f"the prediction gate: {e}")
     try:
-        again = build().fit([train]).predict_batch(obs, corners, signals)
-        same = all(np.allclose(a.paths, b.paths) and np.allclose(a.weights, b.weights) for a, b in zip(preds, again))
+        again = predict(fit(build()))
+        same = all(_same(a, b) for a, b in zip(preds, again))
         if not same:
             fails.append(f"determinism: two fits with seed {seed} gave different predictions; expected the same")
     except Exception as e:  # noqa: BLE001
@@ -91,9 +119,8 @@ def check_predictor(spec: str, params: dict | None = None, *, seed: int = 0) -> 
         with tempfile.TemporaryDirectory() as tmp:
             try:
                 path = model.save(Path(tmp) / "m.npz")
-                back = load_model(path, plugin=type(model)).predict_batch(obs, corners, signals)
-                if not all(np.allclose(a.paths, b.paths) and np.allclose(a.weights, b.weights)
-                           for a, b in zip(preds, back)):
+                back = predict(load_model(path, plugin=type(model)))
+                if not all(_same(a, b) for a, b in zip(preds, back)):
                     fails.append("save/load: the loaded model predicts differently; expected the same predictions "
                                  "(a model with learned state overrides _state() and _set_state())")
             except Exception as e:  # noqa: BLE001

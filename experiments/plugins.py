@@ -56,6 +56,12 @@ def resolve_class(spec: str):
         mod = importlib.import_module(mod_name)
     except ImportError as e:
         raise _unknown(spec, f"cannot import module {mod_name!r} ({e})") from None
+    except SyntaxError as e:
+        raise ValueError(f"plugin {spec}: module {mod_name!r} has a syntax error ({e.filename}, line {e.lineno}: "
+                         f"{e.msg}); expected an importable Python module") from None
+    except (Exception, SystemExit) as e:  # noqa: BLE001 - the module's own code failed as it was imported
+        raise ValueError(f"plugin {spec}: importing module {mod_name!r} raised {type(e).__name__}: {e}; expected "
+                         "an importable Python module") from None
     cls = mod
     for part in cls_name.split("."):
         cls = getattr(cls, part, None)
@@ -79,6 +85,8 @@ def make_plugin(spec: str, seed: int = 0, params: dict | None = None):
         if "seed" in sig.parameters and "seed" not in kw:
             kw["seed"] = seed
         return cls(**kw)
+    except SystemExit as e:
+        raise ValueError(f"plugin {spec}: its constructor called sys.exit({e.code!r}); expected it to return") from None
     except TypeError as e:
         raise ValueError(f"plugin {spec}: cannot be made with parameters {kw} ({e})") from None
 

@@ -14,6 +14,7 @@ import numpy as np
 
 from tasnsc.data.scene import corner_walk_signal, nearest_corner
 from tasnsc.evaluation.metrics import ade, fde
+from tasnsc.predictors.gate import gated_predict_batch
 
 
 def load_predictor(arg):
@@ -55,7 +56,8 @@ class PredictionLog:
                                                                   self.net.corners).tolist()]
         walk = [corner_walk_signal(c, lambda cid: [signals.get(f"ped_{cid}", "red")])[0] for c in corners]
         t0 = time.perf_counter()
-        preds = self.predictor.predict_batch(obs_list, corners, walk)
+        preds = gated_predict_batch(self.predictor, obs_list, corners, walk,
+                                    describe=lambda i: f"walker {sel[i]!r} at t={t:g} s in the env")
         info["prediction_latency_s"] = time.perf_counter() - t0
         for pid, p in zip(sel, preds):
             self.pending.append((t + self.horizon_s, pid, p.paths[int(np.argmax(p.weights))]))

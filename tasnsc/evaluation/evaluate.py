@@ -17,6 +17,7 @@ observed row; a scene without labels has no ``per_label`` keys.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -24,6 +25,7 @@ import numpy as np
 
 from ..data.motion import extrapolate
 from ..data.scene import LABEL_COLUMN, Scene
+from ..predictors.gate import gated_predict_batch
 from .intervals import bootstrap_by_track
 from .metrics import aggregate, bootstrap_interval, fixed_heading_accuracy, fixed_manoeuvre_accuracy, sample_metrics
 from .protocol import (
@@ -135,6 +137,16 @@ def _manoeuvre_context(scene: Scene, s: Sample, zone: float | None) -> dict:
     return {"corner": scene.corner(s.corner_id), "label": s.label, "zone": zone}
 
 
+def _sample_name(scene: Scene, s: Sample) -> str:
+    """A sample as the prediction gate names it: scene, track, time and kind."""
+    return f"{scene.name} track {s.track_id!r} at t={s.t0:g} s ({s.kind} sample)"
+
+
+def _namer(scene: Scene, chunk: list[Sample]) -> Callable[[int], str]:
+    """``describe(i)`` for the gate: the name of sample ``i`` of ``chunk``."""
+    return lambda i: _sample_name(scene, chunk[i])
+
+
 def score_samples(model: Predictor, scene: Scene, samples: list[Sample], *, timed: bool = False,
                   batch: int = 256, model_corners: dict | None = None,
                   zone: float | None = None) -> tuple[list[dict], list[float], list]:
@@ -148,7 +160,8 @@ def score_samples(model: Predictor, scene: Scene, samples: list[Sample], *, time
         chunk = samples[start:start + (1 if timed else batch)]
         corners = [model_corners[s.corner_id] if model_corners else scene.corner(s.corner_id) for s in chunk]
         t0 = time.perf_counter()
-        out = model.predict_batch([s.obs for s in chunk], corners, [s.signal for s in chunk])
+        out = gated_predict_batch(model, [s.obs for s in chunk], corners, [s.signal for s in chunk],
+                                  describe=_namer(scene, chunk))
         lat.append(time.perf_counter() - t0)
         for s, p in zip(chunk, out):
             rows.append(sample_metrics(p.paths, p.weights, s.future, s.obs[-1], scene.dt,

@@ -1,0 +1,115 @@
+"""The prediction gate: no invalid prediction of any predictor is scored, in evaluate, in a study's
+worker processes, in robustness, in check-predictor and in the env; plugins' exits and hangs
+become named errors (exit status 1)."""
+
+import re
+
+import numpy as np
+import pytest
+from gate_plugins import CASES  # noqa: I001 - tests/ is on sys.path
+
+from experiments.cli import main
+from tasnsc.predictors.gate import PluginError, PredictionError, check_predictions, gated_predict_batch
+
+FAST = ["--plugin-timeout", "1"]
+
+
+@pytest.fixture(scope="module")
+def scene_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("gate") / "scene"
+    assert main(["synth", "--tracks", "40", "--seed", "3", "--out", str(d)]) == 0
+    return d
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_evaluate_stops_at_the_first_invalid_prediction(case, scene_dir, tmp_path, capsys):
+    out = tmp_path / "ev"
+    assert main(["evaluate", "--model", f"gate_plugins:{case}", "--scene", str(scene_dir), "--out", str(out),
+                 *FAST]) == 1
+    err = capsys.readouterr().err
+    assert f"plugin gate_plugins:{case}" in err and CASES[case] in err, err
+    assert not (out / "metrics.json").exists()  # nothing scored
+
+
+def test_evaluate_names_the_offending_sample(scene_dir, tmp_path, capsys):
+    assert main(["evaluate", "--model", "gate_plugins:NegativeWeights", "--scene", str(scene_dir),
+                 "--out", str(tmp_path / "ev")]) == 1
+    err = capsys.readouterr().err
+    assert "prediction for " in err and "track '" in err and "at t=" in err and "weights [1.5, -0.5]" in err
+
+
+def test_the_well_behaved_plugin_passes(scene_dir, tmp_path):
+    assert main(["evaluate", "--model", "gate_plugins:Walker", "--scene", str(scene_dir), "--out",
+                 str(tmp_path / "ev"), *FAST]) == 0
+
+
+@pytest.mark.parametrize("case", ["NegativeWeights", "WrongCount", "Exits", "HardExits", "Sleeps", "Mutates"])
+def test_a_study_stops_in_its_worker_processes(case, scene_dir, tmp_path, monkeypatch):
+    """The tasks of reproduce and sweep: evaluate tasks of a plugin trained in the worker."""
+    from experiments.runner import run_tasks
+    from experiments.tasks import Task, task_keys
+
+    monkeypatch.setenv("TASNSC_PLUGIN_TIMEOUT", "1")
+    tasks = task_keys([Task("evaluate", str(tmp_path / f"{case}-{i}.json"),
+                            {"model": f"gate_plugins:{case}", "train": {"scenes": [str(scene_dir)]},
+                             "scene": str(scene_dir), "split_seed": i}, deps=(str(scene_dir),)) for i in range(2)])
+    with pytest.raises(PredictionError, match=re.escape(CASES[case])):
+        run_tasks(tasks, workers=2, progress=False)
+    assert not list(tmp_path.glob(f"{case}-*.json"))
+
+
+@pytest.mark.parametrize("case", ["UnnormalisedWeights", "Exits", "Sleeps"])
+def test_robustness_stops(case, scene_dir, tmp_path, capsys):
+    assert main(["robustness", "--model", f"gate_plugins:{case}", "--scene", str(scene_dir), "--out",
+                 str(tmp_path / "r"), "--kinds", "shift", "--draws", "1", *FAST]) == 1
+    assert CASES[case] in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("case", ["NaNPaths", "Exits", "HardExits", "Sleeps", "Mutates"])
+def test_check_predictor_reports_the_broken_rule(case, capsys, monkeypatch):
+    assert main(["check-predictor", f"gate_plugins:{case}", *FAST]) == 1
+    out = capsys.readouterr().out
+    rule = "expected finite paths" if case == "NaNPaths" else CASES[case]
+    assert f"FAIL gate_plugins:{case}" in out and rule in out and "rule(s) broken" in out, out
+
+
+def test_a_plugin_module_with_a_syntax_error(tmp_path, monkeypatch, capsys):
+    (tmp_path / "broken_plugin.py").write_text("def f(:\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert main(["check-predictor", "broken_plugin:Thing"]) == 2
+    err = capsys.readouterr().err
+    assert "syntax error" in err and "broken_plugin.py, line 1" in err
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_the_env_predictions_pass_the_gate(case, scene90, monkeypatch):
+    """What the env's ``predictor=`` calls (:class:`sim.env_predict.PredictionLog`)."""
+    from types import SimpleNamespace
+
+    import gate_plugins
+
+    from sim.env_predict import PredictionLog
+
+    monkeypatch.setenv("TASNSC_PLUGIN_TIMEOUT", "1")
+    net = SimpleNamespace(corners=list(scene90.corners))
+    log = PredictionLog(getattr(gate_plugins, case)().fit([scene90]), net, obs_steps=10, horizon_s=5.0)
+    hist = {f"p{i}": [tuple(xy) for xy in t.xy[:12]] for i, t in enumerate(scene90.track_list[:3])}
+    with pytest.raises(PredictionError, match=re.escape(CASES[case])):
+        log.predict(hist, sorted(hist), {}, 3.0, {})
+    ok = PredictionLog(gate_plugins.Walker().fit([scene90]), net, obs_steps=10, horizon_s=5.0)
+    assert len(ok.predict(hist, sorted(hist), {}, 3.0, {})) == 3
+
+
+def test_builtin_predictions_pass_and_bad_ones_name_the_rule(fitted_on_scene90, scene90):
+    from tasnsc.evaluation.protocol import entry_events
+
+    events = entry_events(scene90)[0][:20]
+    obs = [e.obs for e in events]
+    model = fitted_on_scene90("tasnsc")
+    preds = gated_predict_batch(model, obs, [scene90.corner(e.corner_id) for e in events],
+                                [e.signal for e in events])
+    assert len(preds) == len(obs)
+    preds[4].weights = preds[4].weights * 2
+    with pytest.raises(PredictionError, match=r"predictor tasnsc: prediction for input 4 of the batch: weights sum"):
+        check_predictions(model, len(obs), preds)
+    assert issubclass(PluginError, PredictionError) and not np.isnan(preds[0].paths).any()
