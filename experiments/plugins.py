@@ -124,7 +124,12 @@ def read_model_file(path, plugin: str | None = None):
     """:func:`tasnsc.predictors.persist.read_model` of ``path``, with ``plugin`` (``module.path:Class``
     or an entry point name, as the user gave it; None for a built-in's file) as the class a plugin's
     file must hold: a model file never makes tasnsc import a module it names."""
-    from tasnsc.predictors.persist import read_model
+    from tasnsc.predictors.persist import check_model_file, read_model
 
     cls = None if plugin is None or is_builtin(plugin) else resolve_class(plugin)
+    if cls is not None:
+        held = str(check_model_file(path).get("class_path") or "")
+        if not held or held.startswith("tasnsc."):
+            raise ValueError(f"{path}: the file holds a built-in model ({held or 'no class path'}); expected a "
+                             f"{plugin} model (the plugin given); drop --plugin for a built-in's file")
     return read_model(path, plugin=cls)
