@@ -3,10 +3,13 @@
 Each task is a plain function of a JSON-able dict and writes its result atomically to the path
 the dict names. A task has a *key*: a hash of everything that determines its result (its kind
 and arguments, the keys or contents of what it reads, the versions of the libraries that
-compute it, and a digest of the project's own source files that do, so an edited checkout does
-not reuse results of the code before the edit). The key is stored with the result
+compute it, a digest of the project's own source files that do, so an edited checkout does
+not reuse results of the code before the edit, and the source hash and version of any plugin it
+names). The key is stored with the result
 (``task_key`` in an evaluation's JSON and in a scene's ``scene.json``; a ``.task.json`` file
-beside a model file), and a task is skipped only when the stored key equals its own, so a rerun
+beside a model file) with the fingerprints of the inputs it read (and of a model file as
+written), and a task is skipped only when the stored key equals its own, the inputs on disk are
+those it read and its model file is intact (:func:`is_current`), so a rerun
 with other parameters redoes what they change and an interrupted study resumes where it
 stopped. The same functions run on the local process pool and on Ray.
 """
@@ -44,8 +47,9 @@ class Task:
 
     @property
     def done(self) -> bool:
-        """The result exists and was written by a task with this task's key."""
-        return stored_key(self.out) == (self.key or own_key(self))
+        """The result exists, intact, written by a task with this task's key from inputs with the
+        contents they have now (:func:`is_current`)."""
+        return is_current(self.out, self.key or own_key(self), self.deps)
 
     def to_dict(self) -> dict:
         return {"kind": self.kind, "out": self.out, "args": self.args, "deps": list(self.deps),
@@ -92,19 +96,79 @@ def _hash(obj) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:32]
 
 
+def _module_digest(spec: str) -> dict:
+    """What a plugin's results depend on beyond tasnsc: the source of the module that defines it
+    (hashed) and the version of the distribution that installs it, if any. Found without
+    importing the module itself (only its parent packages, as ``importlib.util.find_spec`` does)."""
+    import importlib.metadata as md
+    import importlib.util
+    import os
+    import sys
+
+    from experiments.plugins import _entry_points
+
+    eps = _entry_points()
+    target = eps[spec].value if ":" not in spec and spec in eps else spec
+    mod = target.partition(":")[0]
+    if os.getcwd() not in sys.path and "" not in sys.path:  # as resolve_class imports it
+        sys.path.insert(0, os.getcwd())
+    try:
+        found = importlib.util.find_spec(mod)
+    except (ImportError, ValueError):
+        found = None
+    origin = Path(found.origin) if found is not None and found.origin and Path(found.origin).is_file() else None
+    try:
+        dists = md.packages_distributions().get(mod.split(".")[0], [])
+        version = md.version(dists[0]) if dists else None
+    except Exception:  # noqa: BLE001 - metadata is best effort; the source hash still keys it
+        version = None
+    source = hashlib.sha256(origin.read_bytes()).hexdigest()[:32] if origin else None
+    return {"target": target, "source": source, "version": version}
+
+
+def plugin_digests(args: dict) -> dict:
+    """:func:`_module_digest` of each plugin a task's arguments name (``model``, and ``train.model``
+    of an evaluation that trains its model): an edited plugin redoes its tasks."""
+    from experiments.plugins import is_builtin
+
+    names = {args.get("model"), (args.get("train") or {}).get("model")}
+    return {n: _module_digest(n) for n in sorted(x for x in names if isinstance(x, str) and not is_builtin(x))}
+
+
 def own_key(task: Task, dep_keys: list | None = None) -> str:
+    """The digest of everything that determines a task's result: its kind and arguments, its
+    inputs' keys (``dep_keys``), the library versions, the project's source and any plugin's source."""
     source = source_digest(_SOURCE_PACKAGES.get(task.kind, _SOURCE_DEFAULT))
-    return _hash({"kind": task.kind, "args": task.args, "deps": dep_keys or [], "code": code_versions(),
-                  "source": source})
+    key = {"kind": task.kind, "args": task.args, "deps": dep_keys or [], "code": code_versions(), "source": source}
+    plugins = plugin_digests(task.args)
+    if plugins:
+        key["plugins"] = plugins
+    return _hash(key)
+
+
+_FINGERPRINTS: dict = {}
 
 
 def fingerprint(path) -> str:
-    """Hash of a file's or folder's contents (for inputs no task of the study produces)."""
+    """Hash of a file's or folder's contents (inputs, and model files as written). Cached in the
+    process by each file's size and modification time, so a study hashes each input once."""
     p = Path(path)
     if not p.exists():
         return "missing"
-    h = hashlib.sha256()
     files = [p] if p.is_file() else sorted(f for f in p.rglob("*") if f.is_file())
+    try:
+        stats = [(str(f), f.stat()) for f in files]
+        stamp = (str(p), tuple((n, st.st_size, st.st_mtime_ns, st.st_ino) for n, st in stats))
+    except OSError:
+        return "missing"
+    if stamp not in _FINGERPRINTS:
+        _FINGERPRINTS[stamp] = _hash_files(p, files)
+    return _FINGERPRINTS[stamp]
+
+
+def _hash_files(p: Path, files: list[Path]) -> str:
+    """Hash of the names (relative to ``p``) and contents of ``files``."""
+    h = hashlib.sha256()
     for f in files:
         h.update(str(f.relative_to(p) if f != p else f.name).encode())
         with open(f, "rb") as fh:
@@ -135,19 +199,51 @@ def _record_path(out: Path) -> Path:
     return out.with_name(out.name + ".task.json")
 
 
-def stored_key(out) -> str | None:
-    """The key stored with a result, or None (no result, or one written without a key)."""
+def stored_record(out) -> dict | None:
+    """What is stored with a result: ``task_key``, ``task_inputs`` (fingerprints of the inputs it
+    was computed from) and, for a model file, ``output`` (the file's fingerprint as written);
+    None without a result or a readable record."""
     out = Path(out)
     try:
         if out.is_dir():
-            return json.loads((out / "scene.json").read_text()).get("task_key")
-        if out.suffix == ".json" and out.is_file():
-            return json.loads(out.read_text()).get("task_key")
-        if out.is_file():
-            return json.loads(_record_path(out).read_text()).get("task_key")
+            rec = json.loads((out / "scene.json").read_text())
+        elif out.suffix == ".json" and out.is_file():
+            rec = json.loads(out.read_text())
+        elif out.is_file():
+            rec = json.loads(_record_path(out).read_text())
+        else:
+            return None
     except (OSError, ValueError, AttributeError):
         return None
-    return None
+    return rec if isinstance(rec, dict) else None
+
+
+def stored_key(out) -> str | None:
+    """The key stored with a result, or None (no result, or one written without a key)."""
+    rec = stored_record(out)
+    return rec.get("task_key") if rec else None
+
+
+def input_fingerprints(deps) -> dict:
+    """The fingerprint of each input a task reads, recorded with its result."""
+    return {str(d): fingerprint(d) for d in deps}
+
+
+def is_current(out, key: str, deps=()) -> bool:
+    """Whether the result at ``out`` can be reused: written with ``key``, intact (a model file
+    hashes as it was written: a truncated or replaced one is redone) and computed from inputs
+    whose contents are those on disk now (replaced tracks, a retrained model: redone)."""
+    rec = stored_record(out)
+    if rec is None or rec.get("task_key") != key:
+        return False
+    if "output" in rec and rec["output"] != fingerprint(out):
+        return False
+    if not Path(out).is_dir() and Path(out).suffix != ".json" and "output" not in rec:
+        return False  # a model file without its fingerprint (an older tasnsc): not trusted
+    inputs = rec.get("task_inputs")
+    if deps and not isinstance(inputs, dict):
+        return False
+    return all(inputs.get(str(d)) == fingerprint(d) for d in deps) if deps else True
 
 
 def _scene_part(a: dict, scene_dir, which: str):
@@ -175,14 +271,20 @@ def _simulate(task: dict, key: str) -> None:
     from sim.simulate import simulate
 
     simulate(ScenarioSpec.from_dict(task["args"]["spec"]), Path(task["out"]), progress=False,
-             meta={"task_key": key})
+             meta={"task_key": key, "task_inputs": task.get("inputs", {})})
+
+
+def _write_model_record(out: Path, key: str, task: dict) -> None:
+    """The record beside a model file: its key, the inputs' fingerprints, and its own fingerprint."""
+    write_json_atomic(_record_path(out), {"task_key": key, "task": task, "task_inputs": task.get("inputs", {}),
+                                          "output": fingerprint(out)})
 
 
 def _train(task: dict, key: str) -> None:
     out = Path(task["out"])
     _record_path(out).unlink(missing_ok=True)  # the record of an older model is void from now
     _fit(task["args"]).save(out)
-    write_json_atomic(_record_path(out), {"task_key": key, "task": task})
+    _write_model_record(out, key, task)
 
 
 def _calibrate(task: dict, key: str) -> None:
@@ -194,7 +296,7 @@ def _calibrate(task: dict, key: str) -> None:
     model = read_model(a["model_file"])
     calibrate_cv_weight(model, [_scene_part(a, a["scene"], "train")[0]], seed=a.get("seed", 0))
     model.save(out)
-    write_json_atomic(_record_path(out), {"task_key": key, "task": task})
+    _write_model_record(out, key, task)
 
 
 def _evaluate(task: dict, key: str) -> None:
@@ -226,6 +328,7 @@ def _evaluate(task: dict, key: str) -> None:
                              "trained_in_process": bool(a.get("train") and not a.get("model_file"))}
     metrics["task"] = task
     metrics["task_key"] = key
+    metrics["task_inputs"] = task.get("inputs", {})
     metrics["split"] = {"used": split["used"], "n_test_tracks": len(split["test"]),
                         "n_tracks": int(scene.tracks["track_id"].nunique())}
     if a.get("folds"):
@@ -239,14 +342,15 @@ RUNNERS = {"simulate": _simulate, "train": _train, "calibrate": _calibrate, "eva
 
 def run_task(task: dict) -> dict:
     """Run one task (a ``Task.to_dict()``) of any kind in :data:`RUNNERS`; returns a small summary.
-    Skips a task whose result carries its key; any other result at its path is replaced."""
+    Skips a task whose result is current (:func:`is_current`); any other result at its path is replaced."""
     out = Path(task["out"])
     key = task.get("key") or own_key(Task(task["kind"], task["out"], task["args"], tuple(task.get("deps", ()))))
-    if stored_key(out) == key:
+    deps = tuple(task.get("deps", ()))
+    if is_current(out, key, deps):
         return {"out": str(out), "skipped": True, "key": key}
     runner = RUNNERS.get(task["kind"])
     if runner is None:
         raise ValueError(f"task kind: expected one of {', '.join(RUNNERS)}, got {task['kind']!r}")
     t0 = time.perf_counter()
-    runner(task, key)
+    runner({**task, "inputs": input_fingerprints(deps)}, key)
     return {"out": str(out), "skipped": False, "seconds": time.perf_counter() - t0, "key": key}
