@@ -90,6 +90,7 @@ def register(sub) -> None:
     isd.add_argument("--name", default=None, help="scene name (default: the folder name)")
     isd.add_argument("--clock", choices=("auto", "timestamp", "frames"), default="auto",
                      help="which clock of the light file to align with the tracks")
+    bad_tracks_opt(isd)
     isd.set_defaults(func=cmd_import_sind)
 
     icv = sub.add_parser("import-csv", help="convert your own tracks CSV and corners JSON to a scene folder",
@@ -233,7 +234,7 @@ def cmd_import_sind(args) -> int:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", CornerWarning)  # reported below, once
         sc = import_sind(args.src, name=args.name, clock=args.clock)
-    sc = save_imported(sc, args.out, force=args.force)
+    sc = save_imported(sc, args.out, force=args.force, bad_tracks=args.bad_tracks)
     _report_import(sc)
     ev, _ = entry_events(sc)
     print(f"{sc.name}: {sc.tracks['track_id'].nunique()} tracks, corners "

@@ -33,12 +33,16 @@ def _read_table(path: Path) -> pd.DataFrame:
         raise SceneError(f"{path}: cannot read table: {e}") from e
 
 
-def read_csv_keeping_labels(path, label_col: str | None) -> pd.DataFrame:
+def read_csv_keeping_labels(path, label_col: str | None, id_col: str = "track_id") -> pd.DataFrame:
     """A CSV file as a table, its column ``label_col`` (when there is one) read as written:
     strings, without pandas turning ``NA``, ``None`` or ``null`` into NaN or ``01`` into 1
     (labels are names, not numbers). An empty cell stays an empty string.
+
+    The track id column ``id_col`` is read as strings exactly as written, so ``1``, ``01`` and
+    ``1.0`` stay three tracks and ``1`` does not become ``1.0`` (an empty cell or ``NaN`` is
+    missing, and refused by the readers with its line named).
     """
-    df = pd.read_csv(path)
+    df = pd.read_csv(path, dtype={id_col: str})
     if label_col is not None and label_col in df.columns:
         df[label_col] = pd.read_csv(path, usecols=[label_col], dtype=str, keep_default_na=False)[label_col]
     return df

@@ -28,6 +28,47 @@ def validate_labels(values: pd.Series, where: str, column: str = LABEL_COLUMN, *
     return values.astype(str).str.strip().to_numpy(object)
 
 
+#: positions farther than this from the data's centre (the tracks' median position) are refused, m
+MAX_EXTENT_M = 1e6
+
+
+def _check_extent(xy: np.ndarray, where: str) -> None:
+    """Refuse a row farther than :data:`MAX_EXTENT_M` from the tracks' median position: no junction
+    is that large, so it is a unit or parsing error (1e300 once passed with overflow warnings only).
+    """
+    if not len(xy):
+        return
+    centre = np.median(xy, axis=0)
+    off = np.abs(xy - centre).max(axis=1)
+    if (off > MAX_EXTENT_M).any():
+        i = int(np.argmax(off > MAX_EXTENT_M))
+        raise SceneError(f"{where}: row {i}: position ({xy[i, 0]:.6g}, {xy[i, 1]:.6g}) is {off[i]:.3g} m from the "
+                         f"data's centre ({centre[0]:.6g}, {centre[1]:.6g}); expected every position within "
+                         f"{MAX_EXTENT_M:g} m of it ({int((off > MAX_EXTENT_M).sum())} such rows)")
+
+
+def check_corner_extent(corners: list[Corner], xy: np.ndarray, where: str) -> None:
+    """Refuse a corner whose point is farther than :data:`MAX_EXTENT_M` from the tracks' centre
+    while other corners are near it (when every corner is far, the tracks and corners are in
+    different frames, which :func:`check_tracks` says); and any corner coordinate beyond 1e12.
+    """
+    for c in corners:
+        vals = np.concatenate([np.ravel(np.asarray(getattr(c, k), float)) for k in ("point", "curb1", "curb2")
+                               if getattr(c, k, None) is not None])
+        if (np.abs(vals) > 1e12).any():
+            raise SceneError(f"{where}: corner {c.id!r}: coordinate {float(vals[np.argmax(np.abs(vals))]):.6g}; "
+                             "expected metres of a junction (at most 1e12 in absolute value)")
+    if not len(xy) or not corners:
+        return
+    centre = np.median(xy, axis=0)
+    off = np.array([np.abs(np.asarray(c.point, float) - centre).max() for c in corners])
+    if (off > MAX_EXTENT_M).any() and not (off > MAX_EXTENT_M).all():
+        c = corners[int(np.argmax(off))]
+        raise SceneError(f"{where}: corner {c.id!r} at ({c.point[0]:.6g}, {c.point[1]:.6g}) is {off.max():.3g} m from "
+                         f"the tracks' centre ({centre[0]:.6g}, {centre[1]:.6g}); expected every corner within "
+                         f"{MAX_EXTENT_M:g} m of it")
+
+
 def validate_tracks(df: pd.DataFrame, where: str) -> pd.DataFrame:
     """Check and normalise a tracks table; ``where`` names it in errors. Returns a clean copy."""
     for col in ("track_id", "t", "x", "y"):
@@ -50,6 +91,7 @@ def validate_tracks(df: pd.DataFrame, where: str) -> pd.DataFrame:
             i = int(np.flatnonzero(bad)[0])
             raise SceneError(f"{where}: row {i}: field {col!r} is {df[col].iloc[i]!r}; expected a finite number")
         out[col] = vals
+    _check_extent(out[["x", "y"]].to_numpy(float), where)
     for opt in ("vx", "vy"):
         if opt in df.columns:
             out[opt] = pd.to_numeric(df[opt], errors="coerce").to_numpy(float)
@@ -130,6 +172,7 @@ def check_tracks(tracks: pd.DataFrame, dt: float, corners: list[Corner], where: 
                     "(tasnsc import-csv --time-scale 0.001)")
         raise SceneError(f"{where}: the tracks' median time step is {measured:g} s but dt is {dt:g} s; expected "
                          f"them to agree within a factor 1.5 (fix 'dt' in scene.json or the time column){hint}")
+    check_corner_extent(corners, xy, where)
     pts, limit = _far_limit(corners)
     # distance of each row to its nearest corner, in chunks (a million rows x a few corners is fine)
     near = np.min(np.linalg.norm(xy[:, None, :] - pts[None], axis=-1), axis=1)

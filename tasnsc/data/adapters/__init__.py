@@ -79,13 +79,24 @@ def dropped_summary(dropped: dict) -> str:
     return "; ".join(parts)
 
 
-def save_imported(scene: Scene, folder, *, fmt: str = "parquet", force: bool = False) -> Scene:
+def save_imported(scene: Scene, folder, *, fmt: str = "parquet", force: bool = False,
+                  bad_tracks: str = "refuse") -> Scene:
     """Write an imported scene like :func:`tasnsc.save_scene`, but load the written files back
     with :func:`tasnsc.load_scene` before they take ``folder``'s place: a scene the loader
     refuses is never written (SceneError naming the file, row and field). Returns the loaded scene.
+
+    ``bad_tracks="split"`` first cuts implausible tracks at their jumps and gaps and drops the far
+    ones (:func:`tasnsc.data.validation.check_tracks`), so the folder written loads as it is.
     """
     if fmt not in ("parquet", "csv"):
         raise ValueError(f"fmt: expected 'parquet' or 'csv', got {fmt!r}")
+    if bad_tracks != "refuse":
+        from ..validation import check_tracks
+
+        scene.tracks, report = check_tracks(scene.tracks, scene.dt, scene.corners, scene.name, bad_tracks=bad_tracks)
+        if report:
+            scene.meta["track_checks"] = report
+        scene.__dict__.pop("track_list", None)  # the cached tracks are those before the cut
     folder = check_output_dir(folder, force=force)
     with staged_dir(folder, "tmp") as tmp:
         write_scene_files(scene, tmp, fmt=fmt)

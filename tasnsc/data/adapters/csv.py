@@ -38,7 +38,7 @@ def read_tracks_csv(tracks_csv, *, track_col: str = "track_id", t_col: str = "t"
     if tracks_csv.is_dir():
         raise SceneError(f"{tracks_csv}: a folder, not a tracks file; expected {expected}")
     try:
-        raw = read_csv_keeping_labels(tracks_csv, label_col)
+        raw = read_csv_keeping_labels(tracks_csv, label_col, id_col=track_col)
     except pd.errors.EmptyDataError:
         raise SceneError(f"{tracks_csv}: empty file; expected a header with columns "
                          f"{track_col}, {t_col}, {x_col}, {y_col}") from None

@@ -223,7 +223,7 @@ def import_sind(src, name: str | None = None, clock: str = "auto") -> Scene:
             raise SceneError(f"{p}: missing; a SinD folder holds Ped_smoothed_tracks.csv, Traffic_Lights.csv "
                              f"and map.osm")
     try:
-        raw = pd.read_csv(tpath)
+        raw = pd.read_csv(tpath, dtype={"track_id": str})  # ids as written: 1 and 1.0 are two tracks
     except pd.errors.EmptyDataError:
         raise SceneError(f"{tpath}: empty file; expected a header track_id, frame_id, timestamp_ms, agent_type, "
                          f"x, y, ...") from None

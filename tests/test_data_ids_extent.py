@@ -1,0 +1,71 @@
+"""Data (issue 26 item 8): track ids kept as written, absurd coordinates refused, hints that name
+options the command accepts, and the standing-walker share of the windows reported."""
+
+import json
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from experiments.cli import main
+from tasnsc import load_scene
+from tasnsc.data.scene import SceneError
+
+CORNER = {"id": "c0", "point": [0, 0], "curb1": [1, 0], "curb2": [0, 1]}
+
+
+def write_scene(folder, tracks: pd.DataFrame, corners=(CORNER,)):
+    folder.mkdir(parents=True)
+    (folder / "scene.json").write_text(json.dumps({"name": folder.name, "dt": 0.1, "corners": list(corners)}))
+    tracks.to_csv(folder / "tracks.csv", index=False)
+    return folder
+
+
+def walk(ids, n=30):
+    return pd.DataFrame([(tid, i * 0.1, 2.0 + 0.13 * i, 2.0 + k) for k, tid in enumerate(ids) for i in range(n)],
+                        columns=["track_id", "t", "x", "y"])
+
+
+def test_track_ids_are_kept_exactly_as_written(tmp_path):
+    ids = ["1", "01", "1.0", "007"]
+    sc = load_scene(write_scene(tmp_path / "s", walk(ids)))
+    assert sc.tracks["track_id"].unique().tolist() == ids  # three spellings of one, three tracks
+    csv, corners = tmp_path / "t.csv", tmp_path / "c.json"
+    walk(ids).to_csv(csv, index=False)
+    corners.write_text(json.dumps([CORNER]))
+    assert main(["import-csv", "--tracks", str(csv), "--corners", str(corners), "--out", str(tmp_path / "o")]) == 0
+    assert sorted(load_scene(tmp_path / "o").tracks["track_id"].unique()) == sorted(ids)
+
+
+def test_absurd_positions_are_refused(tmp_path):
+    df = walk(["a", "b"])
+    df.loc[40, "x"] = 1e300
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # refused, not numpy overflow warnings
+        with pytest.raises(SceneError, match=r"row 40: position \(1e\+300, 3\) is 1e\+300 m from the data's centre"):
+            load_scene(write_scene(tmp_path / "s", df))
+
+
+@pytest.mark.parametrize("corners", [[{**CORNER, "point": [1e300, 0]}],
+                                     [CORNER, {**CORNER, "id": "far", "point": [3e6, 0]}]])
+def test_absurd_corners_are_refused(corners, tmp_path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(SceneError, match="corner '(c0|far)'"):
+            load_scene(write_scene(tmp_path / "s", walk(["a", "b"]), corners))
+
+
+def test_import_sind_accepts_the_option_its_hint_names(tmp_path, capsys):
+    from test_adapters import write_fixture
+
+    d = write_fixture(tmp_path)
+    tr = pd.read_csv(d / "Ped_smoothed_tracks.csv")
+    tr.loc[40:, "x"] += 50.0  # a 50 m jump in 0.1 s
+    tr.to_csv(d / "Ped_smoothed_tracks.csv", index=False)
+    assert main(["import-sind", "--src", str(d), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "--bad-tracks split" in err
+    assert main(["import-sind", "--src", str(d), "--out", str(tmp_path / "o"), "--bad-tracks", "split"]) == 0
+    assert sorted(load_scene(tmp_path / "o").tracks["track_id"].unique()) == ["P0~1", "P0~2"]
+    assert np.isfinite(load_scene(tmp_path / "o").tracks[["x", "y"]].to_numpy()).all()
