@@ -69,12 +69,33 @@ def _on_sigterm(signum, frame):  # noqa: ARG001 - signal handler signature
     raise Terminated()
 
 
+def _plain_warnings(command: str):
+    """tasnsc's own data warnings (a track dominating the windows) as one line naming the command;
+    returns the formatter it replaced (restored when the command ends)."""
+    import warnings
+
+    from tasnsc.evaluation.evaluate import DominantTrackWarning
+
+    default = warnings.formatwarning
+
+    def fmt(message, category, filename, lineno, line=None):
+        if issubclass(category, DominantTrackWarning):
+            return f"tasnsc {command}: warning: {message}\n"
+        return default(message, category, filename, lineno, line)
+
+    warnings.formatwarning = fmt
+    return default
+
+
 def main(argv=None) -> int:
     import signal
     import threading
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    import warnings
+
+    old_format = _plain_warnings(args.command)
     old = None
     if threading.current_thread() is threading.main_thread():
         old = signal.signal(signal.SIGTERM, _on_sigterm)
@@ -99,6 +120,7 @@ def main(argv=None) -> int:
               f"(rerun the same command to resume)", file=sys.stderr)
         return 143 if isinstance(e, Terminated) else 130
     finally:
+        warnings.formatwarning = old_format
         if old is not None:
             signal.signal(signal.SIGTERM, old)
 

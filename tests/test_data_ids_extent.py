@@ -69,3 +69,24 @@ def test_import_sind_accepts_the_option_its_hint_names(tmp_path, capsys):
     assert main(["import-sind", "--src", str(d), "--out", str(tmp_path / "o"), "--bad-tracks", "split"]) == 0
     assert sorted(load_scene(tmp_path / "o").tracks["track_id"].unique()) == ["P0~1", "P0~2"]
     assert np.isfinite(load_scene(tmp_path / "o").tracks[["x", "y"]].to_numpy()).all()
+
+
+def test_a_standing_walker_dominating_the_windows_is_warned_and_reported_apart(tmp_path):
+    """One walker standing for a minute next to short moving ones: the default windows are kept
+    (every stride), a warning names the track, and ``windows.moving`` leaves it out."""
+    from tasnsc import ConstantVelocity
+    from tasnsc.evaluation.evaluate import DominantTrackWarning, evaluate
+
+    moving = walk([f"m{i}" for i in range(6)], n=90)
+    stand = pd.DataFrame({"track_id": "stand", "t": np.arange(600) * 0.1, "x": 3.0, "y": 3.0})
+    sc = load_scene(write_scene(tmp_path / "s", pd.concat([moving, stand], ignore_index=True)))
+    with pytest.warns(DominantTrackWarning, match=r"track 'stand' supplies \d+ of the \d+ sliding windows"):
+        m = evaluate(ConstantVelocity(), sc, max_windows=None)
+    w = m["windows"]
+    assert w["largest_track"]["track"] == "stand" and w["largest_track"]["share"] > 0.5
+    assert w["moving"]["n_samples"] == w["n_samples"] - w["n_standing"] and w["moving"]["n_tracks"] == 6
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DominantTrackWarning)  # balanced tracks: no warning
+        balanced = evaluate(ConstantVelocity(), load_scene(write_scene(tmp_path / "b", walk(
+            [f"m{i}" for i in range(12)], n=90))), max_windows=None)
+    assert balanced["windows"]["largest_track"]["share"] <= 0.10

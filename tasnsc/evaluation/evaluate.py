@@ -17,13 +17,14 @@ observed row; a scene without labels has no ``per_label`` keys.
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..data.motion import extrapolate
+from ..data.motion import MOVING_SPEED, extrapolate, observed_speed
 from ..data.scene import LABEL_COLUMN, Scene
 from ..predictors.gate import gated_predict_batch
 from .intervals import bootstrap_by_track
@@ -292,6 +293,44 @@ def _window_block(rows: list[dict], samples: list[Sample], preds: list, *, cov: 
     return out
 
 
+#: a track supplying more than this share of the sliding windows is named in a warning
+DOMINANT_TRACK_SHARE = 0.10
+
+
+class DominantTrackWarning(UserWarning):
+    """One track supplies more than :data:`DOMINANT_TRACK_SHARE` of the sliding windows (a walker
+    standing for minutes gives a window every stride), so the windows' figures mostly measure it.
+    """
+
+
+def _window_balance(rows: list[dict], samples: list[Sample], scene: Scene) -> dict:
+    """How the sliding windows spread over tracks, and the windows' figures over moving walkers
+    only (``moving``: windows whose walker is faster than ``MOVING_SPEED`` at the end of the
+    observation). The default window set is unchanged; this is reported beside it, and a
+    :class:`DominantTrackWarning` names a track above :data:`DOMINANT_TRACK_SHARE`.
+    """
+    if not samples:
+        return {}
+    ids, counts = np.unique([str(s.track_id) for s in samples], return_counts=True)
+    top = int(np.argmax(counts))
+    share = float(counts[top] / len(samples))
+    moving = [i for i, s in enumerate(samples) if observed_speed(s.obs, scene.dt) >= MOVING_SPEED]
+    out: dict = {"largest_track": {"track": str(ids[top]), "n_windows": int(counts[top]), "share": share},
+                 "n_standing": len(samples) - len(moving)}
+    mv = aggregate([rows[i] for i in moving], [samples[i].label for i in moving]) if moving else {}
+    out["moving"] = {"n_samples": len(moving), "n_tracks": len({samples[i].track_id for i in moving}),
+                     **{k: mv.get(k) for k in ("accuracy", "ade", "fde") if k in mv}}
+    if share > DOMINANT_TRACK_SHARE:
+        m = out["moving"]
+        fig = (f"; over moving walkers only: {m['n_samples']} windows, accuracy {m['accuracy']:.1f}%"
+               if m.get("accuracy") is not None else "; no window of a moving walker")
+        warnings.warn(f"{scene.name}: track {str(ids[top])!r} supplies {counts[top]} of the {len(samples)} sliding "
+                      f"windows ({100 * share:.0f}%, more than {100 * DOMINANT_TRACK_SHARE:.0f}%), so the windows' "
+                      f"figures mostly measure it ({out['n_standing']} windows of standing walkers){fig} "
+                      "(metrics.json windows.moving)", DominantTrackWarning, stacklevel=3)
+    return out
+
+
 def _per_label(block_fn, rows: list[dict], samples: list[Sample], preds: list, cov: TrackCoverage, **kw) -> dict:
     """``block_fn`` over each label's samples: a block's ``per_label``."""
     return {lab: block_fn([rows[i] for i in idx], [samples[i] for i in idx], [preds[i] for i in idx], cov=cov,
@@ -335,6 +374,7 @@ def evaluate(model: Predictor, scene: Scene, cfg: ProtocolConfig | None = None, 
             win = [win[i] for i in sorted(rng.choice(len(win), max_windows, replace=False))]
         wrows, _, wpreds = score_samples(model, scene, win, model_corners=model_corners)
         out["windows"] = _window_block(wrows, win, wpreds, cov=cov)
+        out["windows"].update(_window_balance(wrows, win, scene))
         if cov.labels:
             out["windows"]["per_label"] = _per_label(_window_block, wrows, win, wpreds, cov)
         used.update(s.track_id for s in win)
