@@ -40,13 +40,17 @@ class InvalidAction(gym.error.InvalidAction, ValueError):
 
 def check_action(action) -> float:
     """The acceleration (m/s^2) of a valid action; raises :class:`InvalidAction` (naming the value)
-    for anything but one finite number (shape ``(1,)`` or a scalar)."""
+    for anything but one finite real number (shape ``(1,)`` or a scalar; a complex number, a
+    bool or a string is refused, not cast)."""
     if action is None:
         raise InvalidAction("action None: expected one number in [-1, 1] (acceleration), an array of shape (1,)")
     try:
-        arr = np.asarray(action, dtype=np.float64)
+        raw = np.asarray(action)
+        if raw.dtype.kind not in "iuf":  # complex, bool, strings, objects: not one real number
+            raise TypeError(f"dtype {raw.dtype}")
+        arr = raw.astype(np.float64)
     except (TypeError, ValueError):
-        raise InvalidAction(f"action {action!r}: expected one number in [-1, 1] (-1 = -6 m/s^2, +1 = +3 m/s^2), "
+        raise InvalidAction(f"action {action!r}: expected one real number in [-1, 1] (-1 = -6 m/s^2, +1 = +3 m/s^2), "
                             "an array of shape (1,) (values outside are clipped)") from None
     if arr.shape not in ((1,), ()):
         raise InvalidAction(f"action of shape {arr.shape}: expected shape (1,), one number in [-1, 1]")

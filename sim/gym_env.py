@@ -40,8 +40,10 @@ Guarantees: an action that is not one finite number (shape ``(1,)``) raises
 :class:`InvalidAction` and leaves the episode as it was; libsumo runs one simulation per
 process (one :class:`sim.session.SumoSession`), so a second environment's ``reset`` in the same
 process raises :class:`sim.session.SumoBusyError` while the first is open (run many as
-``gymnasium.vector.AsyncVectorEnv``, one subprocess each); ``step`` before ``reset`` or after
-``close`` raises ``gymnasium.error.ResetNeeded``; the temporary network folder is removed on
+``gymnasium.vector.AsyncVectorEnv``, one subprocess each); ``step`` before ``reset``, after
+``close`` or after the episode terminated or was truncated raises ``gymnasium.error.ResetNeeded``
+(gymnasium's error for a call that needs a ``reset`` first); construction values out of range
+(:data:`SETTINGS`, e.g. ``time_limit_s=-1``) raise ValueError naming them; the temporary network folder is removed on
 ``close``, on a failed ``reset``, when the environment is garbage-collected, and (if the process
 was killed) by the next environment's first ``reset``.
 """
@@ -103,6 +105,28 @@ def _sweep_env_folders() -> None:
             shutil.rmtree(p, ignore_errors=True)
 
 
+#: the environment's numeric settings: (integer?, lowest, lowest allowed itself?, highest), units in the names
+SETTINGS = {
+    "max_peds": (True, 1, True, 200), "n_paths": (True, 1, True, 20), "path_points": (True, 1, True, HORIZON_STEPS),
+    "time_limit_s": (False, 0.0, False, 3600.0), "near_miss_m": (False, 0.0, True, 50.0),
+    "peds_per_hour": (False, 0.0, True, 100_000.0), "warmup_s": (False, 0.0, True, 3600.0),
+    "ego_speed": (False, 0.0, True, MAX_EGO_SPEED_MS), "visible_m": (False, 0.0, False, 1000.0),
+}
+
+
+def _check_settings(**values) -> None:
+    """Refuse a construction value that is not a real number in its range (:data:`SETTINGS`),
+    naming it, the value and the range: ``time_limit_s=-1`` once made an episode of one step."""
+    for name, v in values.items():
+        integer, lo, lo_ok, hi = SETTINGS[name]
+        kind = "an integer" if integer else "a number"
+        ok_type = isinstance(v, (int, np.integer)) if integer else isinstance(v, (int, float, np.integer, np.floating))
+        if isinstance(v, (bool, np.bool_)) or not ok_type or not np.isfinite(float(v)):
+            raise ValueError(f"{name}={v!r}: expected {kind} in {'[' if lo_ok else '('}{lo:g}, {hi:g}]")
+        if not ((v >= lo if lo_ok else v > lo) and v <= hi):
+            raise ValueError(f"{name}={v!r}: expected {kind} in {'[' if lo_ok else '('}{lo:g}, {hi:g}]")
+
+
 class PedestrianCrossingEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1 / DT))}
 
@@ -113,6 +137,9 @@ class PedestrianCrossingEnv(gym.Env):
                  render_mode: str | None = None):
         if ego_route not in ROUTES:
             raise ValueError(f"ego_route: expected one of {sorted(ROUTES)}, got {ego_route!r}")
+        _check_settings(max_peds=max_peds, n_paths=n_paths, path_points=path_points, time_limit_s=time_limit_s,
+                        near_miss_m=near_miss_m, peds_per_hour=peds_per_hour, warmup_s=warmup_s,
+                        ego_speed=ego_speed, visible_m=visible_m)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: expected None or one of {self.metadata['render_modes']}, "
                              f"got {render_mode!r}")
@@ -144,6 +171,7 @@ class PedestrianCrossingEnv(gym.Env):
         self._elapsed = 0.0
         self._collisions = 0
         self._contacts = 0
+        self._ended = False  # the episode terminated or was truncated: step() needs a reset() first
 
     # -- setup ---------------------------------------------------------------------------------
     def _ensure_network(self):
@@ -189,6 +217,7 @@ class PedestrianCrossingEnv(gym.Env):
         self._elapsed = 0.0
         self._collisions = 0
         self._contacts = 0
+        self._ended = False
         return self._observe()
 
     def _reward(self, progress_m: float, collided: bool, min_distance_m: float, accel_ms2: float) -> float:
@@ -211,6 +240,9 @@ class PedestrianCrossingEnv(gym.Env):
     def step(self, action):
         if self._session is None or not self._session.is_open:
             raise gym.error.ResetNeeded("step() called before reset() or after close(); call reset() first")
+        if self._ended:
+            raise gym.error.ResetNeeded("step() called after the episode ended (terminated or truncated); call "
+                                        "reset() to start a new one")
         a = check_action(action)
         ls = self._session.ls
         self._speed = float(np.clip(self._speed + a * DT, 0.0, MAX_EGO_SPEED_MS))
@@ -226,6 +258,7 @@ class PedestrianCrossingEnv(gym.Env):
         cleared = (not ego_alive) or (ls.vehicle.getRoadID("ego") == self._exit
                                       and ls.vehicle.getLanePosition("ego") > EXIT_CLEAR_M)
         terminated, truncated = self._episode_end(cleared, collided, self._elapsed)
+        self._ended = terminated or truncated
         info["cleared"] = bool(cleared)
         return obs, reward, terminated, truncated, info
 
