@@ -197,8 +197,11 @@ def planner_study(out: Path, *, episodes: int = 30, model: Path | None = None, s
         if not scene.exists():
             train_default_model(out, scenario)
         train = [load_scene(scene)]
+        from tasnsc.predictors.gate import guarded_call
+
         for m in models:
-            setups[f"brake-{m}"] = (make_model(m, 0).fit(train), Planner, True)
+            extra = make_model(m, 0)
+            setups[f"brake-{m}"] = (guarded_call(extra, "fit", extra.fit, train), Planner, True)
     rows = []
     for name, (pred, cls, use) in setups.items():
         env = gym.make("tasnsc/PedestrianCrossing-v0", scenario=scenario, predictor=pred, time_limit_s=time_limit_s,

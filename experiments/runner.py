@@ -18,6 +18,7 @@ import signal
 import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 
 from .tasks import Task, run_task, task_keys
 
@@ -119,9 +120,40 @@ def _failed_dep(task: Task, results: dict) -> str | None:
     return None
 
 
+def _names_plugin(task: Task) -> bool:
+    """Whether a task runs a plugin's code (its arguments name a model outside tasnsc)."""
+    from .tasks import plugin_digests
+
+    return bool(plugin_digests(task.args))
+
+
+def _worker_died(task: Task, e: BaseException) -> Exception:
+    """The error for a worker process that ended while running ``task`` (a crash, a signal, or a
+    plugin's ``os._exit`` outside the guard): named after the plugin when the task runs one."""
+    from tasnsc.predictors.gate import PluginError
+
+    from .tasks import plugin_digests
+
+    plugins = ", ".join(plugin_digests(task.args))
+    if plugins:
+        return PluginError(f"plugin {plugins}: the worker process running task {task.out} ended abruptly "
+                           f"({type(e).__name__}); expected the plugin's calls to return (a crash, a signal or an exit "
+                           "in the plugin's code ends its process)")
+    return RuntimeError(f"task {task.out}: its worker process ended abruptly ({type(e).__name__}: {e})")
+
+
 def _attempt(fn, task: Task, results: dict, keep_going: bool) -> None:
+    """Run ``fn`` (a task, or its future's result) and record its summary. With ``keep_going`` an
+    error is recorded instead of raised, except an invalid prediction (the gate's
+    :class:`~tasnsc.predictors.gate.PredictionError`) and a dead worker, which stop the study."""
+    from tasnsc.predictors.gate import PredictionError
+
     try:
         results[task.out] = fn()
+    except BrokenProcessPool as e:
+        raise _worker_died(task, e) from None
+    except PredictionError:
+        raise
     except Exception as e:  # noqa: BLE001 - recorded per task when keep_going
         if not keep_going:
             raise
@@ -129,7 +161,9 @@ def _attempt(fn, task: Task, results: dict, keep_going: bool) -> None:
 
 
 def _run_pool(todo: list[Task], workers: int, results: dict, bar, keep_going: bool = False) -> None:
-    if workers <= 1:
+    """Run ``todo`` in dependency order: in this process with one worker, unless a task runs a
+    plugin (then always in worker processes, so that its crash or exit is a named error)."""
+    if workers <= 1 and not any(_names_plugin(t) for t in todo):
         for t in _order(todo):
             dep = _failed_dep(t, results)
             if dep is not None:

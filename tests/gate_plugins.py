@@ -75,6 +75,15 @@ class HardExits(Walker):
         os._exit(0)
 
 
+class Crashes(Walker):
+    """Kills its own process (a segfault's effect): only ever run in a worker process."""
+
+    def predict_batch(self, obs_list, corners=None, signals=None):
+        import signal
+
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
 class Sleeps(Walker):
     def predict_batch(self, obs_list, corners=None, signals=None):
         time.sleep(60)

@@ -58,6 +58,32 @@ def test_a_study_stops_in_its_worker_processes(case, scene_dir, tmp_path, monkey
     assert not list(tmp_path.glob(f"{case}-*.json"))
 
 
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_crash_in_a_worker_is_a_named_error(workers, scene_dir, tmp_path):
+    """A plugin's study tasks run in worker processes even with one worker: a crash is named."""
+    from experiments.runner import run_tasks
+    from experiments.tasks import Task
+
+    tasks = [Task("evaluate", str(tmp_path / "c.json"), {"model": "gate_plugins:Crashes",
+                                                         "train": {"scenes": [str(scene_dir)]},
+                                                         "scene": str(scene_dir)}, deps=(str(scene_dir),))]
+    with pytest.raises(PluginError, match=r"plugin gate_plugins:Crashes: the worker process running task .* ended "
+                                          "abruptly"):
+        run_tasks(tasks, workers=workers, progress=False, keep_going=True)
+
+
+def test_a_sweep_like_study_stops_despite_keep_going(scene_dir, tmp_path):
+    """keep_going records ordinary failures, but an invalid prediction stops the study."""
+    from experiments.runner import run_tasks
+    from experiments.tasks import Task
+
+    tasks = [Task("evaluate", str(tmp_path / "n.json"), {"model": "gate_plugins:NegativeWeights",
+                                                         "train": {"scenes": [str(scene_dir)]},
+                                                         "scene": str(scene_dir)}, deps=(str(scene_dir),))]
+    with pytest.raises(PredictionError, match="negative"):
+        run_tasks(tasks, workers=1, progress=False, keep_going=True)
+
+
 @pytest.mark.parametrize("case", ["UnnormalisedWeights", "Exits", "Sleeps"])
 def test_robustness_stops(case, scene_dir, tmp_path, capsys):
     assert main(["robustness", "--model", f"gate_plugins:{case}", "--scene", str(scene_dir), "--out",
@@ -113,3 +139,23 @@ def test_builtin_predictions_pass_and_bad_ones_name_the_rule(fitted_on_scene90, 
     with pytest.raises(PredictionError, match=r"predictor tasnsc: prediction for input 4 of the batch: weights sum"):
         check_predictions(model, len(obs), preds)
     assert issubclass(PluginError, PredictionError) and not np.isnan(preds[0].paths).any()
+
+
+@pytest.mark.sumo
+@pytest.mark.parametrize("case", ["NegativeWeights", "Sleeps", "HardExits"])
+def test_planner_study_stops(case, tmp_path, monkeypatch):
+    """planner-study's extra models drive the env through the gate (a sleeping plugin once hung it)."""
+    from experiments.models import make_model
+    from experiments.planners import planner_study
+    from tasnsc import save_scene
+    from tasnsc.data.synthetic import make_intersection
+
+    monkeypatch.setenv("TASNSC_PLUGIN_TIMEOUT", "1")
+    out = tmp_path / "ps"
+    out.mkdir()
+    save_scene(make_intersection(90.0, 30, seed=1), out / "train-scene")  # no SUMO training run
+    cv = make_model("cv").fit().save(tmp_path / "cv.npz")
+    with pytest.raises(PredictionError, match=re.escape(CASES[case])):
+        planner_study(out, episodes=1, model=cv, time_limit_s=1.0, progress=False, models=(f"gate_plugins:{case}",),
+                      env_kwargs={"warmup_s": 20.0, "max_peds": 4})
+    assert not (out / "planners.md").exists()
