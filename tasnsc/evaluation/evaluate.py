@@ -307,7 +307,9 @@ def _window_balance(rows: list[dict], samples: list[Sample], scene: Scene) -> di
     """How the sliding windows spread over tracks, and the windows' figures over moving walkers
     only (``moving``: windows whose walker is faster than ``MOVING_SPEED`` at the end of the
     observation). The default window set is unchanged; this is reported beside it, and a
-    :class:`DominantTrackWarning` names a track above :data:`DOMINANT_TRACK_SHARE`.
+    :class:`DominantTrackWarning` names a track above :data:`DOMINANT_TRACK_SHARE` of them (or
+    above twice its fair share, ``2 / n_tracks``, when there are fewer than 20 tracks: of 10, each
+    supplies 10% on average).
     """
     if not samples:
         return {}
@@ -320,12 +322,14 @@ def _window_balance(rows: list[dict], samples: list[Sample], scene: Scene) -> di
     mv = aggregate([rows[i] for i in moving], [samples[i].label for i in moving]) if moving else {}
     out["moving"] = {"n_samples": len(moving), "n_tracks": len({samples[i].track_id for i in moving}),
                      **{k: mv.get(k) for k in ("accuracy", "ade", "fde") if k in mv}}
-    if share > DOMINANT_TRACK_SHARE:
+    limit = max(DOMINANT_TRACK_SHARE, 2.0 / len(ids))  # of a few tracks, each has a large share by right
+    out["largest_track"]["warn_above"] = limit
+    if share > limit:
         m = out["moving"]
         fig = (f"; over moving walkers only: {m['n_samples']} windows, accuracy {m['accuracy']:.1f}%"
                if m.get("accuracy") is not None else "; no window of a moving walker")
         warnings.warn(f"{scene.name}: track {str(ids[top])!r} supplies {counts[top]} of the {len(samples)} sliding "
-                      f"windows ({100 * share:.0f}%, more than {100 * DOMINANT_TRACK_SHARE:.0f}%), so the windows' "
+                      f"windows ({100 * share:.0f}%, more than {100 * limit:.0f}%), so the windows' "
                       f"figures mostly measure it ({out['n_standing']} windows of standing walkers){fig} "
                       "(metrics.json windows.moving)", DominantTrackWarning, stacklevel=3)
     return out
