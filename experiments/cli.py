@@ -35,13 +35,15 @@ def build_parser() -> argparse.ArgumentParser:
 def _add_plugin_timeout(sub) -> None:
     """``--plugin-timeout`` on every command that takes a model (``--model``, ``--models``, ``--plugin``, or
     ``check-predictor``'s argument)."""
+    from experiments.cliargs import number
     from tasnsc.predictors.gate import DEFAULT_TIMEOUT_S
 
+    seconds = number(0, 86_400, unit="s")
     for name, sp in sub.choices.items():
         opts = {o for a in sp._actions for o in a.option_strings}
         takes_model = bool(opts & {"--model", "--models", "--plugin"}) or name == "check-predictor"
         if takes_model and "--plugin-timeout" not in opts:
-            sp.add_argument("--plugin-timeout", type=float, default=None, metavar="SECONDS",
+            sp.add_argument("--plugin-timeout", type=seconds, default=None, metavar="SECONDS",
                             help="the time limit of each call of a plugin predictor (fit, predict_batch); a call "
                                  f"that overruns it stops the command (default {DEFAULT_TIMEOUT_S:g} s; 0: no limit)")
 
