@@ -36,7 +36,7 @@ def _add_plugin_timeout(sub) -> None:
     """``--plugin-timeout`` on every command that takes a model (``--model``, ``--models``, ``--plugin``, or
     ``check-predictor``'s argument)."""
     from experiments.cliargs import number
-    from tasnsc.predictors.gate import DEFAULT_TIMEOUT_S
+    from tasnsc.evaluation.gate import DEFAULT_TIMEOUT_S
 
     seconds = number(0, 86_400, unit="s")
     for name, sp in sub.choices.items():
@@ -53,7 +53,7 @@ def _set_plugin_timeout(args) -> None:
     import math
     import os
 
-    from tasnsc.predictors.gate import TIMEOUT_ENV
+    from tasnsc.evaluation.gate import TIMEOUT_ENV
 
     value = getattr(args, "plugin_timeout", None)
     if value is None:
@@ -101,7 +101,7 @@ def main(argv=None) -> int:
     old = None
     if threading.current_thread() is threading.main_thread():
         old = signal.signal(signal.SIGTERM, _on_sigterm)
-    from tasnsc.predictors.gate import PredictionError
+    from tasnsc.evaluation.gate import PredictionError
 
     try:
         _set_plugin_timeout(args)

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tasnsc.predictors.gate import PluginError, PredictionError, gated_predict_batch, guarded_call
+from tasnsc.evaluation.gate import PluginError, PredictionError, gated_predict_batch, guarded_call
 
 from .plugins import can_save, is_builtin, resolve_class
 

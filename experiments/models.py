@@ -105,7 +105,7 @@ def fit_model(model, scenes):
                          f"training trajectories, {counts['stationary_skipped']} of them stationary (skipped), "
                          f"{counts['moving']} moving; expected at least 3 moving ones (train on more tracks, "
                          "e.g. --split all)")
-    from tasnsc.predictors.gate import guarded_call
+    from tasnsc.evaluation.gate import guarded_call
 
     try:
         guarded_call(model, "fit", model.fit, scenes)
@@ -133,7 +133,7 @@ def fit_on_train_split(model, scene_dir, *, test_frac: float = 0.15, split_seed:
     from tasnsc import load_scene
 
     scene = load_scene(scene_dir, bad_tracks=bad_tracks)
-    from tasnsc.predictors.gate import guarded_call
+    from tasnsc.evaluation.gate import guarded_call
 
     part = split_scene(scene, "train", test_frac, split_seed, min_test=min_test)[0]
     guarded_call(model, "fit", model.fit, [part])

@@ -197,7 +197,7 @@ def planner_study(out: Path, *, episodes: int = 30, model: Path | None = None, s
         if not scene.exists():
             train_default_model(out, scenario)
         train = [load_scene(scene)]
-        from tasnsc.predictors.gate import guarded_call
+        from tasnsc.evaluation.gate import guarded_call
 
         for m in models:
             extra = make_model(m, 0)

@@ -130,7 +130,7 @@ def _names_plugin(task: Task) -> bool:
 def _worker_died(task: Task, e: BaseException) -> Exception:
     """The error for a worker process that ended while running ``task`` (a crash, a signal, or a
     plugin's ``os._exit`` outside the guard): named after the plugin when the task runs one."""
-    from tasnsc.predictors.gate import PluginError
+    from tasnsc.evaluation.gate import PluginError
 
     from .tasks import plugin_digests
 
@@ -145,8 +145,8 @@ def _worker_died(task: Task, e: BaseException) -> Exception:
 def _attempt(fn, task: Task, results: dict, keep_going: bool) -> None:
     """Run ``fn`` (a task, or its future's result) and record its summary. With ``keep_going`` an
     error is recorded instead of raised, except an invalid prediction (the gate's
-    :class:`~tasnsc.predictors.gate.PredictionError`) and a dead worker, which stop the study."""
-    from tasnsc.predictors.gate import PredictionError
+    :class:`~tasnsc.evaluation.gate.PredictionError`) and a dead worker, which stop the study."""
+    from tasnsc.evaluation.gate import PredictionError
 
     try:
         results[task.out] = fn()

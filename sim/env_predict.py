@@ -14,7 +14,7 @@ import numpy as np
 
 from tasnsc.data.scene import corner_walk_signal, nearest_corner
 from tasnsc.evaluation.metrics import ade, fde
-from tasnsc.predictors.gate import gated_predict_batch
+from tasnsc.evaluation.gate import gated_predict_batch
 
 
 def load_predictor(arg):

@@ -9,7 +9,7 @@ import pytest
 from gate_plugins import CASES  # noqa: I001 - tests/ is on sys.path
 
 from experiments.cli import main
-from tasnsc.predictors.gate import PluginError, PredictionError, check_predictions, gated_predict_batch
+from tasnsc.evaluation.gate import PluginError, PredictionError, check_predictions, gated_predict_batch
 
 FAST = ["--plugin-timeout", "1"]
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..data.motion import MOVING_SPEED, extrapolate, observed_speed
 from ..data.scene import LABEL_COLUMN, Scene
-from ..predictors.gate import gated_predict_batch
+from .gate import gated_predict_batch
 from .intervals import bootstrap_by_track
 from .metrics import aggregate, bootstrap_interval, fixed_heading_accuracy, fixed_manoeuvre_accuracy, sample_metrics
 from .protocol import (
