@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from tasnsc.data.scene import corner_walk_signal, nearest_corner
-from tasnsc.evaluation.metrics import ade, fde
 from tasnsc.evaluation.gate import gated_predict_batch
+from tasnsc.evaluation.metrics import ade, fde
 
 
 def load_predictor(arg):
