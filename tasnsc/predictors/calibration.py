@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..data.motion import extrapolate_batch
+from ..evaluation.gate import gated_predict_batch
 from ..evaluation.protocol import ProtocolConfig, sliding_windows
 from ..learning.mixture import em_mixing_weight, expert_densities
 
@@ -52,7 +53,7 @@ def calibrate_cv_weight(model, scenes, *, max_windows: int = 2000, seed: int = 0
     try:
         for start in range(0, len(samples), batch):
             chunk = samples[start:start + batch]
-            preds = model.predict_batch([w.obs for _, w in chunk], [sc.corner(w.corner_id) for sc, w in chunk],
+            preds = gated_predict_batch(model, [w.obs for _, w in chunk], [sc.corner(w.corner_id) for sc, w in chunk],
                                         [w.signal for _, w in chunk])
             for (_, w), p in zip(chunk, preds):
                 if p.fallback or len(w.future) < H:
