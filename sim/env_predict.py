@@ -6,7 +6,6 @@ walker did (ADE and FDE, m).
 
 from __future__ import annotations
 
-import time
 from collections import deque
 from pathlib import Path
 
@@ -55,10 +54,10 @@ class PredictionLog:
         corners = [self.net.corners[i] for i in nearest_corner(np.stack([h[-1] for h in obs_list]),
                                                                   self.net.corners).tolist()]
         walk = [corner_walk_signal(c, lambda cid: [signals.get(f"ped_{cid}", "red")])[0] for c in corners]
-        t0 = time.perf_counter()
-        preds = gated_predict_batch(self.predictor, obs_list, corners, walk,
+        lat: list[float] = []
+        preds = gated_predict_batch(self.predictor, obs_list, corners, walk, timings=lat,
                                     describe=lambda i: f"walker {sel[i]!r} at t={t:g} s in the env")
-        info["prediction_latency_s"] = time.perf_counter() - t0
+        info["prediction_latency_s"] = lat[0]
         for pid, p in zip(sel, preds):
             self.pending.append((t + self.horizon_s, pid, p.paths[int(np.argmax(p.weights))]))
         return preds

@@ -16,7 +16,6 @@ observed row; a scene without labels has no ``per_label`` keys.
 
 from __future__ import annotations
 
-import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -156,14 +155,14 @@ def score_samples(model: Predictor, scene: Scene, samples: list[Sample], *, time
     ``model_corners`` (corner id -> Corner) replaces the corners the *model* is given, while the
     samples stay those of the true corners: how a curb-prior error alone moves the numbers.
     """
-    rows, lat, preds = [], [], []
+    rows: list[dict] = []
+    lat: list[float] = []
+    preds: list = []
     for start in range(0, len(samples), 1 if timed else batch):
         chunk = samples[start:start + (1 if timed else batch)]
         corners = [model_corners[s.corner_id] if model_corners else scene.corner(s.corner_id) for s in chunk]
-        t0 = time.perf_counter()
         out = gated_predict_batch(model, [s.obs for s in chunk], corners, [s.signal for s in chunk],
-                                  describe=_namer(scene, chunk))
-        lat.append(time.perf_counter() - t0)
+                                  describe=_namer(scene, chunk), timings=lat)
         for s, p in zip(chunk, out):
             rows.append(sample_metrics(p.paths, p.weights, s.future, s.obs[-1], scene.dt,
                                        **_manoeuvre_context(scene, s, zone)))

@@ -20,6 +20,7 @@ from __future__ import annotations
 import os
 import signal
 import threading
+import time
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -238,12 +239,16 @@ def _all_valid(preds, H: int | None) -> bool:
 
 
 def gated_predict_batch(model, obs_list: Sequence, corners=None, signals=None, *,
-                        describe: Callable[[int], str] | None = None) -> list:
+                        describe: Callable[[int], str] | None = None, timings: list | None = None) -> list:
     """``model.predict_batch(obs_list, corners, signals)`` through the gate: guarded for a plugin,
     its predictions checked (:func:`check_predictions`) and its inputs checked unchanged.
+    ``timings``: the call's own duration (s) is appended, without the gate's checks (latency figures).
     """
     obs_before, sig_before = _flat(obs_list), _flat(signals)
+    t0 = time.perf_counter()
     preds = guarded_call(model, "predict_batch", model.predict_batch, obs_list, corners, signals)
+    if timings is not None:
+        timings.append(time.perf_counter() - t0)
     preds = check_predictions(model, len(obs_list), preds, describe=describe)
     for what, values, before in (("observed window", obs_list, obs_before), ("walk signal", signals, sig_before)):
         i = _first_changed(values, before)
