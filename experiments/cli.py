@@ -110,8 +110,10 @@ def main(argv=None) -> int:
         print(f"tasnsc {args.command}: error: {e}", file=sys.stderr)
         return 1
     except (ValueError, FileNotFoundError, KeyError, RuntimeError) as e:
+        from experiments.hints import checked_hints
+
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e
-        print(f"tasnsc {args.command}: error: {msg}", file=sys.stderr)
+        print(f"tasnsc {args.command}: error: {checked_hints(parser, args.command, str(msg))}", file=sys.stderr)
         return 2
     except OSError as e:  # unwritable output, full disk, ...: the system's message names the path
         print(f"tasnsc {args.command}: error: {e}", file=sys.stderr)

@@ -90,3 +90,40 @@ def test_a_standing_walker_dominating_the_windows_is_warned_and_reported_apart(t
         balanced = evaluate(ConstantVelocity(), load_scene(write_scene(tmp_path / "b", walk(
             [f"m{i}" for i in range(12)], n=90))), max_windows=None)
     assert balanced["windows"]["largest_track"]["share"] <= 0.10
+
+
+def test_hints_name_options_the_command_accepts():
+    from experiments.cli import build_parser
+    from experiments.hints import checked_hints
+
+    p = build_parser()
+    msg = "x.csv: 2 track(s) with implausible data; load with --bad-tracks split"
+    assert checked_hints(p, "evaluate", msg) == msg  # evaluate takes it
+    note = checked_hints(p, "corners", msg)
+    assert "'tasnsc corners' has no --bad-tracks: it is an option of" in note and "import-csv" in note
+    other = "times look like milliseconds (tasnsc import-csv --time-scale 0.001)"
+    assert checked_hints(p, "evaluate", other) == other  # a hint for another command, named
+    assert "no command takes it" in checked_hints(p, "train", "use --no-such-thing")
+
+
+def test_a_scene_loading_command_without_the_option_says_where_it_is(tmp_path, capsys):
+    df = walk(["a", "b"], n=60)
+    df.loc[10:29, "x"] += 500.0  # a 500 m jump in 0.1 s
+    scene = write_scene(tmp_path / "s", df)
+    assert main(["corners", "--scene", str(scene), "--out", str(tmp_path / "c.json")]) == 2
+    err = capsys.readouterr().err
+    assert "--bad-tracks split" in err and "'tasnsc corners' has no --bad-tracks: it is an option of" in err
+
+
+def test_every_option_the_code_names_exists():
+    """No message of the library or the commands names an option that no command takes."""
+    import pathlib
+
+    from experiments.cli import build_parser
+    from experiments.hints import _OPTION, command_options
+
+    opts = set().union(*command_options(build_parser()).values())
+    root = pathlib.Path(__file__).resolve().parents[1]
+    unknown = {(str(f.relative_to(root)), o) for pkg in ("tasnsc", "experiments") for f in (root / pkg).rglob("*.py")
+               for o in _OPTION.findall(f.read_text()) if o not in opts}
+    assert not unknown, sorted(unknown)
