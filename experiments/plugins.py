@@ -39,6 +39,22 @@ def _unknown(spec: str, why: str = "") -> ValueError:
                       "or module.path:ClassName (see 'tasnsc models')")
 
 
+def _import(spec: str, mod_name: str):
+    """Import a plugin's module under the guard (time limit; exits, syntax and other errors named)."""
+    from tasnsc.evaluation.gate import PluginError, guarded
+
+    try:
+        return guarded(f"plugin {spec}", f"importing module {mod_name!r}", importlib.import_module, mod_name)
+    except PluginError as err:
+        e = err.__cause__
+        if isinstance(e, ImportError):
+            raise _unknown(spec, f"cannot import module {mod_name!r} ({e})") from None
+        if isinstance(e, SyntaxError):
+            raise ValueError(f"plugin {spec}: module {mod_name!r} has a syntax error ({e.filename}, line {e.lineno}: "
+                             f"{e.msg}); expected an importable Python module") from None
+        raise
+
+
 def resolve_class(spec: str):
     """The class named by ``module.path:ClassName`` or by an entry point name."""
     eps = _entry_points()
@@ -52,16 +68,7 @@ def resolve_class(spec: str):
 
     if os.getcwd() not in sys.path and "" not in sys.path:  # as `python -m` would: modules beside you import
         sys.path.insert(0, os.getcwd())
-    try:
-        mod = importlib.import_module(mod_name)
-    except ImportError as e:
-        raise _unknown(spec, f"cannot import module {mod_name!r} ({e})") from None
-    except SyntaxError as e:
-        raise ValueError(f"plugin {spec}: module {mod_name!r} has a syntax error ({e.filename}, line {e.lineno}: "
-                         f"{e.msg}); expected an importable Python module") from None
-    except (Exception, SystemExit) as e:  # noqa: BLE001 - the module's own code failed as it was imported
-        raise ValueError(f"plugin {spec}: importing module {mod_name!r} raised {type(e).__name__}: {e}; expected "
-                         "an importable Python module") from None
+    mod = _import(spec, mod_name)
     cls = mod
     for part in cls_name.split("."):
         cls = getattr(cls, part, None)
@@ -80,15 +87,20 @@ def make_plugin(spec: str, seed: int = 0, params: dict | None = None):
     """An unfitted instance of a plugin class, with ``params`` (and ``seed`` if it takes one)."""
     cls = resolve_class(spec)
     kw = dict(params or {})
+    from tasnsc.evaluation.gate import PluginError, guarded
+
     try:
         sig = inspect.signature(cls)
-        if "seed" in sig.parameters and "seed" not in kw:
-            kw["seed"] = seed
-        return cls(**kw)
-    except SystemExit as e:
-        raise ValueError(f"plugin {spec}: its constructor called sys.exit({e.code!r}); expected it to return") from None
-    except TypeError as e:
-        raise ValueError(f"plugin {spec}: cannot be made with parameters {kw} ({e})") from None
+    except (TypeError, ValueError):
+        sig = None
+    if sig is not None and "seed" in sig.parameters and "seed" not in kw:
+        kw["seed"] = seed
+    try:
+        return guarded(f"plugin {spec}", "construction", cls, **kw)
+    except PluginError as err:
+        if isinstance(err.__cause__, TypeError):
+            raise ValueError(f"plugin {spec}: cannot be made with parameters {kw} ({err.__cause__})") from None
+        raise
 
 
 def is_builtin(spec: str) -> bool:

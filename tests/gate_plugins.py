@@ -31,6 +31,11 @@ class Walker(Predictor):
         return [Prediction(self.paths(np.asarray(o, float)), np.ones(1)) for o in obs_list]
 
 
+class ExitsWhenMade(Walker):
+    def __init__(self, horizon_s: float = 5.0, dt: float = 0.1):
+        os._exit(3)
+
+
 class NaNPaths(Walker):
     def predict_batch(self, obs_list, corners=None, signals=None):
         out = super().predict_batch(obs_list, corners, signals)

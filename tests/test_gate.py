@@ -159,3 +159,16 @@ def test_planner_study_stops(case, tmp_path, monkeypatch):
         planner_study(out, episodes=1, model=cv, time_limit_s=1.0, progress=False, models=(f"gate_plugins:{case}",),
                       env_kwargs={"warmup_s": 20.0, "max_peds": 4})
     assert not (out / "planners.md").exists()
+
+
+def test_a_plugin_module_that_exits_or_hangs_as_it_is_imported(tmp_path, monkeypatch, capsys):
+    (tmp_path / "exits_on_import.py").write_text("import sys\nsys.exit(4)\n")
+    (tmp_path / "hangs_on_import.py").write_text("import time\ntime.sleep(60)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert main(["check-predictor", "exits_on_import:Thing", *FAST]) == 1
+    assert "importing module 'exits_on_import' called sys.exit(4)" in capsys.readouterr().err
+    assert main(["check-predictor", "hangs_on_import:Thing", *FAST]) == 1
+    assert "importing module 'hangs_on_import' ran longer than the time limit of 1 s" in capsys.readouterr().err
+    assert main(["evaluate", "--model", "gate_plugins:ExitsWhenMade", "--scene", "nowhere", "--out",
+                 str(tmp_path / "o"), *FAST]) == 1
+    assert "plugin gate_plugins:ExitsWhenMade: construction called os._exit(3)" in capsys.readouterr().err

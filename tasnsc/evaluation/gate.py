@@ -91,7 +91,15 @@ def guarded_call(model, what: str, fn: Callable, *args, **kwargs):
     """
     if not is_plugin(model):
         return fn(*args, **kwargs)
-    owner, limit = predictor_name(model), plugin_timeout()
+    return guarded(predictor_name(model), what, fn, *args, **kwargs)
+
+
+def guarded(owner: str, what: str, fn: Callable, *args, **kwargs):
+    """``fn(*args, **kwargs)`` of a plugin named ``owner`` (importing its module, making it, its
+    calls) under the time limit, exits and exceptions as :class:`PluginError` (the exception
+    raised is its ``__cause__``).
+    """
+    limit = plugin_timeout()
     alarm = bool(limit) and hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
     real_exit = os._exit
 
