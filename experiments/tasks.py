@@ -122,8 +122,32 @@ def _module_digest(spec: str) -> dict:
         version = md.version(dists[0]) if dists else None
     except Exception:  # noqa: BLE001 - metadata is best effort; the source hash still keys it
         version = None
-    source = hashlib.sha256(origin.read_bytes()).hexdigest()[:32] if origin else None
-    return {"target": target, "source": source, "version": version}
+    files = [origin] if origin else []
+    if version is None:  # a local plugin (not an installed distribution): all of its package's source
+        files = sorted(set(files) | set(_package_sources(mod.split(".")[0])))
+    return {"target": target, "source": _source_hash(files) if files else None, "version": version}
+
+
+def _source_hash(files: list[Path]) -> str:
+    """Hash of source files' names and contents (not their folder: a moved checkout keys the same)."""
+    h = hashlib.sha256()
+    for f in files:
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:32]
+
+
+def _package_sources(top: str) -> list[Path]:
+    """The ``.py`` files of the local package ``top`` (none for a single module: its own file is
+    hashed), so that editing a helper module of a plugin's package redoes its tasks too."""
+    import importlib.util
+
+    try:
+        found = importlib.util.find_spec(top)
+    except (ImportError, ValueError):
+        return []
+    roots = list(found.submodule_search_locations or []) if found else []
+    return [f for root in map(Path, roots) for f in root.rglob("*.py") if f.is_file()]
 
 
 def plugin_digests(args: dict) -> dict:

@@ -106,3 +106,20 @@ def test_a_damaged_cached_model_is_retrained(damage, tmp_path, scene):
     assert skipped(run_tasks(tasks, workers=1, progress=False)) == [False, True]
     assert model.read_bytes() == data and json.loads((tmp_path / "knn.json").read_text())["n_samples"] > 0
     assert skipped(run_tasks(tasks, workers=1, progress=False)) == [True, True]
+
+
+def test_an_edited_helper_of_a_plugin_package_changes_its_key(tmp_path, monkeypatch):
+    from experiments.tasks import plugin_digests
+
+    pkg = tmp_path / "walkpkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "model.py").write_text("from .speed import SPEED\n" + PLUGIN.format(speed="SPEED"))
+    (pkg / "speed.py").write_text("SPEED = 1.2\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    args = {"model": "walkpkg.model:Walk"}
+    before = plugin_digests(args)
+    assert plugin_digests(args) == before and before["walkpkg.model:Walk"]["source"]
+    (pkg / "speed.py").write_text("SPEED = 2.5\n")
+    assert plugin_digests(args) != before
+    assert plugin_digests({"model": "knn"}) == {}  # built-ins: the project's source digest keys them
