@@ -49,18 +49,28 @@ def _add_plugin_timeout(sub) -> None:
 
 
 def _set_plugin_timeout(args) -> None:
-    """``--plugin-timeout`` into the environment, where plugin calls (and worker processes) read it."""
+    """``--plugin-timeout`` into the environment, where plugin calls (and worker processes) read
+    it (main() restores the value before it when the command ends)."""
     import math
     import os
 
     from tasnsc.evaluation.gate import TIMEOUT_ENV
 
     value = getattr(args, "plugin_timeout", None)
+    if value is not None:
+        if not math.isfinite(value) or value < 0:
+            raise ValueError(f"--plugin-timeout {value:g}: expected a number of seconds >= 0 (0: no limit)")
+        os.environ[TIMEOUT_ENV] = repr(float(value))
+
+
+def _restore_env(name: str, value: str | None) -> None:
+    """Set the environment variable ``name`` back to ``value`` (None: unset)."""
+    import os
+
     if value is None:
-        return
-    if not math.isfinite(value) or value < 0:
-        raise ValueError(f"--plugin-timeout {value:g}: expected a number of seconds >= 0 (0: no limit)")
-    os.environ[TIMEOUT_ENV] = repr(float(value))
+        os.environ.pop(name, None)
+    else:
+        os.environ[name] = value
 
 
 class Terminated(KeyboardInterrupt):
@@ -90,6 +100,7 @@ def _plain_warnings(command: str):
 
 
 def main(argv=None) -> int:
+    import os
     import signal
     import threading
 
@@ -101,8 +112,9 @@ def main(argv=None) -> int:
     old = None
     if threading.current_thread() is threading.main_thread():
         old = signal.signal(signal.SIGTERM, _on_sigterm)
-    from tasnsc.evaluation.gate import PredictionError
+    from tasnsc.evaluation.gate import TIMEOUT_ENV, PredictionError
 
+    timeout_before = os.environ.get(TIMEOUT_ENV)
     try:
         _set_plugin_timeout(args)
         return int(args.func(args) or 0)
@@ -125,6 +137,7 @@ def main(argv=None) -> int:
         return 143 if isinstance(e, Terminated) else 130
     finally:
         warnings.formatwarning = old_format
+        _restore_env(TIMEOUT_ENV, timeout_before)
         if old is not None:
             signal.signal(signal.SIGTERM, old)
 
