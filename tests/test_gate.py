@@ -172,3 +172,22 @@ def test_a_plugin_module_that_exits_or_hangs_as_it_is_imported(tmp_path, monkeyp
     assert main(["evaluate", "--model", "gate_plugins:ExitsWhenMade", "--scene", "nowhere", "--out",
                  str(tmp_path / "o"), *FAST]) == 1
     assert "plugin gate_plugins:ExitsWhenMade: construction called os._exit(3)" in capsys.readouterr().err
+
+
+@pytest.mark.sumo
+@pytest.mark.parametrize("case", ["NegativeWeights", "Mutates", "Exits"])
+def test_the_env_stops_at_an_invalid_prediction(case, scene90):
+    import gate_plugins
+    import gymnasium as gym
+
+    import sim  # noqa: F401 - registers the environment
+
+    env = gym.make("tasnsc/PedestrianCrossing-v0", predictor=getattr(gate_plugins, case)().fit([scene90]),
+                   time_limit_s=3.0, warmup_s=20.0, max_peds=4)
+    try:
+        with pytest.raises(PredictionError, match=re.escape(CASES[case])):
+            env.reset(seed=0)
+            for _ in range(30):
+                env.step(np.array([0.0], np.float32))
+    finally:
+        env.close()
