@@ -96,6 +96,15 @@ def _hash(obj) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:32]
 
 
+@lru_cache(maxsize=1)
+def _distributions() -> dict:
+    """Top-level module -> installing distributions (scanned once per process: it reads every
+    installed package's metadata)."""
+    import importlib.metadata as md
+
+    return dict(md.packages_distributions())
+
+
 def _module_digest(spec: str) -> dict:
     """What a plugin's results depend on beyond tasnsc: the source of the module that defines it
     (hashed) and the version of the distribution that installs it, if any. Found without
@@ -107,8 +116,8 @@ def _module_digest(spec: str) -> dict:
 
     from experiments.plugins import _entry_points
 
-    eps = _entry_points()
-    target = eps[spec].value if ":" not in spec and spec in eps else spec
+    eps = _entry_points() if ":" not in spec else {}  # an entry point's name has no colon
+    target = eps[spec].value if spec in eps else spec
     mod = target.partition(":")[0]
     if os.getcwd() not in sys.path and "" not in sys.path:  # as resolve_class imports it
         sys.path.insert(0, os.getcwd())
@@ -118,7 +127,7 @@ def _module_digest(spec: str) -> dict:
         found = None
     origin = Path(found.origin) if found is not None and found.origin and Path(found.origin).is_file() else None
     try:
-        dists = md.packages_distributions().get(mod.split(".")[0], [])
+        dists = _distributions().get(mod.split(".")[0], [])
         version = md.version(dists[0]) if dists else None
     except Exception:  # noqa: BLE001 - metadata is best effort; the source hash still keys it
         version = None
