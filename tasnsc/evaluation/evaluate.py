@@ -16,14 +16,16 @@ observed row; a scene without labels has no ``per_label`` keys.
 
 from __future__ import annotations
 
-import time
+import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..data.motion import extrapolate
+from ..data.motion import MOVING_SPEED, extrapolate, observed_speed
 from ..data.scene import LABEL_COLUMN, Scene
+from .gate import gated_predict_batch
 from .intervals import bootstrap_by_track
 from .metrics import aggregate, bootstrap_interval, fixed_heading_accuracy, fixed_manoeuvre_accuracy, sample_metrics
 from .protocol import (
@@ -135,6 +137,16 @@ def _manoeuvre_context(scene: Scene, s: Sample, zone: float | None) -> dict:
     return {"corner": scene.corner(s.corner_id), "label": s.label, "zone": zone}
 
 
+def _sample_name(scene: Scene, s: Sample) -> str:
+    """A sample as the prediction gate names it: scene, track, time and kind."""
+    return f"{scene.name} track {s.track_id!r} at t={s.t0:g} s ({s.kind} sample)"
+
+
+def _namer(scene: Scene, chunk: list[Sample]) -> Callable[[int], str]:
+    """``describe(i)`` for the gate: the name of sample ``i`` of ``chunk``."""
+    return lambda i: _sample_name(scene, chunk[i])
+
+
 def score_samples(model: Predictor, scene: Scene, samples: list[Sample], *, timed: bool = False,
                   batch: int = 256, model_corners: dict | None = None,
                   zone: float | None = None) -> tuple[list[dict], list[float], list]:
@@ -143,13 +155,14 @@ def score_samples(model: Predictor, scene: Scene, samples: list[Sample], *, time
     ``model_corners`` (corner id -> Corner) replaces the corners the *model* is given, while the
     samples stay those of the true corners: how a curb-prior error alone moves the numbers.
     """
-    rows, lat, preds = [], [], []
+    rows: list[dict] = []
+    lat: list[float] = []
+    preds: list = []
     for start in range(0, len(samples), 1 if timed else batch):
         chunk = samples[start:start + (1 if timed else batch)]
         corners = [model_corners[s.corner_id] if model_corners else scene.corner(s.corner_id) for s in chunk]
-        t0 = time.perf_counter()
-        out = model.predict_batch([s.obs for s in chunk], corners, [s.signal for s in chunk])
-        lat.append(time.perf_counter() - t0)
+        out = gated_predict_batch(model, [s.obs for s in chunk], corners, [s.signal for s in chunk],
+                                  describe=_namer(scene, chunk), timings=lat)
         for s, p in zip(chunk, out):
             rows.append(sample_metrics(p.paths, p.weights, s.future, s.obs[-1], scene.dt,
                                        **_manoeuvre_context(scene, s, zone)))
@@ -279,6 +292,48 @@ def _window_block(rows: list[dict], samples: list[Sample], preds: list, *, cov: 
     return out
 
 
+#: a track supplying more than this share of the sliding windows is named in a warning
+DOMINANT_TRACK_SHARE = 0.10
+
+
+class DominantTrackWarning(UserWarning):
+    """One track supplies more than :data:`DOMINANT_TRACK_SHARE` of the sliding windows (a walker
+    standing for minutes gives a window every stride), so the windows' figures mostly measure it.
+    """
+
+
+def _window_balance(rows: list[dict], samples: list[Sample], scene: Scene) -> dict:
+    """How the sliding windows spread over tracks, and the windows' figures over moving walkers
+    only (``moving``: windows whose walker is faster than ``MOVING_SPEED`` at the end of the
+    observation). The default window set is unchanged; this is reported beside it, and a
+    :class:`DominantTrackWarning` names a track above :data:`DOMINANT_TRACK_SHARE` of them (or
+    above twice its fair share, ``2 / n_tracks``, when there are fewer than 20 tracks: of 10, each
+    supplies 10% on average).
+    """
+    if not samples:
+        return {}
+    ids, counts = np.unique([str(s.track_id) for s in samples], return_counts=True)
+    top = int(np.argmax(counts))
+    share = float(counts[top] / len(samples))
+    moving = [i for i, s in enumerate(samples) if observed_speed(s.obs, scene.dt) >= MOVING_SPEED]
+    out: dict = {"largest_track": {"track": str(ids[top]), "n_windows": int(counts[top]), "share": share},
+                 "n_standing": len(samples) - len(moving)}
+    mv = aggregate([rows[i] for i in moving], [samples[i].label for i in moving]) if moving else {}
+    out["moving"] = {"n_samples": len(moving), "n_tracks": len({samples[i].track_id for i in moving}),
+                     **{k: mv.get(k) for k in ("accuracy", "ade", "fde") if k in mv}}
+    limit = max(DOMINANT_TRACK_SHARE, 2.0 / len(ids))  # of a few tracks, each has a large share by right
+    out["largest_track"]["warn_above"] = limit
+    if share > limit:
+        m = out["moving"]
+        fig = (f"; over moving walkers only: {m['n_samples']} windows, accuracy {m['accuracy']:.1f}%"
+               if m.get("accuracy") is not None else "; no window of a moving walker")
+        warnings.warn(f"{scene.name}: track {str(ids[top])!r} supplies {counts[top]} of the {len(samples)} sliding "
+                      f"windows ({100 * share:.0f}%, more than {100 * limit:.0f}%), so the windows' "
+                      f"figures mostly measure it ({out['n_standing']} windows of standing walkers){fig} "
+                      "(metrics.json windows.moving)", DominantTrackWarning, stacklevel=3)
+    return out
+
+
 def _per_label(block_fn, rows: list[dict], samples: list[Sample], preds: list, cov: TrackCoverage, **kw) -> dict:
     """``block_fn`` over each label's samples: a block's ``per_label``."""
     return {lab: block_fn([rows[i] for i in idx], [samples[i] for i in idx], [preds[i] for i in idx], cov=cov,
@@ -322,6 +377,7 @@ def evaluate(model: Predictor, scene: Scene, cfg: ProtocolConfig | None = None, 
             win = [win[i] for i in sorted(rng.choice(len(win), max_windows, replace=False))]
         wrows, _, wpreds = score_samples(model, scene, win, model_corners=model_corners)
         out["windows"] = _window_block(wrows, win, wpreds, cov=cov)
+        out["windows"].update(_window_balance(wrows, win, scene))
         if cov.labels:
             out["windows"]["per_label"] = _per_label(_window_block, wrows, win, wpreds, cov)
         used.update(s.track_id for s in win)
