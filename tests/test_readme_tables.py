@@ -45,3 +45,14 @@ def test_the_readme_blocks_name_known_studies():
     found = rt.blocks((ROOT / "README.md").read_text())
     assert found, "the README has no generated blocks"
     assert {s for s, _f, _b in found} <= set(rt.STUDIES)
+
+
+def test_only_leaves_the_other_studies_alone(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "table.md").write_text("new\n")
+    readme = _readme(tmp_path, "old\n")
+    readme.write_text(readme.read_text() + "<!-- generated: planners planners.md -->\nkept\n<!-- end generated -->\n")
+    assert rt.main(["--readme", str(readme), "--run", f"quick={run}", "--only", "quick", "--write"]) == 0
+    text = readme.read_text()
+    assert "new\n" in text and "kept\n" in text and "old" not in text

@@ -50,11 +50,13 @@ def run_study(study: str, out: Path) -> Path:
 
 
 def refreshed(text: str, runs: dict[str, Path]) -> tuple[str, list[str]]:
-    """``text`` with every block's body replaced by its file from ``runs`` (study -> folder),
+    """``text`` with every block of a study in ``runs`` (study -> folder) replaced by its file,
     and a unified diff per block that moved."""
     diffs: list[str] = []
 
     def swap(m: re.Match) -> str:
+        if m["study"] not in runs:
+            return m.group(0)
         path = runs[m["study"]] / m["file"]
         if not path.exists():
             raise SystemExit(f"{path}: no such file (README block 'generated: {m['study']} {m['file']}')")
@@ -74,10 +76,12 @@ def main(argv=None) -> int:
     ap.add_argument("--readme", type=Path, default=Path(__file__).resolve().parents[1] / "README.md")
     ap.add_argument("--run", action="append", default=[], metavar="STUDY=DIR",
                     help="read a finished run of STUDY from DIR instead of running it")
+    ap.add_argument("--only", action="append", default=[], metavar="STUDY",
+                    help="check (or write) only STUDY's blocks; the others are left as they are")
     ap.add_argument("--write", action="store_true", help="write the new text into the README")
     args = ap.parse_args(argv)
     text = args.readme.read_text()
-    found = blocks(text)
+    found = [b for b in blocks(text) if not args.only or b[0] in args.only]
     if not found:
         print(f"{args.readme}: no generated blocks", file=sys.stderr)
         return 0
