@@ -56,3 +56,13 @@ def test_only_leaves_the_other_studies_alone(tmp_path):
     assert rt.main(["--readme", str(readme), "--run", f"quick={run}", "--only", "quick", "--write"]) == 0
     text = readme.read_text()
     assert "new\n" in text and "kept\n" in text and "old" not in text
+
+
+def test_timing_columns_do_not_count_as_drift(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "table.md").write_text("| model | acc % | time ms |\n|---|---|---|\n| cv | 50.0 | 0.08 |\n")
+    readme = _readme(tmp_path, "| model | acc % | time ms |\n|---|---|---|\n| cv | 50.0 | 0.04 |\n")
+    assert rt.main(["--readme", str(readme), "--run", f"quick={run}"]) == 0
+    (run / "table.md").write_text("| model | acc % | time ms |\n|---|---|---|\n| cv | 51.0 | 0.04 |\n")
+    assert rt.main(["--readme", str(readme), "--run", f"quick={run}"]) == 1

@@ -9,9 +9,11 @@ The README marks each table (or text) a command writes::
 ``quick`` names a study (:data:`STUDIES`: the command that writes its run folder), ``table.md``
 the file in that folder. ``python tools/readme_tables.py`` runs every named study into a
 temporary folder (or reads ``--run quick=DIR``, a finished run), compares each block with the
-file and prints a unified diff per block that moved; the exit status is 1 when any did (0 when
-none). ``--write`` puts the new text into the README (atomically: a temporary file, then a
-rename). Run it before a release, so that drift shows before users see it.
+file and prints a unified diff per block that moved (timing columns, headed "... ms", are not
+compared: no two runs share them); the exit status is 1 when any did (0 when none).
+``--write`` puts the new text into the README (atomically: a temporary file, then a rename).
+``--only STUDY`` limits both to one study's blocks. Run it before a release, so that drift
+shows before users see it.
 """
 
 from __future__ import annotations
@@ -32,6 +34,22 @@ STUDIES = {
 }
 BLOCK = re.compile(r"(<!-- generated: (?P<study>[\w-]+) (?P<file>[^\s>]+) -->\n)(?P<body>.*?)(<!-- end generated -->)",
                    re.S)
+
+
+def masked(body: str) -> str:
+    """``body`` with the cells of timing columns (a header ending in "ms": latencies, which no
+    two runs share) blanked, so that only the results are compared."""
+    out, timing = [], set()
+    for line in body.splitlines(keepends=True):
+        if not line.startswith("|"):
+            timing = set()
+            out.append(line)
+            continue
+        cells = line.rstrip("\n").split("|")
+        if not timing and not set(line) <= set("|-: \n"):
+            timing = {i for i, c in enumerate(cells) if c.strip().endswith(" ms") or c.strip() == "ms"} or {-1}
+        out.append("|".join("" if i in timing else c for i, c in enumerate(cells)) + "\n")
+    return "".join(out)
 
 
 def blocks(text: str) -> list[tuple[str, str, str]]:
@@ -63,7 +81,7 @@ def refreshed(text: str, runs: dict[str, Path]) -> tuple[str, list[str]]:
         new = path.read_text()
         if not new.endswith("\n"):
             new += "\n"
-        if new != m["body"]:
+        if masked(new) != masked(m["body"]):
             diffs.append("".join(difflib.unified_diff(m["body"].splitlines(True), new.splitlines(True),
                                                       f"README.md [{m['study']} {m['file']}]", str(path))))
         return m.group(1) + new + m.group(5)
