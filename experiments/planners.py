@@ -233,11 +233,14 @@ def planner_study(out: Path, *, episodes: int = 30, model: Path | None = None, s
              "| near misses (< 1.5 m) | median min distance m | cleared | median time to clear s "
              "| mean time on crosswalk s | stood >= 1 s on crosswalk | prediction ms | prediction ADE m |",
              "|" + "---|" * 12]
+    def cell(v: float, digits: int) -> str:  # no value (no predictions, nobody cleared): a dash, not "nan"
+        return "–" if not np.isfinite(v) else f"{v:.{digits}f}"
+
     for r in summary.itertuples():
         lines.append(f"| {r.planner} | {r.episodes} | {r.collisions} | {r.contacts} | {r.near_misses} "
-                     f"| {r.min_distance_m:.2f} | {r.cleared} | {r.time_to_clear_s:.1f} "
-                     f"| {r.time_on_crosswalk_s:.1f} | {r.stood_on_crosswalk} "
-                     f"| {r.prediction_ms:.2f} | {r.prediction_ade_m:.2f} |")
+                     f"| {cell(r.min_distance_m, 2)} | {r.cleared} | {cell(r.time_to_clear_s, 1)} "
+                     f"| {cell(r.time_on_crosswalk_s, 1)} | {r.stood_on_crosswalk} "
+                     f"| {cell(r.prediction_ms, 2)} | {cell(r.prediction_ade_m, 2)} |")
     write_text_atomic(out / "planners.md", "\n".join(lines) + "\n")
     _plot(df, out / "planners.png")
     write_json_atomic(out / "config.json", {"episodes": episodes, "planners": list(setups), "model": str(model),
