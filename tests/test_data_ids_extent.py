@@ -57,7 +57,7 @@ def test_absurd_corners_are_refused(corners, tmp_path):
 
 
 def test_import_sind_accepts_the_option_its_hint_names(tmp_path, capsys):
-    from test_adapters import write_fixture
+    from tests.test_adapters import write_fixture
 
     d = write_fixture(tmp_path)
     tr = pd.read_csv(d / "Ped_smoothed_tracks.csv")

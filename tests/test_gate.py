@@ -6,10 +6,10 @@ import re
 
 import numpy as np
 import pytest
-from gate_plugins import CASES  # noqa: I001 - tests/ is on sys.path
 
 from experiments.cli import main
 from tasnsc.evaluation.gate import PluginError, PredictionError, check_predictions, gated_predict_batch
+from tests.gate_plugins import CASES
 
 FAST = ["--plugin-timeout", "1"]
 
@@ -24,22 +24,22 @@ def scene_dir(tmp_path_factory):
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_evaluate_stops_at_the_first_invalid_prediction(case, scene_dir, tmp_path, capsys):
     out = tmp_path / "ev"
-    assert main(["evaluate", "--model", f"gate_plugins:{case}", "--scene", str(scene_dir), "--out", str(out),
+    assert main(["evaluate", "--model", f"tests.gate_plugins:{case}", "--scene", str(scene_dir), "--out", str(out),
                  *FAST]) == 1
     err = capsys.readouterr().err
-    assert f"plugin gate_plugins:{case}" in err and CASES[case] in err, err
+    assert f"plugin tests.gate_plugins:{case}" in err and CASES[case] in err, err
     assert not (out / "metrics.json").exists()  # nothing scored
 
 
 def test_evaluate_names_the_offending_sample(scene_dir, tmp_path, capsys):
-    assert main(["evaluate", "--model", "gate_plugins:NegativeWeights", "--scene", str(scene_dir),
+    assert main(["evaluate", "--model", "tests.gate_plugins:NegativeWeights", "--scene", str(scene_dir),
                  "--out", str(tmp_path / "ev")]) == 1
     err = capsys.readouterr().err
     assert "prediction for " in err and "track '" in err and "at t=" in err and "weights [1.5, -0.5]" in err
 
 
 def test_the_well_behaved_plugin_passes(scene_dir, tmp_path):
-    assert main(["evaluate", "--model", "gate_plugins:Walker", "--scene", str(scene_dir), "--out",
+    assert main(["evaluate", "--model", "tests.gate_plugins:Walker", "--scene", str(scene_dir), "--out",
                  str(tmp_path / "ev"), *FAST]) == 0
 
 
@@ -51,7 +51,7 @@ def test_a_study_stops_in_its_worker_processes(case, scene_dir, tmp_path, monkey
 
     monkeypatch.setenv("TASNSC_PLUGIN_TIMEOUT", "1")
     tasks = task_keys([Task("evaluate", str(tmp_path / f"{case}-{i}.json"),
-                            {"model": f"gate_plugins:{case}", "train": {"scenes": [str(scene_dir)]},
+                            {"model": f"tests.gate_plugins:{case}", "train": {"scenes": [str(scene_dir)]},
                              "scene": str(scene_dir), "split_seed": i}, deps=(str(scene_dir),)) for i in range(2)])
     with pytest.raises(PredictionError, match=re.escape(CASES[case])):
         run_tasks(tasks, workers=2, progress=False)
@@ -64,11 +64,11 @@ def test_a_crash_in_a_worker_is_a_named_error(workers, scene_dir, tmp_path):
     from experiments.runner import run_tasks
     from experiments.tasks import Task
 
-    tasks = [Task("evaluate", str(tmp_path / "c.json"), {"model": "gate_plugins:Crashes",
+    tasks = [Task("evaluate", str(tmp_path / "c.json"), {"model": "tests.gate_plugins:Crashes",
                                                          "train": {"scenes": [str(scene_dir)]},
                                                          "scene": str(scene_dir)}, deps=(str(scene_dir),))]
-    with pytest.raises(PluginError, match=r"plugin gate_plugins:Crashes: the worker process running task .* ended "
-                                          "abruptly"):
+    with pytest.raises(PluginError, match=r"plugin tests.gate_plugins:Crashes: the worker process running task .* "
+                                          "ended abruptly"):
         run_tasks(tasks, workers=workers, progress=False, keep_going=True)
 
 
@@ -77,7 +77,7 @@ def test_a_sweep_like_study_stops_despite_keep_going(scene_dir, tmp_path):
     from experiments.runner import run_tasks
     from experiments.tasks import Task
 
-    tasks = [Task("evaluate", str(tmp_path / "n.json"), {"model": "gate_plugins:NegativeWeights",
+    tasks = [Task("evaluate", str(tmp_path / "n.json"), {"model": "tests.gate_plugins:NegativeWeights",
                                                          "train": {"scenes": [str(scene_dir)]},
                                                          "scene": str(scene_dir)}, deps=(str(scene_dir),))]
     with pytest.raises(PredictionError, match="negative"):
@@ -86,17 +86,17 @@ def test_a_sweep_like_study_stops_despite_keep_going(scene_dir, tmp_path):
 
 @pytest.mark.parametrize("case", ["UnnormalisedWeights", "Exits", "Sleeps"])
 def test_robustness_stops(case, scene_dir, tmp_path, capsys):
-    assert main(["robustness", "--model", f"gate_plugins:{case}", "--scene", str(scene_dir), "--out",
+    assert main(["robustness", "--model", f"tests.gate_plugins:{case}", "--scene", str(scene_dir), "--out",
                  str(tmp_path / "r"), "--kinds", "shift", "--draws", "1", *FAST]) == 1
     assert CASES[case] in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("case", ["NaNPaths", "Exits", "HardExits", "Sleeps", "Mutates"])
 def test_check_predictor_reports_the_broken_rule(case, capsys, monkeypatch):
-    assert main(["check-predictor", f"gate_plugins:{case}", *FAST]) == 1
+    assert main(["check-predictor", f"tests.gate_plugins:{case}", *FAST]) == 1
     out = capsys.readouterr().out
     rule = "expected finite paths" if case == "NaNPaths" else CASES[case]
-    assert f"FAIL gate_plugins:{case}" in out and rule in out and "rule(s) broken" in out, out
+    assert f"FAIL tests.gate_plugins:{case}" in out and rule in out and "rule(s) broken" in out, out
 
 
 def test_a_plugin_module_with_a_syntax_error(tmp_path, monkeypatch, capsys):
@@ -112,9 +112,8 @@ def test_the_env_predictions_pass_the_gate(case, scene90, monkeypatch):
     """What the env's ``predictor=`` calls (:class:`sim.env_predict.PredictionLog`)."""
     from types import SimpleNamespace
 
-    import gate_plugins
-
     from sim.env_predict import PredictionLog
+    from tests import gate_plugins
 
     monkeypatch.setenv("TASNSC_PLUGIN_TIMEOUT", "1")
     net = SimpleNamespace(corners=list(scene90.corners))
@@ -156,8 +155,8 @@ def test_planner_study_stops(case, tmp_path, monkeypatch):
     save_scene(make_intersection(90.0, 30, seed=1), out / "train-scene")  # no SUMO training run
     cv = make_model("cv").fit().save(tmp_path / "cv.npz")
     with pytest.raises(PredictionError, match=re.escape(CASES[case])):
-        planner_study(out, episodes=1, model=cv, time_limit_s=1.0, progress=False, models=(f"gate_plugins:{case}",),
-                      env_kwargs={"warmup_s": 20.0, "max_peds": 4})
+        planner_study(out, episodes=1, model=cv, time_limit_s=1.0, progress=False,
+                      models=(f"tests.gate_plugins:{case}",), env_kwargs={"warmup_s": 20.0, "max_peds": 4})
     assert not (out / "planners.md").exists()
 
 
@@ -169,18 +168,18 @@ def test_a_plugin_module_that_exits_or_hangs_as_it_is_imported(tmp_path, monkeyp
     assert "importing module 'exits_on_import' called sys.exit(4)" in capsys.readouterr().err
     assert main(["check-predictor", "hangs_on_import:Thing", *FAST]) == 1
     assert "importing module 'hangs_on_import' ran longer than the time limit of 1 s" in capsys.readouterr().err
-    assert main(["evaluate", "--model", "gate_plugins:ExitsWhenMade", "--scene", "nowhere", "--out",
+    assert main(["evaluate", "--model", "tests.gate_plugins:ExitsWhenMade", "--scene", "nowhere", "--out",
                  str(tmp_path / "o"), *FAST]) == 1
-    assert "plugin gate_plugins:ExitsWhenMade: construction called os._exit(3)" in capsys.readouterr().err
+    assert "plugin tests.gate_plugins:ExitsWhenMade: construction called os._exit(3)" in capsys.readouterr().err
 
 
 @pytest.mark.sumo
 @pytest.mark.parametrize("case", ["NegativeWeights", "Mutates", "Exits"])
 def test_the_env_stops_at_an_invalid_prediction(case, scene90):
-    import gate_plugins
     import gymnasium as gym
 
     import sim  # noqa: F401 - registers the environment
+    from tests import gate_plugins
 
     env = gym.make("tasnsc/PedestrianCrossing-v0", predictor=getattr(gate_plugins, case)().fit([scene90]),
                    time_limit_s=3.0, warmup_s=20.0, max_peds=4)

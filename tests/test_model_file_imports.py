@@ -2,37 +2,21 @@
 calibrate, a study's evaluate task, the env's predictor=) never import the module its header
 names; a plugin's file loads only with the plugin named on the command line, and must agree."""
 
-import json
 import sys
 
-import numpy as np
 import pytest
 
 from experiments.cli import main
+from tests.spy import spy_model_file
 
 
 @pytest.fixture()
 def spy_file(tmp_path, monkeypatch):
     """A model file whose header names ``spy_recorder:Spy``, a module on sys.path whose import
     writes a marker file; returns (file, marker)."""
-    marker = tmp_path / "imported"
-    (tmp_path / "spy_recorder.py").write_text(
-        "import pathlib\n"
-        f"pathlib.Path({str(marker)!r}).write_text('yes')\n"
-        "from tasnsc import ConstantVelocity\n"
-        "class Spy(ConstantVelocity):\n"
-        "    pass\n")
+    bad, marker = spy_model_file(tmp_path, "spy_recorder")
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.delitem(sys.modules, "spy_recorder", raising=False)
-    from experiments.models import make_model
-
-    src = tmp_path / "cv.npz"
-    make_model("cv").fit().save(src)
-    with np.load(src) as z:
-        header = json.loads(str(z["__header__"]))
-    header.update({"class": "Spy", "class_path": "spy_recorder:Spy"})
-    bad = tmp_path / "spy.npz"
-    np.savez(bad, __header__=np.array(json.dumps(header)))
     return bad, marker
 
 
@@ -65,8 +49,8 @@ def test_commands_do_not_import_what_a_model_file_names(command, spy_file, scene
 def test_a_plugin_named_on_the_command_line_must_agree_with_the_file(spy_file, scene_dir, tmp_path, capsys):
     bad, marker = spy_file
     args = ["evaluate", "--model", str(bad), "--scene", str(scene_dir), "--out", str(tmp_path / "o"), "--no-windows"]
-    assert main([*args, "--plugin", "gate_plugins:Walker"]) == 2
-    assert "the file holds a 'spy_recorder:Spy' model; expected 'gate_plugins:Walker'" in capsys.readouterr().err
+    assert main([*args, "--plugin", "tests.gate_plugins:Walker"]) == 2
+    assert "the file holds a 'spy_recorder:Spy' model; expected 'tests.gate_plugins:Walker'" in capsys.readouterr().err
     assert _not_imported(marker)
     assert main([*args, "--plugin", "spy_recorder:Spy"]) == 0  # named by the user: imported, and it agrees
     assert marker.exists()
@@ -76,7 +60,7 @@ def test_a_builtin_file_with_a_plugin_named_is_refused(scene_dir, tmp_path, caps
     from experiments.models import make_model
 
     cv = make_model("cv").fit().save(tmp_path / "cv.npz")
-    assert main(["evaluate", "--model", str(cv), "--plugin", "gate_plugins:Walker", "--scene", str(scene_dir),
+    assert main(["evaluate", "--model", str(cv), "--plugin", "tests.gate_plugins:Walker", "--scene", str(scene_dir),
                  "--out", str(tmp_path / "o"), "--no-windows"]) == 2
     assert "holds a built-in" in capsys.readouterr().err
 

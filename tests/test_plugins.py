@@ -165,36 +165,20 @@ class NotAPredictor:
 def test_a_model_file_imports_no_module_it_names(tmp_path, monkeypatch):
     """A file whose header names ``spy_module:Spy`` must not import ``spy_module`` (whose import
     records itself); it loads only when the user names the plugin, and then must agree with it."""
-    import json
+    import importlib
     import sys
 
-    import numpy as np
-
     from tasnsc.predictors.persist import load_model, read_model
+    from tests.spy import spy_model_file
 
-    marker = tmp_path / "imported"
-    (tmp_path / "spy_module.py").write_text(
-        "import pathlib\n"
-        f"pathlib.Path({str(marker)!r}).write_text('yes')\n"
-        "from tasnsc import ConstantVelocity\n"
-        "class Spy(ConstantVelocity):\n"
-        "    pass\n")
+    bad, marker = spy_model_file(tmp_path, "spy_module")
     monkeypatch.syspath_prepend(str(tmp_path))
-    from experiments.models import make_model
-
-    src = tmp_path / "cv.npz"
-    make_model("cv").fit().save(src)
-    with np.load(src) as z:
-        header = json.loads(str(z["__header__"]))
-    header.update({"class": "Spy", "class_path": "spy_module:Spy"})
-    bad = tmp_path / "spy.npz"
-    np.savez(bad, __header__=np.array(json.dumps(header)))
     for load in (load_model, read_model):
         with pytest.raises(ValueError, match="tasnsc imports no module a model file names"):
             load(bad)
     assert not marker.exists() and "spy_module" not in sys.modules
     # named by the user, the plugin loads its file; a file of another class is refused
-    import spy_module  # noqa: E402 (the user's own import)
+    spy_module = importlib.import_module("spy_module")  # the user's own import (written above)
 
     assert type(load_model(bad, plugin=spy_module.Spy)).__name__ == "Spy"
     with pytest.raises(ValueError, match="the file holds a 'spy_module:Spy' model; expected"):
