@@ -9,11 +9,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from experiments import cmd_bench, cmd_data, cmd_models, cmd_studies
+from experiments import cmd_bench, cmd_data, cmd_fidelity, cmd_models, cmd_studies
 from experiments.cliargs import _help_ranges, _HelpFormatter
 
 #: the command groups, in the order ``tasnsc --help`` lists them; each registers its subcommands
-GROUPS = (cmd_models, cmd_studies, cmd_bench, cmd_data)
+GROUPS = (cmd_models, cmd_studies, cmd_fidelity, cmd_bench, cmd_data)
 
 
 def build_parser() -> argparse.ArgumentParser:

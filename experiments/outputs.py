@@ -43,6 +43,7 @@ OWN_NAMES: dict[str, tuple[str, ...]] = {
               "sweep.png", "config.json", "learnability.json", "learnability.md"),
     "reproduce": ("scenes", "models", "results", "table.csv", "table.md", "decisions.md", "predictions-*.png",
                   "frames-*.png", "learnability.json", "learnability.md", "config.json"),
+    "fidelity": ("scenes", "models", "results", "fidelity.json", "fidelity.md", "fidelity.png", "config.json"),
     "realism": ("realism.json", "realism.md", "realism.png"),
     "learnability": ("*.json",),
 }

@@ -355,7 +355,7 @@ def _evaluate(task: dict, key: str) -> None:
         raise ValueError(f"evaluate task {task['out']}: expected a model_file or a model name, got neither")
     scene, split = _scene_part(a, a["scene"], "test")
     metrics = evaluate(model, scene, ProtocolConfig(**a.get("protocol", {})), seed=a.get("split_seed", 0),
-                       keep_samples=True, taus=a.get("taus", DECISION_TAUS_S))
+                       keep_samples=True, taus=a.get("taus", DECISION_TAUS_S), windows=a.get("windows", True))
     metrics = mark_empty(metrics)
     metrics["model_info"] = {**describe(model),
                              "trained_in_process": bool(a.get("train") and not a.get("model_file"))}

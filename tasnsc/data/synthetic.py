@@ -50,6 +50,17 @@ def _next_green(plan: dict, name: str, t: float) -> float:
     return float(ts[later[0]]) if len(later) else t
 
 
+def _route_mixes(route_mix) -> np.ndarray:
+    """``route_mix`` as two normalised rows, one per arrival curb (one mix: the same for both)."""
+    mix = np.asarray(route_mix, float)
+    if mix.shape == (3,):
+        mix = np.stack([mix, mix])
+    if mix.shape != (2, 3) or not np.isfinite(mix).all() or (mix < 0).any() or (mix.sum(axis=1) <= 0).any():
+        raise ValueError(f"route_mix: expected 3 non-negative weights ({', '.join(ROUTE_MIX_ORDER)}), or two such "
+                         f"rows (arrival along curb 1, curb 2), got {route_mix!r}")
+    return mix / mix.sum(axis=1, keepdims=True)
+
+
 def make_intersection(angle_deg: float = 90.0, n_tracks: int = 300, *, seed: int = 0,
                       half_road: float = 4.0, cue: float = 0.8, route_mix=(0.4, 0.35, 0.25),
                       violators: float = 0.05, noise: float = 0.03, dt: float = 0.1,
@@ -59,7 +70,9 @@ def make_intersection(angle_deg: float = 90.0, n_tracks: int = 300, *, seed: int
     Each walker starts 25 m up a sidewalk arm, walks to its corner and then crosses the road it
     arrived beside (``cross1`` if it arrived along the corner's curb 1, else ``cross2``), crosses
     the other road (straight on) or turns onto the other sidewalk (``walk_on``), with
-    probabilities ``route_mix`` in that order (:data:`ROUTE_MIX_ORDER`).
+    probabilities ``route_mix`` in that order (:data:`ROUTE_MIX_ORDER`). ``route_mix`` may also
+    be two such mixes, one for the walkers arriving along each curb (curb 1, curb 2): swapping
+    the two mirrors the routes between the curbs.
 
     ``geometry="physical"``: walkers keep offsets from the curbs in metres and cross each road
     at right angles (as on SUMO's crossings). ``geometry="curbside"``: the paper's modelling
@@ -69,6 +82,7 @@ def make_intersection(angle_deg: float = 90.0, n_tracks: int = 300, *, seed: int
     """
     if geometry not in ("physical", "curbside"):
         raise ValueError(f"geometry: expected 'physical' or 'curbside', got {geometry!r}")
+    mixes = _route_mixes(route_mix)
     rng = np.random.default_rng(seed)
     phi = np.radians(angle_deg)
     dir_a, dir_b = np.array([1.0, 0.0]), np.array([np.cos(phi), np.sin(phi)])
@@ -114,8 +128,8 @@ def make_intersection(angle_deg: float = 90.0, n_tracks: int = 300, *, seed: int
         t_start += rng.exponential(1.0 / arrival_rate)
         g = geo[ids[rng.integers(4)]]
         arm = rng.integers(2)  # 0: arrive along road A's sidewalk, 1: along road B's
-        choice = int(rng.choice(3, p=np.asarray(route_mix) / np.sum(route_mix)))
         arrival_curb = g["curb_a"] if arm == 0 else 3 - g["curb_a"]
+        choice = int(rng.choice(3, p=mixes[arrival_curb - 1]))
         route = (crossing(arrival_curb), crossing(3 - arrival_curb), Route.WALK_ON.value)[choice]
         lateral = cue * _CUE_LATERAL_M[choice] + (1 - cue) * rng.uniform(0.6, 3.4) + rng.normal(0, 0.25)
         lateral = float(np.clip(lateral, 0.5, 3.5))

@@ -254,7 +254,7 @@ def _evaluate_decisions(model, scene: Scene, cfg: ProtocolConfig, taus, *, seed:
         block["skipped"] = skipped
         if keep_samples:
             block["samples"] = {k: [r[k] for r in rows]
-                                for k in DELTA_METRICS + ("miss_rate_2m", "manoeuvre_top1", "brier_min_fde")}
+                                for k in DELTA_METRICS + ("miss_rate_2m", "manoeuvre_top1", "brier_min_fde", "nll_5s")}
             block["samples"].update({f"cv_{k}": [r[k] for r in cv_rows] for k in DELTA_METRICS})
             block["samples"].update({"track": [s.track_id for s in events], "label": [s.label for s in events],
                                      "standing": [bool(s.standing) for s in events],
