@@ -9,7 +9,8 @@ from experiments.cliargs import SEED, number, number_list
 def models_opt(sp, default) -> None:
     """``--models LIST``: the models of a study."""
     sp.add_argument("--models", default=default, metavar="LIST",
-                    help="comma-separated models: built-in names, module.path:ClassName or entry points")
+                    help="comma-separated models: built-in names, module.path:ClassName, path/to/file.py:ClassName or "
+                         "entry points")
 
 
 def param_opts(sp, note: str = "") -> None:
@@ -82,5 +83,5 @@ def tau_opt(sp) -> None:
 def plugin_opt(sp) -> None:
     """``--plugin SPEC``: the class a plugin's model file must hold (a file names no module to import)."""
     sp.add_argument("--plugin", default=None, metavar="module.path:Class",
-                    help="for a --model file that holds a plugin's model: the plugin (module.path:Class or an "
-                         "entry point name); tasnsc imports no module a model file names")
+                    help="for a --model file that holds a plugin's model: the plugin (module.path:Class, "
+                         "path/to/file.py:Class or an entry point name); tasnsc imports no module a model file names")

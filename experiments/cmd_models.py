@@ -37,8 +37,8 @@ def register(sub) -> None:
     t = sub.add_parser("train", help="fit a predictor on one or more scene folders", formatter_class=fmt)
     t.add_argument("--scene", action="append", required=True, metavar="DIR", help="scene folder (repeatable)")
     t.add_argument("--model", default="tasnsc", metavar="NAME",
-                   help=f"which predictor: {', '.join(MODELS)}, module.path:ClassName, or an entry point of "
-                        "'tasnsc.predictors' (see 'tasnsc models')")
+                   help=f"which predictor: {', '.join(MODELS)}, module.path:ClassName, path/to/file.py:ClassName, "
+                        "or an entry point of 'tasnsc.predictors' (see 'tasnsc models')")
     t.add_argument("--out", required=True, metavar="FILE", help="model file to write (.npz)")
     t.add_argument("--seed", type=SEED, default=0, help="model seed")
     force_opt(t, "file")
@@ -66,8 +66,8 @@ def register(sub) -> None:
     e = sub.add_parser("evaluate", help="evaluate a model file on a scene; writes metrics.json",
                        formatter_class=fmt)
     e.add_argument("--model", required=True, metavar="FILE|NAME",
-                   help="model file written by 'tasnsc train', or a model name / module:Class / entry point, "
-                        "trained here on the train split of --train-scene (not cached)")
+                   help="model file written by 'tasnsc train', or a model name / module:Class / file.py:Class / "
+                        "entry point, trained here on the train split of --train-scene (not cached)")
     e.add_argument("--train-scene", default=None, metavar="DIR",
                    help="training scene for --model NAME; None: the --scene folder")
     param_opts(e)
@@ -123,7 +123,8 @@ def register(sub) -> None:
 
     cp = sub.add_parser("check-predictor", help="fit a predictor on a tiny built-in scene and check its contract",
                         formatter_class=fmt)
-    cp.add_argument("spec", metavar="NAME|module:Class", help="a model name, module.path:ClassName or entry point")
+    cp.add_argument("spec", metavar="NAME|module:Class",
+                    help="a model name, module.path:ClassName, path/to/file.py:ClassName or entry point")
     cp.add_argument("--seed", type=SEED, default=0, help="seed for the fits (determinism check)")
     param_opts(cp)
     cp.set_defaults(func=cmd_check_predictor)
@@ -350,7 +351,8 @@ def cmd_models(args) -> int:
 
     for m in available_models():
         print(f"{m['name']:16s} {m['kind']:12s} {m['target']}")
-    print("also: any module.path:ClassName following the predictor protocol (tasnsc.Predictor)")
+    print("also: any module.path:ClassName (or path/to/file.py:ClassName) following the predictor protocol "
+          "(tasnsc.Predictor)")
     return 0
 
 

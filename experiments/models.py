@@ -128,9 +128,14 @@ def fit_model(model, scenes):
 
 def is_model_file(spec: str) -> bool:
     """Whether ``--model`` names a model file (anything path-like) rather than a model name or plugin.
-    A bare name that is also a folder here (``tasnsc`` in the project's own folder) is a name."""
+    A bare name that is also a folder here (``tasnsc`` in the project's own folder) is a name, and a
+    plugin named by its file (``path/to/file.py:ClassName``) a plugin."""
     from pathlib import Path
 
+    from experiments.plugins import is_file_spec
+
+    if is_file_spec(spec):
+        return False
     p = Path(spec)
     return (p.exists() and not p.is_dir()) or p.suffix == ".npz" or "/" in spec or "\\" in spec
 

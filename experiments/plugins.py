@@ -5,6 +5,8 @@ A predictor is named in three ways wherever a command takes ``--model``:
 - a built-in name (:mod:`tasnsc.predictors.registry`);
 - ``module.path:ClassName``: any importable class following the predictor protocol
   (:class:`tasnsc.Predictor`; subclassing it is the easy way);
+- ``path/to/file.py:ClassName``: the same class named by its file, from any folder (see
+  :func:`module_spec`);
 - the name of an entry point in the group ``tasnsc.predictors`` of an installed package
   (``[project.entry-points."tasnsc.predictors"] mymodel = "mypkg.models:MyPredictor"``).
 
@@ -17,6 +19,8 @@ from __future__ import annotations
 import importlib
 import importlib.metadata as md
 import inspect
+import re
+from pathlib import Path
 
 from tasnsc.predictors import registry
 from tasnsc.predictors.persist import ENTRY_POINT_GROUP
@@ -36,7 +40,7 @@ def available_models() -> list[dict]:
 def _unknown(spec: str, why: str = "") -> ValueError:
     names = ", ".join(m["name"] for m in available_models())
     return ValueError(f"--model {spec!r}: {why + '; ' if why else ''}expected a model file, one of {names}, "
-                      "or module.path:ClassName (see 'tasnsc models')")
+                      "module.path:ClassName or path/to/file.py:ClassName (see 'tasnsc models')")
 
 
 def _import(spec: str, mod_name: str):
@@ -55,14 +59,65 @@ def _import(spec: str, mod_name: str):
         raise
 
 
+#: ``path/to/file.py:ClassName`` (the path may hold colons, as a Windows drive does)
+_FILE_SPEC = re.compile(r"^(?P<path>.+\.py):(?P<cls>[A-Za-z_][\w.]*)$")
+
+
+def is_file_spec(spec: str) -> bool:
+    """Whether ``spec`` names a plugin by its file, ``path/to/file.py:ClassName``."""
+    return bool(_FILE_SPEC.match(spec))
+
+
+def _dotted_name(path: Path) -> tuple[str, Path]:
+    """The module name of the file ``path`` and the folder it imports from: the file's own stem
+    beside it, or, inside a package (folders holding ``__init__.py``), the dotted path from the
+    outermost package, so that a file of ``examples/`` is ``examples.damped_velocity`` from
+    wherever it is named (the name its model files record)."""
+    parts, folder = [path.stem], path.parent
+    while (folder / "__init__.py").is_file() and folder.parent != folder:
+        parts.insert(0, folder.name)
+        folder = folder.parent
+    return ".".join(parts), folder
+
+
+def module_spec(spec: str) -> str:
+    """``spec`` with a plugin file (``path/to/file.py:ClassName``) turned into ``module.path:ClassName``,
+    the folder it imports from appended to ``sys.path`` (so that this process and its workers
+    import it by that name); any other spec unchanged. The file must exist, and its module name
+    must not be taken by another module (ValueError naming both)."""
+    m = _FILE_SPEC.match(spec)
+    if not m:
+        return spec
+    import importlib.util
+    import sys
+
+    path = Path(m["path"]).expanduser()
+    if not path.is_file():
+        raise ValueError(f"plugin {spec}: no such file {str(path)!r}; expected path/to/file.py:ClassName "
+                         "(or module.path:ClassName)")
+    path = path.resolve()
+    name, root = _dotted_name(path)
+    if str(root) not in sys.path:
+        sys.path.append(str(root))  # after everything installed: the file adds a module, replaces none
+    try:
+        found = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        found = None
+    origin = Path(found.origin).resolve() if found is not None and found.origin else None
+    if origin is not None and origin != path:
+        raise ValueError(f"plugin {spec}: its module name {name!r} is taken by {origin}; rename the file (or its "
+                         "package), or name the class as module.path:ClassName")
+    return f"{name}:{m['cls']}"
+
+
 def resolve_class(spec: str):
-    """The class named by ``module.path:ClassName`` or by an entry point name."""
+    """The class named by ``module.path:ClassName``, ``path/to/file.py:ClassName`` or an entry point name."""
     eps = _entry_points()
     if ":" not in spec and spec in eps:
         spec = eps[spec].value
     if ":" not in spec:
         raise _unknown(spec)
-    mod_name, _, cls_name = spec.partition(":")
+    mod_name, _, cls_name = module_spec(spec).partition(":")
     import os
     import sys
 

@@ -114,10 +114,10 @@ def _module_digest(spec: str) -> dict:
     import os
     import sys
 
-    from experiments.plugins import _entry_points
+    from experiments.plugins import _entry_points, module_spec
 
     eps = _entry_points() if ":" not in spec else {}  # an entry point's name has no colon
-    target = eps[spec].value if spec in eps else spec
+    target = module_spec(eps[spec].value if spec in eps else spec)  # a plugin file: its module name
     mod = target.partition(":")[0]
     if os.getcwd() not in sys.path and "" not in sys.path:  # as resolve_class imports it
         sys.path.insert(0, os.getcwd())
