@@ -52,7 +52,9 @@ def _import(spec: str, mod_name: str):
     except PluginError as err:
         e = err.__cause__
         if isinstance(e, ImportError):
-            raise _unknown(spec, f"cannot import module {mod_name!r} ({e})") from None
+            hint = "" if is_file_spec(spec) else (f"; from another folder, name its file: "
+                                                   f"path/to/{mod_name.replace('.', '/')}.py:{spec.partition(':')[2]}")
+            raise _unknown(spec, f"cannot import module {mod_name!r} ({e}{hint})") from None
         if isinstance(e, SyntaxError):
             raise ValueError(f"plugin {spec}: module {mod_name!r} has a syntax error ({e.filename}, line {e.lineno}: "
                              f"{e.msg}); expected an importable Python module") from None

@@ -65,6 +65,12 @@ def test_a_file_inside_a_package_imports_by_its_dotted_name(tmp_path, clean_impo
     assert cls.__module__ == "pkgx.damped" and str(tmp_path) in sys.path
 
 
+def test_a_module_that_does_not_import_suggests_its_file():
+    with pytest.raises(ValueError, match=r"No module named 'nosuchpkg'; from another folder, name its file: "
+                                         r"path/to/nosuchpkg/mod\.py:Cls\)"):
+        resolve_class("nosuchpkg.mod:Cls")
+
+
 def test_a_missing_file_or_a_taken_name_is_named(tmp_path, clean_imports):
     with pytest.raises(ValueError, match=r"plugin nosuch/m\.py:C: no such file 'nosuch/m\.py'"):
         resolve_class("nosuch/m.py:C")
