@@ -77,3 +77,20 @@ def test_a_missing_file_or_a_taken_name_is_named(tmp_path, clean_imports):
     (tmp_path / "json.py").write_text("class C: pass\n")
     with pytest.raises(ValueError, match=r"its module name 'json' is taken by .*json.*; rename the file"):
         resolve_class(f"{tmp_path / 'json.py'}:C")
+
+
+@pytest.mark.sumo
+def test_a_plugin_file_in_a_sweep_cell_runs_in_its_worker(tmp_path, monkeypatch, clean_imports):
+    """The studies run a plugin's tasks in worker processes: they import the file the same way."""
+    from experiments.sweep import sweep
+
+    (tmp_path / "plugins").mkdir()
+    shutil.copy(EXAMPLE, tmp_path / "plugins" / "damped_copy.py")
+    monkeypatch.chdir(tmp_path)
+    spec = "plugins/damped_copy.py:DampedVelocity"
+    df = sweep(tmp_path / "sw", 90.0, [90.0], seeds=1, duration_s=150.0, progress=False, workers=1,
+               models=(spec, "cv"))
+    assert set(df["model"]) == {spec, "cv"} and (df["n_samples"] > 0).all()
+    res = json.loads(next((tmp_path / "sw" / "results").glob("plugins-damped_copy.py-DampedVelocity-*.json"))
+                     .read_text())
+    assert res["model_info"]["class"] == "damped_copy:DampedVelocity"
