@@ -1,7 +1,10 @@
 """A predictor plugin to copy: the walker's velocity, damped towards its typical speed.
 
-Try it:  tasnsc check-predictor examples.damped_velocity:DampedVelocity
-         tasnsc evaluate --model examples.damped_velocity:DampedVelocity --scene SCENE --out DIR
+Try it from the project's folder:
+         tasnsc check-predictor examples.damped_velocity:DampedVelocity
+         tasnsc evaluate --model examples.damped_velocity:DampedVelocity --scene SCENE --out runs/DIR
+or from any folder, naming this file:
+         tasnsc check-predictor path/to/examples/damped_velocity.py:DampedVelocity
 """
 
 from numbers import Real
