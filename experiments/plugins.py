@@ -195,6 +195,9 @@ def read_model_file(path, plugin: str | None = None):
     file must hold: a model file never makes tasnsc import a module it names."""
     from tasnsc.predictors.persist import check_model_file, read_model
 
+    if str(path).endswith(".py"):
+        raise ValueError(f"{path}: a Python file, not a model file; to use a predictor class it defines, name the "
+                         f"class: {path}:ClassName")
     cls = None if plugin is None or is_builtin(plugin) else resolve_class(plugin)
     if cls is not None:
         held = str(check_model_file(path).get("class_path") or "")

@@ -71,6 +71,12 @@ def test_a_module_that_does_not_import_suggests_its_file():
         resolve_class("nosuchpkg.mod:Cls")
 
 
+def test_a_python_file_without_its_class_is_not_read_as_a_model_file(tmp_path, capsys):
+    assert main(["evaluate", "--model", str(EXAMPLE), "--scene", str(tmp_path), "--out", str(tmp_path / "ev")]) == 2
+    assert f"{EXAMPLE}: a Python file, not a model file; to use a predictor class it defines, name the class: " \
+           f"{EXAMPLE}:ClassName" in capsys.readouterr().err
+
+
 def test_a_missing_file_or_a_taken_name_is_named(tmp_path, clean_imports):
     with pytest.raises(ValueError, match=r"plugin nosuch/m\.py:C: no such file 'nosuch/m\.py'"):
         resolve_class("nosuch/m.py:C")
