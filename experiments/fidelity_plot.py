@@ -7,6 +7,11 @@ from pathlib import Path
 import numpy as np
 
 
+def _short(name: str) -> str:
+    """A legend name: a plugin (``module.path:Class`` or ``path/file.py:Class``) by its class."""
+    return f"{name.rpartition(':')[2]} (plugin)" if ":" in name else name
+
+
 def fidelity_figure(res: dict, path: Path) -> Path:
     """The picture of a fidelity result (``fidelity.json`` content), written atomically to ``path``."""
     import matplotlib
@@ -19,7 +24,7 @@ def fidelity_figure(res: dict, path: Path) -> Path:
     from .fidelity_stats import MEASURES
 
     label, higher = MEASURES[res["measure"]]
-    fig, ax = plt.subplots(figsize=(7.6, 5.2))
+    fig, ax = plt.subplots(figsize=(8.4, 5.0), layout="constrained")
     lo_hi: list[float] = []
     for k, (name, m) in enumerate(res["models"].items()):
         if m["sim"] is None or m["real"] is None:
@@ -29,7 +34,7 @@ def fidelity_figure(res: dict, path: Path) -> Path:
         ye = np.array([[m["real"] - (m["real_ci"][0] if m["real_ci"][0] is not None else m["real"])],
                        [(m["real_ci"][1] if m["real_ci"][1] is not None else m["real"]) - m["real"]]])
         ax.errorbar(m["sim"], m["real"], xerr=xe, yerr=ye, fmt="o", ms=7, capsize=3, color=f"C{k % 10}",
-                    label=f"{name} (sim #{m['sim_rank']:g}, real #{m['real_rank']:g})")
+                    label=f"{_short(name)} (sim #{m['sim_rank']:g}, real #{m['real_rank']:g})")
         lo_hi += [m["sim"] - xe[0, 0], m["sim"] + xe[1, 0], m["real"] - ye[0, 0], m["real"] + ye[1, 0]]
     if lo_hi:
         lo, hi = min(lo_hi), max(lo_hi)
@@ -47,10 +52,9 @@ def fidelity_figure(res: dict, path: Path) -> Path:
     ax.set_title(f"tau = {res['tau']:g} s ({'higher' if higher else 'lower'} is better): Spearman {f(res['spearman'])} "
                  f"[{f(res['spearman_ci'][0])}, {f(res['spearman_ci'][1])}]", fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, frameon=False)
-    fig.tight_layout()
+    ax.legend(loc="upper left", bbox_to_anchor=(1.03, 1.0), fontsize=8, frameon=False, borderaxespad=0.0)
     path = Path(path)
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
+        fig.savefig(tmp, dpi=120, format="png", bbox_inches="tight")
     plt.close(fig)
     return path
