@@ -98,7 +98,8 @@ def register(sub) -> None:
                     help="training tracks per synthetic scene (test scenes: half)")
     bd.add_argument("--no-synthetic", action="store_true", help="leave out the synthetic corners")
     bd.add_argument("--seed", type=SEED, default=0, help="seed of the models and of the splits")
-    bd.add_argument("--out", default=None, metavar="FILE.md", help="also write the table here (and FILE.csv)")
+    bd.add_argument("--out", default=None, metavar="FILE.md",
+                    help="also write the table here (and FILE.csv, and FILE.html: the report to read in a browser)")
     force_opt(bd, "file")
     bd.add_argument("--quiet", action="store_true", help="no progress bar")
     bd.set_defaults(func=cmd_bench_datasets)
@@ -158,12 +159,16 @@ def cmd_bench_env(args) -> int:
 
 
 def cmd_bench_datasets(args) -> int:
+    import time
+
     from experiments.bench_datasets import bench_datasets, parse_dataset, scene_dataset, synthetic_datasets, to_markdown
     from tasnsc.data.files import atomic_write
 
+    t0 = time.time()
     out = check_out_file(args.out, suffixes=(".md",), force=args.force) if args.out else None
-    if out is not None:  # its table as CSV beside it
+    if out is not None:  # its table as CSV beside it, and the report
         check_out_file(out.with_suffix(".csv"), "--out (its .csv)", force=args.force)
+        check_out_file(out.with_suffix(".html"), "--out (its .html)", force=args.force)
     try:
         given = [parse_dataset(t) for t in args.scene or []]
     except ValueError as e:
@@ -181,5 +186,13 @@ def cmd_bench_datasets(args) -> int:
             f.write(md)
         with atomic_write(out.with_suffix(".csv")) as f:
             df.to_csv(f, index=False)
-        print(f"wrote {out} and {out.with_suffix('.csv')}")
+        from experiments.report import write_table_report
+        from experiments.study import timing, versions
+
+        config = {"command": "bench datasets", "models": list(models), "tracks": args.tracks, "seed": args.seed,
+                  "synthetic": not args.no_synthetic, "scenes": list(args.scene or []), "versions": versions(),
+                  **timing(t0)}
+        write_table_report(out.with_suffix(".html"), out.with_suffix(".csv"),
+                           title=f"tasnsc bench datasets: {out.name}", config=config)
+        print(f"wrote {out}, {out.with_suffix('.csv')} and {out.with_suffix('.html')}")
     return 0

@@ -1,4 +1,5 @@
-"""``tasnsc`` subcommands for studies: reproduce, sweep, robustness, planner-study.
+"""``tasnsc`` subcommands for studies: reproduce, sweep, robustness, planner-study, and report (a
+finished study's ``report.html``, rebuilt).
 
 ``reproduce``, ``sweep`` and ``robustness`` take model parameters (``--param NAME=VALUE``,
 ``--params FILE``) as ``train`` does; they go to every model the study trains.
@@ -24,7 +25,7 @@ from experiments.sweep import SWEEP_MODELS
 
 
 def register(sub) -> None:
-    """The study subcommands: reproduce, sweep, robustness, planner-study."""
+    """The study subcommands: reproduce, sweep, robustness, planner-study, report."""
     fmt = _HelpFormatter
     rp = sub.add_parser("reproduce", help="the paper's Table I on the A-like and B-like SUMO scenes, from nothing",
                         formatter_class=fmt)
@@ -100,6 +101,13 @@ def register(sub) -> None:
     pl.add_argument("--quiet", action="store_true", help="no progress bars")
     pl.set_defaults(func=cmd_planner_study)
 
+    rr = sub.add_parser("report", help="rebuild report.html of a finished study folder (reproduce, sweep, robustness, "
+                        "planner-study, realism): one self-contained page to read in a browser", formatter_class=fmt)
+    rr.add_argument("dir", metavar="DIR", help="the study's output folder (its --out)")
+    rr.add_argument("--force", action="store_true",
+                    help="replace a report.html in DIR that tasnsc did not write (only report.html is written)")
+    rr.set_defaults(func=cmd_report)
+
 
 def cmd_reproduce(args) -> int:
     import time
@@ -152,11 +160,16 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_robustness(args) -> int:
+    import time
+
     from experiments.outputs import check_out_dir, output_dir
     from experiments.plugins import read_model_file
+    from experiments.report import write_report
     from experiments.robustness import KINDS, crossover_lines, robustness
+    from experiments.study import timing, versions
     from tasnsc import ConstantVelocity, load_scene
 
+    t0 = time.time()
     out = check_out_dir(args.out, "robustness", force=args.force)
     kinds = {}
     for k in args.kinds.split(","):
@@ -195,11 +208,13 @@ def cmd_robustness(args) -> int:
                                                 "scene": str(args.scene), "train_scene": args.train_scene,
                                                 "kinds": list(kinds), "draws": args.draws, "seed": args.seed,
                                                 "split": {"used": args.split, "test_frac": args.test_frac,
-                                                          "seed": args.split_seed}})
+                                                          "seed": args.split_seed},
+                                                "versions": versions(), **timing(t0)})
+        write_report(out, "robustness")
     print(summary.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
     for line in crossover_lines(summary, kinds):
         print(line)
-    print(f"-> {out / 'robustness.csv'}, {out / 'robustness.png'}")
+    print(f"-> {out / 'robustness.csv'}, {out / 'robustness.png'}, {out / 'report.html'}")
     return 0
 
 
@@ -216,3 +231,10 @@ def cmd_planner_study(args) -> int:
     return 0
 
 
+
+
+def cmd_report(args) -> int:
+    from experiments.report import rebuild_report
+
+    print(f"-> {rebuild_report(Path(args.dir), force=args.force)}")
+    return 0

@@ -34,16 +34,16 @@ MANIFEST = ".tasnsc-outputs.json"
 OWN_NAMES: dict[str, tuple[str, ...]] = {
     "evaluate": ("metrics.json", "split.json"),
     "robustness": ("robustness.csv", "robustness_summary.csv", "robustness_corners.csv", "robustness.png",
-                   "config.json"),
+                   "config.json", "report.html"),
     "plot-model": ("primitives.png", "patterns.png", "frames.png"),
     "planner-study": ("train-scene", "tasnsc.npz", "tasnsc.npz.task.json",
                       "episodes.csv", "planners.csv", "planners.md", "planners.png",
-                      "config.json"),
+                      "config.json", "report.html"),
     "sweep": ("scenes", "models", "results", "failures.json", "sweep.csv", "sweep_per_seed.csv", "sweep.md",
-              "sweep.png", "config.json", "learnability.json", "learnability.md"),
+              "sweep.png", "config.json", "learnability.json", "learnability.md", "report.html"),
     "reproduce": ("scenes", "models", "results", "table.csv", "table.md", "decisions.md", "predictions-*.png",
-                  "frames-*.png", "learnability.json", "learnability.md", "config.json"),
-    "realism": ("realism.json", "realism.md", "realism.png"),
+                  "frames-*.png", "learnability.json", "learnability.md", "config.json", "report.html"),
+    "realism": ("realism.json", "realism.md", "realism.png", "report.html"),
     "learnability": ("*.json",),
 }
 
@@ -148,6 +148,15 @@ def _write_manifest(folder: Path, command: str, files) -> None:
     write_json_atomic(folder / MANIFEST, {"command": command, "files": sorted(set(files)),
                                           "note": "written by tasnsc: the names this command wrote here; a rerun "
                                                   "of the same command may replace them, nothing else"})
+
+
+def record_written(folder: Path, name: str) -> None:
+    """Add ``name`` to the names the folder's manifest says its command wrote (``tasnsc report``
+    rewriting ``report.html`` of a finished run)."""
+    man = read_manifest(Path(folder))
+    if man is None or not man.get("command"):
+        raise ValueError(f"{folder}: no tasnsc manifest ({MANIFEST}) to record {name} in")
+    _write_manifest(Path(folder), str(man["command"]), [*man["files"], name])
 
 
 @contextmanager

@@ -161,4 +161,7 @@ def reproduce(out: Path, *, quick: bool = False, workers: int | None = None, ray
     write_learnability(out, scenes)
     study.write_config("reproduce", quick=quick, scale=factor, seed=seed, split={"test_frac": 0.15, "seed": 0},
                        scenarios={k: ran_spec(scenes[k]) for k in specs})
+    from .report import write_report
+
+    write_report(out, "reproduce")
     return df

@@ -180,10 +180,15 @@ def planner_study(out: Path, *, episodes: int = 30, model: Path | None = None, s
     brake on CV / TASNSC conflicts, creep on CV / TASNSC conflicts), and one braking planner per
     extra model in ``models`` (built-in names or
     plugins, ``module.path:Class``), each fitted here on the same simulated training run."""
+    import time
+
     import gymnasium as gym
 
     import sim  # noqa: F401  (registers the environment)
 
+    from .study import sumo_version, timing, versions
+
+    t0 = time.time()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     model = Path(model) if model else train_default_model(out, scenario)
@@ -246,7 +251,11 @@ def planner_study(out: Path, *, episodes: int = 30, model: Path | None = None, s
     write_json_atomic(out / "config.json", {"episodes": episodes, "planners": list(setups), "model": str(model),
                                             "models": list(models),
                                             "scenario": scenario,
-                                            "time_limit_s": time_limit_s, "env_kwargs": env_kwargs or {}})
+                                            "time_limit_s": time_limit_s, "env_kwargs": env_kwargs or {},
+                                            "versions": versions(), "sumo": sumo_version(), **timing(t0)})
+    from .report import write_report
+
+    write_report(out, "planner-study")
     return summary
 
 

@@ -227,4 +227,7 @@ def reproduce_real(out: Path, real_dir: Path, *, quick: bool = False, workers: i
                                                          "tested on all tracks of the target",
                                  "samples": "sliding windows (headline) and corner entry events",
                                  "intervals": "95% percentile bootstrap over tracks"})
+    from .report import write_report
+
+    write_report(out, "reproduce")
     return df

@@ -69,7 +69,7 @@ from .realism_features import (  # noqa: F401  (re-exported: the report's consta
     walker_statistics,
 )
 
-OWN_FILES = ("realism.json", "realism.md", "realism.png")
+OWN_FILES = ("realism.json", "realism.md", "realism.png", "report.html")
 EPS = 1e-9  # a distance within this of the band passes (a scene against itself: 0 against 0)
 SINGLE_SITE_BAND = {  # the stated band of each feature when there is one real site (feature's unit)
     "speed": 0.15, "acceleration": 0.1, "heading_rate": 5.0, "curb_distance": 0.5, "crosswalk_entry_offset": 0.5,
@@ -249,15 +249,22 @@ def _verdict(rep: dict, k: str) -> str:
 def write_report(sim: Scene, reals: list[Scene], out: Path, *, force: bool = False) -> dict:
     """Write ``realism.json`` (strict JSON), ``realism.md`` and ``realism.png`` into ``out``; return
     the JSON's content."""
+    import time
+
     from .io import write_json_atomic, write_text_atomic
     from .outputs import check_out_dir, output_dir
+    from .report import write_report as write_html
+    from .study import timing, versions
 
+    t0 = time.time()
     check_out_dir(out, "realism", force=force)  # before any work (rules: experiments.outputs)
     rep = realism_report(sim, reals)
     body = {k: v for k, v in rep.items() if k != "_values"}
     with output_dir(out, "realism", force=force) as out:
         realism_figure(rep, out / "realism.png")
+        body["provenance"] = {"versions": versions(), **timing(t0)}  # what report.html shows at its top
         write_json_atomic(out / "realism.json", body)
         write_text_atomic(out / "realism.md", f"# Realism: {rep['sim']} against {', '.join(rep['real'])}\n\n"
                           + to_markdown(rep) + "\n![histograms](realism.png)\n")
+        write_html(out, "realism")
     return body

@@ -58,6 +58,20 @@ def versions() -> dict:
     return out
 
 
+def timing(t0: float) -> dict:
+    """When a run started and ended (UTC, ISO 8601) and its wall time (s), from its start ``t0``
+    (:func:`time.time`); for a resumed run, those of the invocation that finished it."""
+    import time
+    from datetime import UTC, datetime
+
+    now = time.time()
+
+    def iso(t: float) -> str:
+        return datetime.fromtimestamp(t, UTC).isoformat(timespec="seconds")
+
+    return {"started_utc": iso(t0), "finished_utc": iso(now), "wall_s": round(now - t0, 3)}
+
+
 def sumo_version() -> str | None:
     try:
         from sim.sumo import version
@@ -100,6 +114,9 @@ class Study:
     """The tasks of one study in ``out``: ``models/`` (model files), ``results/`` (evaluations)."""
 
     def __init__(self, out: Path, models, *, params: dict | None = None, seed: int = 0, taus=DECISION_TAUS_S):
+        import time
+
+        self.t0 = time.time()  # the wall time in config.json counts from here
         self.out = Path(out)
         self.models = tuple(models)
         self.params = dict(params or {})
@@ -176,10 +193,11 @@ class Study:
 
     def write_config(self, command: str, **fields) -> None:
         """``config.json``: the command, its ``fields``, the models and their parameters, each task's
-        key and reuse, and the versions of the code."""
+        key and reuse, the versions of the code and the wall time (:func:`timing`)."""
         write_json_atomic(self.out / "config.json", {
             "command": command, **fields, "models": list(self.models), "params": self.params, "taus": self.taus,
-            "tasks": task_summary(self.ran), "versions": versions(), "sumo": sumo_version()})
+            "tasks": task_summary(self.ran), "versions": versions(), "sumo": sumo_version(),
+            **timing(self.t0)})
 
 
 def write_learnability(out: Path, scenes: dict[str, str]) -> None:

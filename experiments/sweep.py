@@ -114,6 +114,9 @@ def sweep(out: Path, train_angle: float, test_angles: list[float], *, seeds: int
     sweep_plot(df, out / "sweep.png", train_angle)
     study.write_config("sweep", train_angle=train_angle, test_angles=test_angles, seeds=seeds, duration_s=dur,
                        scenario=base.to_dict())
+    from .report import write_report
+
+    write_report(out, "sweep")
     return df
 
 
