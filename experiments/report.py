@@ -220,7 +220,8 @@ def run_command(folder: Path, command: str | None = None) -> tuple[str, dict]:
     if command not in FINISHED:
         what = f"it holds the output of 'tasnsc {command}'" if command else "it has no tasnsc manifest " \
                                                                           "(.tasnsc-outputs.json)"
-        raise ReportError(f"{folder}: not the output folder of a study ({what}); expected one of {studies}")
+        raise ReportError(f"{folder}: not the output folder of a study ({what}); expected one of {studies} "
+                          "(a report is written only into a finished study's folder, --force or not)")
     missing = [n for n in FINISHED[command] if not (folder / n).is_file()]
     if missing:
         raise ReportError(f"{folder}: the '{command}' run there is unfinished: no {', '.join(missing)} (written when "
@@ -264,12 +265,12 @@ def rebuild_report(folder, *, force: bool = False) -> Path:
     from .outputs import read_manifest, record_written
 
     folder = Path(folder)
-    run_command(folder)
     dest = folder / REPORT
     if folder.is_symlink() or dest.is_symlink():
         link = folder if folder.is_symlink() else dest
-        raise ReportError(f"{link}: is a symbolic link (to {os.readlink(link)}); tasnsc never writes through a link; "
-                          "nothing was written")
+        raise ReportError(f"{link}: is a symbolic link (to {os.readlink(link)}); tasnsc never writes through a link, "
+                          "even with --force: give the study folder's own path (nothing was written)")
+    run_command(folder)
     man = read_manifest(folder) or {}
     if dest.exists() and REPORT not in man.get("files", []) and not force:
         raise ReportError(f"{dest}: exists and was not written by tasnsc; move it away or pass --force to replace "

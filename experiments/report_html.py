@@ -91,19 +91,19 @@ def _number(text: str) -> float | None:
 
 
 def shown(text: str) -> str:
-    """How a CSV cell reads on the page: an integer or a short text as it is, a decimal number with
-    three significant digits (fixed notation, from 1e-4 to 1e6; more digits for a larger integer part), an empty cell as a dash."""
+    """How a CSV cell reads on the page: a text or an integer as it is; a decimal number to three
+    significant digits (fixed notation from 1e-4 to 1e6, the integer part in full), or as it is when
+    that is no shorter; an empty cell as a dash."""
     if text == "":
         return "–"
     v = _number(text)
-    if v is None or len(text) <= 8 or "." not in text and "e" not in text.lower():
+    if v is None or ("." not in text and "e" not in text.lower()):
         return text
     if v == 0:
-        return "0"
+        return text
     mag = math.floor(math.log10(abs(v)))
-    if mag >= 6 or mag < -4:
-        return f"{v:.2e}"
-    return f"{v:.{max(0, 2 - mag)}f}"
+    out = f"{v:.2e}" if mag >= 6 or mag < -4 else f"{v:.{max(0, 2 - mag)}f}"
+    return out if len(out) < len(text) else text
 
 
 def cell(text: str) -> str:

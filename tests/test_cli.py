@@ -83,7 +83,9 @@ def test_bench_datasets_table(tmp_path, capsys):
     assert main(args) == 0
     table = out.read_text().splitlines()
     assert len(table) == 2 + 4 and table[2].startswith("| a | knn |") and table[5].startswith("| a2b | cv |")
-    assert out.with_suffix(".csv").exists()
+    from tests.report_page import check_tables_equal_csvs
+
+    assert check_tables_equal_csvs(out.with_suffix(".html").read_text(), tmp_path) == ["t.csv"]  # its report
     before = out.read_bytes()
     assert main(args) == 2  # never written over unasked
     assert "exists" in capsys.readouterr().err and out.read_bytes() == before

@@ -58,6 +58,7 @@ WRITERS = {
                                                    "--out", "OUT"]),
     "corners": ("file", None, lambda s: ["--scene", s / "scene", "--out", "OUT"]),
     "synth": ("dir", "scene.json", lambda s: ["--tracks", "12", "--out", "OUT"]),
+    "report": ("dir", "report.html", lambda s: ["OUT"]),  # rewrites report.html of a finished study (test_report)
 }
 #: commands that write nothing but their report on the screen
 NOT_WRITING = {"models", "check-predictor", "scenarios", "bench predict", "bench sim", "bench env", "bench memory",

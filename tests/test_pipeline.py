@@ -9,6 +9,7 @@ import pytest
 from experiments.models import MODELS, model_label
 from experiments.pipeline import TABLE_COLUMNS, reproduce
 from experiments.sweep import sweep
+from tests.report_page import check_tables_equal_csvs
 
 pytestmark = pytest.mark.sumo
 
@@ -81,6 +82,9 @@ def test_miniature_reproduce(tmp_path, models):
     assert (cv["dec2_d_man"] == 0).all()  # constant velocity against itself
     assert (table["dec2_d_man_lo"] <= table["dec2_d_man"]).all()
     assert (table["dec2_d_man"] <= table["dec2_d_man_hi"]).all()
+    report = (out / "report.html").read_text()  # its report: table.csv's cells, every picture
+    assert check_tables_equal_csvs(report, out, ["table.csv"]) and report.count("<figure ") >= 2
+    assert cfg["wall_s"] > 0
 
 
 def test_sweep_resumes_without_redoing_finished_tasks(tmp_path):
@@ -89,6 +93,7 @@ def test_sweep_resumes_without_redoing_finished_tasks(tmp_path):
     df = sweep(out, 90.0, [60.0, 90.0], **kw)
     assert set(df["test_angle"]) == {60.0, 90.0} and set(df["model"]) == {"tasnsc", "cv"}
     assert (out / "sweep.png").exists() and (out / "sweep.csv").exists()
+    assert check_tables_equal_csvs((out / "report.html").read_text(), out) == ["sweep.csv", "sweep_per_seed.csv"]
     done = sorted(p for p in out.rglob("*") if p.is_file() and p.parent.name in ("models", "results"))
     stamps = {p: p.stat().st_mtime_ns for p in done}
     # an interrupted sweep: one result is missing
@@ -140,6 +145,7 @@ def test_miniature_real_study(tmp_path, learned):
     for name in ("table.csv", "table.md", "config.json", "frames-changchun.png", "frames-chongqing.png",
                  "predictions-changchun.png", "predictions-chongqing.png"):
         assert (out / name).exists(), name
+    assert check_tables_equal_csvs((out / "report.html").read_text(), out, ["table.csv"])
 
 
 def test_sweep_params_reach_the_model_and_redo_only_what_they_change(tmp_path):

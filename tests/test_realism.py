@@ -73,6 +73,10 @@ def test_realism_files_and_strict_json(scenes, tmp_path, capsys):
     for k in FEATURES:
         assert f"| `{k}` |" in md, k
     assert "| `speed` | walking speed (track median) | m/s |" in md
+    report = (out / "report.html").read_text()  # its report: the table of realism.md beside realism.png
+    section = report.split('<section class="results" data-file="realism.md">')[1].split("</section>")[0]
+    assert 'data-file="realism.png"' in section and section.count("<tr>") >= len(FEATURES) + 1
+    assert rep["provenance"]["wall_s"] >= 0 and "wall time" in report
 
 
 def test_scene_against_itself_and_a_copy_passes(scene):

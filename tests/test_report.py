@@ -144,7 +144,8 @@ def test_planner_study_writes_its_report(tmp_path, monkeypatch):
 
     def episode(env, planner, seed):
         return {"seed": seed, "collision": seed == 1, "contacts_while_stopped": 0, "near_miss": False,
-                "min_distance_m": 3.5 + seed, "cleared": seed != 0, "time_to_clear_s": 9.0 + seed if seed else float("nan"),
+                "min_distance_m": 3.5 + seed, "cleared": seed != 0,
+                "time_to_clear_s": 9.0 + seed if seed else float("nan"),
                 "time_on_crosswalk_s": 1.5, "time_stopped_on_crosswalk_s": 0.0, "return": 1.0, "steps": 90,
                 "median_prediction_latency_ms": 0.25, "prediction_ade_m": 0.5}
 
@@ -160,8 +161,10 @@ def test_planner_study_writes_its_report(tmp_path, monkeypatch):
 
 # -- in a real browser ------------------------------------------------------------------------------------------------
 
+@pytest.fixture(scope="module")
 def chromium() -> str:
-    """The Chromium executable; the test skips without one, except in CI (CI set), where it fails."""
+    """The Chromium executable; the test skips without one (before building its study), except in CI
+    (the environment variable CI set), where it fails."""
     exe = shutil.which("chromium") or shutil.which("chromium-browser")
     if exe is None:
         if os.environ.get("CI"):
@@ -182,12 +185,12 @@ def run_browser(exe: str, page, tmp_path, *args) -> tuple[str, list[str]]:
     return p.stdout, [line for line in p.stderr.splitlines() if "CONSOLE" in line]
 
 
-def test_the_report_in_a_browser(study, tmp_path):
+def test_the_report_in_a_browser(chromium, study, tmp_path):
     """No console message, a page that is not blank, the numbers read back from the page after its
     script ran, and a click on a header sorts."""
     from PIL import Image, ImageStat
 
-    exe = chromium()
+    exe = chromium
     shot = tmp_path / "report.png"
     _, console = run_browser(exe, study / REPORT, tmp_path, f"--screenshot={shot}", "--window-size=1280,2000")
     assert console == [], console

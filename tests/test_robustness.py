@@ -71,6 +71,11 @@ def test_cli_robustness(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "knn is worse than cv in window FDE from: shift" in out
     assert (tmp_path / "r" / "robustness_summary.csv").exists()
+    from tests.report_page import check_tables_equal_csvs
+
+    report = (tmp_path / "r" / "report.html").read_text()  # its report: the CSVs' cells, the picture
+    assert check_tables_equal_csvs(report, tmp_path / "r") == ["robustness.csv", "robustness_summary.csv"]
+    assert 'data-file="robustness.png"' in report
     assert main(["robustness", "--model", "knn", "--scene", str(scene), "--out", str(tmp_path / "r"),
                  "--kinds", "tilt"]) == 2
 
