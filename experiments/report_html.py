@@ -52,18 +52,21 @@ pre{background:#f6f8fa;border:1px solid #e3e7ec;padding:8px;overflow:auto;font-s
 p.note{color:#555;font-size:12.5px;margin:4px 0}
 """
 
-#: click a header to sort by its column (numbers as numbers, empty cells last); again to reverse
+#: click a header to sort by its column (numbers as numbers, by their leading number in a cell such
+#: as ``52.5%`` or ``+1.2 [-0.3, +2.5]``; empty cells and dashes last); again to reverse
 JS = """
 (function(){
-  function key(td){var v=td.getAttribute('data-v');if(v===null){v=td.textContent;}return v;}
+  function key(td){var v=td.getAttribute('data-v');if(v===null){v=td.textContent.trim();}
+    return v==='\u2013'||v==='-'?'':v;}
+  function num(v){var m=/^\\s*([-+]?(?:\\d+\\.?\\d*|\\.\\d+)(?:e[-+]?\\d+)?)/i.exec(v);return m?Number(m[1]):NaN;}
   function sortBy(table,col,th){
     var body=table.tBodies[0];var rows=Array.prototype.slice.call(body.rows);
     var asc=th.getAttribute('aria-sort')!=='ascending';
-    var nums=rows.every(function(r){var v=key(r.cells[col]);return v===''||isFinite(Number(v));});
+    var nums=rows.every(function(r){var v=key(r.cells[col]);return v===''||!isNaN(num(v));});
     rows.sort(function(a,b){
       var x=key(a.cells[col]),y=key(b.cells[col]);
       if(x===''&&y===''){return 0;}if(x===''){return 1;}if(y===''){return -1;}
-      var c=nums?Number(x)-Number(y):x.localeCompare(y);return asc?c:-c;});
+      var c=nums?num(x)-num(y):x.localeCompare(y);return asc?c:-c;});
     rows.forEach(function(r){body.appendChild(r);});
     Array.prototype.forEach.call(table.tHead.rows[0].cells,function(h){h.removeAttribute('aria-sort');});
     th.setAttribute('aria-sort',asc?'ascending':'descending');
@@ -167,7 +170,7 @@ def markdown_blocks(text: str, *, name: str) -> str:
         if table:
             head, rows = table[0], [r for r in table[1:] if not all(set(c) <= set("-: ") for c in r)]
             th = "".join(f'<th scope="col">{esc(h)}</th>' for h in head)
-            body = "".join("<tr>" + "".join(f"<td>{esc(c.replace('*', ''))}</td>" for c in r) + "</tr>" for r in rows)
+            body = "".join("<tr>" + "".join(f"<td>{esc(c.replace('*', '').replace('`', ''))}</td>" for c in r) + "</tr>" for r in rows)
             out.append(f'<div class="scroll"><table class="data sortable" data-source="{esc(name)}">'
                        f"<thead><tr>{th}</tr></thead><tbody>{body}</tbody></table></div>")
             table.clear()
