@@ -170,7 +170,8 @@ def markdown_blocks(text: str, *, name: str) -> str:
         if table:
             head, rows = table[0], [r for r in table[1:] if not all(set(c) <= set("-: ") for c in r)]
             th = "".join(f'<th scope="col">{esc(h)}</th>' for h in head)
-            body = "".join("<tr>" + "".join(f"<td>{esc(c.replace('*', '').replace('`', ''))}</td>" for c in r) + "</tr>" for r in rows)
+            plain = [[c.replace("*", "").replace("`", "") for c in r] for r in rows]  # markdown emphasis, code
+            body = "".join("<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>" for r in plain)
             out.append(f'<div class="scroll"><table class="data sortable" data-source="{esc(name)}">'
                        f"<thead><tr>{th}</tr></thead><tbody>{body}</tbody></table></div>")
             table.clear()
