@@ -204,6 +204,20 @@ def figures_section(folder: Path, used: set[str]) -> str:
             + "".join(h.figure(p, str(p.relative_to(folder))) for p in pics) + "</section>")
 
 
+def failures_section(folder: Path) -> str:
+    """The tasks that failed (a sweep's ``failures.json``), when there are any."""
+    try:
+        failed = json.loads((folder / "failures.json").read_text())
+    except (OSError, ValueError):
+        return ""
+    if not isinstance(failed, list) or not failed:
+        return ""
+    pairs = [(str(f.get("task", "")), str(f.get("error", "")).splitlines()[0] if f.get("error") else "")
+             for f in failed if isinstance(f, dict)]
+    return (f'<section id="failures"><h2>Failed tasks ({len(pairs)})</h2><p class="note">from failures.json; the '
+            f"tables leave their results out</p>{h.kv_table(pairs)}</section>")
+
+
 def run_command(folder: Path, command: str | None = None) -> tuple[str, dict]:
     """``(command, config)`` of the finished run of ``command`` (default: the one the folder's
     manifest names) in ``folder``; :class:`ReportError` naming the folder and what was expected
@@ -242,7 +256,7 @@ def build_report(folder: Path, command: str | None = None) -> str:
     folder = Path(folder)
     command, cfg = run_command(folder, command)
     results, used = results_sections(folder, command)
-    body = (meta_section(cfg, command, folder) + '<section id="results"><h2>Results</h2>'
+    body = (meta_section(cfg, command, folder) + failures_section(folder) + '<section id="results"><h2>Results</h2>'
             + (results or '<p class="note">no result tables</p>') + "</section>" + figures_section(folder, used))
     from .study import versions
 
