@@ -114,10 +114,10 @@ def _module_digest(spec: str) -> dict:
     import os
     import sys
 
-    from experiments.plugins import _entry_points
+    from experiments.plugins import _entry_points, module_spec
 
     eps = _entry_points() if ":" not in spec else {}  # an entry point's name has no colon
-    target = eps[spec].value if spec in eps else spec
+    target = module_spec(eps[spec].value if spec in eps else spec)  # a plugin file: its module name
     mod = target.partition(":")[0]
     if os.getcwd() not in sys.path and "" not in sys.path:  # as resolve_class imports it
         sys.path.insert(0, os.getcwd())
@@ -355,7 +355,7 @@ def _evaluate(task: dict, key: str) -> None:
         raise ValueError(f"evaluate task {task['out']}: expected a model_file or a model name, got neither")
     scene, split = _scene_part(a, a["scene"], "test")
     metrics = evaluate(model, scene, ProtocolConfig(**a.get("protocol", {})), seed=a.get("split_seed", 0),
-                       keep_samples=True, taus=a.get("taus", DECISION_TAUS_S))
+                       keep_samples=True, taus=a.get("taus", DECISION_TAUS_S), windows=a.get("windows", True))
     metrics = mark_empty(metrics)
     metrics["model_info"] = {**describe(model),
                              "trained_in_process": bool(a.get("train") and not a.get("model_file"))}
