@@ -59,5 +59,6 @@ def cmd_fidelity(args) -> int:
                  workers=args.workers, ray_address=args.ray, progress=not args.quiet, n_boot=args.n_boot)
     out = Path(args.out)
     print((out / "fidelity.md").read_text())
-    print(f"-> {out / 'fidelity.json'}, {out / 'fidelity.png'} ({time.perf_counter() - t0:.0f} s)")
+    print(f"-> {out / 'fidelity.json'}, {out / 'fidelity.png'}, {out / 'report.html'} "
+          f"({time.perf_counter() - t0:.0f} s)")
     return 0

@@ -102,7 +102,8 @@ def register(sub) -> None:
     pl.set_defaults(func=cmd_planner_study)
 
     rr = sub.add_parser("report", help="rebuild report.html of a finished study folder (reproduce, sweep, robustness, "
-                        "planner-study, realism): one self-contained page to read in a browser", formatter_class=fmt)
+                        "planner-study, realism, fidelity): one self-contained page to read in a browser",
+                        formatter_class=fmt)
     rr.add_argument("dir", metavar="DIR", help="the study's output folder (its --out)")
     rr.add_argument("--force", action="store_true",
                     help="replace a report.html in DIR that tasnsc did not write (only report.html is written)")

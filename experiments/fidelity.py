@@ -249,4 +249,7 @@ def fidelity(out: Path, sim, real, *, models=FIDELITY_MODELS, tau: float = 2.0, 
                        folds=folds, quick=quick, scale=factor, seed=seed, n_boot=n_boot,
                        sim_scenarios={k: ran_spec(v) for k, v in sim_scenes.items()
                                       if Path(v).is_relative_to(out)})
+    from .report import write_report
+
+    write_report(out, "fidelity")
     return res

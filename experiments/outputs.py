@@ -43,7 +43,8 @@ OWN_NAMES: dict[str, tuple[str, ...]] = {
               "sweep.png", "config.json", "learnability.json", "learnability.md", "report.html"),
     "reproduce": ("scenes", "models", "results", "table.csv", "table.md", "decisions.md", "predictions-*.png",
                   "frames-*.png", "learnability.json", "learnability.md", "config.json", "report.html"),
-    "fidelity": ("scenes", "models", "results", "fidelity.json", "fidelity.md", "fidelity.png", "config.json"),
+    "fidelity": ("scenes", "models", "results", "fidelity.json", "fidelity.md", "fidelity.png", "config.json",
+                 "report.html"),
     "realism": ("realism.json", "realism.md", "realism.png", "report.html"),
     "learnability": ("*.json",),
 }

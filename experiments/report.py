@@ -1,7 +1,7 @@
 """``report.html``: a finished run as one page to read in a browser or mail to a colleague.
 
 Every study writes it beside its tables when it ends (``reproduce``, ``reproduce --real``,
-``sweep``, ``robustness``, ``planner-study``, ``realism``; ``bench datasets --out FILE.md`` writes
+``sweep``, ``robustness``, ``planner-study``, ``realism``, ``fidelity``; ``bench datasets --out FILE.md`` writes
 ``FILE.html``), and ``tasnsc report DIR`` rebuilds it from a finished run folder (it rewrites only
 ``report.html`` there). The page is self-contained (:mod:`experiments.report_html`: inline CSS and
 JS, pictures as data URIs, a content security policy that forbids any fetch). At the top: the run's
@@ -33,6 +33,7 @@ FINISHED: dict[str, tuple[str, ...]] = {
     "robustness": ("robustness_summary.csv", "config.json"),
     "planner-study": ("planners.csv", "config.json"),
     "realism": ("realism.json",),
+    "fidelity": ("fidelity.json", "config.json"),
 }
 
 #: per command: each results table (a CSV, or a markdown file tasnsc wrote) with what goes beside it
@@ -43,6 +44,7 @@ LAYOUT: dict[str, list[tuple[str, tuple[str, ...]]]] = {
                    ("robustness.csv", ())],
     "planner-study": [("planners.csv", ("planners.png",)), ("episodes.csv", ())],
     "realism": [("realism.md", ("realism.png",))],
+    "fidelity": [("fidelity.md", ("fidelity.png",))],
 }
 
 #: a CSV wider than this gets a headline view (its full width stays under "all columns")

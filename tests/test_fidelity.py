@@ -60,6 +60,9 @@ def test_identical_walkers_correlate_perfectly(scenes, tmp_path):
     assert doc["n_sim"] == doc["n_real"] > 0
     assert (tmp_path / "same" / "fidelity.png").stat().st_size > 10_000
     assert "Spearman +1.00" in (tmp_path / "same" / "fidelity.md").read_text()
+    report = (tmp_path / "same" / "report.html").read_text()  # its report: fidelity.md's tables beside the picture
+    section = report.split('<section class="results" data-file="fidelity.md">')[1].split("</section>")[0]
+    assert 'data-file="fidelity.png"' in section and "Spearman +1.00" in section and "wall time" in report
 
 
 def test_mirrored_walkers_rank_a_curb_aware_predictor_below_a_curb_blind_one(scenes, tmp_path):

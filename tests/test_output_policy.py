@@ -58,6 +58,8 @@ WRITERS = {
                                                    "--out", "OUT"]),
     "corners": ("file", None, lambda s: ["--scene", s / "scene", "--out", "OUT"]),
     "synth": ("dir", "scene.json", lambda s: ["--tracks", "12", "--out", "OUT"]),
+    "fidelity": ("dir", "fidelity.json", lambda s: ["--sim", s / "scene", "--real", s / "scene", "--models", "cv",
+                                                    "--folds", "2", "--out", "OUT"]),
     "report": ("dir", "report.html", lambda s: ["OUT"]),  # rewrites report.html of a finished study (test_report)
 }
 #: commands that write nothing but their report on the screen
