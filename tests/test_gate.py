@@ -190,3 +190,20 @@ def test_the_env_stops_at_an_invalid_prediction(case, scene90):
                 env.step(np.array([0.0], np.float32))
     finally:
         env.close()
+
+
+@pytest.mark.sumo
+@pytest.mark.parametrize("command, case", [
+    (["reproduce", "--scale", "0.01"], "NegativeWeights"),
+    (["sweep", "--duration", "120", "--test-angles", "60", "--seeds", "1"], "Exits"),
+])
+def test_sumo_studies_stop_at_the_plugin(command, case, tmp_path, capsys):
+    """The studies that simulate their scenes (short SUMO runs): the plugin's first invalid
+    prediction or exit stops the study with exit status 1, naming the plugin and the rule, and no
+    result of the plugin is written."""
+    out = tmp_path / command[0]
+    assert main([*command, "--models", f"cv,tests.gate_plugins:{case}", "--tau", "2", "--out", str(out),
+                 "--quiet", *FAST]) == 1
+    err = capsys.readouterr().err
+    assert f"plugin tests.gate_plugins:{case}" in err and CASES[case] in err, err
+    assert not list((out / "results").glob("*gate_plugins*"))
