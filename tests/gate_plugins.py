@@ -102,6 +102,15 @@ class Mutates(Walker):
         return out
 
 
+class MutatesCorner(Walker):
+    """Writes into the geometry of the corner it was given (read-only: the write itself fails)."""
+
+    def predict_batch(self, obs_list, corners=None, signals=None):
+        out = super().predict_batch(obs_list, corners, signals)
+        corners[0].frame.linear[0, 0] += 1.0
+        return out
+
+
 #: each misbehaving plugin and the rule its error must name
 CASES = {
     "NaNPaths": "non-finite path values",
@@ -114,4 +123,5 @@ CASES = {
     "HardExits": "called os._exit(0)",
     "Sleeps": "ran longer than the time limit of 1 s",
     "Mutates": "changed its input (observed window",
+    "MutatesCorner": "raised ValueError: assignment destination is read-only",
 }

@@ -35,6 +35,11 @@ def _unit(v, name: str) -> np.ndarray:
     return v / n
 
 
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
 @dataclass(frozen=True)
 class CurbsideFrame:
     """Affine map between a scene's world frame and one corner's curbside frame.
@@ -88,13 +93,14 @@ class CurbsideFrame:
 
     @cached_property
     def basis(self) -> np.ndarray:
-        """``(2, 2)`` matrix with columns ``u1``, ``u2``: world offset = basis @ p'."""
-        return np.column_stack([self.curb1, self.curb2])
+        """``(2, 2)`` matrix with columns ``u1``, ``u2``: world offset = basis @ p' (read-only, as
+        the frame is: a predictor given a corner cannot change it for the next one)."""
+        return _read_only(np.column_stack([self.curb1, self.curb2]))
 
     @cached_property
     def linear(self) -> np.ndarray:
-        """``(2, 2)`` linear part ``M R(-theta1)`` of the map to curbside coordinates."""
-        return np.linalg.inv(self.basis)
+        """``(2, 2)`` linear part ``M R(-theta1)`` of the map to curbside coordinates (read-only)."""
+        return _read_only(np.linalg.inv(self.basis))
 
     @property
     def matrix(self) -> np.ndarray:
