@@ -8,7 +8,7 @@ import numpy as np
 
 from tasnsc.data.manoeuvres import Manoeuvre
 
-from .plots import _mpl, draw_scene_background, save_figure
+from .plots import _mpl, draw_scene_background, figure, save_figure
 
 
 def _examples(scene, events, k: int = 2):
@@ -30,8 +30,8 @@ PATH_COLOURS = ("#d62728", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#17becf"
 
 def draw_prediction(ax, scene, event, pred, title: str, *, min_half_m: float = 8.0, max_half_m: float = 60.0) -> None:
     """One prediction over the scene: observed path, ground truth, and the predicted paths (heaviest
-    first, one colour each, width by weight, weights in the legend); the panel is a square that
-    holds all of them (at least ``2 * min_half_m`` m wide), axes in metres."""
+    first, one colour each, width by weight, weights in the legend below the panel); the panel is a
+    square that holds all of them (at least ``2 * min_half_m`` m wide), axes in metres."""
     draw_scene_background(ax, scene, frames=False)
     order = np.argsort(-np.asarray(pred.weights))
     tag = " (no pattern: constant velocity)" if getattr(pred, "fallback", False) else ""
@@ -53,7 +53,7 @@ def draw_prediction(ax, scene, event, pred, title: str, *, min_half_m: float = 8
     ax.set_xlabel("x (m)", fontsize=7)
     ax.set_ylabel("y (m)", fontsize=7)
     ax.tick_params(labelsize=6)
-    ax.legend(fontsize=5.5, loc="best", framealpha=0.85)
+    ax.legend(fontsize=5.5, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, frameon=False)
 
 
 def figure_columns(out: Path, models, test: str, other: str, seed: int = 0) -> list[tuple[str, str, str, Path]]:
@@ -95,39 +95,44 @@ def prediction_figures(out: Path, scenes: dict[str, str], seed: int = 0, models=
         if not cols:
             continue
         loaded = {(m, tr): load_model(f) for m, tr, _, f in cols}
-        fig, axes = plt.subplots(len(ex), len(cols), figsize=(11 * len(cols) / 3, 3.7 * len(ex)), squeeze=False)
+        fig, axes = figure(len(ex), len(cols), figsize=(11 * len(cols) / 3, 4.6 * len(ex)), squeeze=False)
         for i, e in enumerate(ex):
             corner = scene.corner(e.corner_id)
             for j, (m, tr, title, _) in enumerate(cols):
                 pred = loaded[(m, tr)].predict(e.obs, corner, e.signal)
                 draw_prediction(axes[i, j], scene, e, pred,
                                 f"{title}\ntest {test}: {e.label} at corner {e.corner_id}, track {e.track_id}")
-        fig.tight_layout()
         written.append(save_figure(fig, Path(out) / f"predictions-{test}.png"))
         plt.close(fig)
     return written
 
 
 def sweep_plot(df, path: Path, train_angle: float) -> Path:
+    """Accuracy and MHD against the test angle, one colour per model (:mod:`experiments.palette`),
+    each model's points dodged sideways by a degree or so so that the intervals do not hide
+    each other; one legend below the panels."""
+    from .palette import legend_label, model_colour
+    from .plots import outside_legend
+
     plt = _mpl()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
-    styles = {"tasnsc": ("TASNSC", "#d62728"), "asnsc": ("ASNSC", "#1f77b4"), "cv": ("constant velocity", "0.4"),
-              "tasnsc-signal": ("TASNSC + signal", "#ff7f0e"), "knn": ("curbside kNN", "#2ca02c"),
-              "tasnsc-paper": ("TASNSC as published", "#9467bd")}
-    for model, g in df.groupby("model"):
+    fig, (a1, a2) = figure(1, 2, figsize=(11, 4.6))
+    groups = list(df.groupby("model", sort=False))
+    step = 0.6 * float(np.min(np.diff(np.unique(df["test_angle"])))) / max(1, len(groups)) \
+        if df["test_angle"].nunique() > 1 else 0.0
+    for k, (model, g) in enumerate(groups):
         g = g.sort_values("test_angle")
-        label, col = styles.get(model, (model, None))
+        x = g["test_angle"] + (k - (len(groups) - 1) / 2) * step
         for ax, key in ((a1, "accuracy"), (a2, "mhd")):
             lo, hi = g[f"{key}_ci_lo"], g[f"{key}_ci_hi"]
-            ax.errorbar(g["test_angle"], g[key], yerr=[g[key] - lo, hi - g[key]], marker="o", capsize=3,
-                        label=label, color=col)
+            ax.errorbar(x, g[key], yerr=[g[key] - lo, hi - g[key]], marker="o", ms=4, capsize=2,
+                        label=legend_label(model), color=model_colour(model))
     for ax, lab in ((a1, "classification accuracy (%)"), (a2, "MHD (m)")):
-        ax.axvline(train_angle, color="0.7", ls="--", lw=1)
+        ax.axvline(train_angle, color="0.7", ls="--", lw=1, label=f"training angle ({train_angle:g} deg)")
         ax.set_xlabel("test crossing angle (deg)")
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
-    a1.legend(fontsize=8)
-    fig.suptitle(f"Curb-angle sweep: trained at {train_angle:g} deg (dashed), corner entry events, 95% intervals")
+    outside_legend(fig, (a1, a2), ncol=min(len(groups) + 1, 7))
+    fig.suptitle("Curb-angle sweep: corner entry events, 95% intervals")
     p = save_figure(fig, path)
     plt.close(fig)
     return p
@@ -183,7 +188,7 @@ def prediction_figures_real(out: Path, scenes: dict[str, str], seed: int = 0, fo
         cols = [("own", f"TASNSC trained on {test}\n({folds}-fold, track held out)")]
         cols += [(o, f"TASNSC trained on {o}") for o in others]
         cols.append(("cv", "constant velocity"))
-        fig, axes = plt.subplots(len(ex), len(cols), figsize=(3.9 * len(cols), 3.9 * len(ex)), squeeze=False)
+        fig, axes = figure(len(ex), len(cols), figsize=(3.9 * len(cols), 4.8 * len(ex)), squeeze=False)
         for i, e in enumerate(ex):
             corner = scene.corner(e.corner_id)
             for j, (src, title) in enumerate(cols):
@@ -200,7 +205,6 @@ def prediction_figures_real(out: Path, scenes: dict[str, str], seed: int = 0, fo
                     continue
                 pred = m.predict(e.obs, corner, e.signal)
                 draw_prediction(ax, scene, e, pred, f"{title}\ntest {test}, track {e.track_id}, t = {e.t0:.1f} s")
-        fig.tight_layout()
         written.append(save_figure(fig, Path(out) / f"predictions-{test}.png"))
         plt.close(fig)
     return written

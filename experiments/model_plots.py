@@ -30,7 +30,11 @@ def _axes_labels(ax, curbside: bool):
 
 
 def plot_primitives(model, path: Path, *, max_atoms: int = 16) -> Path:
-    from .plots import save_figure
+    """The first ``max_atoms`` atoms as heading arrows coloured by the magnitude channel (one colour
+    scale and bar for all of them), and the transition counts."""
+    from matplotlib.colors import Normalize
+
+    from .plots import figure, save_figure
 
     plt = _mpl()
     g = model.grid_
@@ -38,12 +42,14 @@ def plot_primitives(model, path: Path, *, max_atoms: int = 16) -> Path:
     K = min(len(model.atoms_), max_atoms)
     cols = 4
     rows = int(np.ceil((K + 1) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3.8 * rows), squeeze=False)
+    fig, axes = figure(rows, cols, figsize=(4 * cols, 3.8 * rows + 0.4), squeeze=False)
     xs = g.x0 + g.cell * (np.arange(g.nx) + 0.5)
     ys = g.y0 + g.cell * (np.arange(g.ny) + 0.5)
     X, Y = np.meshgrid(xs, ys)
     curb = model.learning_frame.curbside
     uses = model.transitions_.sum(axis=0) + model.transitions_.sum(axis=1)
+    norm = Normalize(0.0, max(float(np.max(np.asarray(model.atoms_)[:K, 2 * G:3 * G], initial=0.0)), 1e-12))
+    quiver = None
     for k in range(K):
         ax = axes.flat[k]
         a = model.atoms_[k]
@@ -51,8 +57,9 @@ def plot_primitives(model, path: Path, *, max_atoms: int = 16) -> Path:
         show = m > 0.05 * max(m.max(), 1e-12)
         step = max(1, int(round(1.0 / g.cell)))
         sel = show[::step, ::step]
-        ax.quiver(X[::step, ::step][sel], Y[::step, ::step][sel], hx[::step, ::step][sel], hy[::step, ::step][sel],
-                  m[::step, ::step][sel], cmap="viridis", scale=None, width=0.004)
+        quiver = ax.quiver(X[::step, ::step][sel], Y[::step, ::step][sel], hx[::step, ::step][sel],
+                           hy[::step, ::step][sel], m[::step, ::step][sel], cmap="viridis", norm=norm, scale=None,
+                           width=0.004)
         ax.set_title(f"atom {k} ({int(uses[k])} transitions)", fontsize=9)
         _axes_labels(ax, curb)
     ax = axes.flat[K]
@@ -63,16 +70,21 @@ def plot_primitives(model, path: Path, *, max_atoms: int = 16) -> Path:
     fig.colorbar(im, ax=ax, label="trajectories")
     for a in list(axes.flat)[K + 1:]:
         a.axis("off")
+    if quiver is not None:
+        fig.colorbar(quiver, ax=axes[:, -1].tolist(), label="atom magnitude channel m (unitless)", shrink=0.6)
     fig.suptitle(f"{type(model).__name__}: {len(model.atoms_)} motion primitives (arrows: mean heading, colour: "
                  f"magnitude) over the {'curbside' if curb else 'scene'} grid", fontsize=11)
-    fig.tight_layout()
     out = save_figure(fig, path)
     plt.close(fig)
     return out
 
 
 def plot_patterns(model, path: Path, *, max_patterns: int = 16, cell: float = 1.0) -> Path:
-    from .plots import save_figure
+    """The GP mean flow of the ``max_patterns`` most common patterns where they have support, arrows
+    coloured by speed (one colour scale and bar for all of them)."""
+    from matplotlib.colors import Normalize
+
+    from .plots import figure, save_figure
 
     plt = _mpl()
     g = model.grid_
@@ -84,23 +96,28 @@ def plot_patterns(model, path: Path, *, max_patterns: int = 16, cell: float = 1.
     order = np.argsort(-model.log_prior_)[:P]
     cols = 4
     rows = int(np.ceil(P / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3.8 * rows), squeeze=False)
+    fig, axes = figure(rows, cols, figsize=(4 * cols, 3.8 * rows + 0.4), squeeze=False)
     curb = model.learning_frame.curbside
     d = model.fields_.X.shape[2]
-    for ax, p in zip(axes.flat, order):
+    flows = []
+    for p in order:
         z = np.concatenate([q, np.zeros((len(q), d - 2))], axis=1) if d > 2 else q
         v, support = model.fields_.gather(np.full(len(q), p)).mean_and_support(z)
         ok = support >= model.support_threshold
-        sp = np.hypot(v[ok, 0], v[ok, 1])
-        ax.quiver(q[ok, 0], q[ok, 1], v[ok, 0], v[ok, 1], sp, cmap="plasma", width=0.004)
+        flows.append((q[ok], v[ok], np.hypot(v[ok, 0], v[ok, 1])))
+    norm = Normalize(0.0, max([float(sp.max(initial=0.0)) for _, _, sp in flows] + [1e-12]))
+    quiver = None
+    for ax, p, (pts, v, sp) in zip(axes.flat, order, flows):
+        quiver = ax.quiver(pts[:, 0], pts[:, 1], v[:, 0], v[:, 1], sp, cmap="plasma", norm=norm, width=0.004)
         i, j = model.patterns_[p]
         ax.set_title(f"pattern {i} -> {j}, prior {np.exp(model.log_prior_[p]):.2f}", fontsize=9)
         _axes_labels(ax, curb)
     for a in list(axes.flat)[P:]:
         a.axis("off")
+    if quiver is not None:
+        fig.colorbar(quiver, ax=axes[:, -1].tolist(), label="speed of the mean flow (m/s)", shrink=0.6)
     fig.suptitle(f"{type(model).__name__}: GP mean flow (m/s, colour: speed) of the {P} most common motion "
                  "patterns, where they have support", fontsize=11)
-    fig.tight_layout()
     out = save_figure(fig, path)
     plt.close(fig)
     return out
@@ -108,7 +125,7 @@ def plot_patterns(model, path: Path, *, max_patterns: int = 16, cell: float = 1.
 
 def plot_frames(scene, path: Path, *, corner_id: str | None = None, max_tracks: int = 150, seed: int = 0) -> Path:
     """The same walkers in the world frame (left) and in one corner's curbside frame (right)."""
-    from .plots import save_figure
+    from .plots import figure, outside_legend, save_figure
 
     plt = _mpl()
     corner = scene.corner(corner_id) if corner_id else scene.corners[0]
@@ -116,7 +133,7 @@ def plot_frames(scene, path: Path, *, corner_id: str | None = None, max_tracks: 
     rng = np.random.default_rng(seed)
     if len(tracks) > max_tracks:
         tracks = [tracks[i] for i in sorted(rng.choice(len(tracks), max_tracks, replace=False))]
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 5.6))
+    fig, (a1, a2) = figure(1, 2, figsize=(12, 6.2))
     f = corner.frame
     for tr in tracks:
         q = f.to_curb(tr.xy)
@@ -132,12 +149,11 @@ def plot_frames(scene, path: Path, *, corner_id: str | None = None, max_tracks: 
     a1.set_xlabel("x (m)")
     a1.set_ylabel("y (m)")
     a1.set_aspect("equal")
-    a1.legend(fontsize=8)
     a2.set_title(f"the same walkers in corner {corner.id}'s curbside frame")
     _axes_labels(a2, True)
     a2.set_xlim(-25, 25)
     a2.set_ylim(-25, 25)
-    fig.tight_layout()
+    outside_legend(fig, [a1])
     out = save_figure(fig, path)
     plt.close(fig)
     return out

@@ -250,24 +250,61 @@ def planner_study(out: Path, *, episodes: int = 30, model: Path | None = None, s
     return summary
 
 
+def planner_model(name: str) -> str | None:
+    """The model whose predictions planner ``name`` uses (``brake-knn``: ``knn``); None for ``ignore``."""
+    return PLANNERS[name][0] if name in PLANNERS else name.partition("-")[2] or None
+
+
+def planner_colour(name: str) -> str:
+    """A planner's colour: that of the model whose predictions it uses (:mod:`experiments.palette`)."""
+    from experiments.palette import NO_MODEL, model_colour
+
+    model = planner_model(name)
+    return model_colour(model) if model else NO_MODEL
+
+
 def _plot(df: pd.DataFrame, path: Path) -> None:
-    from experiments.plots import _mpl, save_figure
+    """Collisions and near misses (side by side), the closest approach and the time to clear, per
+    planner; a planner's colour is that of the model whose predictions it uses."""
+    from matplotlib.patches import Patch
+
+    from experiments.plots import _mpl, figure, save_figure
 
     plt = _mpl()
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.5))
     names = list(dict.fromkeys(df["planner"]))
+    fig, axes = figure(1, 3, figsize=(max(12.0, 2.4 * len(names) + 3), 4.4))
     g = df.groupby("planner", sort=False)
-    axes[0].bar(names, [g.get_group(n)["collision"].sum() for n in names], color="#d62728", label="collisions")
-    axes[0].bar(names, [g.get_group(n)["near_miss"].sum() for n in names], color="#f2c14e", alpha=0.6,
-                label="near misses")
-    axes[0].legend(fontsize=8)
+    cols = [planner_colour(n) for n in names]
+    x = np.arange(len(names))
+    axes[0].bar(x - 0.2, [g.get_group(n)["collision"].sum() for n in names], 0.4, color=cols, edgecolor="k", lw=0.5)
+    axes[0].bar(x + 0.2, [g.get_group(n)["near_miss"].sum() for n in names], 0.4, color=cols, alpha=0.45,
+                hatch="///", edgecolor="k", lw=0.5)
     axes[0].set_ylabel("episodes")
-    axes[1].boxplot([g.get_group(n)["min_distance_m"].clip(upper=15) for n in names], tick_labels=names)
-    axes[1].set_ylabel("min distance to a walker (m)")
-    axes[2].boxplot([g.get_group(n)["time_to_clear_s"].dropna() for n in names], tick_labels=names)
-    axes[2].set_ylabel("time to clear (s)")
+    axes[0].set_title("collisions (solid), near misses (hatched)", fontsize=9)
+    for ax, key, clip, lab, title in ((axes[1], "min_distance_m", 15, "min distance to a walker (m, at most 15)",
+                                        "closest approach"),
+                                       (axes[2], "time_to_clear_s", None, "time to clear (s)", "time to clear")):
+        box = ax.boxplot([g.get_group(n)[key].clip(upper=clip).dropna() for n in names], positions=x,
+                         patch_artist=True, widths=0.6)
+        for patch, c in zip(box["boxes"], cols):
+            patch.set_facecolor(c)
+            patch.set_alpha(0.8)
+        ax.set_ylabel(lab)
+        ax.set_title(title, fontsize=9)
+    # "brake\ncv": two short lines (a plugin by its class name), so that the labels fit side by side
+    ticks = [f"{n.partition('-')[0]}\n{n.partition('-')[2].rpartition(':')[2]}" if planner_model(n) else n
+             for n in names]
     for ax in axes:
-        ax.tick_params(labelsize=8)
+        ax.set_xticks(x, ticks, fontsize=8)
+        ax.set_xlabel("planner")
+        ax.tick_params(axis="y", labelsize=8)
+        ax.grid(axis="y", alpha=0.3)
+    from experiments.palette import NO_MODEL, model_colour
+
+    models = dict.fromkeys(planner_model(n) for n in names)
+    handles = [Patch(color=model_colour(m) if m else NO_MODEL, label=f"{m} predictions" if m else "no predictions")
+               for m in models]
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
     fig.suptitle(f"Planner-in-the-loop: {g.size().iloc[0]} seeded episodes per planner")
     save_figure(fig, path)
     plt.close(fig)

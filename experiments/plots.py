@@ -41,6 +41,83 @@ def draw_scene_background(ax, scene, *, frames: bool = True) -> None:
                     fontsize=7, zorder=5)
 
 
+def figure(*args, **kw):
+    """``plt.subplots`` with constrained layout (titles, colour bars and legends placed outside the
+    axes get room of their own; ``tight_layout`` ignores the last two)."""
+    plt = _mpl()
+    return plt.subplots(*args, layout="constrained", **kw)
+
+
+def outside_legend(fig, axes, *, ncol: int | None = None, fontsize: float = 8, **kw):
+    """One legend for the whole figure, below the axes, of the labelled artists of ``axes``
+    (each label once, in the order first drawn); None when nothing is labelled."""
+    handles: dict[str, object] = {}
+    for ax in np.ravel(axes):
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(lab, h)
+    if not handles:
+        return None
+    return fig.legend(list(handles.values()), list(handles), loc="outside lower center", fontsize=fontsize,
+                      ncol=ncol or min(len(handles), 4), frameon=False, **kw)
+
+
+def layout_problems(fig) -> list[str]:
+    """What keeps a figure from reading at a glance, one sentence each: a legend over an axes' data
+    area, two texts whose boxes overlap, an axis of a visible axes with tick labels but no label, a
+    colouring (a collection or image coloured by values) without a colour bar. Draws the figure (on
+    a new Agg canvas if it was closed)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.collections import Collection
+    from matplotlib.image import AxesImage
+    from matplotlib.text import Text
+
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    canvas.draw()
+    r = canvas.get_renderer()
+    problems = []
+    axes = [a for a in fig.axes if a.get_visible() and a.axison]
+    ticks, texts = set(), []
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            lo, hi = sorted(axis.get_view_interval())
+            tol = 1e-9 * max(1.0, abs(hi - lo))
+            for t in axis.get_major_ticks() + axis.get_minor_ticks():
+                ticks.update((id(t.label1), id(t.label2)))
+                if ax in axes and axis.get_visible() and lo - tol <= t.get_loc() <= hi + tol:
+                    texts += [(f"tick label {lab.get_text()!r}", lab) for lab in (t.label1, t.label2)
+                              if lab.get_visible() and lab.get_text()]
+    for t in fig.findobj(Text):
+        if id(t) in ticks or not t.get_visible() or not t.get_text().strip():
+            continue
+        if t.axes is not None and not t.axes.get_visible():
+            continue
+        texts.append((repr(t.get_text()[:40]), t))
+    boxes = [(name, t.get_window_extent(r)) for name, t in texts]
+    for i, (n1, b1) in enumerate(boxes):
+        for n2, b2 in boxes[i + 1:]:
+            if min(b1.x1, b2.x1) - max(b1.x0, b2.x0) > 1 and min(b1.y1, b2.y1) - max(b1.y0, b2.y0) > 1:
+                problems.append(f"text {n1} overlaps text {n2}")
+    legends = list(fig.legends) + [a.get_legend() for a in fig.axes if a.get_legend() is not None]
+    for leg in legends:
+        lb = leg.get_window_extent(r)
+        for ax in axes:
+            if not hasattr(ax, "_colorbar") and lb.overlaps(ax.get_window_extent(r)):
+                problems.append(f"a legend lies over the data area of the axes titled {ax.get_title()!r}")
+    barred = {id(m.norm) for a in fig.axes for m in a.collections + a.images if m.colorbar is not None}
+    for ax in axes:
+        if hasattr(ax, "_colorbar"):
+            if not (ax.get_xlabel() or ax.get_ylabel()):
+                problems.append("a colour bar has no label")
+            continue
+        for axis, label in ((ax.xaxis, ax.get_xlabel()), (ax.yaxis, ax.get_ylabel())):
+            if not label and any(lab.get_text() for lab in axis.get_ticklabels()):
+                problems.append(f"the {axis.axis_name} axis of the axes titled {ax.get_title()!r} has no label")
+        for m in ax.collections + ax.images:
+            if isinstance(m, (Collection, AxesImage)) and m.get_array() is not None and id(m.norm) not in barred:
+                problems.append(f"a colouring in the axes titled {ax.get_title()!r} has no colour bar")
+    return problems
+
+
 def save_figure(fig, out: Path, dpi: int = 110) -> Path:
     """Write a figure atomically (temporary name, then rename)."""
     from tasnsc.data.files import atomic_path
@@ -56,7 +133,7 @@ def plot_scene(scene, out: Path, *, max_tracks: int = 400, events: bool = True) 
     plt = _mpl()
     from tasnsc import entry_events
 
-    fig, ax = plt.subplots(figsize=(8, 8))
+    fig, ax = figure(figsize=(8, 8.4))
     draw_scene_background(ax, scene)
     for tr in scene.track_list[:max_tracks]:
         ax.plot(tr.xy[:, 0], tr.xy[:, 1], lw=0.4, alpha=0.35, color="#2a6f97", zorder=3)
@@ -65,7 +142,7 @@ def plot_scene(scene, out: Path, *, max_tracks: int = 400, events: bool = True) 
         if ev:
             pts = np.array([e.obs[-1] for e in ev])
             ax.scatter(pts[:, 0], pts[:, 1], s=6, color="#e76f51", zorder=6, label=f"corner entries ({len(ev)})")
-            ax.legend(loc="upper right", fontsize=8)
+            outside_legend(fig, [ax])
     ax.set_aspect("equal")
     ax.set_title(f"{scene.name}: {scene.tracks['track_id'].nunique()} tracks")
     ax.set_xlabel("x (m)")

@@ -196,47 +196,53 @@ def to_markdown(rep: dict) -> str:
 
 
 def realism_figure(rep: dict, path: Path) -> Path:
-    from .plots import _mpl, save_figure
+    """A histogram panel per distribution feature (density, n of each site in the panel's title)
+    and a bar panel of the shares and readability lifts; one legend of the sites below them."""
+    from .palette import SITE_COLOURS
+    from .plots import _mpl, figure, outside_legend, save_figure
 
     plt = _mpl()
     dists = [k for k, f in FEATURES.items() if f[0] == DIST]
     bars = [k for k, f in FEATURES.items() if f[0] != DIST]
     ncol = 4
     nrow = -(-(len(dists) + 1) // ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.6 * nrow))
+    fig, axes = figure(nrow, ncol, figsize=(4.2 * ncol, 3.8 * nrow + 0.4))
     axes = axes.ravel()
     vals = rep["_values"]
-    colours = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"]
+    colours = dict(zip(vals, SITE_COLOURS * (1 + len(vals) // len(SITE_COLOURS))))
+    names = {name: f"simulated ({rep['sim']})" if name == "sim" else name.replace("real:", "") for name in vals}
     for ax, k in zip(axes, dists):
         _, unit, label, rng = FEATURES[k]
         assert rng is not None  # every distribution has a histogram range
         lo, hi = rng
         bins = np.linspace(lo, hi, 25)
-        for (name, v), col in zip(vals.items(), colours):
+        ns = []
+        for name, v in vals.items():
             v = v[k]
+            ns.append(f"{name.replace('real:', '')} {len(v)}")
             if len(v) == 0:
                 continue
             ax.hist(np.clip(v, lo, hi), bins=bins, density=True, histtype="step", lw=3.0 if name == "sim" else 1.6,
-                    color=col, label=f"{name.replace('real:', '')} (n={len(v)})")
-        ax.set_title(f"{label} [{_verdict(rep, k)}]", fontsize=9)
+                    color=colours[name], label=names[name])
+        ax.set_title(f"{label} [{_verdict(rep, k)}]\nn: " + ", ".join(ns), fontsize=8.5)
         ax.set_xlabel(unit)
-        ax.legend(fontsize=7)
+        ax.set_ylabel(f"density (1/{unit})" if unit != "share" else "density")
     ax = axes[len(dists)]
     width = 0.8 / max(1, len(vals))
     x = np.arange(len(bars))
-    for j, ((name, v), col) in enumerate(zip(vals.items(), colours)):
+    for j, (name, v) in enumerate(vals.items()):
         h = [(100 if FEATURES[k][0] == SHARE else 1) * v[k].mean() if len(v[k]) else np.nan
              for k in bars]  # shares as %, lifts in points
-        ax.bar(x + (j - (len(vals) - 1) / 2) * width, h, width, color=col, label=name.replace("real:", ""))
-    ax.set_xticks(x, [f"{k.replace('_share', '').replace('readability_', 'read ')}\n[{_verdict(rep, k)}]"
-                      for k in bars], fontsize=7)
+        ax.bar(x + (j - (len(vals) - 1) / 2) * width, h, width, color=colours[name], label=names[name])
+    ax.set_xticks(x, [f"{k.replace('_share', '').replace('readability_', 'read ').replace('_', ' ')}"
+                      .replace(" ", "\n") + f"\n[{_verdict(rep, k)}]" for k in bars], fontsize=7)
+    ax.set_xlabel("feature [result]")
     ax.set_ylabel("% (shares) / points (readability)")
-    ax.set_title("shares and readability", fontsize=9)
-    ax.legend(fontsize=7)
+    ax.set_title("shares and readability", fontsize=8.5)
     for ax in axes[len(dists) + 1:]:
         ax.set_visible(False)
+    outside_legend(fig, axes, ncol=len(vals))
     fig.suptitle(f"simulated {rep['sim']} against " + ", ".join(rep["real"]) + f": {summary_line(rep)}", fontsize=11)
-    fig.tight_layout()
     save_figure(fig, path)
     plt.close(fig)
     return path

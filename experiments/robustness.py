@@ -134,22 +134,23 @@ def plot_robustness(summary: pd.DataFrame, out: Path, *, kinds, title: str, corn
     """Accuracy (corner events, or windows where there are few events) and window FDE against each
     kind of error; with ``corner_errors`` (of corners from tracks) their largest angle and point
     errors are marked, and the models' results with those corners drawn on the shift panel."""
-    from .plots import _mpl, save_figure
+    from .palette import model_colour
+    from .plots import _mpl, figure, outside_legend, save_figure
 
     plt = _mpl()
-    fig, axes = plt.subplots(2, len(kinds), figsize=(4.2 * len(kinds), 7), squeeze=False)
+    fig, axes = figure(2, len(kinds), figsize=(4.2 * len(kinds), 7.6), squeeze=False)
     top = ("accuracy", "corner-event accuracy (%)") if summary["n_events"].min() >= MIN_EVENTS \
         else ("win_accuracy", "window accuracy (%)")
     est = summary[summary.kind == "estimated"]
     for j, kind in enumerate(kinds):
         for i, (key, lab) in enumerate((top, ("win_fde", "window FDE (m)"))):
             ax = axes[i, j]
-            for k, (name, g) in enumerate(summary[summary.kind == kind].groupby("model", sort=False)):
-                ax.plot(g["error"], g[key], "o-", color=f"C{k}", label=name)
+            for name, g in summary[summary.kind == kind].groupby("model", sort=False):
+                ax.plot(g["error"], g[key], "o-", color=model_colour(name), label=name)
                 if kind == "shift" and len(est[est.model == name]):
                     e = est[est.model == name].iloc[0]
-                    ax.plot([e["error"]], [e[key]], "*", ms=12, color=f"C{k}", mec="k",
-                            label=f"{name}, corners from tracks" if i == 0 else None)
+                    ax.plot([e["error"]], [e[key]], "*", ms=12, color=model_colour(name), mec="k", zorder=5)
+                    ax.plot([], [], "*", ms=12, color="w", mec="k", label="the model given the corners from tracks")
             if corner_errors is not None and kind in ("angle", "shift"):
                 x = float(corner_errors["angle_deg" if kind == "angle" else "point_m"].max())
                 ax.axvline(x, color="0.4", ls="--", lw=1, label="corners from tracks (largest error)")
@@ -158,9 +159,8 @@ def plot_robustness(summary: pd.DataFrame, out: Path, *, kinds, title: str, corn
             ax.grid(alpha=0.3)
             if i == 0:
                 ax.set_title(f"corner {kind} error")
-                ax.legend(fontsize=7)
+    outside_legend(fig, axes, ncol=3)
     fig.suptitle(title)
-    fig.tight_layout()
     save_figure(fig, out)
     plt.close(fig)
     return out
