@@ -25,7 +25,7 @@ def _examples(scene, events, k: int = 2):
     return picked
 
 
-PATH_COLOURS = ("#d62728", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#17becf")
+PATH_COLOURS = ("#d62728", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#17becf", "#bcbd22", "#7f7f7f")  # by rank
 
 
 def draw_prediction(ax, scene, event, pred, title: str, *, min_half_m: float = 8.0, max_half_m: float = 60.0) -> None:
@@ -53,7 +53,7 @@ def draw_prediction(ax, scene, event, pred, title: str, *, min_half_m: float = 8
     ax.set_xlabel("x (m)", fontsize=7)
     ax.set_ylabel("y (m)", fontsize=7)
     ax.tick_params(labelsize=6)
-    ax.legend(fontsize=5.5, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, frameon=False)
+    ax.legend(fontsize=5.5, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, frameon=False)
 
 
 def figure_columns(out: Path, models, test: str, other: str, seed: int = 0) -> list[tuple[str, str, str, Path]]:

@@ -71,7 +71,7 @@ def plot_primitives(model, path: Path, *, max_atoms: int = 16) -> Path:
     for a in list(axes.flat)[K + 1:]:
         a.axis("off")
     if quiver is not None:
-        fig.colorbar(quiver, ax=axes[:, -1].tolist(), label="atom magnitude channel m (unitless)", shrink=0.6)
+        fig.colorbar(quiver, ax=axes.ravel().tolist(), label="atom magnitude channel m (unitless)", shrink=0.6)
     fig.suptitle(f"{type(model).__name__}: {len(model.atoms_)} motion primitives (arrows: mean heading, colour: "
                  f"magnitude) over the {'curbside' if curb else 'scene'} grid", fontsize=11)
     out = save_figure(fig, path)
@@ -115,7 +115,7 @@ def plot_patterns(model, path: Path, *, max_patterns: int = 16, cell: float = 1.
     for a in list(axes.flat)[P:]:
         a.axis("off")
     if quiver is not None:
-        fig.colorbar(quiver, ax=axes[:, -1].tolist(), label="speed of the mean flow (m/s)", shrink=0.6)
+        fig.colorbar(quiver, ax=axes.ravel().tolist(), label="speed of the mean flow (m/s)", shrink=0.6)
     fig.suptitle(f"{type(model).__name__}: GP mean flow (m/s, colour: speed) of the {P} most common motion "
                  "patterns, where they have support", fontsize=11)
     out = save_figure(fig, path)

@@ -63,7 +63,7 @@ def outside_legend(fig, axes, *, ncol: int | None = None, fontsize: float = 8, *
 
 def layout_problems(fig) -> list[str]:
     """What keeps a figure from reading at a glance, one sentence each: a legend over an axes' data
-    area, two texts whose boxes overlap, an axis of a visible axes with tick labels but no label, a
+    area, two texts whose boxes overlap or touch, an axis of a visible axes with tick labels but no label, a
     colouring (a collection or image coloured by values) without a colour bar. Draws the figure (on
     a new Agg canvas if it was closed)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -95,8 +95,8 @@ def layout_problems(fig) -> list[str]:
     boxes = [(name, t.get_window_extent(r)) for name, t in texts]
     for i, (n1, b1) in enumerate(boxes):
         for n2, b2 in boxes[i + 1:]:
-            if min(b1.x1, b2.x1) - max(b1.x0, b2.x0) > 1 and min(b1.y1, b2.y1) - max(b1.y0, b2.y0) > 1:
-                problems.append(f"text {n1} overlaps text {n2}")
+            if min(b1.x1, b2.x1) - max(b1.x0, b2.x0) > -1 and min(b1.y1, b2.y1) - max(b1.y0, b2.y0) > -1:
+                problems.append(f"text {n1} overlaps text {n2}")  # or touches it: less than a pixel apart
     legends = list(fig.legends) + [a.get_legend() for a in fig.axes if a.get_legend() is not None]
     for leg in legends:
         lb = leg.get_window_extent(r)
