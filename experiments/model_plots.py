@@ -17,7 +17,9 @@ import numpy as np
 from .plots import _mpl
 
 
-def _axes_labels(ax, curbside: bool):
+def _axes_labels(ax, curbside: bool, adjustable: str = "datalim"):
+    """Axis labels and equal scales; ``datalim`` (the grid panels) widens the shorter data range to
+    fill the panel rather than shrinking the panel to a sliver, whose tick labels would collide."""
     if curbside:
         ax.axhline(0, color="#d62728", lw=1)
         ax.axvline(0, color="#1f77b4", lw=1)
@@ -26,7 +28,7 @@ def _axes_labels(ax, curbside: bool):
     else:
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
-    ax.set_aspect("equal")
+    ax.set_aspect("equal", adjustable=adjustable)
 
 
 def plot_primitives(model, path: Path, *, max_atoms: int = 16) -> Path:
@@ -145,12 +147,12 @@ def plot_frames(scene, path: Path, *, corner_id: str | None = None, max_tracks: 
     p = np.asarray(corner.point)
     for vec, col, lab in ((corner.curb1, "#d62728", "curb 1"), (corner.curb2, "#1f77b4", "curb 2")):
         a1.plot(*np.stack([p, p + 15 * np.asarray(vec)]).T, color=col, lw=2.5, label=lab)
-    a1.set_title(f"{scene.name}: walkers near corner {corner.id} in the world frame ({f.angle_deg:.0f} deg corner)")
+    a1.set_title(f"{scene.name}: walkers near corner {corner.id}\nin the world frame ({f.angle_deg:.0f} deg corner)")
     a1.set_xlabel("x (m)")
     a1.set_ylabel("y (m)")
     a1.set_aspect("equal")
-    a2.set_title(f"the same walkers in corner {corner.id}'s curbside frame")
-    _axes_labels(a2, True)
+    a2.set_title(f"the same walkers\nin corner {corner.id}'s curbside frame")
+    _axes_labels(a2, True, adjustable="box")
     a2.set_xlim(-25, 25)
     a2.set_ylim(-25, 25)
     outside_legend(fig, [a1])

@@ -142,3 +142,22 @@ def test_layout_check_finds_the_defects():
     plt.close(fig)
     assert "legend lies over the data" in found and "overlaps" in found
     assert "has no label" in found and "no colour bar" in found
+
+
+def test_scene_model_and_prediction_figures_read(figures, fitted_on_scene90, scene60, tmp_path):
+    from experiments.figures import draw_prediction
+    from experiments.model_plots import plot_frames, plot_patterns, plot_primitives
+    from experiments.plots import figure, plot_scene
+    from tasnsc import entry_events
+
+    model = fitted_on_scene90("tasnsc")
+    plot_primitives(model, tmp_path / "a.png", max_atoms=3)  # a few panels: the checks are per panel
+    plot_patterns(model, tmp_path / "b.png", max_patterns=3)
+    plot_frames(scene60, tmp_path / "c.png", max_tracks=30)
+    plot_scene(scene60, tmp_path / "s.png")
+    events, _ = entry_events(scene60)
+    fig, axes = figure(1, 2, figsize=(7.4, 4.6))
+    for ax, e in zip(axes, events[:2]):
+        draw_prediction(ax, scene60, e, model.predict(e.obs, scene60.corner(e.corner_id), e.signal), f"track {e.track_id}")
+    for fig in [*figures, fig]:
+        assert palette_layout(fig) == [], fig.axes[0].get_title()
