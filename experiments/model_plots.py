@@ -50,18 +50,20 @@ def plot_primitives(model, path: Path, *, max_atoms: int = 16) -> Path:
     X, Y = np.meshgrid(xs, ys)
     curb = model.learning_frame.curbside
     uses = model.transitions_.sum(axis=0) + model.transitions_.sum(axis=1)
-    norm = Normalize(0.0, max(float(np.max(np.asarray(model.atoms_)[:K, 2 * G:3 * G], initial=0.0)), 1e-12))
+    atoms = np.asarray(model.atoms_)[:K]
+    norm = Normalize(0.0, max(float(np.max(atoms[:, 2 * G:3 * G], initial=0.0)), 1e-12))
+    step = max(1, int(round(1.0 / g.cell)))
+    # one arrow scale for all panels: the longest heading vector spans 2.5 arrow spacings
+    longest = max(float(np.max(np.hypot(atoms[:, :G], atoms[:, G:2 * G]), initial=0.0)), 1e-12)
     quiver = None
     for k in range(K):
         ax = axes.flat[k]
-        a = model.atoms_[k]
-        hx, hy, m = (a[i * G:(i + 1) * G].reshape(g.ny, g.nx) for i in range(3))
+        hx, hy, m = (atoms[k, i * G:(i + 1) * G].reshape(g.ny, g.nx) for i in range(3))
         show = m > 0.05 * max(m.max(), 1e-12)
-        step = max(1, int(round(1.0 / g.cell)))
         sel = show[::step, ::step]
         quiver = ax.quiver(X[::step, ::step][sel], Y[::step, ::step][sel], hx[::step, ::step][sel],
-                           hy[::step, ::step][sel], m[::step, ::step][sel], cmap="viridis", norm=norm, scale=None,
-                           width=0.004)
+                           hy[::step, ::step][sel], m[::step, ::step][sel], cmap="viridis", norm=norm,
+                           angles="xy", scale_units="xy", scale=longest / (2.5 * step * g.cell), width=0.004)
         ax.set_title(f"atom {k} ({int(uses[k])} transitions)", fontsize=9)
         _axes_labels(ax, curb)
     ax = axes.flat[K]
@@ -110,7 +112,8 @@ def plot_patterns(model, path: Path, *, max_patterns: int = 16, cell: float = 1.
     norm = Normalize(0.0, max([float(sp.max(initial=0.0)) for _, _, sp in flows] + [1e-12]))
     quiver = None
     for ax, p, (pts, v, sp) in zip(axes.flat, order, flows):
-        quiver = ax.quiver(pts[:, 0], pts[:, 1], v[:, 0], v[:, 1], sp, cmap="plasma", norm=norm, width=0.004)
+        quiver = ax.quiver(pts[:, 0], pts[:, 1], v[:, 0], v[:, 1], sp, cmap="plasma", norm=norm, angles="xy",
+                           scale_units="xy", scale=norm.vmax / (1.4 * cell), width=0.004)  # one scale: fastest = 1.4 cells
         i, j = model.patterns_[p]
         ax.set_title(f"pattern {i} -> {j}, prior {np.exp(model.log_prior_[p]):.2f}", fontsize=9)
         _axes_labels(ax, curb)
