@@ -126,12 +126,13 @@ def sweep_plot(df, path: Path, train_angle: float) -> Path:
             lo, hi = g[f"{key}_ci_lo"], g[f"{key}_ci_hi"]
             ax.errorbar(x, g[key], yerr=[g[key] - lo, hi - g[key]], marker="o", ms=4, capsize=2,
                         label=legend_label(model), color=model_colour(model))
+    trained = f"training angle ({train_angle:g} deg)"
     for ax, lab in ((a1, "classification accuracy (%)"), (a2, "MHD (m)")):
-        ax.axvline(train_angle, color="0.7", ls="--", lw=1, label=f"training angle ({train_angle:g} deg)")
+        ax.axvline(train_angle, color="0.7", ls="--", lw=1, label=trained)
         ax.set_xlabel("test crossing angle (deg)")
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
-    outside_legend(fig, (a1, a2), ncol=min(len(groups) + 1, 7))
+    outside_legend(fig, (a1, a2), last=(trained,))
     fig.suptitle("Curb-angle sweep: corner entry events, 95% intervals")
     p = save_figure(fig, path)
     plt.close(fig)

@@ -112,8 +112,9 @@ def plot_patterns(model, path: Path, *, max_patterns: int = 16, cell: float = 1.
     norm = Normalize(0.0, max([float(sp.max(initial=0.0)) for _, _, sp in flows] + [1e-12]))
     quiver = None
     for ax, p, (pts, v, sp) in zip(axes.flat, order, flows):
+        # one arrow scale for all panels: the fastest flow spans 1.4 cells
         quiver = ax.quiver(pts[:, 0], pts[:, 1], v[:, 0], v[:, 1], sp, cmap="plasma", norm=norm, angles="xy",
-                           scale_units="xy", scale=norm.vmax / (1.4 * cell), width=0.004)  # one scale: fastest = 1.4 cells
+                           scale_units="xy", scale=norm.vmax / (1.4 * cell), width=0.004)
         i, j = model.patterns_[p]
         ax.set_title(f"pattern {i} -> {j}, prior {np.exp(model.log_prior_[p]):.2f}", fontsize=9)
         _axes_labels(ax, curb)

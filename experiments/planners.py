@@ -267,6 +267,7 @@ def _plot(df: pd.DataFrame, path: Path) -> None:
     """Collisions and near misses (side by side), the closest approach and the time to clear, per
     planner; a planner's colour is that of the model whose predictions it uses."""
     from matplotlib.patches import Patch
+    from matplotlib.ticker import MaxNLocator
 
     from experiments.plots import _mpl, figure, save_figure
 
@@ -280,12 +281,13 @@ def _plot(df: pd.DataFrame, path: Path) -> None:
     axes[0].bar(x + 0.2, [g.get_group(n)["near_miss"].sum() for n in names], 0.4, color=cols, alpha=0.45,
                 hatch="///", edgecolor="k", lw=0.5)
     axes[0].set_ylabel("episodes")
+    axes[0].yaxis.set_major_locator(MaxNLocator(integer=True))
     axes[0].set_title("collisions (solid), near misses (hatched)", fontsize=9)
     for ax, key, clip, lab, title in ((axes[1], "min_distance_m", 15, "min distance to a walker (m, at most 15)",
                                         "closest approach"),
                                        (axes[2], "time_to_clear_s", None, "time to clear (s)", "time to clear")):
         box = ax.boxplot([g.get_group(n)[key].clip(upper=clip).dropna() for n in names], positions=x,
-                         patch_artist=True, widths=0.6)
+                         patch_artist=True, widths=0.6, medianprops={"color": "k"})
         for patch, c in zip(box["boxes"], cols):
             patch.set_facecolor(c)
             patch.set_alpha(0.8)

@@ -48,17 +48,20 @@ def figure(*args, **kw):
     return plt.subplots(*args, layout="constrained", **kw)
 
 
-def outside_legend(fig, axes, *, ncol: int | None = None, fontsize: float = 8, **kw):
-    """One legend for the whole figure, below the axes, of the labelled artists of ``axes``
-    (each label once, in the order first drawn); None when nothing is labelled."""
+def outside_legend(fig, axes, *, last=(), fontsize: float = 8, **kw):
+    """One legend for the whole figure, below the axes, of the labelled artists of ``axes``: each
+    label once, in the order matplotlib lists them, those in ``last`` (reference lines) at the end;
+    one row of up to six entries, else two or more rows. None when nothing is labelled."""
     handles: dict[str, object] = {}
     for ax in np.ravel(axes):
         for h, lab in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(lab, h)
     if not handles:
         return None
-    return fig.legend(list(handles.values()), list(handles), loc="outside lower center", fontsize=fontsize,
-                      ncol=ncol or min(len(handles), 4), frameon=False, **kw)
+    order = [lab for lab in handles if lab not in last] + [lab for lab in handles if lab in last]
+    ncol = len(order) if len(order) <= 6 else -(-len(order) // (2 if len(order) <= 10 else 3))
+    return fig.legend([handles[lab] for lab in order], order, loc="outside lower center", fontsize=fontsize,
+                      ncol=ncol, frameon=False, **kw)
 
 
 def layout_problems(fig) -> list[str]:

@@ -241,7 +241,7 @@ def realism_figure(rep: dict, path: Path) -> Path:
     ax.set_title("shares and readability", fontsize=8.5)
     for ax in axes[len(dists) + 1:]:
         ax.set_visible(False)
-    outside_legend(fig, axes, ncol=len(vals))
+    outside_legend(fig, axes)
     fig.suptitle(f"simulated {rep['sim']} against " + ", ".join(rep["real"]) + f": {summary_line(rep)}", fontsize=11)
     save_figure(fig, path)
     plt.close(fig)

@@ -159,7 +159,7 @@ def plot_robustness(summary: pd.DataFrame, out: Path, *, kinds, title: str, corn
             ax.grid(alpha=0.3)
             if i == 0:
                 ax.set_title(f"corner {kind} error")
-    outside_legend(fig, axes, ncol=3)
+    outside_legend(fig, axes, last=("the model given the corners from tracks", "corners from tracks (largest error)"))
     fig.suptitle(title)
     save_figure(fig, out)
     plt.close(fig)

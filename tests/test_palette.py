@@ -156,8 +156,9 @@ def test_scene_model_and_prediction_figures_read(figures, fitted_on_scene90, sce
     plot_frames(scene60, tmp_path / "c.png", max_tracks=30)
     plot_scene(scene60, tmp_path / "s.png")
     events, _ = entry_events(scene60)
-    fig, axes = figure(1, 2, figsize=(7.4, 4.6))
+    panels, axes = figure(1, 2, figsize=(7.4, 4.6))
     for ax, e in zip(axes, events[:2]):
-        draw_prediction(ax, scene60, e, model.predict(e.obs, scene60.corner(e.corner_id), e.signal), f"track {e.track_id}")
-    for fig in [*figures, fig]:
+        pred = model.predict(e.obs, scene60.corner(e.corner_id), e.signal)
+        draw_prediction(ax, scene60, e, pred, f"track {e.track_id}")
+    for fig in [*figures, panels]:
         assert palette_layout(fig) == [], fig.axes[0].get_title()
