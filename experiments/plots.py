@@ -136,7 +136,7 @@ def plot_scene(scene, out: Path, *, max_tracks: int = 400, events: bool = True) 
     plt = _mpl()
     from tasnsc import entry_events
 
-    fig, ax = figure(figsize=(8, 8.4))
+    fig, ax = figure(figsize=(8, 8.3))
     draw_scene_background(ax, scene)
     for tr in scene.track_list[:max_tracks]:
         ax.plot(tr.xy[:, 0], tr.xy[:, 1], lw=0.4, alpha=0.35, color="#2a6f97", zorder=3)
@@ -145,7 +145,7 @@ def plot_scene(scene, out: Path, *, max_tracks: int = 400, events: bool = True) 
         if ev:
             pts = np.array([e.obs[-1] for e in ev])
             ax.scatter(pts[:, 0], pts[:, 1], s=6, color="#e76f51", zorder=6, label=f"corner entries ({len(ev)})")
-            outside_legend(fig, [ax])
+            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), fontsize=8, frameon=False)  # below x label
     ax.set_aspect("equal")
     ax.set_title(f"{scene.name}: {scene.tracks['track_id'].nunique()} tracks")
     ax.set_xlabel("x (m)")
