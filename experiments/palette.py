@@ -18,7 +18,6 @@ Series that are not models (simulated and real sites in the realism figure) take
 from __future__ import annotations
 
 import zlib
-from collections.abc import Iterable
 
 from tasnsc.predictors import registry
 
@@ -66,11 +65,6 @@ def model_colour(name: str) -> str:
     """The colour of model ``name`` (a registered name, a model file's stem, or a plugin), as ``#rrggbb``."""
     key = model_key(name)
     return registered_colours().get(key) or _hashed(key)
-
-
-def model_colours(names: Iterable[str]) -> dict[str, str]:
-    """:func:`model_colour` of each of ``names``."""
-    return {n: model_colour(n) for n in names}
 
 
 def legend_label(name: str) -> str:
