@@ -226,7 +226,7 @@ def realism_figure(rep: dict, path: Path) -> Path:
                     color=colours[name], label=names[name])
         ax.set_title(f"{label} [{_verdict(rep, k)}]\nn: " + ", ".join(ns), fontsize=8.5)
         ax.set_xlabel(unit)
-        ax.set_ylabel(f"density (1/{unit})" if unit != "share" else "density")
+        ax.set_ylabel(f"density (per {unit})")
     ax = axes[len(dists)]
     width = 0.8 / max(1, len(vals))
     x = np.arange(len(bars))
