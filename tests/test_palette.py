@@ -98,6 +98,9 @@ def test_one_colour_per_model_across_figures(figures, tmp_path):
     plot_robustness(robustness_frame(models), tmp_path / "r.png", kinds=["angle", "shift"], title="t",
                     corner_errors=pd.DataFrame({"angle_deg": [0.3], "point_m": [0.5]}))
     sweep, rob = (line_colours(f) for f in figures)
+    one = sweep_frame(["cv"])
+    sweep_plot(one[one.test_angle == 90.0], tmp_path / "one.png", 90.0)  # one test angle: nothing to dodge
+    figures.pop()
     for m in models:
         assert sweep[palette.legend_label(m)] == rob[m] == palette.model_colour(m), m
     planners = ["ignore", "brake-cv", "brake-tasnsc", "creep-tasnsc", "brake-knn", f"brake-{PLUGIN}"]
