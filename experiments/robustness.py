@@ -134,7 +134,7 @@ def plot_robustness(summary: pd.DataFrame, out: Path, *, kinds, title: str, corn
     """Accuracy (corner events, or windows where there are few events) and window FDE against each
     kind of error; with ``corner_errors`` (of corners from tracks) their largest angle and point
     errors are marked, and the models' results with those corners drawn on the shift panel."""
-    from .palette import model_colour
+    from .palette import model_colour, model_key
     from .plots import _mpl, figure, outside_legend, save_figure
 
     plt = _mpl()
@@ -146,7 +146,10 @@ def plot_robustness(summary: pd.DataFrame, out: Path, *, kinds, title: str, corn
         for i, (key, lab) in enumerate((top, ("win_fde", "window FDE (m)"))):
             ax = axes[i, j]
             for name, g in summary[summary.kind == kind].groupby("model", sort=False):
-                ax.plot(g["error"], g[key], "o-", color=model_colour(name), label=name)
+                # the baseline wide, pale and underneath: a model that falls back to it stays visible on it
+                base = model_key(name) == "cv"
+                ax.plot(g["error"], g[key], "o-", color=model_colour(name), label=name, lw=4 if base else 1.5,
+                        alpha=0.45 if base else 1.0, zorder=1.5 if base else 2.5)
                 if kind == "shift" and len(est[est.model == name]):
                     e = est[est.model == name].iloc[0]
                     ax.plot([e["error"]], [e[key]], "*", ms=12, color=model_colour(name), mec="k", zorder=5)
