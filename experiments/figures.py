@@ -129,6 +129,7 @@ def sweep_plot(df, path: Path, train_angle: float) -> Path:
     trained = f"training angle ({train_angle:g} deg)"
     for ax, lab in ((a1, "classification accuracy (%)"), (a2, "MHD (m)")):
         ax.axvline(train_angle, color="0.7", ls="--", lw=1, label=trained)
+        ax.set_xticks(np.unique(df["test_angle"]))  # the angles tested; each model's points beside them
         ax.set_xlabel("test crossing angle (deg)")
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
