@@ -14,26 +14,39 @@ def _short(name: str) -> str:
 
 def fidelity_figure(res: dict, path: Path) -> Path:
     """The picture of a fidelity result (``fidelity.json`` content), written atomically to ``path``."""
+    import matplotlib.pyplot as plt
+
+    from tasnsc.data.files import atomic_path
+
+    fig = build_figure(res)
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format="png", bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def build_figure(res: dict):
+    """The matplotlib figure of :func:`fidelity_figure`."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from tasnsc.data.files import atomic_path
-
     from .fidelity_stats import MEASURES
+    from .palette import model_colour
 
     label, higher = MEASURES[res["measure"]]
     fig, ax = plt.subplots(figsize=(8.4, 5.0), layout="constrained")
     lo_hi: list[float] = []
-    for k, (name, m) in enumerate(res["models"].items()):
+    for name, m in res["models"].items():
         if m["sim"] is None or m["real"] is None:
             continue
         xe = np.array([[m["sim"] - (m["sim_ci"][0] if m["sim_ci"][0] is not None else m["sim"])],
                        [(m["sim_ci"][1] if m["sim_ci"][1] is not None else m["sim"]) - m["sim"]]])
         ye = np.array([[m["real"] - (m["real_ci"][0] if m["real_ci"][0] is not None else m["real"])],
                        [(m["real_ci"][1] if m["real_ci"][1] is not None else m["real"]) - m["real"]]])
-        ax.errorbar(m["sim"], m["real"], xerr=xe, yerr=ye, fmt="o", ms=7, capsize=3, color=f"C{k % 10}",
+        ax.errorbar(m["sim"], m["real"], xerr=xe, yerr=ye, fmt="o", ms=7, capsize=3, color=model_colour(name),
                     label=f"{_short(name)} (sim #{m['sim_rank']:g}, real #{m['real_rank']:g})")
         lo_hi += [m["sim"] - xe[0, 0], m["sim"] + xe[1, 0], m["real"] - ye[0, 0], m["real"] + ye[1, 0]]
     if lo_hi:
@@ -53,8 +66,4 @@ def fidelity_figure(res: dict, path: Path) -> Path:
                  f"[{f(res['spearman_ci'][0])}, {f(res['spearman_ci'][1])}]", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left", bbox_to_anchor=(1.03, 1.0), fontsize=8, frameon=False, borderaxespad=0.0)
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, format="png", bbox_inches="tight")
-    plt.close(fig)
-    return path
+    return fig

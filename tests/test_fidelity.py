@@ -15,6 +15,8 @@ import pytest
 
 from experiments.cli import main
 from experiments.fidelity import fidelity, summarise
+from experiments.fidelity_plot import build_figure
+from experiments.plots import layout_problems
 from tasnsc.data.io import save_scene
 from tasnsc.data.synthetic import make_intersection
 
@@ -59,6 +61,8 @@ def test_identical_walkers_correlate_perfectly(scenes, tmp_path):
     assert doc["measure"] == "manoeuvre_accuracy" and doc["tau"] == 2.0
     assert doc["n_sim"] == doc["n_real"] > 0
     assert (tmp_path / "same" / "fidelity.png").stat().st_size > 10_000
+    fig = build_figure(res)
+    assert layout_problems(fig) == []
     assert "Spearman +1.00" in (tmp_path / "same" / "fidelity.md").read_text()
     report = (tmp_path / "same" / "report.html").read_text()  # its report: fidelity.md's tables beside the picture
     section = report.split('<section class="results" data-file="fidelity.md">')[1].split("</section>")[0]

@@ -94,7 +94,8 @@ class CurbsideFrame:
     @cached_property
     def basis(self) -> np.ndarray:
         """``(2, 2)`` matrix with columns ``u1``, ``u2``: world offset = basis @ p' (read-only, as
-        the frame is: a predictor given a corner cannot change it for the next one)."""
+        the frame is: a predictor given a corner cannot change it for the next one).
+        """
         return _read_only(np.column_stack([self.curb1, self.curb2]))
 
     @cached_property
