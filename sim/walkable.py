@@ -76,7 +76,30 @@ def waiting_slots(kerb: _Kerb, side: int, clear) -> list[tuple[float, float]]:
             q = kerb.near - u * (SLOT_BACK_M + SLOT_SPACING_M * row) + kerb.across * side * o
             if contains_xy(clear, *q):
                 slots.append((float(q[0]), float(q[1])))
-    return slots
+    return slots or _nearest_places(kerb, side, clear, u, mid)
+
+
+def _nearest_places(kerb: _Kerb, side: int, clear, u: np.ndarray, mid: float) -> list[tuple[float, float]]:
+    """Where the rows straight back from the kerb leave the walkable area (the tip of an acute
+    corner, where the sidewalk behind a crosswalk is a narrow wedge): the walkable places on
+    ``side`` nearest to the first row's line, up to :data:`SLOT_ROWS` times two, at least
+    :data:`SLOT_SPACING_M` apart."""
+    from shapely import contains_xy
+
+    step = SLOT_SPACING_M / 2
+    cands = []
+    for a in np.arange(SLOT_BACK_M, SLOT_BACK_M + 4.0, step):  # back from the kerb
+        for b in np.arange(0.0, kerb.half_width + 4.0, step):  # across, on this side (along its sidewalk)
+            q = kerb.near - u * a + kerb.across * side * b
+            if contains_xy(clear, *q):
+                cands.append(((a - SLOT_BACK_M) ** 2 + (b - mid) ** 2, float(q[0]), float(q[1])))
+    out: list[tuple[float, float]] = []
+    for _, x, y in sorted(cands):
+        if all(np.hypot(x - px, y - py) >= SLOT_SPACING_M - 1e-9 for px, py in out):
+            out.append((x, y))
+        if len(out) == 2 * SLOT_ROWS:
+            break
+    return out
 
 
 def exit_polygons(net: Network, area) -> dict[str, object]:

@@ -177,3 +177,14 @@ def test_same_seed_same_tracks(tmp_path):
     b = run(spec, tmp_path / "b", progress=False).tracks
     assert len(a) > 1000
     assert a.equals(b)
+
+
+@pytest.mark.parametrize("angle", [30.0, 45.0, 135.0, 150.0])
+def test_acute_and_obtuse_corners_have_room_to_wait(angle, tmp_path):
+    """The sweep's extreme angles (30-150 deg): at the tip of an acute corner the sidewalk behind a
+    crosswalk is a narrow wedge, and every kerb still gets its two waiting sets; walkers cross."""
+    from sim.simulate import run
+
+    spec = replace(_spec(90.0), angle_deg=angle).validate()
+    rec = run(spec, tmp_path / "s", progress=False)
+    assert rec.tracks["track_id"].nunique() > 20
