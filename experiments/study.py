@@ -48,8 +48,10 @@ def versions() -> dict:
     """Versions of Python and the libraries a study's results depend on."""
     import importlib.metadata as md
 
-    out = {"python": platform.python_version()}
-    for pkg in ("tasnsc", "numpy", "scipy", "scikit-learn", "pandas", "pyarrow", "eclipse-sumo", "libsumo",
+    import tasnsc
+
+    out = {"python": platform.python_version(), "tasnsc": tasnsc.__version__}  # the code's, not an install's record
+    for pkg in ("numpy", "scipy", "scikit-learn", "pandas", "pyarrow", "eclipse-sumo", "libsumo",
                 "sumolib", "gymnasium", "matplotlib"):
         try:
             out[pkg] = md.version(pkg)
