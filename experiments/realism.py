@@ -42,8 +42,10 @@ feature passes when the simulation's largest distance to a real site is at most 
 distance is at most the stated band ``SINGLE_SITE_BAND`` (speed 0.15 m/s, acceleration 0.1 m/s^2,
 heading rate 5 deg/s, curb distance 0.5 m, crosswalk entry offset 0.5 m, corner heading change
 8 deg, waiting at don't-walk 5 s, red-crossing share 0.08, stop share 0.1, readability 10 points).
-A feature without values on the simulated side or at some real site is not evaluated (pass null).
-``n_features`` counts the evaluated features, ``n_not_evaluated`` the others.
+A real site without a value of a feature (too few events there) is left out of that feature
+(``sites_used`` lists the others): its spread is that of the remaining sites, or the stated band
+when one remains. A feature without values on the simulated side or at every real site is not
+evaluated (pass null). ``n_features`` counts the evaluated features, ``n_not_evaluated`` the others.
 """
 
 from __future__ import annotations
@@ -125,13 +127,17 @@ def _feature_row(name: str, s: dict[str, np.ndarray], ns: int, r: dict[str, dict
     row: dict = {"unit": unit, "label": label, "kind": kind, "sim": _value(name, s[name]),
                  "real": {n: _value(name, v[name]) for n, v in r.items()},
                  "distance": {n: distance(name, s[name], v[name]) for n, v in r.items()}}
-    pairs = [distance(name, r[a][name], r[b][name]) for i, a in enumerate(sites) for b in sites[i + 1:]]
+    # the sites with a value (a site with too few events has none): the spread between them, or with
+    # one such site the stated band
+    used = [n for n in sites if row["real"][n] is not None]
+    pairs = [distance(name, r[a][name], r[b][name]) for i, a in enumerate(used) for b in used[i + 1:]]
     known = [p for p in pairs if p is not None]
-    row["real_spread"] = max(known) if len(sites) > 1 and len(known) == len(pairs) else None
-    row["band"] = "real spread" if len(sites) > 1 else "stated"
-    row["threshold"] = row["real_spread"] if len(sites) > 1 else SINGLE_SITE_BAND[name]
-    d = list(row["distance"].values())
-    evaluated = d and None not in d and row["threshold"] is not None
+    row["real_spread"] = max(known) if len(used) > 1 and len(known) == len(pairs) else None
+    row["band"] = "real spread" if len(used) > 1 else "stated"
+    row["threshold"] = row["real_spread"] if len(used) > 1 else (SINGLE_SITE_BAND[name] if used else None)
+    row["sites_used"] = used
+    d = [row["distance"][n] for n in used]
+    evaluated = bool(d) and None not in d and row["threshold"] is not None
     row["max_distance"] = max(d) if evaluated else None
     row["pass"] = bool(max(d) <= row["threshold"] + EPS) if evaluated else None
     row["n"] = {"sim": ns, **{n: nr[n] for n in sites}}
@@ -182,7 +188,10 @@ def to_markdown(rep: dict) -> str:
         cells = [f"`{k}`", row["label"], u, f"{_f(row['sim'], u)} ({row['n']['sim']})"]
         cells += [f"{_f(row['real'][n], u)} ({row['n'][n]})" for n in reals]
         cells += [_f(row["distance"][n]) for n in reals]
-        cells.append(f"stated band {row['threshold']:g}" if one else _f(row["real_spread"]))
+        if one or (row["band"] == "stated" and row["threshold"] is not None):
+            cells.append(f"stated band {row['threshold']:g}" + ("" if one else f" ({', '.join(row['sites_used'])})"))
+        else:
+            cells.append(_f(row["real_spread"]))
         cells.append({True: "PASS", False: "FAIL", None: "–"}[row["pass"]])
         lines.append("| " + " | ".join(cells) + " |")
     band = ("the stated band of the feature (one real site: no spread between sites)" if one else
@@ -191,7 +200,8 @@ def to_markdown(rep: dict) -> str:
             "classifier lift in points (readability); n in brackets (readability: decision events). Distance: "
             "Wasserstein-1 in the feature's unit for distributions, the absolute difference for shares and "
             f"readability. A feature passes when its largest distance to a real site is within {band}; "
-            "– : not evaluated (no values on the simulated side or at some real site).\n")
+            "a site without a value (too few events) is left out of that feature, and with one site left "
+            "the stated band applies; – : not evaluated (no values on the simulated side or at any real site).\n")
     return "\n".join(lines) + "\n" + note
 
 

@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from experiments.cli import main
-from experiments.realism import FEATURES, SINGLE_SITE_BAND, realism_report, walker_statistics
+from experiments.realism import FEATURES, SINGLE_SITE_BAND, realism_report, to_markdown, walker_statistics
 from tasnsc import save_scene
 from tasnsc.data.scene import Crossing, Scene
 from tasnsc.data.synthetic import make_intersection
@@ -107,7 +107,10 @@ def test_one_real_site_uses_the_stated_band(scene):
     rep = realism_report(slow, [scene])
     for k, row in rep["features"].items():
         assert row["band"] == "stated" and row["real_spread"] is None, k
-        assert row["threshold"] == SINGLE_SITE_BAND[k], k
+        if row["real"][scene.name] is not None:
+            assert row["threshold"] == SINGLE_SITE_BAND[k], k
+        else:  # no value at the one site: nothing to compare with
+            assert row["threshold"] is None and row["pass"] is None, k
     assert rep["features"]["speed"]["pass"] is False
     same = realism_report(scene, [scene])["features"]
     assert same["speed"]["pass"] is True and same["speed"]["band"] == "stated"
@@ -167,3 +170,17 @@ def test_learnability_command(scenes, tmp_path, capsys):
     r = json.loads((tmp_path / "l.json").read_text())
     assert r["n_events"] > 0 and 0 <= r["classifier_accuracy"] <= 100
     assert sum(r["manoeuvre_mix"].values()) == pytest.approx(1.0)
+
+
+def test_a_site_without_a_value_is_left_out_of_that_feature(scene):
+    """A real site with too few events for a feature (here: one without corners, so no decision
+    events) is left out of it: the feature is compared with the other site, in the stated band."""
+    bare = _signal_scene([0.0, 10.0])
+    rep = realism_report(scene, [scene, bare])
+    row = rep["features"]["readability_tau2"]
+    assert row["real"]["hand"] is None and row["real"][scene.name] is not None
+    assert row["sites_used"] == [scene.name] and row["band"] == "stated"
+    assert row["threshold"] == SINGLE_SITE_BAND["readability_tau2"] and row["pass"] is True
+    speed = rep["features"]["speed"]
+    assert speed["sites_used"] == [scene.name, "hand"] and speed["band"] == "real spread"
+    assert f"stated band 10 ({scene.name})" in to_markdown(rep)
