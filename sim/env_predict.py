@@ -16,6 +16,13 @@ from tasnsc.evaluation.gate import gated_predict_batch
 from tasnsc.evaluation.metrics import ade, fde
 
 
+def tail(history, n: int) -> np.ndarray:
+    """The last ``n`` positions (fewer when there are fewer) of a walker's ``history`` (a deque of
+    (x, y)) as an ``(m, 2)`` array, read from its end: not the whole history converted each step."""
+    m = min(n, len(history))
+    return np.array([history[i] for i in range(-m, 0)], dtype=float).reshape(m, 2)
+
+
 def load_predictor(arg):
     """The env's ``predictor`` argument as a predictor: None, ``"cv"`` (constant velocity), a model
     file (str or Path) or a fitted predictor object."""
@@ -47,7 +54,7 @@ class PredictionLog:
             return None
         obs_list = []
         for pid in sel:
-            h = np.asarray(hist[pid])[-self.obs_steps:]
+            h = tail(hist[pid], self.obs_steps)
             if len(h) < self.obs_steps:
                 h = np.vstack([np.repeat(h[:1], self.obs_steps - len(h), axis=0), h])
             obs_list.append(h)
@@ -70,9 +77,9 @@ class PredictionLog:
             h = hist.get(pid)
             if h is None:
                 continue
-            actual = np.asarray(h)[-(len(best)):]
-            if len(actual) < len(best):
+            if len(h) < len(best):
                 continue
+            actual = tail(h, len(best))
             ades.append(ade(best, actual))
             fdes.append(fde(best, actual))
         if ades:

@@ -361,11 +361,12 @@ class PedestrianCrossingEnv(gym.Env):
         stride = max(1, int(round(HORIZON_STEPS / self.path_points)))
         vel_n = int(round(VELOCITY_WINDOW_S / DT)) + 1  # samples spanning the velocity window
         for k, pid in enumerate(sel):
-            h = np.asarray(self._hist[pid])
+            h = self._hist[pid]
             m = min(len(h), vel_n)
-            v = (h[-1] - h[-m]) / (max(1, m - 1) * DT)
+            last, first = h[-1], h[-m]
+            v = ((last[0] - first[0]) / (max(1, m - 1) * DT), (last[1] - first[1]) / (max(1, m - 1) * DT))
             base = lay.slot(k)
-            obs[base:base + 5] = [1.0, h[-1][0] - ego[0], h[-1][1] - ego[1], v[0], v[1]]
+            obs[base:base + 5] = [1.0, last[0] - ego[0], last[1] - ego[1], v[0], v[1]]
             if preds is None:
                 continue
             p = preds[k]
