@@ -188,15 +188,17 @@ def run_browser(exe: str, page, tmp_path, *args) -> tuple[str, list[str]]:
 def test_the_report_in_a_browser(chromium, study, tmp_path):
     """No console message, a page that is not blank, the numbers read back from the page after its
     script ran, and a click on a header sorts."""
-    from PIL import Image, ImageStat
+    import matplotlib.image as mpimg
+    import numpy as np
 
     exe = chromium
     shot = tmp_path / "report.png"
     _, console = run_browser(exe, study / REPORT, tmp_path, f"--screenshot={shot}", "--window-size=1280,2000")
     assert console == [], console
-    img = Image.open(shot).convert("L")
-    assert img.size == (1280, 2000) and ImageStat.Stat(img).stddev[0] > 20, "the page looks blank"
-    assert sum(img.histogram()[:200]) > 0.05 * 1280 * 2000, "the page looks blank"  # ink on 5% of it at least
+    rgb = mpimg.imread(shot)[..., :3]  # a PNG read by matplotlib: floats in [0, 1]
+    grey = 255.0 * (rgb @ np.array([0.299, 0.587, 0.114]))  # luma, as an 8-bit greyscale would hold it
+    assert grey.shape == (2000, 1280) and grey.std() > 20, "the page looks blank"
+    assert (grey < 199.5).sum() > 0.05 * 1280 * 2000, "the page looks blank"  # ink on 5% of it at least
 
     # the same page, plus a script that clicks the headline table's accuracy header and says so on the console
     probe = tmp_path / "probe.html"
