@@ -31,3 +31,18 @@ def fitted_on_scene90(scene90):
         return cache[name]
 
     return get
+
+
+@pytest.fixture(scope="session")
+def small(tmp_path_factory):
+    """A 30-walker synthetic scene folder (``scene``), a constant-velocity and a small TASNSC model
+    file (``cv.npz``, ``tasnsc.npz``), shared: read them, do not write into the folder."""
+    from experiments.cli import main
+    from tasnsc import TASNSC, save_scene
+
+    d = tmp_path_factory.mktemp("small")
+    save_scene(make_intersection(90.0, 30, seed=5), d / "scene")
+    assert main(["train", "--scene", str(d / "scene"), "--model", "cv", "--out", str(d / "cv.npz")]) == 0
+    TASNSC(seed=0, n_atoms=4, max_iter=4, gp_optimise=False, max_points=20).fit(
+        make_intersection(90.0, 30, seed=5)).save(d / "tasnsc.npz")
+    return d

@@ -9,8 +9,6 @@ import pytest
 
 from experiments.cli import build_parser, main
 from experiments.cliargs import PARAM_COMMANDS, check_model_params
-from tasnsc import save_scene
-from tasnsc.data.synthetic import make_intersection
 
 
 def snapshot(root):
@@ -32,14 +30,6 @@ def refused(argv, capsys, root, *fragments):
         assert f in err, err
     assert snapshot(root) == before
     return err
-
-
-@pytest.fixture(scope="module")
-def small(tmp_path_factory):
-    d = tmp_path_factory.mktemp("opts")
-    save_scene(make_intersection(90.0, 30, seed=5), d / "scene")
-    assert main(["train", "--scene", str(d / "scene"), "--model", "cv", "--out", str(d / "cv.npz")]) == 0
-    return d
 
 
 def _options(parser, prefix=""):

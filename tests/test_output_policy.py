@@ -9,9 +9,7 @@ import pytest
 
 from experiments.cli import build_parser, main
 from experiments.outputs import MANIFEST, check_out_dir, output_dir
-from tasnsc import TASNSC, save_scene
 from tasnsc.data.io import OutputExistsError
-from tasnsc.data.synthetic import make_intersection
 
 
 def subcommands(parser=None, prefix=()):
@@ -23,17 +21,6 @@ def subcommands(parser=None, prefix=()):
             for name, sp in action.choices.items():
                 out += subcommands(sp, (*prefix, name)) or [" ".join((*prefix, name))]
     return out
-
-
-@pytest.fixture(scope="module")
-def small(tmp_path_factory):
-    """A 30-walker synthetic scene folder, a constant-velocity and a small TASNSC model file."""
-    d = tmp_path_factory.mktemp("policy")
-    save_scene(make_intersection(90.0, 30, seed=5), d / "scene")
-    assert main(["train", "--scene", str(d / "scene"), "--model", "cv", "--out", str(d / "cv.npz")]) == 0
-    TASNSC(seed=0, n_atoms=4, max_iter=4, gp_optimise=False, max_points=20).fit(
-        make_intersection(90.0, 30, seed=5)).save(d / "tasnsc.npz")
-    return d
 
 
 #: command -> (kind, a file name it writes, cheap arguments; OUT is the output path)
