@@ -35,14 +35,17 @@ def fitted_on_scene90(scene90):
 
 @pytest.fixture(scope="session")
 def small(tmp_path_factory):
-    """A 30-walker synthetic scene folder (``scene``), a constant-velocity and a small TASNSC model
-    file (``cv.npz``, ``tasnsc.npz``), shared: read them, do not write into the folder."""
+    """A 30-walker synthetic scene folder (``scene``), a constant-velocity model file and small
+    TASNSC / ASNSC ones (``cv.npz``, ``tasnsc.npz``, ``asnsc.npz``), shared: read them, do not
+    write into the folder."""
     from experiments.cli import main
-    from tasnsc import TASNSC, save_scene
+    from tasnsc import ASNSC, TASNSC, save_scene
 
     d = tmp_path_factory.mktemp("small")
-    save_scene(make_intersection(90.0, 30, seed=5), d / "scene")
+    sc = make_intersection(90.0, 30, seed=5)
+    save_scene(sc, d / "scene")
     assert main(["train", "--scene", str(d / "scene"), "--model", "cv", "--out", str(d / "cv.npz")]) == 0
-    TASNSC(seed=0, n_atoms=4, max_iter=4, gp_optimise=False, max_points=20).fit(
-        make_intersection(90.0, 30, seed=5)).save(d / "tasnsc.npz")
+    fast = dict(n_atoms=4, max_iter=4, gp_optimise=False, max_points=20)
+    TASNSC(seed=0, **fast).fit(sc).save(d / "tasnsc.npz")
+    ASNSC(seed=0, **fast).fit(sc).save(d / "asnsc.npz")
     return d

@@ -10,8 +10,6 @@ import pandas as pd
 import pytest
 
 from experiments.cli import main
-from tasnsc import ASNSC, TASNSC, save_scene
-from tasnsc.data.synthetic import make_intersection
 
 
 def snapshot(root):
@@ -34,20 +32,6 @@ def fails(argv, capsys, tmp_path, *fragments, code=2):
     assert "Traceback" not in err
     assert snapshot(tmp_path) == before
     return err
-
-
-@pytest.fixture(scope="module")
-def small(tmp_path_factory):
-    """A small synthetic scene, a constant-velocity model file and small TASNSC / ASNSC files."""
-    d = tmp_path_factory.mktemp("small")
-    scene = d / "scene"
-    sc = make_intersection(90.0, 30, seed=5)
-    save_scene(sc, scene)
-    assert main(["train", "--scene", str(scene), "--model", "cv", "--out", str(d / "cv.npz")]) == 0
-    fast = dict(n_atoms=4, max_iter=4, gp_optimise=False, max_points=20)
-    TASNSC(seed=0, **fast).fit(sc).save(d / "tasnsc.npz")
-    ASNSC(seed=0, **fast).fit(sc).save(d / "asnsc.npz")
-    return d
 
 
 def write_scene(folder, tracks: pd.DataFrame, dt=0.1, signals=None, **corner):
