@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from experiments.cliargs import (
+    COUNT,
     FOLDS,
     MAX_DURATION_S,
     MAX_TRACKS,
@@ -70,6 +71,9 @@ def register(sub) -> None:
     rl.add_argument("--sim", required=True, metavar="SCENE", help="simulated scene folder")
     rl.add_argument("--real", required=True, action="append", metavar="SCENE", help="real scene folder (repeatable)")
     rl.add_argument("--out", required=True, metavar="DIR", help="report folder (realism.json, realism.md, realism.png)")
+    rl.add_argument("--min-site-values", type=COUNT, default=10, metavar="N",
+                    help="a real site with fewer values of a distribution or share feature is left out of that "
+                         "feature (its value still shown as 'too few')")
     force_opt(rl, "folder")
     rl.set_defaults(func=cmd_realism)
 
@@ -223,7 +227,8 @@ def cmd_realism(args) -> int:
     from experiments.realism import summary_line, write_report
     from tasnsc import load_scene
 
-    rep = write_report(load_scene(args.sim), [load_scene(d) for d in args.real], Path(args.out), force=args.force)
+    rep = write_report(load_scene(args.sim), [load_scene(d) for d in args.real], Path(args.out), force=args.force,
+                       min_site_values=args.min_site_values)
     print((Path(args.out) / "realism.md").read_text())
     print(f"-> {Path(args.out) / 'realism.json'}, {Path(args.out) / 'realism.png'}")
     print(summary_line(rep))

@@ -42,9 +42,12 @@ feature passes when the simulation's largest distance to a real site is at most 
 distance is at most the stated band ``SINGLE_SITE_BAND`` (speed 0.15 m/s, acceleration 0.1 m/s^2,
 heading rate 5 deg/s, curb distance 0.5 m, crosswalk entry offset 0.5 m, corner heading change
 8 deg, waiting at don't-walk 5 s, red-crossing share 0.08, stop share 0.1, readability 10 points).
-A real site without a value of a feature (too few events there) is left out of that feature
-(``sites_used`` lists the others): its spread is that of the remaining sites, or the stated band
-when one remains. A feature without values on the simulated side or at every real site is not
+A real site without a value of a feature (too few events there), or with fewer than
+``min_site_values`` values of a distribution or share (default ``MIN_SITE_VALUES`` = 10: the
+Wasserstein distance or the share of 3 or 4 events says little about a site, and a spread between
+two such sites is no tolerance), is left out of that feature (``sites_used`` lists the others; its
+value is still shown): its spread is that of the remaining sites, or the stated band when one
+remains. A feature without values on the simulated side or at every real site is not
 evaluated (pass null). ``n_features`` counts the evaluated features, ``n_not_evaluated`` the others.
 """
 
@@ -72,6 +75,7 @@ from .realism_features import (  # noqa: F401  (re-exported: the report's consta
 )
 
 OWN_FILES = ("realism.json", "realism.md", "realism.png", "report.html")
+MIN_SITE_VALUES = 10  # a real site with fewer values of a distribution or share is left out of that feature
 EPS = 1e-9  # a distance within this of the band passes (a scene against itself: 0 against 0)
 SINGLE_SITE_BAND = {  # the stated band of each feature when there is one real site (feature's unit)
     "speed": 0.15, "acceleration": 0.1, "heading_rate": 5.0, "curb_distance": 0.5, "crosswalk_entry_offset": 0.5,
@@ -119,17 +123,19 @@ def _site_names(reals: list[Scene]) -> list[str]:
 
 
 def _feature_row(name: str, s: dict[str, np.ndarray], ns: int, r: dict[str, dict[str, np.ndarray]],
-                 nr: dict[str, int]) -> dict:
+                 nr: dict[str, int], min_site_values: int = MIN_SITE_VALUES) -> dict:
     """Feature ``name``'s row of the report: ``s``, ``ns`` the simulation's values and count, ``r``, ``nr``
-    the real sites' by site."""
+    the real sites' by site; a site with fewer than ``min_site_values`` values of a distribution or
+    share is left out."""
     kind, unit, label, _ = FEATURES[name]
     sites = list(r)
     row: dict = {"unit": unit, "label": label, "kind": kind, "sim": _value(name, s[name]),
                  "real": {n: _value(name, v[name]) for n, v in r.items()},
                  "distance": {n: distance(name, s[name], v[name]) for n, v in r.items()}}
-    # the sites with a value (a site with too few events has none): the spread between them, or with
-    # one such site the stated band
-    used = [n for n in sites if row["real"][n] is not None]
+    # the sites with a value (a site with too few events has none) from enough values: the spread
+    # between them, or with one such site the stated band
+    enough = (lambda n: len(r[n][name]) >= min_site_values) if kind in (DIST, SHARE) else (lambda n: True)
+    used = [n for n in sites if row["real"][n] is not None and enough(n)]
     pairs = [distance(name, r[a][name], r[b][name]) for i, a in enumerate(used) for b in used[i + 1:]]
     known = [p for p in pairs if p is not None]
     row["real_spread"] = max(known) if len(used) > 1 and len(known) == len(pairs) else None
@@ -146,17 +152,18 @@ def _feature_row(name: str, s: dict[str, np.ndarray], ns: int, r: dict[str, dict
     return row
 
 
-def realism_report(sim: Scene, reals: list[Scene]) -> dict:
+def realism_report(sim: Scene, reals: list[Scene], *, min_site_values: int = MIN_SITE_VALUES) -> dict:
     """The report as a dict (the structure of ``realism.json``, plus ``_values``: every scene's
-    feature values, for the figure)."""
+    feature values, for the figure); a real site with fewer than ``min_site_values`` values of a
+    distribution or share feature is left out of it."""
     s, ns = scene_features(sim)
     names = _site_names(reals)
     per = [scene_features(x) for x in reals]
     r = {n: f[0] for n, f in zip(names, per)}
     nr = {n: f[1] for n, f in zip(names, per)}
-    features = {k: _feature_row(k, s, ns[k], r, {n: nr[n][k] for n in names}) for k in FEATURES}
+    features = {k: _feature_row(k, s, ns[k], r, {n: nr[n][k] for n in names}, min_site_values) for k in FEATURES}
     passes = [row["pass"] for row in features.values()]
-    out = {"sim": sim.name, "real": names, "features": features,
+    out = {"sim": sim.name, "real": names, "min_site_values": int(min_site_values), "features": features,
            "n_pass": sum(p is True for p in passes), "n_features": sum(p is not None for p in passes),
            "n_not_evaluated": sum(p is None for p in passes)}
     out["_values"] = {"sim": s, **{f"real:{n}": v for n, v in r.items()}}
@@ -186,9 +193,12 @@ def to_markdown(rep: dict) -> str:
     for k, row in rep["features"].items():
         u = row["unit"]
         cells = [f"`{k}`", row["label"], u, f"{_f(row['sim'], u)} ({row['n']['sim']})"]
-        cells += [f"{_f(row['real'][n], u)} ({row['n'][n]})" for n in reals]
+        cells += [f"{_f(row['real'][n], u)} ({row['n'][n]}"
+                  + (", too few)" if row["real"][n] is not None and n not in row["sites_used"] else ")") for n in reals]
         cells += [_f(row["distance"][n]) for n in reals]
-        if one or (row["band"] == "stated" and row["threshold"] is not None):
+        if row["threshold"] is None:
+            cells.append("–")
+        elif one or row["band"] == "stated":
             cells.append(f"stated band {row['threshold']:g}" + ("" if one else f" ({', '.join(row['sites_used'])})"))
         else:
             cells.append(_f(row["real_spread"]))
@@ -200,7 +210,8 @@ def to_markdown(rep: dict) -> str:
             "classifier lift in points (readability); n in brackets (readability: decision events). Distance: "
             "Wasserstein-1 in the feature's unit for distributions, the absolute difference for shares and "
             f"readability. A feature passes when its largest distance to a real site is within {band}; "
-            "a site without a value (too few events) is left out of that feature, and with one site left "
+            f"a site without a value, or with fewer than {rep.get('min_site_values', MIN_SITE_VALUES)} values of a "
+            "distribution or share, is left out of that feature (its value is still shown), and with one site left "
             "the stated band applies; – : not evaluated (no values on the simulated side or at any real site).\n")
     return "\n".join(lines) + "\n" + note
 
@@ -262,7 +273,8 @@ def _verdict(rep: dict, k: str) -> str:
     return {True: "pass", False: "FAIL", None: "–"}[rep["features"][k]["pass"]]
 
 
-def write_report(sim: Scene, reals: list[Scene], out: Path, *, force: bool = False) -> dict:
+def write_report(sim: Scene, reals: list[Scene], out: Path, *, force: bool = False,
+                 min_site_values: int = MIN_SITE_VALUES) -> dict:
     """Write ``realism.json`` (strict JSON), ``realism.md`` and ``realism.png`` into ``out``; return
     the JSON's content."""
     import time
@@ -274,7 +286,7 @@ def write_report(sim: Scene, reals: list[Scene], out: Path, *, force: bool = Fal
 
     t0 = time.time()
     check_out_dir(out, "realism", force=force)  # before any work (rules: experiments.outputs)
-    rep = realism_report(sim, reals)
+    rep = realism_report(sim, reals, min_site_values=min_site_values)
     body = {k: v for k, v in rep.items() if k != "_values"}
     with output_dir(out, "realism", force=force) as out:
         realism_figure(rep, out / "realism.png")

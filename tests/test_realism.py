@@ -64,7 +64,9 @@ def test_realism_files_and_strict_json(scenes, tmp_path, capsys):
         assert REQUIRED <= set(row), k
         assert set(row["real"]) == set(row["distance"]) == set(rep["real"]), k
         assert set(row["n"]) == {"sim", *rep["real"]}, k
-        assert row["band"] == "real spread" and row["pass"] in (True, False, None), k
+        assert row["band"] == ("real spread" if len(row["sites_used"]) > 1 else "stated"), k
+        assert row["pass"] in (True, False, None), k
+    assert rep["features"]["speed"]["band"] == "real spread"
     assert rep["features"]["speed"]["n"]["sim"] == 80
     assert rep["n_pass"] == sum(row["pass"] is True for row in rep["features"].values())
     md = (out / "realism.md").read_text()
@@ -139,7 +141,7 @@ def test_red_crossing_share_on_a_hand_made_scene():
     assert np.allclose(v["crosswalk_entry_offset"], 0.5)
     yellow = walker_statistics(_signal_scene([0.0, 10.0, 26.0]), with_readability=False)  # third at 31 s: yellow
     assert yellow["red_crossing_share"].mean() == pytest.approx(1 / 3)
-    rep = realism_report(sc, [sc])  # no corners: no corner events, no decision events
+    rep = realism_report(sc, [sc], min_site_values=1)  # no corners: no corner events, no decision events
     rows = rep["features"]
     assert rows["red_crossing_share"]["sim"] == 0.5 and rows["red_crossing_share"]["pass"] is True
     for k in ("corner_heading_change", "readability_tau1", "readability_tau3"):
@@ -176,7 +178,7 @@ def test_a_site_without_a_value_is_left_out_of_that_feature(scene):
     """A real site with too few events for a feature (here: one without corners, so no decision
     events) is left out of it: the feature is compared with the other site, in the stated band."""
     bare = _signal_scene([0.0, 10.0])
-    rep = realism_report(scene, [scene, bare])
+    rep = realism_report(scene, [scene, bare], min_site_values=1)
     row = rep["features"]["readability_tau2"]
     assert row["real"]["hand"] is None and row["real"][scene.name] is not None
     assert row["sites_used"] == [scene.name] and row["band"] == "stated"
@@ -184,3 +186,27 @@ def test_a_site_without_a_value_is_left_out_of_that_feature(scene):
     speed = rep["features"]["speed"]
     assert speed["sites_used"] == [scene.name, "hand"] and speed["band"] == "real spread"
     assert f"stated band 10 ({scene.name})" in to_markdown(rep)
+
+
+def test_a_site_with_too_few_values_is_left_out(scene):
+    """A real site with fewer than ``min_site_values`` walkers or entries for a distribution or share
+    is left out of that feature (its value still shown), and the other site's stated band applies."""
+    few = _signal_scene([0.0, 10.0])  # two walkers, two crosswalk entries
+    rep = realism_report(scene, [scene, few])
+    assert rep["min_site_values"] == 10
+    for k in ("speed", "stop_share", "crosswalk_entry_offset"):
+        row = rep["features"][k]
+        assert row["real"]["hand"] is not None and row["sites_used"] == [scene.name], k
+        assert row["band"] == "stated" and row["threshold"] == SINGLE_SITE_BAND[k], k
+    assert rep["features"]["speed"]["pass"] is True  # the scene against itself, in the band
+    assert "(2, too few)" in to_markdown(rep)
+    # below the threshold the site counts again
+    both = realism_report(scene, [scene, few], min_site_values=2)["features"]["speed"]
+    assert both["sites_used"] == [scene.name, "hand"] and both["band"] == "real spread"
+
+
+def test_realism_refuses_a_bad_minimum(scenes, tmp_path, capsys):
+    a, b = scenes
+    with pytest.raises(SystemExit):
+        main(["realism", "--sim", str(a), "--real", str(b), "--out", str(tmp_path / "r"), "--min-site-values", "0"])
+    assert "--min-site-values" in capsys.readouterr().err
