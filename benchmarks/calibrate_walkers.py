@@ -3,6 +3,7 @@ candidate setting, run the realism report against the real scenes, print one row
 
     python benchmarks/calibrate_walkers.py --real SCENE --real SCENE [--preset orthogonal]
         [--duration 900] [--set pedestrians.red_crossing=0.1,0.2 --set noise.position_sd=0,0.05]
+        [--set demand.route_mix.walk_on=0.35,0.5]  (one share of a mix; the others rescaled)
 
 Every combination of the ``--set`` values is a candidate (the product). Rows: the candidate, the
 number of features that pass, and per feature its largest distance to a real site over the real
@@ -23,11 +24,22 @@ sys.path.insert(0, str(ROOT))
 
 
 def with_setting(spec, key: str, value):
-    """``spec`` with one field (``section.name`` or ``name``) set, validated as a scenario file is."""
+    """``spec`` with one field (``section.name`` or ``name``) set, validated as a scenario file is.
+    ``section.name.key`` sets one share of a mix (``demand.route_mix.walk_on``) and rescales the
+    mix's other shares so that it still sums to 1."""
     from scenarios.spec import ScenarioSpec
 
     d = spec.to_dict()
-    sec, name = key.split(".") if "." in key else (None, key)
+    parts = key.split(".")
+    if len(parts) == 3:
+        sec, name, sub = parts
+        mix = dict(d[sec][name])
+        if sub not in mix or not 0 <= float(value) <= 1:
+            raise SystemExit(f"--set {key}={value}: expected one of {sorted(mix)} and a share in [0, 1]")
+        rest = sum(v for k, v in mix.items() if k != sub)
+        d[sec][name] = {k: (float(value) if k == sub else v * (1 - float(value)) / rest) for k, v in mix.items()}
+        return ScenarioSpec.from_dict(d, where=f"--set {key}")
+    sec, name = parts if len(parts) == 2 else (None, key)
     (d[sec] if sec else d)[name] = list(value) if isinstance(value, tuple) else value
     return ScenarioSpec.from_dict(d, where=f"--set {key}")
 

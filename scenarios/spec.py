@@ -79,6 +79,13 @@ class Demand:
                                                      Route.CROSS2.value: 0.23, Route.CROSS_BOTH.value: 0.15,
                                                      Route.TURN_BACK.value: 0.05})
     curb2_share: float = 0.5  # share of walkers who approach their corner along curb 2 (the rest: curb 1)
+    # share of walkers crossing one road first (cross1, cross2, cross_both) who take the road ahead of
+    # them (beside the other curb) rather than the one beside their approach curb; None: cross1 and
+    # cross2 name the roads themselves, whichever way the walker comes
+    straight_share: float | None = None
+    # platoons: share of walkers reaching their first kerb during walk over the walk's share of the
+    # cycle (the HCM platoon ratio; 1: random arrivals; capped at every arrival during walk)
+    platoon_ratio: float = 1.0
     speed_mean: float = 1.3  # m/s
     speed_sd: float = 0.2
     speed_min: float = 0.7
@@ -100,6 +107,11 @@ class Demand:
         _check(abs(total - 1.0) < 1e-6, f"{p}.route_mix", "probabilities that sum to 1", round(total, 6))
         _check(isinstance(self.curb2_share, (int, float)) and 0 <= self.curb2_share <= 1, f"{p}.curb2_share",
                "a probability in 0..1 (share of walkers approaching along curb 2)", self.curb2_share)
+        _check(self.straight_share is None or (_num(self.straight_share) and 0 <= self.straight_share <= 1),
+               f"{p}.straight_share", "a probability in 0..1 (share of first crossings over the road ahead), or "
+               "absent", self.straight_share)
+        _check(_num(self.platoon_ratio) and 1 <= self.platoon_ratio <= 10, f"{p}.platoon_ratio",
+               "a ratio in [1, 10] (1: random arrivals at the kerb)", self.platoon_ratio)
         _check(_num(self.peds_per_hour) and 0 < self.peds_per_hour <= MAX_PEDS_PER_HOUR, f"{p}.peds_per_hour",
                f"a number in (0, {MAX_PEDS_PER_HOUR:g}] walkers per hour", self.peds_per_hour)
         _check(_num(self.vehicles_per_hour) and 0 <= self.vehicles_per_hour <= MAX_VEHICLES_PER_HOUR,
@@ -144,6 +156,7 @@ class Pedestrians:
     start_on_flash: float = 0.8  # share of walkers reaching the kerb at flashing don't-walk who still start
     endurance_s: tuple = (19.0, 53.0)  # waiting endurance: median and 95th percentile, s
     clear_s: float = 4.0  # a walker crossing against the signal needs no vehicle closer than this, s
+    either_road: float = 0.0  # share of one-crossing walkers who cross whichever road walks first, as diagonal ones do
     speed_under_65: tuple = (1.45, 0.19)  # desired speed, mean and sd, m/s (15th percentile 1.25)
     speed_over_65: tuple = (1.20, 0.22)  # desired speed, mean and sd, m/s (15th percentile 0.97)
     share_over_65: float = 0.15  # share of walkers aged over 65
@@ -169,7 +182,7 @@ class Pedestrians:
                f"{p}.stripe_width_m", "a width in 0.2..2 m", self.stripe_width_m)
         _check(isinstance(self.dawdling, (int, float)) and 0 <= self.dawdling <= 1, f"{p}.dawdling",
                "a value in 0..1", self.dawdling)
-        for name in ("red_crossing", "cross_on_arrival", "start_on_flash", "share_over_65"):
+        for name in ("red_crossing", "cross_on_arrival", "start_on_flash", "share_over_65", "either_road"):
             v = getattr(self, name)
             _check(isinstance(v, (int, float)) and 0 <= v <= 1, f"{p}.{name}", "a share in 0..1", v)
         e = self.endurance_s

@@ -27,7 +27,9 @@ Behaviour (all :class:`scenarios.spec.Pedestrians` parameters; sources in the RE
   signal. This gives a U-shaped waiting-time distribution, and some walkers starting just
   before green.
 - **Green first.** A two-crossing (diagonal) walker picks, at its decision waypoint, whichever
-  of its two crosswalks shows walk, or else turns to walk first.
+  of its two crosswalks shows walk, or else turns to walk first; so does a share ``either_road``
+  of the one-crossing walkers (its own road when both walk as soon), who take the other road
+  rather than wait.
 - **Speed mix.** Desired speeds from two normal laws (``speed_under_65``, ``speed_over_65``,
   mean and sd) mixed by ``share_over_65``.
 
@@ -48,7 +50,7 @@ import numpy as np
 from scenarios.spec import ScenarioSpec
 from tasnsc.curbside.geometry import unit
 
-from .demand import Walker, _sidewalk
+from .demand import Walker, _sidewalk, with_platoons
 from .network import Network
 from .signals import time_to_walk
 from .walkable import LANE_ACROSS, CrowdError, _Kerb, exit_polygons, waiting_slots, walkable_area
@@ -99,7 +101,7 @@ class Crowd:
         rng = np.random.default_rng(spec.seed + BEHAVIOUR_SEED_OFFSET)
         self.kerbs = self._kerbs()
         self.exits = {lane: self.sim.add_exit_stage(poly) for lane, poly in exit_polygons(self.net, self.area).items()}
-        self.walkers = [self._with_speed(w, rng) for w in walkers]
+        self.walkers = with_platoons(spec, net, [self._with_speed(w, rng) for w in walkers])  # speeds, then platoons
         self.n_started = 0  # crossings started, and of those on don't-walk ("red")
         self.n_red = 0
         self._committed = 0  # impatient walkers waiting to cross against the signal
@@ -194,14 +196,17 @@ class Crowd:
             firsts = [w.first] if w.route != "cross_both" else ["cross1", "cross2"]
             if w.route == "cross_both" and w.first == "cross2":
                 firsts.reverse()
+            if w.route != "cross_both" and p.either_road > 0 and rng.random() < p.either_road:
+                firsts.append("cross2" if w.first == "cross1" else "cross1")  # either road: green first
             for first in firsts:
                 steps, corner, landing = [], w.corner, None
                 for i, lab in enumerate([first] if w.route != "cross_both" else
                                         [first, "cross2" if first == "cross1" else "cross1"]):
                     # cross1: over arm `corner` to corner-1 (landing on its curb 2); cross2: over arm
                     # corner+1 to corner+1 (landing on its curb 1)
-                    if i == 1:  # the second crosswalk, from the corner the first landed on
-                        lab = "cross1" if landing == 1 else "cross2"
+                    if i == 1:  # the second crosswalk, from the corner the first landed on: over the
+                        # other road (the one beside the curb it did not land on), not back over the first
+                        lab = "cross2" if landing == 1 else "cross1"
                     c = self.net.corners[corner]
                     cid = c.crossing1 if lab == "cross1" else c.crossing2
                     steps.append(("kerb", (cid, corner)))
@@ -320,8 +325,9 @@ class Crowd:
                         jid, stages, kerbs = pl.journeys[pl.choice]
                         self.sim.switch_agent_journey(aid, jid, stages[1])
                         sid = stages[1]
-                    pl.walker = replace(pl.walker, first="cross1" if
-                                        kerbs[2].crossing == self.net.corners[pl.walker.corner].crossing1 else "cross2")
+                    first = "cross1" if kerbs[2].crossing == self.net.corners[pl.walker.corner].crossing1 else "cross2"
+                    pl.walker = replace(pl.walker, first=first,
+                                        route=pl.walker.route if pl.walker.route == "cross_both" else first)
             kerb = self._kerb_by_stage.get(sid)
             if kerb is None:
                 continue
@@ -370,6 +376,13 @@ class Crowd:
         self.ids = tuple([active[a].walker.id for a in ids])
         self.positions = [a.position for a in agents]
         self.free = np.array(free, bool)
+
+    def waiting_for_walk(self, ped_state: dict[str, str]) -> set[str]:
+        """Crosswalks showing walk with a walker waiting at their kerb (after the last step): the
+        vehicles bound for them yield as for walkers on them, so that they can start."""
+        kerbs = self._kerb_by_stage
+        return {kerbs[sid].crossing for sid in self._stage.values()
+                if sid in kerbs and ped_state.get(kerbs[sid].crossing) == "green"}
 
     def plans(self) -> list[_Plan]:
         """Every walker's plan and what it did (finished, present, not yet departed)."""

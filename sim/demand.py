@@ -9,7 +9,7 @@ the others), the rest follow the route. Vehicles are Poisson flows from every ar
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -62,9 +62,13 @@ def _decision_positions(spec: ScenarioSpec, net: Network, k: int, side: int) -> 
     return length, float(pos_entry), (1.0 if side == 1 else -1.0)
 
 
+PLATOON_SEED_OFFSET = 7919  # the platoons' generator: seed + this
+KERB_AFTER_ZONE_S = 5.0  # from the corner zone's edge to stepping onto the crosswalk, s (measured on orthogonal)
+
+
 def draw_walkers(spec: ScenarioSpec, rng: np.random.Generator, net: Network) -> list[Walker]:
     """Poisson arrivals; each walker picks a corner, an approach sidewalk (``curb2_share``), a route
-    (``route_mix``), a speed, a lateral offset, and whether it shows its route before the corner zone
+    (``route_mix``; with ``straight_share``, its first road ahead of it or beside it), a speed, a lateral offset, and whether it shows its route before the corner zone
     (``intent_cue``): one who does heads for its crosswalk from a personal point ``decision_m`` before
     the zone; one who does not keeps to the sidewalk's centre until inside the zone."""
     d = spec.demand
@@ -83,7 +87,12 @@ def draw_walkers(spec: ScenarioSpec, rng: np.random.Generator, net: Network) -> 
         side = 2 if rng.random() < d.curb2_share else 1
         route = names[rng.choice(len(names), p=probs / probs.sum())]
         first = {"walk_on": "none", "turn_back": "none", "cross1": "cross1", "cross2": "cross2"}.get(route)
-        if first is None:  # cross_both: either road first
+        if d.straight_share is not None and route in ("cross1", "cross2", "cross_both"):
+            # the road ahead (beside the other curb) or the one beside the approach curb
+            ahead = rng.random() < d.straight_share
+            first = f"cross{3 - side}" if ahead else f"cross{side}"
+            route = route if route == "cross_both" else first
+        elif first is None:  # cross_both: either road first
             first = "cross1" if rng.random() < 0.5 else "cross2"
         speed = float(np.clip(rng.normal(d.speed_mean, d.speed_sd), d.speed_min, d.speed_max))
         lateral = float(rng.uniform(-half, half))
@@ -106,6 +115,47 @@ def draw_walkers(spec: ScenarioSpec, rng: np.random.Generator, net: Network) -> 
                           round(lateral, 3), violator, round(depart_pos, 2), reveals, round(float(pos), 2),
                           round(float(radius), 2), then))
         n += 1
+
+
+def with_platoons(spec: ScenarioSpec, net: Network, walkers: list[Walker]) -> list[Walker]:
+    """``walkers`` (their speeds final) with arrivals at their first kerb in platoons
+    (``demand.platoon_ratio`` > 1), sorted by departure; unchanged when it is 1.
+
+    A walker who would reach its first kerb (its straight walk from where it starts to the corner
+    zone at its own speed, and ``KERB_AFTER_ZONE_S`` on) at don't-walk leaves later, with probability ``q``, so as to
+    reach it during the next walk (uniformly over 10-60% of it); one who would then
+    leave after the run's end is dropped. ``q`` makes the share of arrivals during walk
+    ``platoon_ratio`` times the walk's share ``g/C`` of the cycle (the Highway Capacity Manual's
+    platoon ratio, capped at all arrivals): ``q = (g/C) (R - 1) / (1 - g/C)``. Draws come from
+    their own generator (``seed + PLATOON_SEED_OFFSET``), so the walkers' other draws do not move."""
+    from .signals import time_to_walk
+
+    d, plan = spec.demand, spec.signal
+    if d.platoon_ratio <= 1.0:
+        return walkers
+    rng = np.random.default_rng(spec.seed + PLATOON_SEED_OFFSET)
+    g = plan.walk_s / plan.cycle_s
+    q = min(1.0, g * (d.platoon_ratio - 1.0) / (1.0 - g))
+    geo: dict = {}
+    out = []
+    for w in walkers:
+        u, within = rng.random(), rng.uniform(0.1 * plan.walk_s, 0.6 * plan.walk_s)
+        if w.first == "none":
+            out.append(w)
+            continue
+        side = 1 if w.approach == "curb1" else 2
+        if (w.corner, side) not in geo:
+            geo[(w.corner, side)] = _decision_positions(spec, net, w.corner, side)
+        length, pos_entry, sgn = geo[(w.corner, side)]
+        start = w.depart_pos if sgn > 0 else length - w.depart_pos
+        t_kerb = w.depart + abs(pos_entry - start) / max(w.speed, 0.3) + KERB_AFTER_ZONE_S
+        c = net.corners[w.corner]
+        wait = time_to_walk(plan, net.crossing_arm[c.crossing1 if w.first == "cross1" else c.crossing2] % 2, t_kerb)
+        if wait > 0 and u < q:
+            w = replace(w, depart=round(w.depart + wait + within, 1))
+        if w.depart < spec.duration_s:
+            out.append(w)
+    return sorted(out, key=lambda w: w.depart)
 
 
 def _far(edge: str, length: float) -> str:
@@ -146,7 +196,8 @@ def _walk_stages(w: Walker, spec: ScenarioSpec, net: Network) -> list[dict]:
         else:
             mid = _sidewalk(c1, 3 - land1)[:-2]  # the corner's other sidewalk, beside the second road
             stages.append({"edges": f"{here} {mid}", "arrivalPos": _near(mid, L[mid])})
-            c2, land2 = (c1 - 1, 2) if land1 == 1 else (c1 + 1, 1)
+            # over the other road (beside curb 3 - land1 of c1), not back over the first
+            c2, land2 = (c1 + 1, 1) if land1 == 1 else (c1 - 1, 2)
             dest = beyond(c2, land2, w.then[1])
             stages.append({"edges": f"{mid} {dest}", "arrivalPos": _far(dest, L[dest])})
     return stages

@@ -70,6 +70,7 @@ class VehicleGuard:
         ls.junction.subscribeContext(junction, ls.CMD_GET_VEHICLE_VARIABLE, REACH_M, list(self.vars))
         # crossing -> [(vehicle, distance, speed, whether it can still yield)]
         self.approach: dict[str, list[tuple[str, float, float, bool]]] = {}
+        self._first: dict[str, str] = {}
 
     def _chain(self, lane: str, next_edge: str | None) -> list[tuple[str, float]]:
         """(lane, offset of its start from ``lane``'s start) along the path from ``lane`` to ``next_edge``."""
@@ -156,6 +157,7 @@ class VehicleGuard:
         res = ls.junction.getContextSubscriptionResults(self.junction) or {}
         lane_v, pos_v, speed_v, odo_v = self.vars
         approach: dict[str, list[tuple[str, float, float, bool]]] = {}
+        first: dict[str, str] = {}  # vehicle -> the first crosswalk on its path
         cap: dict[str, float] = {}
         for vid, r in res.items():
             if vid in self.exempt:
@@ -164,10 +166,13 @@ class VehicleGuard:
             if lane not in self.meets:
                 continue
             path = self._reach(vid, lane, pos, r[odo_v])
+            if path:
+                first[vid] = path[0][0]
             held = vid in self.held
-            # a vehicle that stopped for walkers a little past its aim stays held (it is not on the
-            # crosswalk itself); any other must stop short of STOP_LINE_M
-            line = HELD_LINE_M if held and v < 0.5 else STOP_LINE_M
+            # a vehicle standing still (held for walkers a little past its aim, or queued at its stop
+            # line with its nose in the zone) can be held where it is (it is not on the crosswalk
+            # itself); a moving one must stop short of STOP_LINE_M
+            line = HELD_LINE_M if v < 0.5 else STOP_LINE_M
             for k, (cid, d, _out) in enumerate(path):
                 room = k == 0 or d - VEHICLE_LENGTH_M >= path[k - 1][2]
                 # where it stops for a walker: before this crosswalk, or before the one it would stand on
@@ -182,7 +187,7 @@ class VehicleGuard:
                 allowed = float(np.sqrt(2.0 * COMFORT_DECEL * max(stop_at - STOP_SPARE_M, 0.0)))
                 if allowed < v + 0.5 or held:
                     cap[vid] = min(cap.get(vid, np.inf), allowed)
-        self.approach = approach
+        self.approach, self._first = approach, first
         for vid, c in cap.items():
             ls.vehicle.setSpeed(vid, c if c > 0.1 else 0.0)
         present = set(res)
@@ -211,9 +216,24 @@ class VehicleGuard:
         for vid, d, v, yields in self.approach.get(crossing, ()):
             if vid in self.held and v < 0.5 and d > HELD_LINE_M:  # stopped short of it (not with its tail over it)
                 continue
-            if not yields:
+            # one that stops at its red light before this, its first crosswalk, need not be waited for:
+            # that red lasts through this crosswalk's walk (not through the walk of those beyond it)
+            if not yields and not (self._first.get(vid) == crossing and self._stops_at_red(vid)):
                 return True
         return False
+
+    def _stops_at_red(self, vid: str) -> bool:
+        """Whether vehicle ``vid`` is still before the junction, its signal shows red and it can
+        still stop at the stop line (4.5 m/s^2, 1 m to spare): SUMO stops it there, before the
+        crosswalk, and walkers at walk need not wait for it."""
+        lane = self._lane_of.get(vid)
+        if lane is None or lane.startswith(":"):
+            return False
+        tls = self.ls.vehicle.getNextTLS(vid)
+        if not tls or tls[0][3] not in "rR":
+            return False
+        v = self.ls.vehicle.getSpeed(vid)
+        return tls[0][2] - 1.0 >= v * v / (2 * 4.5)
 
     def road_clear(self, crossing: str, clear_s: float) -> bool:
         """No vehicle bound for ``crossing`` reaches it within ``clear_s`` s (or is within 3 m of it,

@@ -18,7 +18,7 @@ from scenarios.spec import Pedestrians, ScenarioSpec
 
 from . import sumo as S
 from .crowd import Crowd
-from .demand import Walker, draw_walkers, write_routes
+from .demand import Walker, draw_walkers, with_platoons, write_routes
 from .guard import VehicleGuard
 from .network import Network
 from .signals import SignalController
@@ -65,6 +65,8 @@ class World:
         if self.in_process:  # JuPedSim walks them here; SUMO gets the vehicles only
             self.crowd = Crowd(spec, net, self.walkers, DT)
             self.walkers = self.crowd.walkers
+        else:
+            self.walkers = with_platoons(spec, net, self.walkers)
         self.routes = Path(folder) / "routes.rou.xml"
         write_routes(spec, self.walkers, self.routes, rng, net, persons=not self.in_process)
         self.ls = None
@@ -120,7 +122,8 @@ class World:
         """The in-process walkers: vehicles held before claimed crosswalks, then one JuPedSim step."""
         crowd, guard = self.crowd, self.guard
         xy = np.asarray(crowd.positions, float).reshape(-1, 2)
-        guard.update(guard.claimed(xy, crowd.free))
+        # crosswalks with walkers on them, and those showing walk with walkers waiting to start
+        guard.update(guard.claimed(xy, crowd.free) | crowd.waiting_for_walk(self.controller.pedestrian_state))
         clear_s = self.spec.pedestrians.clear_s
         try:
             crowd.step(t, self.controller.pedestrian_state, road_clear=lambda cid, _t: guard.road_clear(cid, clear_s),

@@ -1,0 +1,133 @@
+"""The walkers' choices in JuPedSim beside libsumo: diagonal walkers cross two roads, one-crossing
+walkers who take either road take the one that walks first, the first road ahead or beside,
+arrivals in platoons, and walkers who start when the walk signal shows (vehicles stopped at their
+own red light do not hold them). Real SUMO and JuPedSim runs."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from scenarios.spec import load_spec
+from sim.demand import draw_walkers, with_platoons
+from sim.network import build
+from tests.test_crowd import _entries, _run, _spec
+
+
+@pytest.fixture(scope="module")
+def either(tmp_path_factory):
+    """5 minutes at 2400 walkers and 900 vehicles an hour; every one-crossing walker takes either road."""
+    return _run(_spec(300.0, either_road=1.0), tmp_path_factory.mktemp("either"))
+
+
+def test_diagonal_walkers_cross_two_roads_not_one_twice(either):
+    world, net, states, _ = either
+    entries = sorted(_entries(world, net, states), key=lambda e: e[2])
+    by_walker: dict[str, list[str]] = {}
+    for tid, cid, _t, _ in entries:
+        by_walker.setdefault(tid, []).append(cid)
+    diag = [pl.walker.id for pl in world.crowd.plans() if pl.walker.route == "cross_both"]
+    crossed = {w: by_walker[w] for w in diag if len(by_walker.get(w, ())) >= 2}
+    assert len(crossed) > 10
+    for w, cids in crossed.items():
+        assert cids[0] != cids[1], (w, cids)  # over the other road, not back over the first
+
+
+def test_either_road_walkers_take_the_road_that_walks_first(either):
+    world, net, states, _ = either
+    flexible = [pl for pl in world.crowd.plans() if pl.walker.route in ("cross1", "cross2") and pl.waits]
+    assert len(flexible) > 30
+    for pl in flexible:
+        assert len(pl.journeys) == 2 and pl.waits[pl.choice] == min(pl.waits)
+        assert pl.walker.route == pl.walker.first  # the road it took
+    first_entry: dict[str, str] = {}
+    for tid, cid, _t, _ in sorted(_entries(world, net, states), key=lambda e: e[2]):
+        first_entry.setdefault(tid, cid)
+    checked = sum(first_entry[pl.walker.id] == pl.journeys[pl.choice][2][2].crossing
+                  for pl in flexible if pl.walker.id in first_entry)
+    assert checked >= 0.9 * sum(pl.walker.id in first_entry for pl in flexible) > 20
+
+
+def test_walkers_start_at_walk_though_vehicles_wait_at_their_red(either):
+    """A vehicle queued at its red light (its nose in the crosswalk's clearance) does not hold the
+    walkers of the crosswalk in front of it: of the walkers who wait at a kerb, nearly none still
+    stand there more than a few seconds into the walk."""
+    from sim.simulate import _to_tracks
+
+    world, net, states, _ = either
+    tracks = _to_tracks(*world.recorded())
+    at = {round(t, 1): s for t, s in states}
+    waited, walks = 0, []
+    for tid, cid, t_in, _ in _entries(world, net, states):
+        g = tracks[tracks.track_id == tid]
+        t, xy = g.t.to_numpy(), g[["x", "y"]].to_numpy()
+        i = int(np.searchsorted(t, t_in))
+        j0 = max(0, i - 600)
+        speed = np.r_[np.full(10, np.inf), np.linalg.norm(xy[10:] - xy[:-10], axis=1)][j0:i]  # m/s over 1 s
+        near = np.linalg.norm(xy[j0:i] - xy[i], axis=1) < 3.0
+        still = (speed < 0.3) & near
+        if not still.any():
+            continue
+        waited += 1
+        walk_s = 0.1 * sum(at.get(round(float(x), 1), {}).get(cid) == "green" for x in t[j0:i][still])
+        walks.append(walk_s)
+    assert waited > 40
+    # the rows behind the kerb take a few seconds to move off; before, vehicles queued at their red
+    # held the walkers through most of the walk (up to 28 s of it)
+    assert max(walks) <= 6.0 and np.median(walks) <= 1.0, sorted(walks)[-5:]
+
+
+def test_straight_share_picks_the_first_road(tmp_path):
+    spec = load_spec("orthogonal").with_overrides(duration_s=1800.0)
+    net = build(spec, tmp_path / "net")
+    for share, want_ahead in ((1.0, True), (0.0, False)):
+        s = replace(spec, demand=replace(spec.demand, straight_share=share)).validate()
+        walkers = [w for w in draw_walkers(s, np.random.default_rng(0), net) if w.first != "none"]
+        assert len(walkers) > 200
+        for w in walkers:
+            side = 1 if w.approach == "curb1" else 2
+            ahead = w.first == f"cross{3 - side}"  # the road beside the other curb
+            assert ahead == want_ahead, (share, w)
+            if w.route != "cross_both":
+                assert w.route == w.first
+    # unset: cross1 and cross2 name the roads, whichever way the walker comes (about half ahead)
+    walkers = [w for w in draw_walkers(spec, np.random.default_rng(0), net) if w.route in ("cross1", "cross2")]
+    ahead = np.mean([w.first == f"cross{3 - (1 if w.approach == 'curb1' else 2)}" for w in walkers])
+    assert 0.35 < ahead < 0.65
+
+
+def test_platoons_bring_arrivals_into_the_walk(tmp_path):
+    """At the first kerb, by the walkers' own walk there: the share arriving during walk is the
+    platoon ratio times the walk's share of the cycle (the drawn shifts), and a ratio of 1 leaves
+    the walkers as drawn."""
+    from sim.demand import KERB_AFTER_ZONE_S, _decision_positions
+    from sim.signals import time_to_walk
+
+    spec = load_spec("orthogonal").with_overrides(duration_s=3600.0)
+    net = build(spec, tmp_path / "net")
+    walkers = draw_walkers(spec, np.random.default_rng(0), net)
+    assert with_platoons(spec, net, walkers) is walkers
+
+    def in_walk(ws, s):
+        out = []
+        for w in ws:
+            if w.first == "none":
+                continue
+            side = 1 if w.approach == "curb1" else 2
+            length, pos_entry, sgn = _decision_positions(s, net, w.corner, side)
+            start = w.depart_pos if sgn > 0 else length - w.depart_pos
+            t_kerb = w.depart + abs(pos_entry - start) / w.speed + KERB_AFTER_ZONE_S
+            c = net.corners[w.corner]
+            road = net.crossing_arm[c.crossing1 if w.first == "cross1" else c.crossing2] % 2
+            out.append(time_to_walk(s.signal, road, t_kerb) == 0.0)
+        return float(np.mean(out))
+
+    g = spec.signal.walk_s / spec.signal.cycle_s
+    assert abs(in_walk(walkers, spec) - g) < 0.04
+    for ratio in (1.9, 3.0):
+        s = replace(spec, demand=replace(spec.demand, platoon_ratio=ratio)).validate()
+        shifted = with_platoons(s, net, walkers)
+        assert [w.depart for w in shifted] == sorted(w.depart for w in shifted)
+        assert abs(in_walk(shifted, s) - min(1.0, ratio * g)) < 0.04, ratio
