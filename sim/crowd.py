@@ -42,6 +42,7 @@ Same spec and seed -> the same walkers, choices and byte-identical tracks: every
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from operator import attrgetter
 
 import numpy as np
 
@@ -58,6 +59,7 @@ LAND_PAST_M = 1.0  # the personal waypoint past the far kerb, m onto the far sid
 CLEARANCE_M = 0.5  # waypoints and waiting slots at least this far from a wall (agents crowd and stall there)
 APPROACH_M = 1.2  # a walker's kerb waypoint: this far before the crosswalk, on its own side
 AGENT_RADIUS_M = 0.2
+_ID, _STAGE, _POSITION = attrgetter("id"), attrgetter("stage_id"), attrgetter("position")  # native agents' fields
 
 
 @dataclass
@@ -114,7 +116,13 @@ class Crowd:
         self._kerb_by_stage = {st: k for k in self.kerbs.values() for st in k.stages.values()}
         self._ws_free: dict[int, bool] = {}  # waiting set -> inactive (walk) as last set
         self._stage: dict[int, int] = {}  # agent -> its stage after the last iterate
-        self._watch: set[int] = set()  # agents undecided or at a kerb
+        self._watch: set[int] = set()  # agents whose choice or kerb to look at next step (undecided or at a kerb)
+        self._undecided: dict[int, int] = {}  # agent -> its decision stage, until it passes it
+        self._names: dict[int, str] = {}  # agent -> walker id
+        self._kerb_crossings = sorted({cid for cid, _ in self.kerbs})
+        self._ws_last: dict[str, bool] | None = None  # crossing -> its waiting sets inactive, as last set
+        self.xy = np.zeros((0, 2))  # positions as an array
+        self._endurance_law = None  # scipy's frozen lognormal, made on first use
 
     # -- geometry -------------------------------------------------------------------------------
     def _kerbs(self) -> dict[tuple[str, int], _Kerb]:
@@ -258,6 +266,8 @@ class Crowd:
                 keep.append(pl)
                 continue
             self.active[pl.agent] = pl
+            self._names[pl.agent] = w.id
+            self._undecided[pl.agent] = stages[0]
             self._watch.add(pl.agent)
         self.pending = keep + self.pending[n_due:]
 
@@ -267,10 +277,12 @@ class Crowd:
 
     def _endurance(self, q: float, upto: float) -> float:
         """The ``q`` quantile of the endurance law truncated to ``[0, upto]`` s."""
-        from scipy.stats import lognorm
+        law = self._endurance_law
+        if law is None:
+            from scipy.stats import lognorm
 
-        med, p95 = self.spec.pedestrians.endurance_s
-        law = lognorm(s=np.log(p95 / med) / 1.6448536, scale=med)
+            med, p95 = self.spec.pedestrians.endurance_s
+            law = self._endurance_law = lognorm(s=np.log(p95 / med) / 1.6448536, scale=med)
         return float(law.ppf(q * law.cdf(max(upto, 1e-6))))
 
     def _commit_red(self, t: float) -> bool:
@@ -294,82 +306,114 @@ class Crowd:
         """Advance ``dt`` from time ``t``. ``road_clear(crossing, t)`` says whether a walker may step
         onto ``crossing`` against the signal (no vehicle close); ``blocked(crossing)`` whether a
         vehicle is on it or cannot stop before it, so that nobody steps on; None: always clear."""
-        jps = self.jps
-        held = {cid for cid in self.net.crossing_arm if blocked is not None and blocked(cid)}
-        for (cid, _), kerb in self.kerbs.items():
-            free = ped_state.get(cid) == "green" and cid not in held
-            for stage in kerb.stages.values():
-                if self._ws_free.get(stage) != free:
-                    self._ws_free[stage] = free
-                    self.sim.get_stage(stage).state = (jps.WaitingSetState.INACTIVE if free
-                                                       else jps.WaitingSetState.ACTIVE)
+        held = {cid for cid in self.net.crossing_arm if blocked(cid)} if blocked is not None else set()
+        self._set_waiting_sets(ped_state, held)
         self._spawn(t)
-        for aid in sorted(self._watch):  # undecided or at a kerb, in spawn order (ids go on across runs)
-            pl = self.active[aid]
-            # stages change only in iterate(): last step's reading holds (new walkers: their first stage)
-            sid = self._stage.get(aid, pl.journeys[0][1][0])
-            if pl.decided and sid not in self._kerb_by_stage:
-                continue
-            jid, stages, kerbs = pl.journeys[pl.choice]
-            if not pl.decided and sid != stages[0]:
-                pl.decided = True
-                if len(pl.journeys) == 2:  # a diagonal walker: the crosswalk that walks first
-                    waits = [self.time_to_walk(t, j[2][2].crossing) for j in pl.journeys]
-                    pl.choice, pl.waits = int(np.argmin(waits)), tuple(waits)
-                    if pl.choice != 0:
-                        jid, stages, kerbs = pl.journeys[pl.choice]
-                        self.sim.switch_agent_journey(aid, jid, stages[1])
-                        sid = stages[1]
-                    pl.walker = replace(pl.walker, first="cross1" if
-                                        kerbs[2].crossing == self.net.corners[pl.walker.corner].crossing1 else "cross2")
-            kerb = self._kerb_by_stage.get(sid)
-            if kerb is None:
-                continue
-            i = stages.index(sid)
-            state = ped_state.get(kerb.crossing)
-            go = state == "green" or (state == "yellow" and pl.on_flash and sid not in pl.arrived)
-            red = False
-            if not go:
-                if sid not in pl.arrived:  # at the kerb (its kerb waypoint passed) at don't-walk
-                    pl.arrived[sid] = t
-                if sid in pl.arrived and state == "red":
-                    if sid not in pl.impatient:
-                        pl.impatient[sid] = self._commit_red(t)
-                    if pl.impatient[sid]:
-                        if sid not in pl.go_at:
-                            left = self.time_to_walk(t, kerb.crossing)
-                            wait = 0.0 if pl.on_arrival else self._endurance(pl.endurance_q, max(0.0, left - 1.0))
-                            pl.go_at[sid] = t + wait
-                        go = red = t >= pl.go_at[sid] and (road_clear is None or road_clear(kerb.crossing, t))
-            if go and kerb.crossing in held:  # a vehicle is on the crosswalk or cannot stop: wait
-                go = red = False
-            if go:
-                pl.started.add(sid)
-                self.n_started += 1
-                if red:
-                    pl.red_starts.append(sid)
-                    self.n_red += 1
-                decided = pl.impatient.get(sid)
-                if decided is True:  # crossed against the signal, or was blocked until it showed walk
-                    self._committed -= 1
-                elif decided is False:
-                    self._patient -= 1
-                self.sim.switch_agent_journey(aid, jid, stages[i + 1])
+        for aid in sorted(self._watch):  # in spawn order (ids go on across runs)
+            self._decide(aid, t, ped_state, held, road_clear)
         self.sim.iterate(self.substeps)
+        self._read()
+
+    def _set_waiting_sets(self, ped_state: dict[str, str], held: set[str]) -> None:
+        """A kerb's waiting sets hold walkers unless its crosswalk walks and no vehicle is committed to it."""
+        free = {cid: ped_state.get(cid) == "green" and cid not in held for cid in self._kerb_crossings}
+        if free == self._ws_last:
+            return
+        self._ws_last = free
+        ws = self.jps.WaitingSetState
+        for (cid, _), kerb in self.kerbs.items():
+            f = free[cid]
+            for stage in kerb.stages.values():
+                if self._ws_free.get(stage) != f:
+                    self._ws_free[stage] = f
+                    self.sim.get_stage(stage).state = ws.INACTIVE if f else ws.ACTIVE
+
+    def _decide(self, aid: int, t: float, ped_state: dict[str, str], held: set[str], road_clear) -> None:
+        """One watched walker (it just passed its decision waypoint, or it is at a kerb): its choice of
+        crosswalk, and whether it starts across now."""
+        pl = self.active[aid]
+        # stages change only in iterate(): last step's reading holds (new walkers: their first stage)
+        sid = self._stage.get(aid, pl.journeys[0][1][0])
+        jid, stages, kerbs = pl.journeys[pl.choice]
+        if not pl.decided:
+            if sid == stages[0]:
+                return
+            pl.decided = True
+            del self._undecided[aid]
+            if len(pl.journeys) == 2:  # a diagonal walker: the crosswalk that walks first
+                waits = [self.time_to_walk(t, j[2][2].crossing) for j in pl.journeys]
+                pl.choice, pl.waits = int(np.argmin(waits)), tuple(waits)
+                if pl.choice != 0:
+                    jid, stages, kerbs = pl.journeys[pl.choice]
+                    self.sim.switch_agent_journey(aid, jid, stages[1])
+                    sid = stages[1]
+                pl.walker = replace(pl.walker, first="cross1" if
+                                    kerbs[2].crossing == self.net.corners[pl.walker.corner].crossing1 else "cross2")
+        kerb = self._kerb_by_stage.get(sid)
+        if kerb is None:
+            return
+        state = ped_state.get(kerb.crossing)
+        # the common cases where nothing changes: waiting patiently, or held by a vehicle
+        if state == "red":
+            if pl.impatient.get(sid) is False:
+                return
+        elif state == "yellow":
+            if sid in pl.arrived:
+                return
+        elif state == "green" and kerb.crossing in held:
+            return
+        go = state == "green" or (state == "yellow" and pl.on_flash and sid not in pl.arrived)
+        red = False
+        if not go:
+            if sid not in pl.arrived:  # at the kerb (its kerb waypoint passed) at don't-walk
+                pl.arrived[sid] = t
+            if state == "red":
+                if sid not in pl.impatient:
+                    pl.impatient[sid] = self._commit_red(t)
+                if pl.impatient[sid]:
+                    if sid not in pl.go_at:
+                        left = self.time_to_walk(t, kerb.crossing)
+                        wait = 0.0 if pl.on_arrival else self._endurance(pl.endurance_q, max(0.0, left - 1.0))
+                        pl.go_at[sid] = t + wait
+                    go = red = t >= pl.go_at[sid] and (road_clear is None or road_clear(kerb.crossing, t))
+        if go and kerb.crossing in held:  # a vehicle is on the crosswalk or cannot stop: wait
+            return
+        if go:
+            pl.started.add(sid)
+            self.n_started += 1
+            if red:
+                pl.red_starts.append(sid)
+                self.n_red += 1
+            decided = pl.impatient.get(sid)
+            if decided is True:  # crossed against the signal, or was blocked until it showed walk
+                self._committed -= 1
+            elif decided is False:
+                self._patient -= 1
+            self.sim.switch_agent_journey(aid, jid, stages[stages.index(sid) + 1])
+
+    def _read(self) -> None:
+        """The walkers present after an iterate: ids, positions, stages; the finished ones retired."""
         agents = list(self.sim._obj.agents())  # the native agents: jupedsim.Agent wraps each in Python per call
-        ids = [a.id for a in agents]
-        stage_list = [a.stage_id for a in agents]
+        ids = list(map(_ID, agents))
+        stage_list = list(map(_STAGE, agents))
+        self.positions = list(map(_POSITION, agents))
         stages_now = dict(zip(ids, stage_list))
-        active, kerb_stages = self.active, self._kerb_by_stage
+        active, names = self.active, self._names
         if len(active) > len(ids):
             for aid in [a for a in active if a not in stages_now]:  # reached their exit
                 self.done.append(active.pop(aid))
+                del names[aid]
+                self._undecided.pop(aid, None)
         self._stage = stages_now
-        free = [sid not in kerb_stages for sid in stage_list]
-        self._watch = {a for a, f in zip(ids, free) if not f or not active[a].decided}
-        self.ids = tuple([active[a].walker.id for a in ids])
-        self.positions = [a.position for a in agents]
-        self.free = np.array(free, bool)
+        kerb_stages = self._kerb_by_stage
+        at_kerb = [s in kerb_stages for s in stage_list]
+        # watched next step: walkers at a kerb, and those past their decision waypoint but undecided
+        watch = {a for a, k in zip(ids, at_kerb) if k}
+        watch.update(a for a, first in self._undecided.items() if stages_now[a] != first)
+        self._watch = watch
+        self.ids = tuple(map(names.__getitem__, ids))
+        self.xy = np.array(self.positions, float).reshape(-1, 2)
+        self.free = ~np.array(at_kerb, bool)
 
     def plans(self) -> list[_Plan]:
         """Every walker's plan and what it did (finished, present, not yet departed)."""
