@@ -38,12 +38,17 @@ class VehicleGuard:
     """Holds SUMO's vehicles (``ls``: the libsumo module) before crosswalks walkers claim."""
 
     def __init__(self, ls, net: Network, *, exempt=("ego",), junction: str = "C"):
+        import shapely
         from shapely import LineString, Point, Polygon
-        from shapely.prepared import prep
 
         self.ls, self.exempt, self.junction = ls, set(exempt), junction
         self.polys = {x.id: Polygon(x.polygon) for x in net.crossings if x.polygon is not None}
-        self._claim_zone = {cid: prep(p.buffer(STEPPING_ON_M)) for cid, p in self.polys.items()}
+        self._zone_ids = list(self.polys)
+        self._zones = [p.buffer(STEPPING_ON_M) for p in self.polys.values()]  # where a walker claims the crosswalk
+        for z in self._zones:
+            shapely.prepare(z)
+        bounds = np.array([z.bounds for z in self._zones], float).reshape(-1, 4)
+        self._zone_lo, self._zone_hi = bounds[:, :2], bounds[:, 2:]
         self.meets: dict[str, list[tuple[str, float, float]]] = {}
         self.length: dict[str, float] = {}
         for lane, (shape, _) in net.lanes.items():
@@ -130,6 +135,8 @@ class VehicleGuard:
                 seen[cid] = (min(a, seen[cid][0]), max(b, seen[cid][1])) if cid in seen else (a, b)
         for cid in [c for c, (_a, b) in seen.items() if b - odo + VEHICLE_LENGTH_M < 0]:
             del seen[cid]
+        if len(seen) < 2:
+            return [(cid, a - odo, b - odo) for cid, (a, b) in seen.items()]
         return sorted(((cid, a - odo, b - odo) for cid, (a, b) in seen.items()), key=lambda r: r[1])
 
     @staticmethod
@@ -157,27 +164,51 @@ class VehicleGuard:
         lane_v, pos_v, speed_v, odo_v = self.vars
         approach: dict[str, list[tuple[str, float, float, bool]]] = {}
         cap: dict[str, float] = {}
+        meets, exempt, held_before = self.meets, self.exempt, self.held
         for vid, r in res.items():
-            if vid in self.exempt:
+            lane = r[lane_v]
+            if lane not in meets or vid in exempt:
                 continue
-            lane, pos, v = r[lane_v], r[pos_v], r[speed_v]
-            if lane not in self.meets:
+            v = r[speed_v]
+            path = self._reach(vid, lane, r[pos_v], r[odo_v])
+            if not path:
                 continue
-            path = self._reach(vid, lane, pos, r[odo_v])
-            held = vid in self.held
+            held = vid in held_before
             # a vehicle that stopped for walkers a little past its aim stays held (it is not on the
             # crosswalk itself); any other must stop short of STOP_LINE_M
             line = HELD_LINE_M if held and v < 0.5 else STOP_LINE_M
-            for k, (cid, d, _out) in enumerate(path):
-                room = k == 0 or d - VEHICLE_LENGTH_M >= path[k - 1][2]
+            # can_stop() inlined (the same arithmetic): the soft margin (a reaction, 1 m), the hard one (braking now)
+            soft = 0.5 * v * REACTION_S + v * v / (2 * 4.5) + 1.0
+            hard = v * v / (2 * 4.5)
+            prev = None
+            for cid, d, out in path:
                 # where it stops for a walker: before this crosswalk, or before the one it would stand on
-                stops = [x for x in ((d if room else None), (path[k - 1][1] if k else None))
-                         if x is not None and x > line]
+                if prev is None:
+                    stops = (d,) if d > line else ()
+                else:
+                    room = d - VEHICLE_LENGTH_M >= prev[2]
+                    p1 = prev[1]
+                    stops = tuple(x for x in ((d if room else None), p1) if x is not None and x > line)
+                prev = (cid, d, out)
                 # walkers grant a reaction and a margin; braking for a walker already there uses all it has
-                yields = any(self.can_stop(x, v, line=line) for x in stops)
-                approach.setdefault(cid, []).append((vid, d, v, yields))
-                stop_at = next((x for x in stops if self.can_stop(x, v, hard=True, line=line)), None)
-                if cid not in claimed or stop_at is None:
+                yields = False
+                for x in stops:
+                    if x - line >= soft:
+                        yields = True
+                        break
+                rows = approach.get(cid)
+                if rows is None:
+                    approach[cid] = [(vid, d, v, yields)]
+                else:
+                    rows.append((vid, d, v, yields))
+                if cid not in claimed:
+                    continue
+                stop_at = None
+                for x in stops:
+                    if x - line >= hard:
+                        stop_at = x
+                        break
+                if stop_at is None:
                     continue
                 allowed = float(np.sqrt(2.0 * COMFORT_DECEL * max(stop_at - STOP_SPARE_M, 0.0)))
                 if allowed < v + 0.5 or held:
@@ -185,13 +216,12 @@ class VehicleGuard:
         self.approach = approach
         for vid, c in cap.items():
             ls.vehicle.setSpeed(vid, c if c > 0.1 else 0.0)
-        present = set(res)
-        for vid in self.held - set(cap):
-            if vid in present:
+        for vid in held_before:
+            if vid not in cap and vid in res:
                 ls.vehicle.setSpeed(vid, -1.0)
         self.held = set(cap)
         for memo in (self._routes, self._seen, self._lane_of):
-            for vid in [v for v in memo if v not in present]:
+            for vid in [v for v in memo if v not in res]:
                 del memo[vid]
 
     def claimed(self, positions: np.ndarray, free: np.ndarray) -> set[str]:
@@ -201,7 +231,15 @@ class VehicleGuard:
         if not len(positions) or not free.any():
             return set()
         xy = positions[free]
-        return {cid for cid, z in self._claim_zone.items() if contains_xy(z.context, xy[:, 0], xy[:, 1]).any()}
+        x, y = xy[:, 0:1], xy[:, 1:2]
+        lo, hi = self._zone_lo, self._zone_hi  # the zones' bounding boxes: only walkers inside are tested
+        inside = (x >= lo[:, 0]) & (x <= hi[:, 0]) & (y >= lo[:, 1]) & (y <= hi[:, 1])
+        out = set()
+        for k in np.flatnonzero(inside.any(axis=0)):
+            pts = xy[inside[:, k]]
+            if contains_xy(self._zones[k], pts[:, 0], pts[:, 1]).any():
+                out.add(self._zone_ids[k])
+        return out
 
     def committed(self, crossing: str) -> bool:
         """A vehicle bound for ``crossing`` could not yield on it: it is on it, too close to stop
