@@ -18,6 +18,8 @@ lane, position and speed per step.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .network import Network
@@ -47,8 +49,6 @@ class VehicleGuard:
         self._zones = [p.buffer(STEPPING_ON_M) for p in self.polys.values()]  # where a walker claims the crosswalk
         for z in self._zones:
             shapely.prepare(z)
-        bounds = np.array([z.bounds for z in self._zones], float).reshape(-1, 4)
-        self._zone_lo, self._zone_hi = bounds[:, :2], bounds[:, 2:]
         self.meets: dict[str, list[tuple[str, float, float]]] = {}
         self.length: dict[str, float] = {}
         for lane, (shape, _) in net.lanes.items():
@@ -75,6 +75,8 @@ class VehicleGuard:
         ls.junction.subscribeContext(junction, ls.CMD_GET_VEHICLE_VARIABLE, REACH_M, list(self.vars))
         # crossing -> [(vehicle, distance, speed, whether it can still yield)]
         self.approach: dict[str, list[tuple[str, float, float, bool]]] = {}
+        self._holds: list[tuple[str, str, float]] = []
+        self._present: dict = {}
 
     def _chain(self, lane: str, next_edge: str | None) -> list[tuple[str, float]]:
         """(lane, offset of its start from ``lane``'s start) along the path from ``lane`` to ``next_edge``."""
@@ -149,8 +151,14 @@ class VehicleGuard:
         return d - line >= 0.5 * v * REACTION_S + v * v / (2 * 4.5) + 1.0
 
     def update(self, claimed: set[str]) -> None:
-        """Read the vehicles near the junction; slow those bound for a ``claimed`` crosswalk so
-        that they stop before it.
+        """Read the vehicles near the junction (:meth:`read`), then hold those bound for a ``claimed``
+        crosswalk (:meth:`hold`)."""
+        self.read()
+        self.hold(claimed)
+
+    def read(self) -> None:
+        """Read the vehicles near the junction: which crosswalks each is bound for (:attr:`approach`),
+        and where it would stop for each, should a walker claim it.
 
         A vehicle is slowed to the speed from which :data:`COMFORT_DECEL` stops it at the edge of
         the claimed crosswalk's zone (widened by :data:`CLEARANCE_M`), when it can still stop
@@ -163,7 +171,7 @@ class VehicleGuard:
         res = ls.junction.getContextSubscriptionResults(self.junction) or {}
         lane_v, pos_v, speed_v, odo_v = self.vars
         approach: dict[str, list[tuple[str, float, float, bool]]] = {}
-        cap: dict[str, float] = {}
+        holds: list[tuple[str, str, float]] = []  # (crosswalk, vehicle, speed allowed), were it claimed
         meets, exempt, held_before = self.meets, self.exempt, self.held
         for vid, r in res.items():
             lane = r[lane_v]
@@ -187,8 +195,7 @@ class VehicleGuard:
                     stops = (d,) if d > line else ()
                 else:
                     room = d - VEHICLE_LENGTH_M >= prev[2]
-                    p1 = prev[1]
-                    stops = tuple(x for x in ((d if room else None), p1) if x is not None and x > line)
+                    stops = tuple(x for x in ((d if room else None), prev[1]) if x is not None and x > line)
                 prev = (cid, d, out)
                 # walkers grant a reaction and a margin; braking for a walker already there uses all it has
                 yields = False
@@ -201,28 +208,33 @@ class VehicleGuard:
                     approach[cid] = [(vid, d, v, yields)]
                 else:
                     rows.append((vid, d, v, yields))
-                if cid not in claimed:
-                    continue
-                stop_at = None
                 for x in stops:
                     if x - line >= hard:
-                        stop_at = x
+                        allowed = math.sqrt(2.0 * COMFORT_DECEL * max(x - STOP_SPARE_M, 0.0))
+                        if allowed < v + 0.5 or held:
+                            holds.append((cid, vid, allowed))
                         break
-                if stop_at is None:
-                    continue
-                allowed = float(np.sqrt(2.0 * COMFORT_DECEL * max(stop_at - STOP_SPARE_M, 0.0)))
-                if allowed < v + 0.5 or held:
-                    cap[vid] = min(cap.get(vid, np.inf), allowed)
         self.approach = approach
-        for vid, c in cap.items():
-            ls.vehicle.setSpeed(vid, c if c > 0.1 else 0.0)
-        for vid in held_before:
-            if vid not in cap and vid in res:
-                ls.vehicle.setSpeed(vid, -1.0)
-        self.held = set(cap)
+        self._holds = holds
+        self._present = res
         for memo in (self._routes, self._seen, self._lane_of):
             for vid in [v for v in memo if v not in res]:
                 del memo[vid]
+
+    def hold(self, claimed: set[str]) -> None:
+        """Slow the vehicles (as last :meth:`read`) bound for a ``claimed`` crosswalk so that they stop
+        before it; hand the others held so far back to SUMO."""
+        cap: dict[str, float] = {}
+        for cid, vid, allowed in self._holds:
+            if cid in claimed:
+                cap[vid] = min(cap.get(vid, math.inf), allowed)
+        set_speed, present = self.ls.vehicle.setSpeed, self._present
+        for vid, c in cap.items():
+            set_speed(vid, c if c > 0.1 else 0.0)
+        for vid in self.held:
+            if vid not in cap and vid in present:
+                set_speed(vid, -1.0)
+        self.held = set(cap)
 
     def claimed(self, positions: np.ndarray, free: np.ndarray) -> set[str]:
         """Crosswalks with a walker (rows of ``positions`` where ``free``: not waiting) on or at them."""
@@ -231,15 +243,8 @@ class VehicleGuard:
         if not len(positions) or not free.any():
             return set()
         xy = positions[free]
-        x, y = xy[:, 0:1], xy[:, 1:2]
-        lo, hi = self._zone_lo, self._zone_hi  # the zones' bounding boxes: only walkers inside are tested
-        inside = (x >= lo[:, 0]) & (x <= hi[:, 0]) & (y >= lo[:, 1]) & (y <= hi[:, 1])
-        out = set()
-        for k in np.flatnonzero(inside.any(axis=0)):
-            pts = xy[inside[:, k]]
-            if contains_xy(self._zones[k], pts[:, 0], pts[:, 1]).any():
-                out.add(self._zone_ids[k])
-        return out
+        x, y = xy[:, 0], xy[:, 1]
+        return {cid for cid, z in zip(self._zone_ids, self._zones) if contains_xy(z, x, y).any()}
 
     def committed(self, crossing: str) -> bool:
         """A vehicle bound for ``crossing`` could not yield on it: it is on it, too close to stop

@@ -77,6 +77,7 @@ class World:
         self._rec_ids: list[tuple[str, ...]] = []
         self._rec_pos: list[list[tuple[float, float]]] = []
         self._rec_t: list[float] = []
+        self._xy = np.zeros((0, 2))
 
     def sumo_args(self, extra=()) -> list[str]:
         return sumo_args(self.net.net_file, self.routes, self.spec.seed, extra=extra, pedestrians=self.spec.pedestrians)
@@ -128,6 +129,7 @@ class World:
             raise SimulationError(f"JuPedSim failed at t = {t:g} s on {where(self.spec)}: {e}") from None
         self.ids, self.positions = crowd.ids, crowd.positions
         self._xy = crowd.xy
+
     def recorded(self):
         """Per-step records ``(ids, positions, t)`` of a ``record=True`` world."""
         return self._rec_ids, self._rec_pos, self._rec_t
