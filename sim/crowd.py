@@ -42,6 +42,7 @@ Same spec and seed -> the same walkers, choices and byte-identical tracks: every
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from itertools import chain
 from operator import attrgetter
 
 import numpy as np
@@ -112,16 +113,18 @@ class Crowd:
         self.done: list[_Plan] = []
         self.ids: tuple[str, ...] = ()
         self.positions: list[tuple[float, float]] = []
-        self.free = np.zeros(0, bool)  # per present walker: not waiting at (or heading for) a kerb
+        self._at_kerb: list[bool] = []  # per present walker: at a kerb's waiting set (see free)
+        self._xy = self._free = None
         self._kerb_by_stage = {st: k for k in self.kerbs.values() for st in k.stages.values()}
         self._ws_free: dict[int, bool] = {}  # waiting set -> inactive (walk) as last set
         self._stage: dict[int, int] = {}  # agent -> its stage after the last iterate
         self._watch: set[int] = set()  # agents whose choice or kerb to look at next step (undecided or at a kerb)
         self._undecided: dict[int, int] = {}  # agent -> its decision stage, until it passes it
+        self._parked: dict[int, tuple[str, int]] = {}  # agent -> (crossing, waiting set): nothing to do till it changes
+        self._cross_key: dict[str, tuple] = {}  # crossing -> (signal, held by a vehicle) at the last step
         self._names: dict[int, str] = {}  # agent -> walker id
         self._kerb_crossings = sorted({cid for cid, _ in self.kerbs})
         self._ws_last: dict[str, bool] | None = None  # crossing -> its waiting sets inactive, as last set
-        self.xy = np.zeros((0, 2))  # positions as an array
         self._endurance_law = None  # scipy's frozen lognormal, made on first use
 
     # -- geometry -------------------------------------------------------------------------------
@@ -308,11 +311,22 @@ class Crowd:
         vehicle is on it or cannot stop before it, so that nobody steps on; None: always clear."""
         held = {cid for cid in self.net.crossing_arm if blocked(cid)} if blocked is not None else set()
         self._set_waiting_sets(ped_state, held)
+        self._unpark(ped_state, held)
         self._spawn(t)
         for aid in sorted(self._watch):  # in spawn order (ids go on across runs)
             self._decide(aid, t, ped_state, held, road_clear)
         self.sim.iterate(self.substeps)
         self._read()
+
+    def _unpark(self, ped_state: dict[str, str], held: set[str]) -> None:
+        """Watch again the walkers parked at a crosswalk whose signal or vehicle hold changed."""
+        key = {cid: (ped_state.get(cid), cid in held) for cid in self._kerb_crossings}
+        changed = {cid for cid, k in key.items() if self._cross_key.get(cid) != k}
+        self._cross_key = key
+        if changed and self._parked:
+            for aid in [a for a, (cid, _) in self._parked.items() if cid in changed]:
+                del self._parked[aid]
+                self._watch.add(aid)
 
     def _set_waiting_sets(self, ped_state: dict[str, str], held: set[str]) -> None:
         """A kerb's waiting sets hold walkers unless its crosswalk walks and no vehicle is committed to it."""
@@ -353,14 +367,11 @@ class Crowd:
         if kerb is None:
             return
         state = ped_state.get(kerb.crossing)
-        # the common cases where nothing changes: waiting patiently, or held by a vehicle
-        if state == "red":
-            if pl.impatient.get(sid) is False:
-                return
-        elif state == "yellow":
-            if sid in pl.arrived:
-                return
-        elif state == "green" and kerb.crossing in held:
+        # the common cases where nothing changes until the crosswalk's signal or hold does (the walker
+        # is parked till then): waiting patiently, or held by a vehicle
+        if ((state == "red" and pl.impatient.get(sid) is False) or (state == "yellow" and sid in pl.arrived)
+                or (state == "green" and kerb.crossing in held)):
+            self._parked[aid] = (kerb.crossing, sid)
             return
         go = state == "green" or (state == "yellow" and pl.on_flash and sid not in pl.arrived)
         red = False
@@ -409,11 +420,30 @@ class Crowd:
         at_kerb = [s in kerb_stages for s in stage_list]
         # watched next step: walkers at a kerb, and those past their decision waypoint but undecided
         watch = {a for a, k in zip(ids, at_kerb) if k}
+        parked = self._parked
+        if parked:  # parked walkers stay at their waiting set (it holds them): not watched, unless they left it
+            for a in [a for a, (_, sid) in parked.items() if stages_now.get(a) != sid]:
+                del parked[a]
+            watch.difference_update(parked)
         watch.update(a for a, first in self._undecided.items() if stages_now[a] != first)
         self._watch = watch
         self.ids = tuple(map(names.__getitem__, ids))
-        self.xy = np.array(self.positions, float).reshape(-1, 2)
-        self.free = ~np.array(at_kerb, bool)
+        self._at_kerb = at_kerb
+        self._xy = self._free = None
+
+    @property
+    def xy(self) -> np.ndarray:
+        """:attr:`positions` as an (n, 2) array (made on first use after each step)."""
+        if self._xy is None:
+            self._xy = np.fromiter(chain.from_iterable(self.positions), float, 2 * len(self.positions)).reshape(-1, 2)
+        return self._xy
+
+    @property
+    def free(self) -> np.ndarray:
+        """Per present walker: not waiting at (or heading for) a kerb."""
+        if self._free is None:
+            self._free = ~np.array(self._at_kerb, bool)
+        return self._free
 
     def plans(self) -> list[_Plan]:
         """Every walker's plan and what it did (finished, present, not yet departed)."""

@@ -236,15 +236,21 @@ class VehicleGuard:
                 set_speed(vid, -1.0)
         self.held = set(cap)
 
-    def claimed(self, positions: np.ndarray, free: np.ndarray) -> set[str]:
-        """Crosswalks with a walker (rows of ``positions`` where ``free``: not waiting) on or at them."""
+    def holdable(self) -> set[str]:
+        """The crosswalks whose claim would hold a vehicle, as last :meth:`read`."""
+        return {h[0] for h in self._holds}
+
+    def claimed(self, positions: np.ndarray, free: np.ndarray, among=None) -> set[str]:
+        """Crosswalks (``among`` these, default all) with a walker (rows of ``positions`` where
+        ``free``: not waiting) on or at them."""
         from shapely import contains_xy
 
         if not len(positions) or not free.any():
             return set()
         xy = positions[free]
         x, y = xy[:, 0], xy[:, 1]
-        return {cid for cid, z in zip(self._zone_ids, self._zones) if contains_xy(z, x, y).any()}
+        return {cid for cid, z in zip(self._zone_ids, self._zones)
+                if (among is None or cid in among) and contains_xy(z, x, y).any()}
 
     def committed(self, crossing: str) -> bool:
         """A vehicle bound for ``crossing`` could not yield on it: it is on it, too close to stop

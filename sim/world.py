@@ -77,7 +77,6 @@ class World:
         self._rec_ids: list[tuple[str, ...]] = []
         self._rec_pos: list[list[tuple[float, float]]] = []
         self._rec_t: list[float] = []
-        self._xy = np.zeros((0, 2))
 
     def sumo_args(self, extra=()) -> list[str]:
         return sumo_args(self.net.net_file, self.routes, self.spec.seed, extra=extra, pedestrians=self.spec.pedestrians)
@@ -114,13 +113,15 @@ class World:
             self.positions = [get_pos(p) for p in self.ids]
         if self.record:
             self._rec_ids.append(self.ids)
-            self._rec_pos.append(self.positions if self.crowd is None else self._xy)
+            self._rec_pos.append(self.positions)
             self._rec_t.append(self.t)
 
     def _step_crowd(self, t: float) -> None:
         """The in-process walkers: vehicles held before claimed crosswalks, then one JuPedSim step."""
         crowd, guard = self.crowd, self.guard
-        guard.update(guard.claimed(crowd.xy, crowd.free))
+        guard.read()
+        bound = guard.holdable()  # only these crosswalks' claims can hold a vehicle now
+        guard.hold(guard.claimed(crowd.xy, crowd.free, bound) if bound else set())
         clear_s = self.spec.pedestrians.clear_s
         try:
             crowd.step(t, self.controller.pedestrian_state, road_clear=lambda cid, _t: guard.road_clear(cid, clear_s),
@@ -128,7 +129,6 @@ class World:
         except Exception as e:  # noqa: BLE001 - JuPedSim raises its own types; say which model and geometry
             raise SimulationError(f"JuPedSim failed at t = {t:g} s on {where(self.spec)}: {e}") from None
         self.ids, self.positions = crowd.ids, crowd.positions
-        self._xy = crowd.xy
 
     def recorded(self):
         """Per-step records ``(ids, positions, t)`` of a ``record=True`` world."""
