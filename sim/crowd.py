@@ -60,6 +60,7 @@ LAND_PAST_M = 1.0  # the personal waypoint past the far kerb, m onto the far sid
 CLEARANCE_M = 0.5  # waypoints and waiting slots at least this far from a wall (agents crowd and stall there)
 APPROACH_M = 1.2  # a walker's kerb waypoint: this far before the crosswalk, on its own side
 AGENT_RADIUS_M = 0.2
+CHECK_ORDER = False  # read every agent's id each step, to check the order kept (tests)
 _ID, _STAGE, _POSITION = attrgetter("id"), attrgetter("stage_id"), attrgetter("position")  # native agents' fields
 
 
@@ -123,6 +124,8 @@ class Crowd:
         self._parked: dict[int, tuple[str, int]] = {}  # agent -> (crossing, waiting set): nothing to do till it changes
         self._cross_key: dict[str, tuple] = {}  # crossing -> (signal, held by a vehicle) at the last step
         self._names: dict[int, str] = {}  # agent -> walker id
+        self._order: list[int] = []  # the agents in JuPedSim's order (that of agents())
+        self._order_changed = False  # since ids was last set
         self._kerb_crossings = sorted({cid for cid, _ in self.kerbs})
         self._ws_last: dict[str, bool] | None = None  # crossing -> its waiting sets inactive, as last set
         self._endurance_law = None  # scipy's frozen lognormal, made on first use
@@ -270,6 +273,8 @@ class Crowd:
                 continue
             self.active[pl.agent] = pl
             self._names[pl.agent] = w.id
+            self._order.append(pl.agent)
+            self._order_changed = True
             self._undecided[pl.agent] = stages[0]
             self._watch.add(pl.agent)
         self.pending = keep + self.pending[n_due:]
@@ -405,9 +410,18 @@ class Crowd:
     def _read(self) -> None:
         """The walkers present after an iterate: ids, positions, stages; the finished ones retired."""
         agents = list(self.sim._obj.agents())  # the native agents: jupedsim.Agent wraps each in Python per call
-        ids = list(map(_ID, agents))
         stage_list = list(map(_STAGE, agents))
         self.positions = list(map(_POSITION, agents))
+        ids = self._order
+        # JuPedSim keeps its agents in the order they were added and removes them only at their exit:
+        # with as many as expected, they are the same ones (CHECK_ORDER: verify that, for the tests)
+        if len(agents) != len(ids) or CHECK_ORDER:
+            read = list(map(_ID, agents))
+            kept = set(read)
+            if [a for a in ids if a in kept] != read:
+                raise CrowdError("JuPedSim reordered its agents; the crowd's bookkeeping assumes it does not")
+            ids = self._order = read
+            self._order_changed = True
         stages_now = dict(zip(ids, stage_list))
         active, names = self.active, self._names
         if len(active) > len(ids):
@@ -427,7 +441,9 @@ class Crowd:
             watch.difference_update(parked)
         watch.update(a for a, first in self._undecided.items() if stages_now[a] != first)
         self._watch = watch
-        self.ids = tuple(map(names.__getitem__, ids))
+        if self._order_changed:
+            self.ids = tuple(map(names.__getitem__, ids))
+            self._order_changed = False
         self._at_kerb = at_kerb
         self._xy = self._free = None
 
