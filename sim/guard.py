@@ -77,6 +77,7 @@ class VehicleGuard:
         self.approach: dict[str, list[tuple[str, float, float, bool]]] = {}
         self._holds: list[tuple[str, str, float]] = []
         self._present: dict = {}
+        self._by_vehicle: dict[str, tuple] = {}  # vehicle -> (its reading, rows, holds) at the last read
 
     def _chain(self, lane: str, next_edge: str | None) -> list[tuple[str, float]]:
         """(lane, offset of its start from ``lane``'s start) along the path from ``lane`` to ``next_edge``."""
@@ -173,53 +174,70 @@ class VehicleGuard:
         approach: dict[str, list[tuple[str, float, float, bool]]] = {}
         holds: list[tuple[str, str, float]] = []  # (crosswalk, vehicle, speed allowed), were it claimed
         meets, exempt, held_before = self.meets, self.exempt, self.held
+        cache = self._by_vehicle
         for vid, r in res.items():
             lane = r[lane_v]
             if lane not in meets or vid in exempt:
                 continue
-            v = r[speed_v]
-            path = self._reach(vid, lane, r[pos_v], r[odo_v])
-            if not path:
-                continue
             held = vid in held_before
-            # a vehicle that stopped for walkers a little past its aim stays held (it is not on the
-            # crosswalk itself); any other must stop short of STOP_LINE_M
-            line = HELD_LINE_M if held and v < 0.5 else STOP_LINE_M
-            # can_stop() inlined (the same arithmetic): the soft margin (a reaction, 1 m), the hard one (braking now)
-            soft = 0.5 * v * REACTION_S + v * v / (2 * 4.5) + 1.0
-            hard = v * v / (2 * 4.5)
-            prev = None
-            for cid, d, out in path:
-                # where it stops for a walker: before this crosswalk, or before the one it would stand on
-                if prev is None:
-                    stops = (d,) if d > line else ()
+            key = (lane, r[pos_v], r[speed_v], r[odo_v], held)
+            last = cache.get(vid)
+            if last is not None and last[0] == key:  # not moved (waiting at a light, held): as last step
+                rows, mine = last[1], last[2]
+            else:
+                rows, mine = self._vehicle(vid, *key)
+                cache[vid] = (key, rows, mine)
+            for cid, row in rows:
+                got = approach.get(cid)
+                if got is None:
+                    approach[cid] = [row]
                 else:
-                    room = d - VEHICLE_LENGTH_M >= prev[2]
-                    stops = tuple(x for x in ((d if room else None), prev[1]) if x is not None and x > line)
-                prev = (cid, d, out)
-                # walkers grant a reaction and a margin; braking for a walker already there uses all it has
-                yields = False
-                for x in stops:
-                    if x - line >= soft:
-                        yields = True
-                        break
-                rows = approach.get(cid)
-                if rows is None:
-                    approach[cid] = [(vid, d, v, yields)]
-                else:
-                    rows.append((vid, d, v, yields))
-                for x in stops:
-                    if x - line >= hard:
-                        allowed = math.sqrt(2.0 * COMFORT_DECEL * max(x - STOP_SPARE_M, 0.0))
-                        if allowed < v + 0.5 or held:
-                            holds.append((cid, vid, allowed))
-                        break
+                    got.append(row)
+            if mine:
+                holds += mine
         self.approach = approach
         self._holds = holds
         self._present = res
-        for memo in (self._routes, self._seen, self._lane_of):
+        for memo in (self._routes, self._seen, self._lane_of, self._by_vehicle):
             for vid in [v for v in memo if v not in res]:
                 del memo[vid]
+
+    def _vehicle(self, vid: str, lane: str, pos: float, v: float, odo: float, held: bool):
+        """One vehicle's (crosswalk, approach row) per crosswalk on its path, and (crosswalk, vehicle,
+        speed allowed) per crosswalk whose claim would hold it (see :meth:`read`)."""
+        rows, holds = [], []
+        path = self._reach(vid, lane, pos, odo)
+        if not path:
+            return rows, holds
+        # a vehicle that stopped for walkers a little past its aim stays held (it is not on the
+        # crosswalk itself); any other must stop short of STOP_LINE_M
+        line = HELD_LINE_M if held and v < 0.5 else STOP_LINE_M
+        # can_stop() inlined (the same arithmetic): the soft margin (a reaction, 1 m), the hard one (braking now)
+        soft = 0.5 * v * REACTION_S + v * v / (2 * 4.5) + 1.0
+        hard = v * v / (2 * 4.5)
+        prev = None
+        for cid, d, out in path:
+            # where it stops for a walker: before this crosswalk, or before the one it would stand on
+            if prev is None:
+                stops = (d,) if d > line else ()
+            else:
+                room = d - VEHICLE_LENGTH_M >= prev[2]
+                stops = tuple(x for x in ((d if room else None), prev[1]) if x is not None and x > line)
+            prev = (cid, d, out)
+            # walkers grant a reaction and a margin; braking for a walker already there uses all it has
+            yields = False
+            for x in stops:
+                if x - line >= soft:
+                    yields = True
+                    break
+            rows.append((cid, (vid, d, v, yields)))
+            for x in stops:
+                if x - line >= hard:
+                    allowed = math.sqrt(2.0 * COMFORT_DECEL * max(x - STOP_SPARE_M, 0.0))
+                    if allowed < v + 0.5 or held:
+                        holds.append((cid, vid, allowed))
+                    break
+        return rows, holds
 
     def hold(self, claimed: set[str]) -> None:
         """Slow the vehicles (as last :meth:`read`) bound for a ``claimed`` crosswalk so that they stop
