@@ -163,34 +163,38 @@ def bench_memory(sizes=(1000, 5000, 20000), models=("tasnsc",), seed: int = 0) -
     return rows
 
 
-def bench_simulation(peds_per_hour: float = 6500.0, duration_s: float = 600.0, repeats: int = 3,
-                     model: str = "jupedsim", step_s: float | None = None) -> dict:
-    """Recording speed through libsumo at 0.1 s with many walkers present: median of ``repeats`` runs
-    with pedestrian ``model`` (JuPedSim at update interval ``step_s``, default the preset's)."""
-    import tempfile
+def _sim_spec(peds_per_hour: float, duration_s: float, model: str, step_s: float | None):
+    """The orthogonal preset with ``model`` walking a crowd of ``peds_per_hour`` on 5 m sidewalks."""
     from dataclasses import replace
-    from pathlib import Path
-
-    import numpy as np
 
     from scenarios.spec import load_spec
-    from sim import simulate as simmod
 
     base = load_spec("orthogonal")
     peds = replace(base.pedestrians, model=model, **({"step_s": step_s} if step_s is not None else {}))
-    spec = base.with_overrides(duration_s=duration_s, sidewalk_width=5.0, pedestrians=peds,
+    return base.with_overrides(duration_s=duration_s, sidewalk_width=5.0, pedestrians=peds,
                                demand=replace(base.demand, peds_per_hour=peds_per_hour))
-    walls, loops, present, trajs = [], [], [], []
-    for r in range(repeats):
-        with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.perf_counter()
-            rec = simmod.run(spec.with_overrides(seed=r), Path(tmp), progress=False)
-            tracks = rec.tracks
-            walls.append(time.perf_counter() - t0)
-            loops.append(rec.timing.loop_s)
-        per_t = tracks.groupby("t").size()
-        present.append(float(per_t[per_t.index > duration_s / 2].median()))
-        trajs.append(tracks["track_id"].nunique())
+
+
+def _sim_run(spec, seed: int) -> tuple[float, float, float, int]:
+    """One recorded run: (wall s, loop s, median walkers present in the second half, trajectories)."""
+    import tempfile
+    from pathlib import Path
+
+    from sim import simulate as simmod
+
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        rec = simmod.run(spec.with_overrides(seed=seed), Path(tmp), progress=False)
+        tracks = rec.tracks
+        wall = time.perf_counter() - t0
+    per_t = tracks.groupby("t").size()
+    return wall, rec.timing.loop_s, float(per_t[per_t.index > spec.duration_s / 2].median()), tracks["track_id"].nunique()
+
+
+def _sim_summary(spec, runs: list[tuple[float, float, float, int]]) -> dict:
+    """The medians of ``runs`` (see :func:`_sim_run`), printed."""
+    walls, loops, present, trajs = (np.array(x, float) for x in zip(*runs))
+    duration_s, peds, model = spec.duration_s, spec.pedestrians, spec.pedestrians.model
     wall, loop = float(np.median(walls)), float(np.median(loops))
     out = {"model": model, "jupedsim_step_s": peds.step_s if model in ("jupedsim", "sumo-jupedsim") else None,
            "loop_sim_s_per_wall_s": duration_s / loop, "end_to_end_sim_s_per_wall_s": duration_s / wall,
@@ -199,12 +203,31 @@ def bench_simulation(peds_per_hour: float = 6500.0, duration_s: float = 600.0, r
     what = f"{model}" + (f" (JuPedSim step {peds.step_s:g} s)" if model in ("jupedsim", "sumo-jupedsim") else "")
     print(f"{what}: {duration_s:g} simulated s at 0.1 s with a median "
           f"{out['pedestrians_present_median']:.0f} pedestrians present "
-          f"(second half), median of {repeats} runs:\n"
+          f"(second half), median of {len(runs)} runs:\n"
           f"  step + record loop: {loop:.2f} s -> {out['loop_sim_s_per_wall_s']:.0f}x real time\n"
           f"  end to end (netconvert, demand, loop, tables): {wall:.2f} s -> "
           f"{out['end_to_end_sim_s_per_wall_s']:.0f}x real time, "
           f"{out['trajectories_per_wall_s']:.1f} trajectories per wall s")
     return out
+
+
+def bench_simulation(peds_per_hour: float = 6500.0, duration_s: float = 600.0, repeats: int = 3,
+                     model: str = "jupedsim", step_s: float | None = None) -> dict:
+    """Recording speed through libsumo at 0.1 s with many walkers present: median of ``repeats`` runs
+    with pedestrian ``model`` (JuPedSim at update interval ``step_s``, default the preset's)."""
+    return bench_simulations((model,), peds_per_hour, duration_s, repeats, step_s)[model]
+
+
+def bench_simulations(models, peds_per_hour: float = 6500.0, duration_s: float = 600.0, repeats: int = 3,
+                      step_s: float | None = None) -> dict[str, dict]:
+    """:func:`bench_simulation` for each of ``models``, their runs interleaved (run ``r`` of every model,
+    then run ``r + 1``: on a shared machine, a slow spell then slows them all, not one model)."""
+    specs = {m: _sim_spec(peds_per_hour, duration_s, m, step_s) for m in models}
+    runs: dict[str, list] = {m: [] for m in models}
+    for r in range(repeats):
+        for m in models:
+            runs[m].append(_sim_run(specs[m], seed=r))
+    return {m: _sim_summary(specs[m], runs[m]) for m in models}
 
 
 def bench_env(model=None, peds: int = 20, steps: int = 300) -> dict:

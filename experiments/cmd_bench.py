@@ -42,7 +42,7 @@ def register(sub) -> None:
                     help="walker demand (about 200 present at once)")
     bs.add_argument("--duration", type=number(1, MAX_DURATION_S, unit="s"), default=600.0,
                     help="simulated seconds per run")
-    bs.add_argument("--repeats", type=number(1, 100, integer=True), default=3, help="runs (the median is printed)")
+    bs.add_argument("--repeats", type=number(1, 100, integer=True), default=3, help="runs per model, interleaved across the models (the median is printed)")
     bs.add_argument("--model", nargs="+", choices=("jupedsim", "striping", "sumo-jupedsim"),
                     default=["jupedsim", "striping", "sumo-jupedsim"],
                     help="pedestrian model(s) to time: JuPedSim in-process, SUMO's striping, JuPedSim through "
@@ -114,13 +114,12 @@ def cmd_bench(args) -> int:
 
 
 def cmd_bench_sim(args) -> int:
-    from experiments.bench import bench_simulation
+    from experiments.bench import bench_simulations
 
-    rtf = {}
-    for model in args.model:
-        out = bench_simulation(peds_per_hour=args.peds_per_hour, duration_s=args.duration, repeats=args.repeats,
-                               model=model, step_s=args.jupedsim_step)
-        rtf[model] = out["loop_sim_s_per_wall_s"]
+    models = list(dict.fromkeys(args.model))
+    outs = bench_simulations(models, peds_per_hour=args.peds_per_hour, duration_s=args.duration,
+                             repeats=args.repeats, step_s=args.jupedsim_step)
+    rtf = {model: out["loop_sim_s_per_wall_s"] for model, out in outs.items()}
     if "jupedsim" in rtf:
         ratios = [f"{rtf['jupedsim'] / v:.2f}x {m}'s" for m, v in rtf.items() if m != "jupedsim"]
         if ratios:
