@@ -188,7 +188,8 @@ def _sim_run(spec, seed: int) -> tuple[float, float, float, int]:
         tracks = rec.tracks
         wall = time.perf_counter() - t0
     per_t = tracks.groupby("t").size()
-    return wall, rec.timing.loop_s, float(per_t[per_t.index > spec.duration_s / 2].median()), tracks["track_id"].nunique()
+    present = float(per_t[per_t.index > spec.duration_s / 2].median())
+    return wall, rec.timing.loop_s, present, tracks["track_id"].nunique()
 
 
 def _sim_summary(spec, runs: list[tuple[float, float, float, int]]) -> dict:

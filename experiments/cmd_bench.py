@@ -42,7 +42,8 @@ def register(sub) -> None:
                     help="walker demand (about 200 present at once)")
     bs.add_argument("--duration", type=number(1, MAX_DURATION_S, unit="s"), default=600.0,
                     help="simulated seconds per run")
-    bs.add_argument("--repeats", type=number(1, 100, integer=True), default=3, help="runs per model, interleaved across the models (the median is printed)")
+    bs.add_argument("--repeats", type=number(1, 100, integer=True), default=3,
+                    help="runs per model, interleaved across the models (the median is printed)")
     bs.add_argument("--model", nargs="+", choices=("jupedsim", "striping", "sumo-jupedsim"),
                     default=["jupedsim", "striping", "sumo-jupedsim"],
                     help="pedestrian model(s) to time: JuPedSim in-process, SUMO's striping, JuPedSim through "
