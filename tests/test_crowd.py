@@ -179,6 +179,32 @@ def test_same_seed_same_tracks(tmp_path):
     assert a.equals(b)
 
 
+def test_crowd_bookkeeping_follows_jupedsim(tmp_path, monkeypatch):
+    """The crowd reads its agents' ids only when some left (JuPedSim keeps their order; CHECK_ORDER
+    checks it every step): each step its walkers and positions are JuPedSim's agents', in order, and
+    a walker parked at a kerb (nothing to decide until the signal or a vehicle hold changes) is in
+    its waiting set."""
+    import sim.crowd as crowd_mod
+
+    monkeypatch.setattr(crowd_mod, "CHECK_ORDER", True)
+    spec = _spec(120.0)
+    net = build(spec, tmp_path / "net")
+    world = World(spec, net, tmp_path, record=True)
+    parked = 0
+    with SumoSession(world.sumo_args(), holder="test") as session:
+        world.attach(session)
+        for _ in range(int(spec.duration_s * 10)):
+            world.step()
+            crowd = world.crowd
+            agents = list(crowd.sim.agents())
+            assert list(world.ids) == [crowd.active[a.id].walker.id for a in agents]
+            assert world.positions == [a.position for a in agents]
+            stage = {a.id: a.stage_id for a in agents}
+            assert all(stage[aid] == sid for aid, (_cid, sid) in crowd._parked.items())
+            parked += len(crowd._parked)
+    assert parked > 0
+
+
 @pytest.mark.parametrize("angle", [30.0, 45.0, 135.0, 150.0])
 def test_acute_and_obtuse_corners_have_room_to_wait(angle, tmp_path):
     """The sweep's extreme angles (30-150 deg): at the tip of an acute corner the sidewalk behind a
