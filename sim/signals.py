@@ -64,6 +64,8 @@ class SignalController:
                 self.kind.append(("veh", arm % 2, direction == "s"))
         self.crossing_lanes = sorted({k[2] for k in self.kind if k[0] == "ped"})
         self._last = None
+        self._key: tuple | None = None  # the phase last applied, its state string and records
+        self._state, self._rec = "", {}
         self.pedestrian_state: dict[str, str] = {}  # crossing lane -> green / yellow / red, as last applied
 
     def phase(self, t: float):
@@ -73,17 +75,21 @@ class SignalController:
     def apply(self, t: float) -> dict[str, str] | None:
         """Set SUMO's state for time ``t``; returns the crossings' recorded states when they change."""
         veh, ped = self.phase(t)
-        chars = []
-        for kind in self.kind:
-            if kind[0] == "veh":
-                c = veh[kind[1]]
-                chars.append("g" if c == "G" and not kind[2] else c)
-            else:
-                chars.append("G" if ped[kind[1]] == "green" else "r")
-        state = "".join(chars)
-        self.ls.trafficlight.setRedYellowGreenState(self.tls, state)
-        self.pedestrian_state = {lane: ped[k[1]] for lane, k in ((k[2], k) for k in self.kind if k[0] == "ped")}
-        rec = {f"ped_{lane}": st for lane, st in self.pedestrian_state.items()}
+        key = (*veh, *ped)
+        if key != self._key:  # a new phase: its state string and pedestrian states (else as last step)
+            self._key = key
+            chars = []
+            for kind in self.kind:
+                if kind[0] == "veh":
+                    c = veh[kind[1]]
+                    chars.append("g" if c == "G" and not kind[2] else c)
+                else:
+                    chars.append("G" if ped[kind[1]] == "green" else "r")
+            self._state = "".join(chars)
+            self.pedestrian_state = {lane: ped[k[1]] for lane, k in ((k[2], k) for k in self.kind if k[0] == "ped")}
+            self._rec = {f"ped_{lane}": st for lane, st in self.pedestrian_state.items()}
+        self.ls.trafficlight.setRedYellowGreenState(self.tls, self._state)  # every step (as always)
+        rec = self._rec
         if rec != self._last:
             self._last = rec
             return rec
