@@ -30,6 +30,8 @@ Behaviour (all :class:`scenarios.spec.Pedestrians` parameters; sources in the RE
   of its two crosswalks shows walk, or else turns to walk first; so does a share ``either_road``
   of the one-crossing walkers (its own road when both walk as soon), who take the other road
   rather than wait.
+- **Platoons.** With ``demand.platoon_ratio`` above 1, more walkers reach their first kerb during
+  walk than chance would bring (:func:`sim.demand.with_platoons`).
 - **Speed mix.** Desired speeds from two normal laws (``speed_under_65``, ``speed_over_65``,
   mean and sd) mixed by ``share_over_65``.
 
@@ -43,46 +45,28 @@ Same spec and seed -> the same walkers, choices and byte-identical tracks: every
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
+from itertools import chain
+from operator import attrgetter
 
 import numpy as np
 
 from scenarios.spec import ScenarioSpec
-from tasnsc.curbside.geometry import unit
 
 from .demand import Walker, _sidewalk, with_platoons
+from .journeys import APPROACH_M, LAND_PAST_M, Journeys, _Plan  # noqa: F401 (APPROACH_M, LAND_PAST_M: re-exported)
 from .network import Network
 from .signals import time_to_walk
-from .walkable import LANE_ACROSS, CrowdError, _Kerb, exit_polygons, waiting_slots, walkable_area
+from .walkable import CrowdError, exit_polygons, walkable_area
 
 BEHAVIOUR_SEED_OFFSET = 7919  # the behaviour draws' stream: spec.seed + this
-LAND_PAST_M = 1.0  # the personal waypoint past the far kerb, m onto the far sidewalk
 CLEARANCE_M = 0.5  # waypoints and waiting slots at least this far from a wall (agents crowd and stall there)
-APPROACH_M = 1.2  # a walker's kerb waypoint: this far before the crosswalk, on its own side
 AGENT_RADIUS_M = 0.2
+CHECK_ORDER = False  # read every agent's id each step, to check the order kept (tests)
+_ID, _STAGE, _POSITION = attrgetter("id"), attrgetter("stage_id"), attrgetter("position")  # native agents' fields
 
 
-@dataclass
-class _Plan:
-    """One walker in JuPedSim: its journeys (one, or two for a diagonal walker's two orders)."""
-
-    walker: Walker
-    journeys: list  # [(journey id, [stage ids], [kerbs or None per stage])]
-    choice: int = 0
-    agent: int | None = None
-    decided: bool = False
-    impatient: dict = field(default_factory=dict)  # kerb stage -> crosses it against the signal
-    waits: tuple = ()  # a diagonal walker's seconds to walk at its two crosswalks, when it chose
-    on_arrival: bool = False
-    on_flash: bool = False  # starts across at flashing don't-walk
-    endurance_q: float = 0.5  # quantile of the endurance law (drawn once)
-    arrived: dict = field(default_factory=dict)  # kerb stage -> arrival time
-    go_at: dict = field(default_factory=dict)  # kerb stage -> time it crosses against the signal
-    red_starts: list = field(default_factory=list)  # crossings it started on don't-walk (stage ids)
-    started: set = field(default_factory=set)  # kerb stages it has left
-
-
-class Crowd:
+class Crowd(Journeys):
     """The spec's walkers as JuPedSim agents on ``net``'s walkable area.
 
     ``step(t, ped_state)`` advances 0.1 s (``ped_state``: crossing lane id -> green / yellow /
@@ -112,132 +96,21 @@ class Crowd:
         self.done: list[_Plan] = []
         self.ids: tuple[str, ...] = ()
         self.positions: list[tuple[float, float]] = []
-        self.free = np.zeros(0, bool)  # per present walker: not waiting at (or heading for) a kerb
+        self._at_kerb: list[bool] = []  # per present walker: at a kerb's waiting set (see free)
+        self._xy = self._free = None
         self._kerb_by_stage = {st: k for k in self.kerbs.values() for st in k.stages.values()}
         self._ws_free: dict[int, bool] = {}  # waiting set -> inactive (walk) as last set
         self._stage: dict[int, int] = {}  # agent -> its stage after the last iterate
-        self._watch: set[int] = set()  # agents undecided or at a kerb
-
-    # -- geometry -------------------------------------------------------------------------------
-    def _kerbs(self) -> dict[tuple[str, int], _Kerb]:
-        """Two waiting sets at each end of each crosswalk, keyed by (crossing lane, corner index)."""
-
-        out = {}
-        for k, c in enumerate(self.net.corners):
-            for cid in (c.crossing1, c.crossing2):
-                if cid is None:
-                    continue
-                shape, width = self.net.lanes[cid]
-                a, b = shape[0], shape[-1]
-                near, far = (a, b) if np.linalg.norm(a - c.point) <= np.linalg.norm(b - c.point) else (b, a)
-                u = unit(far - near)
-                n = np.array([-u[1], u[0]])
-                kerb = _Kerb(cid, k, near, far, n, width / 2)
-                for side in (1, -1):  # one waiting set each side of the centre line: walkers keep to theirs
-                    slots = waiting_slots(kerb, side, self._clear)
-                    if not slots:
-                        raise CrowdError(f"{self.net.net_file}: no room to wait at the kerb of crossing {cid} "
-                                         f"by corner c{k}")
-                    kerb.slots[side] = slots
-                    kerb.stages[side] = self.sim.add_waiting_set_stage(slots)
-                out[(cid, k)] = kerb
-        return out
-
-    def _landing(self, kerb: _Kerb, off: float, *, at_near: bool = False) -> tuple[float, float]:
-        """A point just past ``kerb``'s far end (``at_near``: just before its near end), ``off`` m
-        across; pulled toward the centre line (and the kerb) until it is walkable (a crosswalk wider
-        than the sidewalk it lands on)."""
-        from shapely import contains_xy
-
-        u = unit(kerb.far - kerb.near)
-        end, step, dists = ((kerb.near, -u, (APPROACH_M, 0.8, 0.4)) if at_near
-                            else (kerb.far, u, (LAND_PAST_M, 0.5, 0.0)))
-        for past in dists:
-            for f in (1.0, 0.75, 0.5, 0.25, 0.0):
-                q = end + step * past + kerb.across * off * f
-                if contains_xy(self._clear, *q):
-                    return float(q[0]), float(q[1])
-        q = kerb.far - u * 0.3
-        return float(q[0]), float(q[1])
-
-    def _on_sidewalk(self, lane: str, from_far: float, lateral: float) -> tuple[float, float]:
-        """The point ``from_far`` m from the far end of sidewalk ``lane``, ``lateral`` m to the left of
-        its direction of travel toward the junction for ``in`` lanes (departPosLat's convention)."""
-        shape, _ = self.net.lanes[lane]
-        start, end = (shape[0], shape[-1])
-        d = unit(end - start)
-        pos = from_far if lane.startswith("in") else np.linalg.norm(end - start) - from_far
-        q = start + d * pos + np.array([-d[1], d[0]]) * lateral
-        return float(q[0]), float(q[1])
-
-    # -- walkers --------------------------------------------------------------------------------
-    def _with_speed(self, w: Walker, rng) -> Walker:
-        p = self.spec.pedestrians
-        law = p.speed_over_65 if rng.random() < p.share_over_65 else p.speed_under_65
-        d = self.spec.demand
-        return replace(w, speed=round(float(np.clip(rng.normal(*law), d.speed_min, d.speed_max)), 3))
-
-    def _plan(self, w: Walker, rng) -> _Plan:
-        jps, p = self.jps, self.spec.pedestrians
-        side = 1 if w.approach == "curb1" else 2
-        here = _sidewalk(w.corner, side)
-        length = self.net.lane_length(here)
-        from_far = w.decision_pos if here.startswith("in") else length - w.decision_pos
-        lat = float(np.clip(w.lateral, -1.0, 1.0))
-        decision_xy = self._on_sidewalk(here, from_far, lat)
-        decision = self.sim.add_waypoint_stage(decision_xy, max(0.3, w.waypoint_radius))
-        n = len(self.net.corners)
-        orders = []
-        if w.route == "walk_on":
-            orders.append([("exit", _sidewalk(w.corner, 3 - side))])
-        elif w.route == "turn_back":
-            orders.append([("exit", here)])
-        else:
-            firsts = [w.first] if w.route != "cross_both" else ["cross1", "cross2"]
-            if w.route == "cross_both" and w.first == "cross2":
-                firsts.reverse()
-            if w.route != "cross_both" and p.either_road > 0 and rng.random() < p.either_road:
-                firsts.append("cross2" if w.first == "cross1" else "cross1")  # either road: green first
-            for first in firsts:
-                steps, corner, landing = [], w.corner, None
-                for i, lab in enumerate([first] if w.route != "cross_both" else
-                                        [first, "cross2" if first == "cross1" else "cross1"]):
-                    # cross1: over arm `corner` to corner-1 (landing on its curb 2); cross2: over arm
-                    # corner+1 to corner+1 (landing on its curb 1)
-                    if i == 1:  # the second crosswalk, from the corner the first landed on: over the
-                        # other road (the one beside the curb it did not land on), not back over the first
-                        lab = "cross2" if landing == 1 else "cross1"
-                    c = self.net.corners[corner]
-                    cid = c.crossing1 if lab == "cross1" else c.crossing2
-                    steps.append(("kerb", (cid, corner)))
-                    corner, landing = ((corner - 1) % n, 2) if lab == "cross1" else ((corner + 1) % n, 1)
-                choice = w.then[len(steps) - 1]
-                dest = [_sidewalk(corner, landing), _sidewalk(corner, 3 - landing)][choice]
-                orders.append([*steps, ("exit", dest)])
-        journeys = []
-        for order in orders:
-            stages, kerbs = [decision], [None]
-            came_from = decision_xy
-            for kind, what in order:
-                if kind == "kerb":  # its kerb waypoint, the waiting set, its point past the far kerb
-                    kerb = self.kerbs[what]
-                    # walkers keep to the side of the crosswalk they come from (the edge nearest them)
-                    side = 1.0 if float((np.asarray(came_from) - kerb.near) @ kerb.across) >= 0 else -1.0
-                    off = side * float(rng.uniform(*LANE_ACROSS)) * kerb.half_width
-                    came_from = self._landing(kerb, off)
-                    stages += [self.sim.add_waypoint_stage(self._landing(kerb, off, at_near=True), 0.6),
-                               kerb.stages[int(side)],
-                               self.sim.add_waypoint_stage(came_from, 0.8)]
-                    kerbs += [None, kerb, None]
-                else:
-                    stages.append(self.exits[what])
-                    kerbs.append(None)
-            desc = jps.JourneyDescription(stages)
-            for a, b in zip(stages[:-1], stages[1:]):
-                desc.set_transition_for_stage(a, jps.Transition.create_fixed_transition(b))
-            journeys.append((self.sim.add_journey(desc), stages, kerbs))
-        return _Plan(w, journeys, on_arrival=bool(rng.random() < p.cross_on_arrival),
-                     endurance_q=float(rng.random()), on_flash=bool(rng.random() < p.start_on_flash))
+        self._watch: set[int] = set()  # agents whose choice or kerb to look at next step (undecided or at a kerb)
+        self._undecided: dict[int, int] = {}  # agent -> its decision stage, until it passes it
+        self._parked: dict[int, tuple[str, int]] = {}  # agent -> (crossing, waiting set): nothing to do till it changes
+        self._cross_key: dict[str, tuple] = {}  # crossing -> (signal, held by a vehicle) at the last step
+        self._names: dict[int, str] = {}  # agent -> walker id
+        self._order: list[int] = []  # the agents in JuPedSim's order (that of agents())
+        self._order_changed = False  # since ids was last set
+        self._kerb_crossings = sorted({cid for cid, _ in self.kerbs})
+        self._ws_last: dict[str, bool] | None = None  # crossing -> its waiting sets inactive, as last set
+        self._endurance_law = None  # scipy's frozen lognormal, made on first use
 
     # -- the step -------------------------------------------------------------------------------
     def _spawn(self, t: float) -> None:
@@ -263,6 +136,10 @@ class Crowd:
                 keep.append(pl)
                 continue
             self.active[pl.agent] = pl
+            self._names[pl.agent] = w.id
+            self._order.append(pl.agent)
+            self._order_changed = True
+            self._undecided[pl.agent] = stages[0]
             self._watch.add(pl.agent)
         self.pending = keep + self.pending[n_due:]
 
@@ -272,10 +149,12 @@ class Crowd:
 
     def _endurance(self, q: float, upto: float) -> float:
         """The ``q`` quantile of the endurance law truncated to ``[0, upto]`` s."""
-        from scipy.stats import lognorm
+        law = self._endurance_law
+        if law is None:
+            from scipy.stats import lognorm
 
-        med, p95 = self.spec.pedestrians.endurance_s
-        law = lognorm(s=np.log(p95 / med) / 1.6448536, scale=med)
+            med, p95 = self.spec.pedestrians.endurance_s
+            law = self._endurance_law = lognorm(s=np.log(p95 / med) / 1.6448536, scale=med)
         return float(law.ppf(q * law.cdf(max(upto, 1e-6))))
 
     def _commit_red(self, t: float) -> bool:
@@ -299,83 +178,153 @@ class Crowd:
         """Advance ``dt`` from time ``t``. ``road_clear(crossing, t)`` says whether a walker may step
         onto ``crossing`` against the signal (no vehicle close); ``blocked(crossing)`` whether a
         vehicle is on it or cannot stop before it, so that nobody steps on; None: always clear."""
-        jps = self.jps
-        held = {cid for cid in self.net.crossing_arm if blocked is not None and blocked(cid)}
-        for (cid, _), kerb in self.kerbs.items():
-            free = ped_state.get(cid) == "green" and cid not in held
-            for stage in kerb.stages.values():
-                if self._ws_free.get(stage) != free:
-                    self._ws_free[stage] = free
-                    self.sim.get_stage(stage).state = (jps.WaitingSetState.INACTIVE if free
-                                                       else jps.WaitingSetState.ACTIVE)
+        held = {cid for cid in self.net.crossing_arm if blocked(cid)} if blocked is not None else set()
+        self._set_waiting_sets(ped_state, held)
+        self._unpark(ped_state, held)
         self._spawn(t)
-        for aid in sorted(self._watch):  # undecided or at a kerb, in spawn order (ids go on across runs)
-            pl = self.active[aid]
-            # stages change only in iterate(): last step's reading holds (new walkers: their first stage)
-            sid = self._stage.get(aid, pl.journeys[0][1][0])
-            if pl.decided and sid not in self._kerb_by_stage:
-                continue
-            jid, stages, kerbs = pl.journeys[pl.choice]
-            if not pl.decided and sid != stages[0]:
-                pl.decided = True
-                if len(pl.journeys) == 2:  # a diagonal walker: the crosswalk that walks first
-                    waits = [self.time_to_walk(t, j[2][2].crossing) for j in pl.journeys]
-                    pl.choice, pl.waits = int(np.argmin(waits)), tuple(waits)
-                    if pl.choice != 0:
-                        jid, stages, kerbs = pl.journeys[pl.choice]
-                        self.sim.switch_agent_journey(aid, jid, stages[1])
-                        sid = stages[1]
-                    first = "cross1" if kerbs[2].crossing == self.net.corners[pl.walker.corner].crossing1 else "cross2"
-                    pl.walker = replace(pl.walker, first=first,
-                                        route=pl.walker.route if pl.walker.route == "cross_both" else first)
-            kerb = self._kerb_by_stage.get(sid)
-            if kerb is None:
-                continue
-            i = stages.index(sid)
-            state = ped_state.get(kerb.crossing)
-            go = state == "green" or (state == "yellow" and pl.on_flash and sid not in pl.arrived)
-            red = False
-            if not go:
-                if sid not in pl.arrived:  # at the kerb (its kerb waypoint passed) at don't-walk
-                    pl.arrived[sid] = t
-                if sid in pl.arrived and state == "red":
-                    if sid not in pl.impatient:
-                        pl.impatient[sid] = self._commit_red(t)
-                    if pl.impatient[sid]:
-                        if sid not in pl.go_at:
-                            left = self.time_to_walk(t, kerb.crossing)
-                            wait = 0.0 if pl.on_arrival else self._endurance(pl.endurance_q, max(0.0, left - 1.0))
-                            pl.go_at[sid] = t + wait
-                        go = red = t >= pl.go_at[sid] and (road_clear is None or road_clear(kerb.crossing, t))
-            if go and kerb.crossing in held:  # a vehicle is on the crosswalk or cannot stop: wait
-                go = red = False
-            if go:
-                pl.started.add(sid)
-                self.n_started += 1
-                if red:
-                    pl.red_starts.append(sid)
-                    self.n_red += 1
-                decided = pl.impatient.get(sid)
-                if decided is True:  # crossed against the signal, or was blocked until it showed walk
-                    self._committed -= 1
-                elif decided is False:
-                    self._patient -= 1
-                self.sim.switch_agent_journey(aid, jid, stages[i + 1])
+        for aid in sorted(self._watch):  # in spawn order (ids go on across runs)
+            self._decide(aid, t, ped_state, held, road_clear)
         self.sim.iterate(self.substeps)
+        self._read()
+
+    def _unpark(self, ped_state: dict[str, str], held: set[str]) -> None:
+        """Watch again the walkers parked at a crosswalk whose signal or vehicle hold changed."""
+        key = {cid: (ped_state.get(cid), cid in held) for cid in self._kerb_crossings}
+        changed = {cid for cid, k in key.items() if self._cross_key.get(cid) != k}
+        self._cross_key = key
+        if changed and self._parked:
+            for aid in [a for a, (cid, _) in self._parked.items() if cid in changed]:
+                del self._parked[aid]
+                self._watch.add(aid)
+
+    def _set_waiting_sets(self, ped_state: dict[str, str], held: set[str]) -> None:
+        """A kerb's waiting sets hold walkers unless its crosswalk walks and no vehicle is committed to it."""
+        free = {cid: ped_state.get(cid) == "green" and cid not in held for cid in self._kerb_crossings}
+        if free == self._ws_last:
+            return
+        self._ws_last = free
+        ws = self.jps.WaitingSetState
+        for (cid, _), kerb in self.kerbs.items():
+            f = free[cid]
+            for stage in kerb.stages.values():
+                if self._ws_free.get(stage) != f:
+                    self._ws_free[stage] = f
+                    self.sim.get_stage(stage).state = ws.INACTIVE if f else ws.ACTIVE
+
+    def _decide(self, aid: int, t: float, ped_state: dict[str, str], held: set[str], road_clear) -> None:
+        """One watched walker (it just passed its decision waypoint, or it is at a kerb): its choice of
+        crosswalk, and whether it starts across now."""
+        pl = self.active[aid]
+        # stages change only in iterate(): last step's reading holds (new walkers: their first stage)
+        sid = self._stage.get(aid, pl.journeys[0][1][0])
+        jid, stages, kerbs = pl.journeys[pl.choice]
+        if not pl.decided:
+            if sid == stages[0]:
+                return
+            pl.decided = True
+            del self._undecided[aid]
+            if len(pl.journeys) == 2:  # a diagonal walker: the crosswalk that walks first
+                waits = [self.time_to_walk(t, j[2][2].crossing) for j in pl.journeys]
+                pl.choice, pl.waits = int(np.argmin(waits)), tuple(waits)
+                if pl.choice != 0:
+                    jid, stages, kerbs = pl.journeys[pl.choice]
+                    self.sim.switch_agent_journey(aid, jid, stages[1])
+                    sid = stages[1]
+                first = "cross1" if kerbs[2].crossing == self.net.corners[pl.walker.corner].crossing1 else "cross2"
+                pl.walker = replace(pl.walker, first=first,
+                                    route=pl.walker.route if pl.walker.route == "cross_both" else first)
+        kerb = self._kerb_by_stage.get(sid)
+        if kerb is None:
+            return
+        state = ped_state.get(kerb.crossing)
+        # the common cases where nothing changes until the crosswalk's signal or hold does (the walker
+        # is parked till then): waiting patiently, or held by a vehicle
+        if ((state == "red" and pl.impatient.get(sid) is False) or (state == "yellow" and sid in pl.arrived)
+                or (state == "green" and kerb.crossing in held)):
+            self._parked[aid] = (kerb.crossing, sid)
+            return
+        go = state == "green" or (state == "yellow" and pl.on_flash and sid not in pl.arrived)
+        red = False
+        if not go:
+            if sid not in pl.arrived:  # at the kerb (its kerb waypoint passed) at don't-walk
+                pl.arrived[sid] = t
+            if state == "red":
+                if sid not in pl.impatient:
+                    pl.impatient[sid] = self._commit_red(t)
+                if pl.impatient[sid]:
+                    if sid not in pl.go_at:
+                        left = self.time_to_walk(t, kerb.crossing)
+                        wait = 0.0 if pl.on_arrival else self._endurance(pl.endurance_q, max(0.0, left - 1.0))
+                        pl.go_at[sid] = t + wait
+                    go = red = t >= pl.go_at[sid] and (road_clear is None or road_clear(kerb.crossing, t))
+        if go and kerb.crossing in held:  # a vehicle is on the crosswalk or cannot stop: wait
+            return
+        if go:
+            pl.started.add(sid)
+            self.n_started += 1
+            if red:
+                pl.red_starts.append(sid)
+                self.n_red += 1
+            decided = pl.impatient.get(sid)
+            if decided is True:  # crossed against the signal, or was blocked until it showed walk
+                self._committed -= 1
+            elif decided is False:
+                self._patient -= 1
+            self.sim.switch_agent_journey(aid, jid, stages[stages.index(sid) + 1])
+
+    def _read(self) -> None:
+        """The walkers present after an iterate: ids, positions, stages; the finished ones retired."""
         agents = list(self.sim._obj.agents())  # the native agents: jupedsim.Agent wraps each in Python per call
-        ids = [a.id for a in agents]
-        stage_list = [a.stage_id for a in agents]
+        stage_list = list(map(_STAGE, agents))
+        self.positions = list(map(_POSITION, agents))
+        ids = self._order
+        # JuPedSim keeps its agents in the order they were added and removes them only at their exit:
+        # with as many as expected, they are the same ones (CHECK_ORDER: verify that, for the tests)
+        if len(agents) != len(ids) or CHECK_ORDER:
+            read = list(map(_ID, agents))
+            kept = set(read)
+            if [a for a in ids if a in kept] != read:
+                raise CrowdError("JuPedSim reordered its agents; the crowd's bookkeeping assumes it does not")
+            ids = self._order = read
+            self._order_changed = True
         stages_now = dict(zip(ids, stage_list))
-        active, kerb_stages = self.active, self._kerb_by_stage
+        active, names = self.active, self._names
         if len(active) > len(ids):
             for aid in [a for a in active if a not in stages_now]:  # reached their exit
                 self.done.append(active.pop(aid))
+                del names[aid]
+                self._undecided.pop(aid, None)
         self._stage = stages_now
-        free = [sid not in kerb_stages for sid in stage_list]
-        self._watch = {a for a, f in zip(ids, free) if not f or not active[a].decided}
-        self.ids = tuple([active[a].walker.id for a in ids])
-        self.positions = [a.position for a in agents]
-        self.free = np.array(free, bool)
+        kerb_stages = self._kerb_by_stage
+        at_kerb = [s in kerb_stages for s in stage_list]
+        # watched next step: walkers at a kerb, and those past their decision waypoint but undecided
+        watch = {a for a, k in zip(ids, at_kerb) if k}
+        parked = self._parked
+        if parked:  # parked walkers stay at their waiting set (it holds them): not watched, unless they left it
+            for a in [a for a, (_, sid) in parked.items() if stages_now.get(a) != sid]:
+                del parked[a]
+            watch.difference_update(parked)
+        watch.update(a for a, first in self._undecided.items() if stages_now[a] != first)
+        self._watch = watch
+        if self._order_changed:
+            self.ids = tuple(map(names.__getitem__, ids))
+            self._order_changed = False
+        self._at_kerb = at_kerb
+        self._xy = self._free = None
+
+    @property
+    def xy(self) -> np.ndarray:
+        """:attr:`positions` as an (n, 2) array (made on first use after each step)."""
+        if self._xy is None:
+            self._xy = np.fromiter(chain.from_iterable(self.positions), float, 2 * len(self.positions)).reshape(-1, 2)
+        return self._xy
+
+    @property
+    def free(self) -> np.ndarray:
+        """Per present walker: not waiting at (or heading for) a kerb."""
+        if self._free is None:
+            self._free = ~np.array(self._at_kerb, bool)
+        return self._free
 
     def waiting_for_walk(self, ped_state: dict[str, str]) -> set[str]:
         """Crosswalks showing walk with a walker waiting at their kerb (after the last step): the

@@ -18,6 +18,8 @@ lane, position and speed per step.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .network import Network
@@ -38,12 +40,15 @@ class VehicleGuard:
     """Holds SUMO's vehicles (``ls``: the libsumo module) before crosswalks walkers claim."""
 
     def __init__(self, ls, net: Network, *, exempt=("ego",), junction: str = "C"):
+        import shapely
         from shapely import LineString, Point, Polygon
-        from shapely.prepared import prep
 
         self.ls, self.exempt, self.junction = ls, set(exempt), junction
         self.polys = {x.id: Polygon(x.polygon) for x in net.crossings if x.polygon is not None}
-        self._claim_zone = {cid: prep(p.buffer(STEPPING_ON_M)) for cid, p in self.polys.items()}
+        self._zone_ids = list(self.polys)
+        self._zones = [p.buffer(STEPPING_ON_M) for p in self.polys.values()]  # where a walker claims the crosswalk
+        for z in self._zones:
+            shapely.prepare(z)
         self.meets: dict[str, list[tuple[str, float, float]]] = {}
         self.length: dict[str, float] = {}
         for lane, (shape, _) in net.lanes.items():
@@ -70,7 +75,10 @@ class VehicleGuard:
         ls.junction.subscribeContext(junction, ls.CMD_GET_VEHICLE_VARIABLE, REACH_M, list(self.vars))
         # crossing -> [(vehicle, distance, speed, whether it can still yield)]
         self.approach: dict[str, list[tuple[str, float, float, bool]]] = {}
-        self._first: dict[str, str] = {}
+        self._holds: list[tuple[str, str, float]] = []
+        self._present: dict = {}
+        self._by_vehicle: dict[str, tuple] = {}  # vehicle -> (its reading, rows, holds) at the last read
+        self._first: dict[str, str] = {}  # vehicle -> the first crosswalk on its path, at the last read
 
     def _chain(self, lane: str, next_edge: str | None) -> list[tuple[str, float]]:
         """(lane, offset of its start from ``lane``'s start) along the path from ``lane`` to ``next_edge``."""
@@ -131,6 +139,8 @@ class VehicleGuard:
                 seen[cid] = (min(a, seen[cid][0]), max(b, seen[cid][1])) if cid in seen else (a, b)
         for cid in [c for c, (_a, b) in seen.items() if b - odo + VEHICLE_LENGTH_M < 0]:
             del seen[cid]
+        if len(seen) < 2:
+            return [(cid, a - odo, b - odo) for cid, (a, b) in seen.items()]
         return sorted(((cid, a - odo, b - odo) for cid, (a, b) in seen.items()), key=lambda r: r[1])
 
     @staticmethod
@@ -143,8 +153,14 @@ class VehicleGuard:
         return d - line >= 0.5 * v * REACTION_S + v * v / (2 * 4.5) + 1.0
 
     def update(self, claimed: set[str]) -> None:
-        """Read the vehicles near the junction; slow those bound for a ``claimed`` crosswalk so
-        that they stop before it.
+        """Read the vehicles near the junction (:meth:`read`), then hold those bound for a ``claimed``
+        crosswalk (:meth:`hold`)."""
+        self.read()
+        self.hold(claimed)
+
+    def read(self) -> None:
+        """Read the vehicles near the junction: which crosswalks each is bound for (:attr:`approach`),
+        and where it would stop for each, should a walker claim it.
 
         A vehicle is slowed to the speed from which :data:`COMFORT_DECEL` stops it at the edge of
         the claimed crosswalk's zone (widened by :data:`CLEARANCE_M`), when it can still stop
@@ -157,67 +173,118 @@ class VehicleGuard:
         res = ls.junction.getContextSubscriptionResults(self.junction) or {}
         lane_v, pos_v, speed_v, odo_v = self.vars
         approach: dict[str, list[tuple[str, float, float, bool]]] = {}
+        holds: list[tuple[str, str, float]] = []  # (crosswalk, vehicle, speed allowed), were it claimed
         first: dict[str, str] = {}  # vehicle -> the first crosswalk on its path
-        cap: dict[str, float] = {}
+        meets, exempt, held_before = self.meets, self.exempt, self.held
+        cache = self._by_vehicle
         for vid, r in res.items():
-            if vid in self.exempt:
+            lane = r[lane_v]
+            if lane not in meets or vid in exempt:
                 continue
-            lane, pos, v = r[lane_v], r[pos_v], r[speed_v]
-            if lane not in self.meets:
-                continue
-            path = self._reach(vid, lane, pos, r[odo_v])
-            if path:
-                first[vid] = path[0][0]
-            held = vid in self.held
-            # a vehicle standing still (held for walkers a little past its aim, or queued at its stop
-            # line with its nose in the zone) can be held where it is (it is not on the crosswalk
-            # itself); a moving one must stop short of STOP_LINE_M
-            line = HELD_LINE_M if v < 0.5 else STOP_LINE_M
-            for k, (cid, d, _out) in enumerate(path):
-                room = k == 0 or d - VEHICLE_LENGTH_M >= path[k - 1][2]
-                # where it stops for a walker: before this crosswalk, or before the one it would stand on
-                stops = [x for x in ((d if room else None), (path[k - 1][1] if k else None))
-                         if x is not None and x > line]
-                # walkers grant a reaction and a margin; braking for a walker already there uses all it has
-                yields = any(self.can_stop(x, v, line=line) for x in stops)
-                approach.setdefault(cid, []).append((vid, d, v, yields))
-                stop_at = next((x for x in stops if self.can_stop(x, v, hard=True, line=line)), None)
-                if cid not in claimed or stop_at is None:
-                    continue
-                allowed = float(np.sqrt(2.0 * COMFORT_DECEL * max(stop_at - STOP_SPARE_M, 0.0)))
-                if allowed < v + 0.5 or held:
-                    cap[vid] = min(cap.get(vid, np.inf), allowed)
+            held = vid in held_before
+            key = (lane, r[pos_v], r[speed_v], r[odo_v], held)
+            last = cache.get(vid)
+            if last is not None and last[0] == key:  # not moved (waiting at a light, held): as last step
+                rows, mine = last[1], last[2]
+            else:
+                rows, mine = self._vehicle(vid, *key)
+                cache[vid] = (key, rows, mine)
+            for cid, row in rows:
+                got = approach.get(cid)
+                if got is None:
+                    approach[cid] = [row]
+                else:
+                    got.append(row)
+            if mine:
+                holds += mine
+            if rows:
+                first[vid] = rows[0][0]
         self.approach, self._first = approach, first
-        for vid, c in cap.items():
-            ls.vehicle.setSpeed(vid, c if c > 0.1 else 0.0)
-        present = set(res)
-        for vid in self.held - set(cap):
-            if vid in present:
-                ls.vehicle.setSpeed(vid, -1.0)
-        self.held = set(cap)
-        for memo in (self._routes, self._seen, self._lane_of):
-            for vid in [v for v in memo if v not in present]:
+        self._holds = holds
+        self._present = res
+        for memo in (self._routes, self._seen, self._lane_of, self._by_vehicle):
+            for vid in [v for v in memo if v not in res]:
                 del memo[vid]
 
-    def claimed(self, positions: np.ndarray, free: np.ndarray) -> set[str]:
-        """Crosswalks with a walker (rows of ``positions`` where ``free``: not waiting) on or at them."""
+    def _vehicle(self, vid: str, lane: str, pos: float, v: float, odo: float, held: bool):
+        """One vehicle's (crosswalk, approach row) per crosswalk on its path, and (crosswalk, vehicle,
+        speed allowed) per crosswalk whose claim would hold it (see :meth:`read`)."""
+        rows, holds = [], []
+        path = self._reach(vid, lane, pos, odo)
+        if not path:
+            return rows, holds
+        # a vehicle standing still (held for walkers a little past its aim, or queued at its stop line
+        # with its nose in the zone) can be held where it is (it is not on the crosswalk itself); a
+        # moving one must stop short of STOP_LINE_M
+        line = HELD_LINE_M if v < 0.5 else STOP_LINE_M
+        # can_stop() inlined (the same arithmetic): the soft margin (a reaction, 1 m), the hard one (braking now)
+        soft = 0.5 * v * REACTION_S + v * v / (2 * 4.5) + 1.0
+        hard = v * v / (2 * 4.5)
+        prev = None
+        for cid, d, out in path:
+            # where it stops for a walker: before this crosswalk, or before the one it would stand on
+            if prev is None:
+                stops = (d,) if d > line else ()
+            else:
+                room = d - VEHICLE_LENGTH_M >= prev[2]
+                stops = tuple(x for x in ((d if room else None), prev[1]) if x is not None and x > line)
+            prev = (cid, d, out)
+            # walkers grant a reaction and a margin; braking for a walker already there uses all it has
+            yields = False
+            for x in stops:
+                if x - line >= soft:
+                    yields = True
+                    break
+            rows.append((cid, (vid, d, v, yields)))
+            for x in stops:
+                if x - line >= hard:
+                    allowed = math.sqrt(2.0 * COMFORT_DECEL * max(x - STOP_SPARE_M, 0.0))
+                    if allowed < v + 0.5 or held:
+                        holds.append((cid, vid, allowed))
+                    break
+        return rows, holds
+
+    def hold(self, claimed: set[str]) -> None:
+        """Slow the vehicles (as last :meth:`read`) bound for a ``claimed`` crosswalk so that they stop
+        before it; hand the others held so far back to SUMO."""
+        cap: dict[str, float] = {}
+        for cid, vid, allowed in self._holds:
+            if cid in claimed:
+                cap[vid] = min(cap.get(vid, math.inf), allowed)
+        set_speed, present = self.ls.vehicle.setSpeed, self._present
+        for vid, c in cap.items():
+            set_speed(vid, c if c > 0.1 else 0.0)
+        for vid in self.held:
+            if vid not in cap and vid in present:
+                set_speed(vid, -1.0)
+        self.held = set(cap)
+
+    def holdable(self) -> set[str]:
+        """The crosswalks whose claim would hold a vehicle, as last :meth:`read`."""
+        return {h[0] for h in self._holds}
+
+    def claimed(self, positions: np.ndarray, free: np.ndarray, among=None) -> set[str]:
+        """Crosswalks (``among`` these, default all) with a walker (rows of ``positions`` where
+        ``free``: not waiting) on or at them."""
         from shapely import contains_xy
 
         if not len(positions) or not free.any():
             return set()
         xy = positions[free]
-        return {cid for cid, z in self._claim_zone.items() if contains_xy(z.context, xy[:, 0], xy[:, 1]).any()}
+        x, y = xy[:, 0], xy[:, 1]
+        return {cid for cid, z in zip(self._zone_ids, self._zones)
+                if (among is None or cid in among) and contains_xy(z, x, y).any()}
 
     def committed(self, crossing: str) -> bool:
         """A vehicle bound for ``crossing`` could not yield on it: it is on it, too close to stop
         (:meth:`can_stop`), or it would stop with its body on the crosswalk before; walkers wait.
         A vehicle held (and stopped) before it for walkers does not count: it waits for them, they
-        go; one held for the next crosswalk with its tail over this one does."""
+        go; one held for the next crosswalk with its tail over this one does. Nor does one that
+        stops at its red light before this, the first crosswalk on its path: that red lasts through
+        this crosswalk's walk (not through the walk of those beyond it)."""
         for vid, d, v, yields in self.approach.get(crossing, ()):
             if vid in self.held and v < 0.5 and d > HELD_LINE_M:  # stopped short of it (not with its tail over it)
                 continue
-            # one that stops at its red light before this, its first crosswalk, need not be waited for:
-            # that red lasts through this crosswalk's walk (not through the walk of those beyond it)
             if not yields and not (self._first.get(vid) == crossing and self._stops_at_red(vid)):
                 return True
         return False

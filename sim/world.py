@@ -121,9 +121,11 @@ class World:
     def _step_crowd(self, t: float) -> None:
         """The in-process walkers: vehicles held before claimed crosswalks, then one JuPedSim step."""
         crowd, guard = self.crowd, self.guard
-        xy = np.asarray(crowd.positions, float).reshape(-1, 2)
+        guard.read()
+        bound = guard.holdable()  # only these crosswalks' claims can hold a vehicle now
         # crosswalks with walkers on them, and those showing walk with walkers waiting to start
-        guard.update(guard.claimed(xy, crowd.free) | crowd.waiting_for_walk(self.controller.pedestrian_state))
+        claims = guard.claimed(crowd.xy, crowd.free, bound) if bound else set()
+        guard.hold(claims | (crowd.waiting_for_walk(self.controller.pedestrian_state) & bound) if bound else set())
         clear_s = self.spec.pedestrians.clear_s
         try:
             crowd.step(t, self.controller.pedestrian_state, road_clear=lambda cid, _t: guard.road_clear(cid, clear_s),
