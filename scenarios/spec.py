@@ -53,11 +53,11 @@ def _check(cond: bool, name: str, expected: str, value) -> None:
 class SignalPlan:
     """Fixed-time plan, s. Road A's vehicles move first; crossings over road B walk with them."""
 
-    cycle_s: float = 60.0
+    cycle_s: float = 75.0  # the SinD sites: 80 s (Changchun), 70 s (Chongqing)
     yellow_s: float = 3.0
     all_red_s: float = 2.0
-    walk_s: float = 14.0  # pedestrian walk (green), from the start of each vehicle green
-    flash_s: float = 8.0  # flashing don't-walk (recorded as yellow), after the walk
+    walk_s: float = 25.0  # pedestrian walk (green), from the start of each vehicle green (SinD: 27-47% of the cycle)
+    flash_s: float = 7.0  # flashing don't-walk (recorded as yellow), after the walk
 
     def validate(self, p: str = "signal") -> None:
         for f in fields(self):
@@ -82,10 +82,10 @@ class Demand:
     # share of walkers crossing one road first (cross1, cross2, cross_both) who take the road ahead of
     # them (beside the other curb) rather than the one beside their approach curb; None: cross1 and
     # cross2 name the roads themselves, whichever way the walker comes
-    straight_share: float | None = None
+    straight_share: float | None = 0.9  # SinD: 19 of 21 and 21 of 22 first crossings over the road ahead
     # platoons: share of walkers reaching their first kerb during walk over the walk's share of the
     # cycle (the HCM platoon ratio; 1: random arrivals; capped at every arrival during walk)
-    platoon_ratio: float = 1.0
+    platoon_ratio: float = 1.9  # SinD: 1.9 at both sites
     speed_mean: float = 1.3  # m/s
     speed_sd: float = 0.2
     speed_min: float = 0.7
@@ -151,7 +151,7 @@ class Pedestrians:
     stripe_width_m: float = 0.35  # striping only
     dawdling: float = 0.2  # striping only: random slow-downs, 0..1
     # behaviour (model "jupedsim"); defaults and their sources: README, "Pedestrian model"
-    red_crossing: float = 0.15  # share of crossings that start on don't-walk
+    red_crossing: float = 0.10  # share of crossings that start on don't-walk
     cross_on_arrival: float = 0.5  # of those, the share who go on arrival (the rest after their endurance)
     start_on_flash: float = 0.8  # share of walkers reaching the kerb at flashing don't-walk who still start
     endurance_s: tuple = (19.0, 53.0)  # waiting endurance: median and 95th percentile, s
