@@ -54,7 +54,6 @@ import os
 import shutil
 import tempfile
 import weakref
-from collections import deque
 from dataclasses import replace
 from pathlib import Path
 
@@ -69,8 +68,8 @@ from tasnsc.evaluation.protocol import ProtocolConfig
 from tasnsc.predictors.baselines import ConstantVelocity
 
 from .ego import convex_overlap, footprint, footprint_distance
-from .env_layout import MAX_EGO_SPEED_MS, InvalidAction, ObservationLayout, check_action  # noqa: F401
-from .env_predict import PredictionLog, load_predictor
+from .env_layout import EGO_SIZE, MAX_EGO_SPEED_MS, InvalidAction, ObservationLayout, check_action  # noqa: F401
+from .env_predict import PredictionLog, WalkerHistory, load_predictor
 from .network import build
 from .session import SumoSession
 from .world import DT, World
@@ -164,9 +163,10 @@ class PedestrianCrossingEnv(gym.Env):
         self._session: SumoSession | None = None
         self._world: World | None = None
         self._cleanup = None
-        self._hist: dict[str, deque] = {}
+        self._hist = WalkerHistory(HISTORY_STEPS)  # each walker's last positions
         self._log: PredictionLog | None = None
-        self._drawn_paths: list[np.ndarray] = []  # world-frame predicted paths of the last step, for render()
+        self._drawn_paths: list[np.ndarray] = []  # world-frame predicted paths (k, H, 2) of the last step, for render()
+        self._vel_n = int(round(VELOCITY_WINDOW_S / DT)) + 1  # samples spanning the velocity window
         self._speed = ego_speed
         self._elapsed = 0.0
         self._collisions = 0
@@ -201,7 +201,7 @@ class PedestrianCrossingEnv(gym.Env):
         self._session.restart(world.sumo_args())  # starts it on the first reset; refused while another is open
         world.attach(self._session)
         ls = self._session.ls
-        self._hist, self._drawn_paths = {}, []
+        self._hist, self._drawn_paths = WalkerHistory(HISTORY_STEPS), []
         self._log.pending.clear()
         for _ in range(int(round(self.warmup_s / DT))):
             self._advance()
@@ -270,9 +270,10 @@ class PedestrianCrossingEnv(gym.Env):
         from .render import draw_frame
 
         st = self._ego_state()
-        walkers = np.array([h[-1] for h in self._hist.values()]) if self._hist else None
+        walkers = self._hist.last() if len(self._hist) else None
+        paths = [p for block in self._drawn_paths for p in block]
         return draw_frame(self._net, ego_xy=None if st is None else st[0], heading=None if st is None else st[1],
-                          walkers=walkers, paths=self._drawn_paths,
+                          walkers=walkers, paths=paths,
                           extent_m=self.scenario.arm_length)
 
     def close(self):
@@ -296,11 +297,7 @@ class PedestrianCrossingEnv(gym.Env):
     def _advance(self):
         world = self._world
         world.step()
-        for pid, xy in zip(world.ids, world.positions):
-            self._hist.setdefault(pid, deque(maxlen=HISTORY_STEPS)).append(xy)
-        present = set(world.ids)
-        for pid in [p for p in self._hist if p not in present]:
-            del self._hist[pid]
+        self._hist.append(world.ids, world.positions)
 
     def _ego_state(self):
         ls = self._session.ls
@@ -334,15 +331,16 @@ class PedestrianCrossingEnv(gym.Env):
 
     def _observe_ego(self, obs: np.ndarray, info: dict, ego: np.ndarray, heading: np.ndarray, speed: float):
         lay = self.layout
-        cross = self._crossing_for_ego()
-        dist_cross = float(np.linalg.norm(np.asarray(cross.centreline).mean(axis=0) - ego)) if cross else 0.0
+        cross, centre, polygon = self._ego_crossing()
+        dist_cross = float(np.linalg.norm(centre - ego)) if cross else 0.0
         obs[:6] = [ego[0], ego[1], speed, heading[0], heading[1], dist_cross]
-        if cross is not None and cross.polygon is not None:
-            info["on_crosswalk"] = convex_overlap(footprint(ego, heading), np.asarray(cross.polygon))
-        ids = list(self._hist)
-        if not ids:
+        if polygon is not None:
+            info["on_crosswalk"] = convex_overlap(footprint(ego, heading), polygon)
+        hist = self._hist
+        if not len(hist):
             return
-        pos = np.array([self._hist[p][-1] for p in ids])
+        slots = hist.slots()
+        pos = hist.last(slots)
         d_all = footprint_distance(ego, heading, pos)
         info["min_distance_m"] = float(d_all.min())
         sumo_hits = [c for c in self._session.ls.simulation.getCollisions() if "ego" in (c.collider, c.victim)
@@ -353,35 +351,51 @@ class PedestrianCrossingEnv(gym.Env):
                 info["collision_this_step"] = True
             else:  # a walker walked into the stopped ego (SUMO walkers do not avoid it)
                 self._contacts += 1
+        order = np.argsort(d_all)
         near = np.hypot(*(pos - ego).T) <= self.visible_m
-        order = [i for i in np.argsort(d_all) if near[i]][:self.max_peds]
-        info["n_pedestrians"] = len(order)
-        sel = [ids[i] for i in order]
-        preds = self._log.predict(self._hist, sel, self._world.signals, self._t, info)
-        stride = max(1, int(round(HORIZON_STEPS / self.path_points)))
-        vel_n = int(round(VELOCITY_WINDOW_S / DT)) + 1  # samples spanning the velocity window
-        for k, pid in enumerate(sel):
-            h = self._hist[pid]
-            m = min(len(h), vel_n)
-            last, first = h[-1], h[-m]
-            v = ((last[0] - first[0]) / (max(1, m - 1) * DT), (last[1] - first[1]) / (max(1, m - 1) * DT))
-            base = lay.slot(k)
-            obs[base:base + 5] = [1.0, last[0] - ego[0], last[1] - ego[1], v[0], v[1]]
-            if preds is None:
-                continue
-            p = preds[k]
-            top = np.argsort(-p.weights)[:self.n_paths]
-            self._drawn_paths += list(p.paths[top])
-            paths = p.paths[top][:, stride - 1::stride][:, :self.path_points] - ego
-            blk = np.zeros((self.n_paths, self.path_points, 2), np.float32)
-            blk[:len(top), :paths.shape[1]] = paths
-            obs[base + 5:base + 5 + blk.size] = blk.ravel()
-            w = np.zeros(self.n_paths, np.float32)
-            w[:len(top)] = p.weights[top]
-            obs[base + 5 + blk.size:base + lay.per_ped] = w
+        order = order[near[order]][:self.max_peds]
+        S = len(order)
+        info["n_pedestrians"] = S
+        if not S:
+            return
+        keys = list(hist)
+        sel = [keys[i] for i in order.tolist()]
+        preds = self._log.predict(hist, sel, self._world.signals, self._t, info)
+        # the walkers' slots, nearest first: mask, position relative to the ego, velocity over the window
+        mine = slots[order]
+        last = pos[order]
+        m = np.minimum(hist.lengths(mine), self._vel_n)
+        v = (last - hist.back(mine, m)) / (np.maximum(1, m - 1) * DT)[:, None]
+        peds = obs[EGO_SIZE:EGO_SIZE + S * lay.per_ped].reshape(S, lay.per_ped)
+        peds[:, 0] = 1.0
+        peds[:, 1:3] = last - ego
+        peds[:, 3:5] = v
+        if preds is None:
+            return
+        K, PP = self.n_paths, self.path_points
+        stride = max(1, int(round(HORIZON_STEPS / PP)))
+        end = 5 + K * PP * 2
+        for k, p in enumerate(preds):  # each walker's heaviest paths, sampled every stride steps
+            top = np.argsort(-p.weights)[:K]
+            chosen = p.paths[top]
+            self._drawn_paths.append(chosen)
+            pts = chosen[:, stride - 1::stride][:, :PP]
+            row = peds[k]
+            row[5:end].reshape(K, PP, 2)[:len(top), :pts.shape[1]] = pts - ego
+            row[end:end + len(top)] = p.weights[top]
 
     def _crossing_for_ego(self):
         for x in self._net.crossings:
             if self._net.crossing_arm.get(x.id) == self._cross_arm:
                 return x
         return None
+
+    def _ego_crossing(self):
+        """The crossing the ego crosses, its centre and its polygon (or None), kept per network."""
+        net = self._net
+        if getattr(self, "_ego_crossing_of", None) is not net:
+            cross = self._crossing_for_ego()
+            centre = np.asarray(cross.centreline).mean(axis=0) if cross else None
+            polygon = np.asarray(cross.polygon) if cross is not None and cross.polygon is not None else None
+            self._ego_crossing_cache, self._ego_crossing_of = (cross, centre, polygon), net
+        return self._ego_crossing_cache
