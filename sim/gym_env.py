@@ -372,17 +372,36 @@ class PedestrianCrossingEnv(gym.Env):
         peds[:, 3:5] = v
         if preds is None:
             return
+        self._observe_paths(peds, preds, ego)
+
+    def _observe_paths(self, peds: np.ndarray, preds: list, ego: np.ndarray) -> None:
+        """Each selected walker's ``n_paths`` heaviest predicted paths (every ``stride`` steps, relative
+        to the ego) and their weights, into its slot of ``peds`` ``(S, per_ped)`` (a view of the observation)."""
         K, PP = self.n_paths, self.path_points
         stride = max(1, int(round(HORIZON_STEPS / PP)))
         end = 5 + K * PP * 2
-        for k, p in enumerate(preds):  # each walker's heaviest paths, sampled every stride steps
-            top = np.argsort(-p.weights)[:K]
-            chosen = p.paths[top]
-            self._drawn_paths.append(chosen)
-            pts = chosen[:, stride - 1::stride][:, :PP]
-            row = peds[k]
-            row[5:end].reshape(K, PP, 2)[:len(top), :pts.shape[1]] = pts - ego
-            row[end:end + len(top)] = p.weights[top]
+        tops = [np.argsort(-p.weights)[:K] for p in preds]  # (per walker: the order of its own sort)
+        paths = [p.paths for p in preds]
+        if len({a.shape[1:] for a in paths}) != 1:  # paths of unequal lengths: walker by walker
+            for k, (p, top) in enumerate(zip(preds, tops)):
+                chosen = p.paths[top]
+                self._drawn_paths.append(chosen)
+                pts = chosen[:, stride - 1::stride][:, :PP]
+                np.reshape(peds[k, 5:end], (K, PP, 2), copy=False)[:len(top), :pts.shape[1]] = pts - ego
+                peds[k, end:end + len(top)] = p.weights[top]
+            return
+        sizes = np.fromiter((len(t) for t in tops), np.int64, len(tops))
+        firsts = np.cumsum(sizes) - sizes
+        offsets = np.cumsum([0] + [len(a) for a in paths[:-1]])
+        rows = np.concatenate(tops) + np.repeat(offsets, sizes)  # the chosen paths among all walkers' paths
+        chosen = np.concatenate(paths)[rows]
+        self._drawn_paths.append(chosen)
+        walker = np.repeat(np.arange(len(tops)), sizes)
+        rank = np.arange(len(rows)) - np.repeat(firsts, sizes)
+        pts = chosen[:, stride - 1::stride][:, :PP]
+        blocks = np.reshape(peds[:, 5:end], (len(peds), K, PP, 2), copy=False)
+        blocks[walker, rank, :pts.shape[1]] = pts - ego
+        peds[walker, end + rank] = np.concatenate([p.weights for p in preds])[rows]
 
     def _crossing_for_ego(self):
         for x in self._net.crossings:
