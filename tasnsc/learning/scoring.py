@@ -49,30 +49,33 @@ class PositionDensity:
 
     def __call__(self, pos: np.ndarray) -> np.ndarray:
         """Log density ``(P, m)`` of positions ``(m, 2)`` under each pattern (bilinear; floor outside)."""
-        flat, hi, top_cell, around, nx = self._lookup()
+        cells, hi, top_cell, around, nx = self._lookup()
         f = (np.asarray(pos, float) - self.origin) / self.cell  # (m, 2): fractional cells along x, y
         inside = ((f >= 0) & (f <= hi)).all(axis=1)
         f = np.minimum(np.maximum(f, 0.0), top_cell)  # np.clip's numbers
         i = f.astype(int)
-        x, y = (f - i).T
+        r = f - i
+        x, y = r[:, 0:1], r[:, 1:2]
         base = i[:, 1] * nx + i[:, 0]
-        g = flat[:, base + around]  # the four cells around each position: (P, 4, m)
-        g00, g01, g10, g11 = g[:, 0], g[:, 1], g[:, 2], g[:, 3]
+        g = cells[base + around]  # the four cells around each position, every pattern: (4, m, P)
+        g00, g01, g10, g11 = g[0], g[1], g[2], g[3]
         top = g00 + x * (g01 - g00)
-        out = top + y * (g10 + x * (g11 - g10) - top)
-        if inside.all():
-            return out
-        return np.where(inside[None, :], out, np.float32(np.log(DENSITY_FLOOR)))
+        out = (top + y * (g10 + x * (g11 - g10) - top)).T
+        if not inside.all():
+            out = np.where(inside[None, :], out, np.float32(np.log(DENSITY_FLOOR)))
+        return np.ascontiguousarray(out)
 
     def _lookup(self):
-        """For :meth:`__call__` (cached): the grid as ``(P, ny * nx)``, the largest fractional cell
+        """For :meth:`__call__` (cached): the grid cell-major, ``(ny * nx, P)`` (a position's four
+        cells are then four short rows, not ``4 P`` scattered values), the largest fractional cell
         of a position inside it, the largest it is clipped to, the offsets of a cell's four
         corners ``(4, 1)``, and ``nx``.
         """
         cache = self.__dict__.get("_lookup_cache")
         if cache is None:
             P, ny, nx = self.log_density.shape
-            cache = self._lookup_cache = (self.log_density.reshape(P, -1), np.array([nx - 1, ny - 1]),
+            cache = self._lookup_cache = (np.ascontiguousarray(self.log_density.reshape(P, -1).T),
+                                          np.array([nx - 1, ny - 1]),
                                           np.array([nx - 1.000001, ny - 1.000001]),
                                           np.array([0, 1, nx, nx + 1])[:, None], nx)
         return cache
