@@ -67,7 +67,7 @@ from tasnsc.data.scene import walk_value
 from tasnsc.evaluation.protocol import ProtocolConfig
 from tasnsc.predictors.baselines import ConstantVelocity
 
-from .ego import convex_overlap, footprint, footprint_distance
+from .ego import EGO_LENGTH, EGO_WIDTH, convex_overlap, footprint, footprint_distance
 from .env_layout import EGO_SIZE, MAX_EGO_SPEED_MS, InvalidAction, ObservationLayout, check_action  # noqa: F401
 from .env_predict import PredictionLog, WalkerHistory, load_predictor
 from .network import build
@@ -84,6 +84,7 @@ OBS_STEPS = int(round(OBS_S / DT)) + 1  # samples in an observed window, both en
 HORIZON_STEPS = int(round(HORIZON_S / DT))  # points of a predicted path
 VELOCITY_WINDOW_S = ConstantVelocity().window_s  # s over which a walker's observed velocity is taken
 HISTORY_STEPS = OBS_STEPS + HORIZON_STEPS + 10  # positions kept per walker: a window, a horizon, slack
+EGO_REACH = float(np.hypot(EGO_LENGTH / 2, EGO_WIDTH / 2)) + 1e-6  # m, the footprint's enclosing circle
 EXIT_CLEAR_M = 15.0  # m along the exit edge at which the ego has cleared the junction
 
 PROGRESS_REWARD_PER_M = 0.1
@@ -331,11 +332,14 @@ class PedestrianCrossingEnv(gym.Env):
 
     def _observe_ego(self, obs: np.ndarray, info: dict, ego: np.ndarray, heading: np.ndarray, speed: float):
         lay = self.layout
-        cross, centre, polygon = self._ego_crossing()
+        cross, centre, polygon, hub, reach = self._ego_crossing()
         dist_cross = float(np.linalg.norm(centre - ego)) if cross else 0.0
         obs[:6] = [ego[0], ego[1], speed, heading[0], heading[1], dist_cross]
         if polygon is not None:
-            info["on_crosswalk"] = convex_overlap(footprint(ego, heading), polygon)
+            mid = ego - heading * (EGO_LENGTH / 2)  # the footprint's centre
+            # the footprint's and the crosswalk's enclosing circles apart: no overlap, without the full test
+            apart = np.hypot(*(mid - hub)) > reach + EGO_REACH
+            info["on_crosswalk"] = False if apart else convex_overlap(footprint(ego, heading), polygon)
         hist = self._hist
         if not len(hist):
             return
@@ -410,11 +414,16 @@ class PedestrianCrossingEnv(gym.Env):
         return None
 
     def _ego_crossing(self):
-        """The crossing the ego crosses, its centre and its polygon (or None), kept per network."""
+        """The crossing the ego crosses, its centre, its polygon (or None) and the polygon's
+        enclosing circle (centre, radius), kept per network."""
         net = self._net
         if getattr(self, "_ego_crossing_of", None) is not net:
             cross = self._crossing_for_ego()
             centre = np.asarray(cross.centreline).mean(axis=0) if cross else None
-            polygon = np.asarray(cross.polygon) if cross is not None and cross.polygon is not None else None
-            self._ego_crossing_cache, self._ego_crossing_of = (cross, centre, polygon), net
+            polygon = np.asarray(cross.polygon, float) if cross is not None and cross.polygon is not None else None
+            hub = reach = None
+            if polygon is not None:
+                hub = polygon.mean(axis=0)
+                reach = float(np.hypot(*(polygon - hub).T).max()) + 1e-6
+            self._ego_crossing_cache, self._ego_crossing_of = (cross, centre, polygon, hub, reach), net
         return self._ego_crossing_cache
