@@ -155,7 +155,7 @@ class PredictionLog:
                     h = np.vstack([np.repeat(h[:1], self.obs_steps - len(h), axis=0), h])
                 obs_list.append(h)
             last = np.stack([h[-1] for h in obs_list])
-        corners = [self.net.corners[i] for i in nearest_corner(last, self.net.corners).tolist()]
+        corners = [self.net.corners[i] for i in self._nearest_corner(last).tolist()]
         by_corner: dict = {}  # one walk signal per corner (the walkers share it; the gate checks it unchanged)
         walk = []
         for c in corners:
@@ -170,6 +170,16 @@ class PredictionLog:
         for pid, p in zip(sel, preds):
             self.pending.append((t + self.horizon_s, pid, p.paths[int(np.argmax(p.weights))]))
         return preds
+
+    def _nearest_corner(self, xy: np.ndarray) -> np.ndarray:
+        """:func:`tasnsc.data.scene.nearest_corner` of positions ``xy`` ``(n, 2)``, the corner points kept."""
+        corners = self.net.corners
+        if getattr(self, "_corner_pts_of", None) is not corners or len(self._corner_pts) != len(corners):
+            self._corner_pts = np.array([c.point for c in corners])
+            self._corner_pts_of = corners
+        if not len(self._corner_pts):
+            return nearest_corner(xy, corners)
+        return np.argmin(np.linalg.norm(xy[:, None, :] - self._corner_pts[None], axis=-1), axis=1)
 
     def score(self, hist: dict, t: float, info: dict) -> None:
         """``info["prediction_ade_m"]`` / ``["prediction_fde_m"]`` of predictions whose horizon ended at ``t``."""

@@ -253,7 +253,7 @@ class PedestrianCrossingEnv(gym.Env):
         self._elapsed += DT
         ego_alive = "ego" in ls.vehicle.getIDList()
         progress = (ls.vehicle.getDistance("ego") - before) if ego_alive else 0.0
-        obs, info = self._observe()
+        obs, info = self._observe(ego_alive)
         collided = info["collision_this_step"]
         reward = self._reward(progress, collided, info["min_distance_m"], a)
         cleared = (not ego_alive) or (ls.vehicle.getRoadID("ego") == self._exit
@@ -300,15 +300,17 @@ class PedestrianCrossingEnv(gym.Env):
         world.step()
         self._hist.append(world.ids, world.positions)
 
-    def _ego_state(self):
+    def _ego_state(self, alive: bool | None = None):
+        """The ego's front bumper position and unit heading, or None when it has left (``alive``:
+        whether it is still in the simulation, if already known this step)."""
         ls = self._session.ls
-        if "ego" not in ls.vehicle.getIDList():
+        if not (("ego" in ls.vehicle.getIDList()) if alive is None else alive):
             return None
         x, y = ls.vehicle.getPosition("ego")  # front bumper
         ang = np.radians(90.0 - ls.vehicle.getAngle("ego"))  # SUMO: degrees clockwise from north
         return np.array([x, y]), np.array([np.cos(ang), np.sin(ang)])
 
-    def _observe(self):
+    def _observe(self, ego_alive: bool | None = None):
         ls = self._session.ls
         lay = self.layout
         obs = np.zeros(lay.size, dtype=np.float32)
@@ -320,7 +322,7 @@ class PedestrianCrossingEnv(gym.Env):
         obs[lay.signals] = np.asarray(sig + [0.0] * (4 - len(sig)), np.float32)
         self._log.score(self._hist, self._t, info)
         self._drawn_paths = []
-        st = self._ego_state()
+        st = self._ego_state(ego_alive)
         if st is not None:
             self._observe_ego(obs, info, *st, ls.vehicle.getSpeed("ego"))
         info["collisions"] = self._collisions
