@@ -160,7 +160,8 @@ def _first_changed(values, before: np.ndarray | None) -> int | None:
     if before is None:
         return None
     after = _flat(values)
-    if after is not None and after.shape == before.shape and np.array_equal(after, before, equal_nan=True):
+    if after is not None and after.shape == before.shape and (
+            bool((after == before).all()) or np.array_equal(after, before, equal_nan=True)):
         return None
     at = 0
     for i, v in enumerate(values):
@@ -236,11 +237,13 @@ def _all_valid(preds, H: int | None) -> bool:
             return False
         if not preds:
             return True
-        flat_p = np.concatenate([a.ravel() for a in paths]).astype(float, copy=False)
-        flat_w = np.concatenate(weights).astype(float, copy=False)
+        flat_p = np.concatenate(paths, axis=None, dtype=float)
+        flat_w = np.concatenate(weights, dtype=float)
     except (AttributeError, TypeError, ValueError):
         return False
-    if not (np.isfinite(flat_p).all() and np.isfinite(flat_w).all() and (flat_w >= 0).all()):
+    # a finite sum means every value is finite (NaN and inf carry through a sum); an overflowing
+    # sum of finite values goes to the one-by-one check, which passes them
+    if not (np.isfinite(flat_p.sum()) and np.isfinite(flat_w).all() and (flat_w >= 0).all()):
         return False
     starts = np.cumsum([0] + [sh[0] for sh in shapes[:-1]])
     return bool((np.abs(np.add.reduceat(flat_w, starts) - 1.0) <= WEIGHT_SUM_TOL).all())
