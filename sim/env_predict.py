@@ -139,7 +139,7 @@ class PredictionLog:
         self.predictor, self.net, self.obs_steps, self.horizon_s = predictor, net, obs_steps, horizon_s
         self.pending: deque = deque()  # (t due, walker id, best path (H, 2))
 
-    def predict(self, hist: dict, sel: list[str], signals: dict[str, str], t: float, info: dict):
+    def predict(self, hist: Mapping, sel: list[str], signals: dict[str, str], t: float, info: dict):
         """Predictions (one per walker id in ``sel``) from the histories ``hist`` at time ``t`` (s);
         None without a predictor or walkers. Sets ``info["prediction_latency_s"]``."""
         if self.predictor is None or not sel:
@@ -181,7 +181,7 @@ class PredictionLog:
             return nearest_corner(xy, corners)
         return np.argmin(np.linalg.norm(xy[:, None, :] - self._corner_pts[None], axis=-1), axis=1)
 
-    def score(self, hist: dict, t: float, info: dict) -> None:
+    def score(self, hist: Mapping, t: float, info: dict) -> None:
         """``info["prediction_ade_m"]`` / ``["prediction_fde_m"]`` of predictions whose horizon ended at ``t``."""
         ades, fdes = [], []
         while self.pending and self.pending[0][0] <= t + 1e-9:
