@@ -114,6 +114,8 @@ def _sum_last(a: np.ndarray) -> np.ndarray:
 
 #: up to this many points a variance product is small enough that BLAS runs it on one thread anyway
 SMALL_POINTS = 32
+#: bytes of log kernel :meth:`FlowFieldStack.loglik` computes at a time (a few patterns; stays in cache)
+CHUNK_BYTES = 320 << 10
 
 
 @functools.cache
@@ -191,13 +193,17 @@ class FlowFieldStack:
         single-precision kernel of :meth:`loglik` does not see. ``out``: an array ``(P, m, n)`` to
         write into.
         """
+        return np.matmul(self._kernel_inputs(z), self._scaled()[0], out=out)
+
+    def _kernel_inputs(self, z: np.ndarray) -> np.ndarray:
+        """``[z / l, -|z / l|^2 / 2, 1]`` per pattern, ``(P, m, d + 2)``: :meth:`_log_kernel`'s left factor."""
         A, inv = self._scaled()
         d = A.shape[1] - 2
         Zb = np.empty((len(self), len(z), d + 2))
         Zs = np.multiply(z[None], inv, out=Zb[..., :d])  # (P, m, d)
         Zb[..., d] = -0.5 * _sum_last(Zs * Zs)
         Zb[..., d + 1] = 1.0
-        return np.matmul(Zb, A, out=out)
+        return Zb
 
     def _single(self) -> tuple[np.ndarray, np.ndarray]:
         """``sf2 * alpha`` ``(P, n, 2)`` and ``sf2^2 * Kinv`` ``(P, n, n)`` in single precision, for
@@ -217,17 +223,33 @@ class FlowFieldStack:
         the exponential and the products are most of the cost of prediction (float32 halves the
         memory they move and lets the exponential vectorise). The fitted noise variance (0.02 and more
         on the built-in scenes) keeps the variance away from the cancellation in ``sf2 - k Kinv k``.
+
+        The patterns are taken a few at a time (:data:`CHUNK_BYTES` of log kernel), so that each
+        ``(patterns, m, n)`` block stays in cache from the log kernel to the variance: every number is
+        what one pass over all patterns gives (each pattern's products are their own BLAS calls
+        either way), with a fraction of the memory traffic.
         """
         work = thread_workspace()  # the large temporaries reuse memory from call to call (no fresh pages)
-        shape = (len(self), len(z), self.X.shape[1])
-        e = self._log_kernel(z, out=work.get("e", shape, np.float64))
-        k = np.exp(e, out=work.get("k32", shape, np.float32), dtype=np.float32)  # 0 far from the data
+        P, m, n = len(self), len(z), self.X.shape[1]
+        Zb = self._kernel_inputs(z)
+        A = self._scaled()[0]
         alpha, kinv = self._single()
-        mean = np.matmul(k, alpha)
-        with single_thread_blas() if len(z) > SMALL_POINTS else nullcontext():
-            kk = np.matmul(k, kinv, out=work.get("kk", shape, np.float32))
-        kk *= k
-        quad = kk.sum(-1, dtype=np.float64)
+        c = max(1, min(P, CHUNK_BYTES // max(1, m * n * 8)))
+        e = work.get("e", (c, m, n), np.float64)
+        k = work.get("k32", (c, m, n), np.float32)
+        kk = work.get("kk", (c, m, n), np.float32)
+        mean = np.empty((P, m, 2), np.float32)
+        quad = np.empty((P, m))
+        with single_thread_blas() if m > SMALL_POINTS else nullcontext():
+            for a in range(0, P, c):
+                b = min(a + c, P)
+                ek, kc, kkc = e[:b - a], k[:b - a], kk[:b - a]
+                np.matmul(Zb[a:b], A[a:b], out=ek)
+                np.exp(ek, out=kc, dtype=np.float32)  # 0 far from the data
+                np.matmul(kc, alpha[a:b], out=mean[a:b])
+                np.matmul(kc, kinv[a:b], out=kkc)
+                kkc *= kc
+                kkc.sum(-1, dtype=np.float64, out=quad[a:b])
         var = np.maximum(self.sf2[:, None] - quad, 0.0) + self.sn2[:, None]
         dx = v[:, 0] - mean[..., 0] - self.mu[:, None, 0]
         dy = v[:, 1] - mean[..., 1] - self.mu[:, None, 1]
