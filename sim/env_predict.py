@@ -183,6 +183,9 @@ class PredictionLog:
 
     def score(self, hist: Mapping, t: float, info: dict) -> None:
         """``info["prediction_ade_m"]`` / ``["prediction_fde_m"]`` of predictions whose horizon ended at ``t``."""
+        if isinstance(hist, WalkerHistory):
+            self._score_all(hist, t, info)
+            return
         ades, fdes = [], []
         while self.pending and self.pending[0][0] <= t + 1e-9:
             _, pid, best = self.pending.popleft()
@@ -197,3 +200,30 @@ class PredictionLog:
         if ades:
             info["prediction_ade_m"] = float(np.mean(ades))
             info["prediction_fde_m"] = float(np.mean(fdes))
+
+    def _score_all(self, hist: WalkerHistory, t: float, info: dict) -> None:
+        """:meth:`score` of the predictions due, read from ``hist`` at once (the numbers of
+        :func:`~tasnsc.evaluation.metrics.ade` and :func:`~tasnsc.evaluation.metrics.fde`)."""
+        due = []
+        while self.pending and self.pending[0][0] <= t + 1e-9:
+            _, pid, best = self.pending.popleft()
+            if pid in hist:
+                due.append((pid, best))
+        if not due:
+            return
+        slots = hist.slots([pid for pid, _ in due])
+        n = hist.lengths(slots)
+        due = [(s, best) for (_, best), s, m in zip(due, slots.tolist(), n.tolist()) if m >= len(best)]
+        if not due:
+            return
+        if len({len(best) for _, best in due}) != 1:  # paths of unequal lengths: one by one
+            pairs = [(best, hist.windows(np.array([s]), len(best))[0]) for s, best in due]
+            ades = [ade(b, a) for b, a in pairs]
+            fdes = [fde(b, a) for b, a in pairs]
+        else:
+            best = np.stack([b for _, b in due])
+            diff = best - hist.windows(np.array([s for s, _ in due]), best.shape[1])
+            ades = np.linalg.norm(diff, axis=-1).mean(axis=1).tolist()
+            fdes = [float(np.linalg.norm(d)) for d in diff[:, -1]]  # fde's norm of one vector
+        info["prediction_ade_m"] = float(np.mean(ades))
+        info["prediction_fde_m"] = float(np.mean(fdes))

@@ -67,10 +67,21 @@ def test_prediction_log_reads_a_walker_history_as_a_dict_of_positions():
         for pid in [p for p in plain if p not in set(ids)]:
             del plain[pid]
     sel = list(ring)[:5]
-    a = PredictionLog(ConstantVelocity(), net, 8, 5.0).predict(ring, sel, {}, 6.0, {})
-    b = PredictionLog(ConstantVelocity(), net, 8, 5.0).predict({k: v[-20:] for k, v in plain.items()}, sel, {},
-                                                                6.0, {})
+    log_a, log_b = PredictionLog(ConstantVelocity(), net, 8, 5.0), PredictionLog(ConstantVelocity(), net, 8, 5.0)
+    a = log_a.predict(ring, sel, {}, 6.0, {})
+    b = log_b.predict({k: v[-20:] for k, v in plain.items()}, sel, {}, 6.0, {})
     assert len(a) == len(b) == len(sel)
     for p, q in zip(a, b):
         np.testing.assert_array_equal(p.paths, q.paths)
         np.testing.assert_array_equal(p.weights, q.weights)
+    # scored against what the walkers did: the paths are 50 steps, the ring keeps 20 -> none scored ...
+    info_a, info_b = {}, {}
+    log_a.score(ring, 11.0, info_a)
+    log_b.score({k: v[-20:] for k, v in plain.items()}, 11.0, info_b)
+    assert info_a == info_b == {}
+    # ... and with paths as short as the kept history, the same errors either way
+    log_a.pending.extend((11.0, pid, rng.normal(size=(12, 2))) for pid in sel)
+    log_b.pending.extend(log_a.pending)
+    log_a.score(ring, 11.0, info_a)
+    log_b.score({k: v[-20:] for k, v in plain.items()}, 11.0, info_b)
+    assert info_a and info_a == info_b
