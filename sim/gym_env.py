@@ -54,7 +54,6 @@ import os
 import shutil
 import tempfile
 import weakref
-from collections import deque
 from dataclasses import replace
 from pathlib import Path
 
@@ -68,9 +67,9 @@ from tasnsc.data.scene import walk_value
 from tasnsc.evaluation.protocol import ProtocolConfig
 from tasnsc.predictors.baselines import ConstantVelocity
 
-from .ego import convex_overlap, footprint, footprint_distance
-from .env_layout import MAX_EGO_SPEED_MS, InvalidAction, ObservationLayout, check_action  # noqa: F401
-from .env_predict import PredictionLog, load_predictor
+from .ego import EGO_LENGTH, EGO_WIDTH, convex_overlap, footprint, footprint_distance
+from .env_layout import EGO_SIZE, MAX_EGO_SPEED_MS, InvalidAction, ObservationLayout, check_action  # noqa: F401
+from .env_predict import PredictionLog, WalkerHistory, load_predictor
 from .network import build
 from .session import SumoSession
 from .world import DT, World
@@ -85,6 +84,7 @@ OBS_STEPS = int(round(OBS_S / DT)) + 1  # samples in an observed window, both en
 HORIZON_STEPS = int(round(HORIZON_S / DT))  # points of a predicted path
 VELOCITY_WINDOW_S = ConstantVelocity().window_s  # s over which a walker's observed velocity is taken
 HISTORY_STEPS = OBS_STEPS + HORIZON_STEPS + 10  # positions kept per walker: a window, a horizon, slack
+EGO_REACH = float(np.hypot(EGO_LENGTH / 2, EGO_WIDTH / 2)) + 1e-6  # m, the footprint's enclosing circle
 EXIT_CLEAR_M = 15.0  # m along the exit edge at which the ego has cleared the junction
 
 PROGRESS_REWARD_PER_M = 0.1
@@ -164,9 +164,10 @@ class PedestrianCrossingEnv(gym.Env):
         self._session: SumoSession | None = None
         self._world: World | None = None
         self._cleanup = None
-        self._hist: dict[str, deque] = {}
+        self._hist = WalkerHistory(HISTORY_STEPS)  # each walker's last positions
         self._log: PredictionLog | None = None
-        self._drawn_paths: list[np.ndarray] = []  # world-frame predicted paths of the last step, for render()
+        self._drawn_paths: list[np.ndarray] = []  # world-frame predicted paths (k, H, 2) of the last step, for render()
+        self._vel_n = int(round(VELOCITY_WINDOW_S / DT)) + 1  # samples spanning the velocity window
         self._speed = ego_speed
         self._elapsed = 0.0
         self._collisions = 0
@@ -201,7 +202,7 @@ class PedestrianCrossingEnv(gym.Env):
         self._session.restart(world.sumo_args())  # starts it on the first reset; refused while another is open
         world.attach(self._session)
         ls = self._session.ls
-        self._hist, self._drawn_paths = {}, []
+        self._hist, self._drawn_paths = WalkerHistory(HISTORY_STEPS), []
         self._log.pending.clear()
         for _ in range(int(round(self.warmup_s / DT))):
             self._advance()
@@ -252,7 +253,7 @@ class PedestrianCrossingEnv(gym.Env):
         self._elapsed += DT
         ego_alive = "ego" in ls.vehicle.getIDList()
         progress = (ls.vehicle.getDistance("ego") - before) if ego_alive else 0.0
-        obs, info = self._observe()
+        obs, info = self._observe(ego_alive)
         collided = info["collision_this_step"]
         reward = self._reward(progress, collided, info["min_distance_m"], a)
         cleared = (not ego_alive) or (ls.vehicle.getRoadID("ego") == self._exit
@@ -270,9 +271,10 @@ class PedestrianCrossingEnv(gym.Env):
         from .render import draw_frame
 
         st = self._ego_state()
-        walkers = np.array([h[-1] for h in self._hist.values()]) if self._hist else None
+        walkers = self._hist.last() if len(self._hist) else None
+        paths = [p for block in self._drawn_paths for p in block]
         return draw_frame(self._net, ego_xy=None if st is None else st[0], heading=None if st is None else st[1],
-                          walkers=walkers, paths=self._drawn_paths,
+                          walkers=walkers, paths=paths,
                           extent_m=self.scenario.arm_length)
 
     def close(self):
@@ -296,21 +298,19 @@ class PedestrianCrossingEnv(gym.Env):
     def _advance(self):
         world = self._world
         world.step()
-        for pid, xy in zip(world.ids, world.positions):
-            self._hist.setdefault(pid, deque(maxlen=HISTORY_STEPS)).append(xy)
-        present = set(world.ids)
-        for pid in [p for p in self._hist if p not in present]:
-            del self._hist[pid]
+        self._hist.append(world.ids, world.positions)
 
-    def _ego_state(self):
+    def _ego_state(self, alive: bool | None = None):
+        """The ego's front bumper position and unit heading, or None when it has left (``alive``:
+        whether it is still in the simulation, if already known this step)."""
         ls = self._session.ls
-        if "ego" not in ls.vehicle.getIDList():
+        if not (("ego" in ls.vehicle.getIDList()) if alive is None else alive):
             return None
         x, y = ls.vehicle.getPosition("ego")  # front bumper
         ang = np.radians(90.0 - ls.vehicle.getAngle("ego"))  # SUMO: degrees clockwise from north
         return np.array([x, y]), np.array([np.cos(ang), np.sin(ang)])
 
-    def _observe(self):
+    def _observe(self, ego_alive: bool | None = None):
         ls = self._session.ls
         lay = self.layout
         obs = np.zeros(lay.size, dtype=np.float32)
@@ -322,7 +322,7 @@ class PedestrianCrossingEnv(gym.Env):
         obs[lay.signals] = np.asarray(sig + [0.0] * (4 - len(sig)), np.float32)
         self._log.score(self._hist, self._t, info)
         self._drawn_paths = []
-        st = self._ego_state()
+        st = self._ego_state(ego_alive)
         if st is not None:
             self._observe_ego(obs, info, *st, ls.vehicle.getSpeed("ego"))
         info["collisions"] = self._collisions
@@ -334,15 +334,19 @@ class PedestrianCrossingEnv(gym.Env):
 
     def _observe_ego(self, obs: np.ndarray, info: dict, ego: np.ndarray, heading: np.ndarray, speed: float):
         lay = self.layout
-        cross = self._crossing_for_ego()
-        dist_cross = float(np.linalg.norm(np.asarray(cross.centreline).mean(axis=0) - ego)) if cross else 0.0
+        cross, centre, polygon, hub, reach = self._ego_crossing()
+        dist_cross = float(np.linalg.norm(centre - ego)) if cross else 0.0
         obs[:6] = [ego[0], ego[1], speed, heading[0], heading[1], dist_cross]
-        if cross is not None and cross.polygon is not None:
-            info["on_crosswalk"] = convex_overlap(footprint(ego, heading), np.asarray(cross.polygon))
-        ids = list(self._hist)
-        if not ids:
+        if polygon is not None:
+            mid = ego - heading * (EGO_LENGTH / 2)  # the footprint's centre
+            # the footprint's and the crosswalk's enclosing circles apart: no overlap, without the full test
+            apart = np.hypot(*(mid - hub)) > reach + EGO_REACH
+            info["on_crosswalk"] = False if apart else convex_overlap(footprint(ego, heading), polygon)
+        hist = self._hist
+        if not len(hist):
             return
-        pos = np.array([self._hist[p][-1] for p in ids])
+        slots = hist.slots()
+        pos = hist.last(slots)
         d_all = footprint_distance(ego, heading, pos)
         info["min_distance_m"] = float(d_all.min())
         sumo_hits = [c for c in self._session.ls.simulation.getCollisions() if "ego" in (c.collider, c.victim)
@@ -353,35 +357,75 @@ class PedestrianCrossingEnv(gym.Env):
                 info["collision_this_step"] = True
             else:  # a walker walked into the stopped ego (SUMO walkers do not avoid it)
                 self._contacts += 1
+        order = np.argsort(d_all)
         near = np.hypot(*(pos - ego).T) <= self.visible_m
-        order = [i for i in np.argsort(d_all) if near[i]][:self.max_peds]
-        info["n_pedestrians"] = len(order)
-        sel = [ids[i] for i in order]
-        preds = self._log.predict(self._hist, sel, self._world.signals, self._t, info)
-        stride = max(1, int(round(HORIZON_STEPS / self.path_points)))
-        vel_n = int(round(VELOCITY_WINDOW_S / DT)) + 1  # samples spanning the velocity window
-        for k, pid in enumerate(sel):
-            h = self._hist[pid]
-            m = min(len(h), vel_n)
-            last, first = h[-1], h[-m]
-            v = ((last[0] - first[0]) / (max(1, m - 1) * DT), (last[1] - first[1]) / (max(1, m - 1) * DT))
-            base = lay.slot(k)
-            obs[base:base + 5] = [1.0, last[0] - ego[0], last[1] - ego[1], v[0], v[1]]
-            if preds is None:
-                continue
-            p = preds[k]
-            top = np.argsort(-p.weights)[:self.n_paths]
-            self._drawn_paths += list(p.paths[top])
-            paths = p.paths[top][:, stride - 1::stride][:, :self.path_points] - ego
-            blk = np.zeros((self.n_paths, self.path_points, 2), np.float32)
-            blk[:len(top), :paths.shape[1]] = paths
-            obs[base + 5:base + 5 + blk.size] = blk.ravel()
-            w = np.zeros(self.n_paths, np.float32)
-            w[:len(top)] = p.weights[top]
-            obs[base + 5 + blk.size:base + lay.per_ped] = w
+        order = order[near[order]][:self.max_peds]
+        S = len(order)
+        info["n_pedestrians"] = S
+        if not S:
+            return
+        keys = list(hist)
+        sel = [keys[i] for i in order.tolist()]
+        preds = self._log.predict(hist, sel, self._world.signals, self._t, info)
+        # the walkers' slots, nearest first: mask, position relative to the ego, velocity over the window
+        mine = slots[order]
+        last = pos[order]
+        m = np.minimum(hist.lengths(mine), self._vel_n)
+        v = (last - hist.back(mine, m)) / (np.maximum(1, m - 1) * DT)[:, None]
+        peds = obs[EGO_SIZE:EGO_SIZE + S * lay.per_ped].reshape(S, lay.per_ped)
+        peds[:, 0] = 1.0
+        peds[:, 1:3] = last - ego
+        peds[:, 3:5] = v
+        if preds is None:
+            return
+        self._observe_paths(peds, preds, ego)
+
+    def _observe_paths(self, peds: np.ndarray, preds: list, ego: np.ndarray) -> None:
+        """Each selected walker's ``n_paths`` heaviest predicted paths (every ``stride`` steps, relative
+        to the ego) and their weights, into its slot of ``peds`` ``(S, per_ped)`` (a view of the observation)."""
+        K, PP = self.n_paths, self.path_points
+        stride = max(1, int(round(HORIZON_STEPS / PP)))
+        end = 5 + K * PP * 2
+        tops = [np.argsort(-p.weights)[:K] for p in preds]  # (per walker: the order of its own sort)
+        paths = [p.paths for p in preds]
+        if len({a.shape[1:] for a in paths}) != 1:  # paths of unequal lengths: walker by walker
+            for k, (p, top) in enumerate(zip(preds, tops)):
+                chosen = p.paths[top]
+                self._drawn_paths.append(chosen)
+                pts = chosen[:, stride - 1::stride][:, :PP]
+                np.reshape(peds[k, 5:end], (K, PP, 2), copy=False)[:len(top), :pts.shape[1]] = pts - ego
+                peds[k, end:end + len(top)] = p.weights[top]
+            return
+        sizes = np.fromiter((len(t) for t in tops), np.int64, len(tops))
+        firsts = np.cumsum(sizes) - sizes
+        offsets = np.cumsum([0] + [len(a) for a in paths[:-1]])
+        rows = np.concatenate(tops) + np.repeat(offsets, sizes)  # the chosen paths among all walkers' paths
+        chosen = np.concatenate(paths)[rows]
+        self._drawn_paths.append(chosen)
+        walker = np.repeat(np.arange(len(tops)), sizes)
+        rank = np.arange(len(rows)) - np.repeat(firsts, sizes)
+        pts = chosen[:, stride - 1::stride][:, :PP]
+        blocks = np.reshape(peds[:, 5:end], (len(peds), K, PP, 2), copy=False)
+        blocks[walker, rank, :pts.shape[1]] = pts - ego
+        peds[walker, end + rank] = np.concatenate([p.weights for p in preds])[rows]
 
     def _crossing_for_ego(self):
         for x in self._net.crossings:
             if self._net.crossing_arm.get(x.id) == self._cross_arm:
                 return x
         return None
+
+    def _ego_crossing(self):
+        """The crossing the ego crosses, its centre, its polygon (or None) and the polygon's
+        enclosing circle (centre, radius), kept per network."""
+        net = self._net
+        if getattr(self, "_ego_crossing_of", None) is not net:
+            cross = self._crossing_for_ego()
+            centre = np.asarray(cross.centreline).mean(axis=0) if cross else None
+            polygon = np.asarray(cross.polygon, float) if cross is not None and cross.polygon is not None else None
+            hub = reach = None
+            if polygon is not None:
+                hub = polygon.mean(axis=0)
+                reach = float(np.hypot(*(polygon - hub).T).max()) + 1e-6
+            self._ego_crossing_cache, self._ego_crossing_of = (cross, centre, polygon, hub, reach), net
+        return self._ego_crossing_cache
