@@ -134,8 +134,12 @@ def test_impatient_walkers_go_early(busy):
 
 @pytest.mark.parametrize("share", [0.05, 0.15, 0.3])
 def test_red_crossing_share_follows_its_parameter(tmp_path, share):
-    """Within 3 points of the parameter where the road leaves gaps (300 vehicles an hour)."""
-    world, net, states, _ = _run(_spec(900.0, vehicles=300.0, red_crossing=share), tmp_path)
+    """Within 3 points of the parameter where the road leaves gaps (300 vehicles an hour) and
+    walkers arrive at random (``platoon_ratio`` 1: with platoons fewer reach a kerb at don't-walk,
+    and the share is capped by those who do)."""
+    spec = _spec(900.0, vehicles=300.0, red_crossing=share)
+    spec = replace(spec, demand=replace(spec.demand, platoon_ratio=1.0)).validate()
+    world, net, states, _ = _run(spec, tmp_path)
     entries = _entries(world, net, states)
     measured = np.mean([e[3] == "red" for e in entries])
     assert abs(measured - share) <= 0.03, (share, measured, len(entries))
