@@ -68,7 +68,8 @@ KERB_AFTER_ZONE_S = 5.0  # from the corner zone's edge to stepping onto the cros
 
 def draw_walkers(spec: ScenarioSpec, rng: np.random.Generator, net: Network) -> list[Walker]:
     """Poisson arrivals; each walker picks a corner, an approach sidewalk (``curb2_share``), a route
-    (``route_mix``; with ``straight_share``, its first road ahead of it or beside it), a speed, a lateral offset, and whether it shows its route before the corner zone
+    (``route_mix``; with ``straight_share``, its first road ahead of it or beside it), a speed, a
+    lateral offset, and whether it shows its route before the corner zone
     (``intent_cue``): one who does heads for its crosswalk from a personal point ``decision_m`` before
     the zone; one who does not keeps to the sidewalk's centre until inside the zone."""
     d = spec.demand

@@ -70,12 +70,12 @@ from tasnsc.predictors.baselines import ConstantVelocity
 from .ego import EGO_LENGTH, EGO_WIDTH, convex_overlap, footprint, footprint_distance
 from .env_layout import EGO_SIZE, MAX_EGO_SPEED_MS, InvalidAction, ObservationLayout, check_action  # noqa: F401
 from .env_predict import PredictionLog, WalkerHistory, load_predictor
+from .env_setup import SETTINGS, WORK_PREFIX, _check_settings, _sweep_env_folders  # noqa: F401 (re-exported)
 from .network import build
 from .session import SumoSession
 from .world import DT, World
 
 ROUTES = {"right": ("in0", "out1"), "straight": ("in0", "out2"), "left": ("in0", "out3")}
-WORK_PREFIX = "tasnsc-env-"
 SCENE_SEEDS = 100_000  # an episode's walkers come from a scene seed in 0..SCENE_SEEDS-1
 
 OBS_S = ProtocolConfig().obs_s  # s of history a predictor observes (the evaluation protocol's window)
@@ -92,39 +92,6 @@ COLLISION_PENALTY = 100.0
 NEAR_MISS_PENALTY = 1.0  # per step with a walker closer than near_miss_m
 HARD_BRAKE_MS2 = 3.0  # braking harder than this costs HARD_BRAKE_PENALTY per m/s^2 beyond it
 HARD_BRAKE_PENALTY = 0.05
-
-
-def _sweep_env_folders() -> None:
-    """Remove ``tasnsc-env-PID-*`` temporary folders whose process is gone (a killed run's)."""
-    from tasnsc.data.files import _pid_alive
-
-    tmp = Path(tempfile.gettempdir())
-    for p in tmp.glob(f"{WORK_PREFIX}*-*"):
-        pid = p.name[len(WORK_PREFIX):].split("-", 1)[0]
-        if pid.isdigit() and p.is_dir() and not p.is_symlink() and not _pid_alive(int(pid)):
-            shutil.rmtree(p, ignore_errors=True)
-
-
-#: the environment's numeric settings: (integer?, lowest, lowest allowed itself?, highest), units in the names
-SETTINGS = {
-    "max_peds": (True, 1, True, 200), "n_paths": (True, 1, True, 20), "path_points": (True, 1, True, HORIZON_STEPS),
-    "time_limit_s": (False, 0.0, False, 3600.0), "near_miss_m": (False, 0.0, True, 50.0),
-    "peds_per_hour": (False, 0.0, True, 100_000.0), "warmup_s": (False, 0.0, True, 3600.0),
-    "ego_speed": (False, 0.0, True, MAX_EGO_SPEED_MS), "visible_m": (False, 0.0, False, 1000.0),
-}
-
-
-def _check_settings(**values) -> None:
-    """Refuse a construction value that is not a real number in its range (:data:`SETTINGS`),
-    naming it, the value and the range: ``time_limit_s=-1`` once made an episode of one step."""
-    for name, v in values.items():
-        integer, lo, lo_ok, hi = SETTINGS[name]
-        kind = "an integer" if integer else "a number"
-        ok_type = isinstance(v, (int, np.integer)) if integer else isinstance(v, (int, float, np.integer, np.floating))
-        if isinstance(v, (bool, np.bool_)) or not ok_type or not np.isfinite(float(v)):
-            raise ValueError(f"{name}={v!r}: expected {kind} in {'[' if lo_ok else '('}{lo:g}, {hi:g}]")
-        if not ((v >= lo if lo_ok else v > lo) and v <= hi):
-            raise ValueError(f"{name}={v!r}: expected {kind} in {'[' if lo_ok else '('}{lo:g}, {hi:g}]")
 
 
 class PedestrianCrossingEnv(gym.Env):

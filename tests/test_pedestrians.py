@@ -23,7 +23,9 @@ def _spec(angle: float, *, duration: float = 240.0, seed: int = 7, **demand) -> 
 
 @pytest.fixture(scope="module", params=[90.0, 60.0], ids=["90deg", "60deg"])
 def jps_scene(request, tmp_path_factory):
-    spec = _spec(request.param)
+    # 480 s: at 240 s one corner of the 60-degree scene saw too few walkers for its sidewalk edges
+    # (1.65 m off with 0.3.3's walkers, 0.7 m at 480 s)
+    spec = _spec(request.param, duration=480.0)
     assert spec.pedestrians.model == "jupedsim"
     return spec, simulate(spec, tmp_path_factory.mktemp("jps") / "scene", progress=False)
 

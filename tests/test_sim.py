@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from scenarios.spec import Demand, ScenarioSpec, SpecError, load_spec, presets
+from scenarios.spec import Demand, ScenarioSpec, SignalPlan, SpecError, load_spec, presets
 from sim import network
 from sim.simulate import simulate
 from tasnsc import entry_events, load_scene
@@ -245,11 +245,15 @@ def test_zero_walkers_is_an_error_and_writes_nothing(tmp_path, capsys):
 # -- session, signal plan and World (issue 12) ------------------------------------------------
 
 
+#: the plan these tests time (the default is the SinD-fitted 75 s one)
+PLAN_60 = SignalPlan(cycle_s=60.0, walk_s=14.0, flash_s=8.0)
+
+
 def _small_world(tmp_path, duration_s=70.0):
     from sim.world import World
 
     base = load_spec("orthogonal")
-    spec = base.with_overrides(duration_s=duration_s, seed=3,
+    spec = base.with_overrides(duration_s=duration_s, seed=3, signal=PLAN_60,
                                demand=Demand(**{**base.demand.__dict__, "peds_per_hour": 600.0}))
     return World(spec, network.build(spec, tmp_path / "net"), tmp_path)
 
@@ -301,12 +305,11 @@ def test_the_recorder_refuses_while_an_env_holds_the_simulation(tmp_path):
     (55.0, ["r", "y"], ["red", "red"]), (58.0, ["r", "r"], ["red", "red"]), (60.0, ["G", "r"], ["red", "green"]),
 ])
 def test_signal_plan_phase_boundaries(t, veh, ped):
-    """The default plan (60 s cycle, walk 14 s, flash 8 s, yellow 3 s, all-red 2 s): walkers over
-    road B walk while road A's vehicles have green, and vice versa."""
-    from scenarios.spec import SignalPlan
+    """A plan of 60 s cycle, walk 14 s, flash 8 s, yellow 3 s, all-red 2 s: walkers over road B walk
+    while road A's vehicles have green, and vice versa."""
     from sim.signals import plan_phase
 
-    assert plan_phase(SignalPlan(), t) == (veh, ped)
+    assert plan_phase(PLAN_60, t) == (veh, ped)
 
 
 def test_sumo_signals_walk_flash_and_dont_walk_at_the_plan_times(tmp_path):

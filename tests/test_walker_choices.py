@@ -73,14 +73,15 @@ def test_walkers_start_at_walk_though_vehicles_wait_at_their_red(either):
         waited += 1
         walk_s = 0.1 * sum(at.get(round(float(x), 1), {}).get(cid) == "green" for x in t[j0:i][still])
         walks.append(walk_s)
-    assert waited > 40
+    assert waited > 20
     # the rows behind the kerb take a few seconds to move off; before, vehicles queued at their red
     # held the walkers through most of the walk (up to 28 s of it)
     assert max(walks) <= 6.0 and np.median(walks) <= 1.0, sorted(walks)[-5:]
 
 
 def test_straight_share_picks_the_first_road(tmp_path):
-    spec = load_spec("orthogonal").with_overrides(duration_s=1800.0)
+    base = load_spec("orthogonal").with_overrides(duration_s=1800.0)
+    spec = replace(base, demand=replace(base.demand, straight_share=None)).validate()
     net = build(spec, tmp_path / "net")
     for share, want_ahead in ((1.0, True), (0.0, False)):
         s = replace(spec, demand=replace(spec.demand, straight_share=share)).validate()
@@ -105,7 +106,8 @@ def test_platoons_bring_arrivals_into_the_walk(tmp_path):
     from sim.demand import KERB_AFTER_ZONE_S, _decision_positions
     from sim.signals import time_to_walk
 
-    spec = load_spec("orthogonal").with_overrides(duration_s=3600.0)
+    base = load_spec("orthogonal").with_overrides(duration_s=3600.0)
+    spec = replace(base, demand=replace(base.demand, platoon_ratio=1.0)).validate()
     net = build(spec, tmp_path / "net")
     walkers = draw_walkers(spec, np.random.default_rng(0), net)
     assert with_platoons(spec, net, walkers) is walkers

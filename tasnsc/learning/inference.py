@@ -16,7 +16,8 @@ from functools import lru_cache
 import numpy as np
 
 from ..data.motion import MOVING_SPEED, extrapolate_batch, observed_speeds
-from .gp import FlowFieldStack, FlowGrid
+from .flow_grid import FlowGrid
+from .gp import FlowFieldStack
 from .rollout import concat, integrate
 from .scoring import PositionDensity, pattern_log_weights, window_points
 from .state import PatternModel, PredictSettings
@@ -190,7 +191,7 @@ def mixture(paths: np.ndarray, weights: np.ndarray, owner: np.ndarray, cv: np.nd
 
 
 def flow_table(fields: FlowFieldStack, cell: float, use_signal: bool, prebuild: bool = True) -> FlowGrid:
-    """The mean flow of ``fields`` tabulated on ``cell`` m (see :class:`~tasnsc.learning.gp.FlowGrid`).
+    """The mean flow of ``fields`` tabulated on ``cell`` m (see :class:`~tasnsc.learning.flow_grid.FlowGrid`).
 
     ``prebuild``: tabulate every pattern now (with signals, at the steady signal states); else
     each (pattern, context) table is built when a path first needs it.

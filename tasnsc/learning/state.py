@@ -16,7 +16,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:  # types only: this module imports nothing of the library at run time
-    from .gp import FlowFieldStack, FlowGrid
+    from .flow_grid import FlowGrid
+    from .gp import FlowFieldStack
     from .rollout import ExemplarBank
     from .scoring import PositionDensity
 

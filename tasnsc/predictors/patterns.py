@@ -24,8 +24,9 @@ from ..curbside.frame import CurbsideFrame, FrameStack
 from ..data.scene import Corner
 from ..learning import asnsc
 from ..learning.fitting import exemplar_bank, fit_cv_weight, fit_patterns, successors
+from ..learning.flow_grid import FlowGrid
 from ..learning.frames import CURBSIDE_FRAMES, SCENE_FRAME, SceneFrame
-from ..learning.gp import FlowFieldStack, FlowGrid, single_thread_blas
+from ..learning.gp import FlowFieldStack, single_thread_blas
 from ..learning.inference import flow_table, length_groups, mixture, predict_in_frame, standing_and_cv
 from ..learning.rollout import ALIGN_MODES
 from ..learning.scoring import PositionDensity
