@@ -62,7 +62,7 @@ def _decision_positions(spec: ScenarioSpec, net: Network, k: int, side: int) -> 
     return length, float(pos_entry), (1.0 if side == 1 else -1.0)
 
 
-PLATOON_SEED_OFFSET = 7919  # the platoons' generator: seed + this
+PLATOON_SEED_OFFSET = 104_729  # the platoons' generator: seed + this (not the behaviour draws' stream)
 KERB_AFTER_ZONE_S = 5.0  # from the corner zone's edge to stepping onto the crosswalk, s (measured on orthogonal)
 
 

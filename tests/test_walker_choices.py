@@ -133,3 +133,11 @@ def test_platoons_bring_arrivals_into_the_walk(tmp_path):
         shifted = with_platoons(s, net, walkers)
         assert [w.depart for w in shifted] == sorted(w.depart for w in shifted)
         assert abs(in_walk(shifted, s) - min(1.0, ratio * g)) < 0.04, ratio
+
+
+def test_the_platoons_draw_from_their_own_stream():
+    """The platoon shifts must not reuse the behaviour draws (age, patience) of the same walkers."""
+    from sim.crowd import BEHAVIOUR_SEED_OFFSET
+    from sim.demand import PLATOON_SEED_OFFSET
+
+    assert PLATOON_SEED_OFFSET != BEHAVIOUR_SEED_OFFSET
