@@ -140,9 +140,17 @@ def platform() -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--write", action="store_true", help="write tests/golden/predictions.npz")
-    ap.add_argument("--scenes", type=Path, default=Path("runs/golden-scenes"), help="folder for the SUMO scenes")
+    ap.add_argument("--scenes", type=Path, default=None,
+                    help="folder for the SUMO scenes, reused when it holds them (default: a temporary folder, "
+                         "so that the scenes are simulated by the code being recorded)")
     args = ap.parse_args(argv)
-    arrays = compute(args.scenes)
+    if args.scenes is None:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            arrays = compute(Path(tmp))
+    else:
+        arrays = compute(args.scenes)
     if args.write:
         tmp = GOLDEN.with_suffix(".tmp.npz")
         np.savez_compressed(tmp, **arrays)
