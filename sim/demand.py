@@ -118,6 +118,21 @@ def draw_walkers(spec: ScenarioSpec, rng: np.random.Generator, net: Network) -> 
         n += 1
 
 
+def first_kerb(spec: ScenarioSpec, net: Network, w: Walker, geo: dict | None = None) -> tuple[float, int]:
+    """When walker ``w`` (who crosses) reaches its first kerb, estimated (its straight walk from
+    where it starts to the corner zone at its own speed, and ``KERB_AFTER_ZONE_S`` on), and the road
+    (0: A, 1: B) it crosses there; ``geo`` caches the sidewalks' positions by (corner, curb)."""
+    side = 1 if w.approach == "curb1" else 2
+    geo = {} if geo is None else geo
+    if (w.corner, side) not in geo:
+        geo[(w.corner, side)] = _decision_positions(spec, net, w.corner, side)
+    length, pos_entry, sgn = geo[(w.corner, side)]
+    start = w.depart_pos if sgn > 0 else length - w.depart_pos
+    c = net.corners[w.corner]
+    road = net.crossing_arm[c.crossing1 if w.first == "cross1" else c.crossing2] % 2
+    return w.depart + abs(pos_entry - start) / max(w.speed, 0.3) + KERB_AFTER_ZONE_S, road
+
+
 def with_platoons(spec: ScenarioSpec, net: Network, walkers: list[Walker]) -> list[Walker]:
     """``walkers`` (their speeds final) with arrivals at their first kerb in platoons
     (``demand.platoon_ratio`` > 1), sorted by departure; unchanged when it is 1.
@@ -144,14 +159,8 @@ def with_platoons(spec: ScenarioSpec, net: Network, walkers: list[Walker]) -> li
         if w.first == "none":
             out.append(w)
             continue
-        side = 1 if w.approach == "curb1" else 2
-        if (w.corner, side) not in geo:
-            geo[(w.corner, side)] = _decision_positions(spec, net, w.corner, side)
-        length, pos_entry, sgn = geo[(w.corner, side)]
-        start = w.depart_pos if sgn > 0 else length - w.depart_pos
-        t_kerb = w.depart + abs(pos_entry - start) / max(w.speed, 0.3) + KERB_AFTER_ZONE_S
-        c = net.corners[w.corner]
-        wait = time_to_walk(plan, net.crossing_arm[c.crossing1 if w.first == "cross1" else c.crossing2] % 2, t_kerb)
+        t_kerb, road = first_kerb(spec, net, w, geo)
+        wait = time_to_walk(plan, road, t_kerb)
         if wait > 0 and u < q:
             w = replace(w, depart=round(w.depart + wait + within, 1))
         if w.depart < spec.duration_s:

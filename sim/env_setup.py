@@ -15,7 +15,7 @@ from .env_layout import MAX_EGO_SPEED_MS
 from .world import DT
 
 WORK_PREFIX = "tasnsc-env-"
-HORIZON_STEPS = int(round(ProtocolConfig().fut_s / DT))  # points of a predicted path (as sim.gym_env's)
+HORIZON_STEPS = int(round(ProtocolConfig().fut_s / DT))  # points of a predicted path
 
 
 def _sweep_env_folders() -> None:

@@ -152,12 +152,6 @@ class VehicleGuard:
             return d - line >= v * v / (2 * 4.5)
         return d - line >= 0.5 * v * REACTION_S + v * v / (2 * 4.5) + 1.0
 
-    def update(self, claimed: set[str]) -> None:
-        """Read the vehicles near the junction (:meth:`read`), then hold those bound for a ``claimed``
-        crosswalk (:meth:`hold`)."""
-        self.read()
-        self.hold(claimed)
-
     def read(self) -> None:
         """Read the vehicles near the junction: which crosswalks each is bound for (:attr:`approach`),
         and where it would stop for each, should a walker claim it.
@@ -285,22 +279,19 @@ class VehicleGuard:
         for vid, d, v, yields in self.approach.get(crossing, ()):
             if vid in self.held and v < 0.5 and d > HELD_LINE_M:  # stopped short of it (not with its tail over it)
                 continue
-            if not yields and not (self._first.get(vid) == crossing and self._stops_at_red(vid)):
+            if not yields and not (self._first.get(vid) == crossing and self._stops_at_red(vid, v)):
                 return True
         return False
 
-    def _stops_at_red(self, vid: str) -> bool:
-        """Whether vehicle ``vid`` is still before the junction, its signal shows red and it can
-        still stop at the stop line (4.5 m/s^2, 1 m to spare): SUMO stops it there, before the
-        crosswalk, and walkers at walk need not wait for it."""
+    def _stops_at_red(self, vid: str, v: float) -> bool:
+        """Whether vehicle ``vid`` (at speed ``v``, as read) is still before the junction, its signal
+        shows red and it can still stop at the stop line (4.5 m/s^2, 1 m to spare): SUMO stops it
+        there, before the crosswalk, and walkers at walk need not wait for it."""
         lane = self._lane_of.get(vid)
         if lane is None or lane.startswith(":"):
             return False
         tls = self.ls.vehicle.getNextTLS(vid)
-        if not tls or tls[0][3] not in "rR":
-            return False
-        v = self.ls.vehicle.getSpeed(vid)
-        return tls[0][2] - 1.0 >= v * v / (2 * 4.5)
+        return bool(tls) and tls[0][3] in "rR" and self.can_stop(tls[0][2] - 1.0, v, hard=True, line=0.0)
 
     def road_clear(self, crossing: str, clear_s: float) -> bool:
         """No vehicle bound for ``crossing`` reaches it within ``clear_s`` s (or is within 3 m of it,

@@ -70,7 +70,7 @@ from tasnsc.predictors.baselines import ConstantVelocity
 from .ego import EGO_LENGTH, EGO_WIDTH, convex_overlap, footprint, footprint_distance
 from .env_layout import EGO_SIZE, MAX_EGO_SPEED_MS, InvalidAction, ObservationLayout, check_action  # noqa: F401
 from .env_predict import PredictionLog, WalkerHistory, load_predictor
-from .env_setup import SETTINGS, WORK_PREFIX, _check_settings, _sweep_env_folders  # noqa: F401 (re-exported)
+from .env_setup import HORIZON_STEPS, SETTINGS, WORK_PREFIX, _check_settings, _sweep_env_folders  # noqa: F401 (re-exported)
 from .network import build
 from .session import SumoSession
 from .world import DT, World
@@ -81,7 +81,6 @@ SCENE_SEEDS = 100_000  # an episode's walkers come from a scene seed in 0..SCENE
 OBS_S = ProtocolConfig().obs_s  # s of history a predictor observes (the evaluation protocol's window)
 HORIZON_S = ProtocolConfig().fut_s  # s predicted, and scored against what the walkers did
 OBS_STEPS = int(round(OBS_S / DT)) + 1  # samples in an observed window, both ends included
-HORIZON_STEPS = int(round(HORIZON_S / DT))  # points of a predicted path
 VELOCITY_WINDOW_S = ConstantVelocity().window_s  # s over which a walker's observed velocity is taken
 HISTORY_STEPS = OBS_STEPS + HORIZON_STEPS + 10  # positions kept per walker: a window, a horizon, slack
 EGO_REACH = float(np.hypot(EGO_LENGTH / 2, EGO_WIDTH / 2)) + 1e-6  # m, the footprint's enclosing circle

@@ -123,9 +123,11 @@ class World:
         crowd, guard = self.crowd, self.guard
         guard.read()
         bound = guard.holdable()  # only these crosswalks' claims can hold a vehicle now
-        # crosswalks with walkers on them, and those showing walk with walkers waiting to start
-        claims = guard.claimed(crowd.xy, crowd.free, bound) if bound else set()
-        guard.hold(claims | (crowd.waiting_for_walk(self.controller.pedestrian_state) & bound) if bound else set())
+        claims: set[str] = set()
+        if bound:  # crosswalks with walkers on them, and those showing walk with walkers waiting to start
+            claims = guard.claimed(crowd.xy, crowd.free, bound)
+            claims |= crowd.waiting_for_walk(self.controller.pedestrian_state) & bound
+        guard.hold(claims)
         clear_s = self.spec.pedestrians.clear_s
         try:
             crowd.step(t, self.controller.pedestrian_state, road_clear=lambda cid, _t: guard.road_clear(cid, clear_s),

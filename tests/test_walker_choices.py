@@ -103,7 +103,7 @@ def test_platoons_bring_arrivals_into_the_walk(tmp_path):
     """At the first kerb, by the walkers' own walk there: the share arriving during walk is the
     platoon ratio times the walk's share of the cycle (the drawn shifts), and a ratio of 1 leaves
     the walkers as drawn."""
-    from sim.demand import KERB_AFTER_ZONE_S, _decision_positions
+    from sim.demand import first_kerb
     from sim.signals import time_to_walk
 
     base = load_spec("orthogonal").with_overrides(duration_s=3600.0)
@@ -117,12 +117,7 @@ def test_platoons_bring_arrivals_into_the_walk(tmp_path):
         for w in ws:
             if w.first == "none":
                 continue
-            side = 1 if w.approach == "curb1" else 2
-            length, pos_entry, sgn = _decision_positions(s, net, w.corner, side)
-            start = w.depart_pos if sgn > 0 else length - w.depart_pos
-            t_kerb = w.depart + abs(pos_entry - start) / w.speed + KERB_AFTER_ZONE_S
-            c = net.corners[w.corner]
-            road = net.crossing_arm[c.crossing1 if w.first == "cross1" else c.crossing2] % 2
+            t_kerb, road = first_kerb(s, net, w)
             out.append(time_to_walk(s.signal, road, t_kerb) == 0.0)
         return float(np.mean(out))
 
