@@ -4,7 +4,8 @@ entry events (the paper's protocol).
 For decision events (``decisions[tau]``): the manoeuvre mix, the commonest manoeuvre over moving
 walkers (the best fixed manoeuvre), constant velocity's manoeuvre accuracy, and the classifier's
 cross-validated accuracy of the manoeuvre from the observed window with its lift over the
-commonest answer: how readable the manoeuvre is tau seconds before the walker commits.
+commonest answer among the events it classifies (a manoeuvre with a single event is left out, as
+it cannot be cross-validated): how readable the manoeuvre is tau seconds before the walker commits.
 
 ``tasnsc learnability SCENE`` prints, for the corner entry events of the shared protocol:
 the share of events arriving along each curb, the manoeuvre mix, constant velocity's accuracy,
@@ -59,22 +60,30 @@ def _turned(s: Sample, th_deg: float) -> np.ndarray:
 def _classifier(scene: Scene, events: list[Sample], curbs: np.ndarray, canon: np.ndarray, folds: int,
                 seed: int) -> dict:
     """Cross-validated accuracy (%) of a logistic regression of the (mirrored) manoeuvre from the
-    observed window; NaN when some manoeuvre has too few events for 2 folds."""
+    observed window, with the commonest answer among the events it classifies
+    (``classifier_commonest``, %). A manoeuvre with a single event cannot be cross-validated: its
+    events are left out (``classifier_left_out``: {manoeuvre: events}) and the others classified.
+    NaN when fewer than 2 manoeuvres, or fewer than 2 events of one, are left."""
     from sklearn.linear_model import LogisticRegression
     from sklearn.model_selection import StratifiedKFold, cross_val_score
     from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler
 
     classes, counts = np.unique(canon, return_counts=True)
+    rare = classes[counts < 2]
+    keep = ~np.isin(canon, rare)
+    out: dict = {"classifier_left_out": {str(m): int(np.sum(canon == m)) for m in rare}}
+    classes, counts = np.unique(canon[keep], return_counts=True)
     k = int(min(folds, counts.min())) if len(classes) > 1 else 0
     if k < 2:
-        return {"classifier_accuracy": float("nan")}
-    X = np.array([canonical_window(scene, e, c) for e, c in zip(events, curbs)])
+        return {**out, "classifier_accuracy": float("nan"), "classifier_commonest": float("nan")}
+    X = np.array([canonical_window(scene, e, c) for e, c, kp in zip(events, curbs, keep) if kp])
     clf = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000))
     cv = StratifiedKFold(n_splits=k, shuffle=True, random_state=seed)
-    scores = cross_val_score(clf, X, canon, cv=cv)
-    return {"classifier_accuracy": float(100.0 * scores.mean()), "classifier_accuracy_sd": float(100.0 * scores.std()),
-            "classifier_folds": k}
+    scores = cross_val_score(clf, X, canon[keep], cv=cv)
+    return {**out, "classifier_accuracy": float(100.0 * scores.mean()),
+            "classifier_accuracy_sd": float(100.0 * scores.std()), "classifier_folds": k,
+            "classifier_commonest": float(100.0 * counts.max() / counts.sum())}
 
 
 def protocol_scene(scene: Scene, dt: float = 0.1) -> Scene:
@@ -105,7 +114,7 @@ def decision_learnability(scene: Scene, cfg: ProtocolConfig, tau: float, *, fold
     canon = np.array([lab if c == 1 else SWAP[lab] for lab, c in zip(labels, curbs)])
     out["commonest_answer"] = float(100.0 * max(np.mean(canon == m) for m in MANOEUVRES))
     out.update(_classifier(scene, events, curbs, canon, folds, seed))
-    out["classifier_lift"] = out["classifier_accuracy"] - out["commonest_answer"]
+    out["classifier_lift"] = out["classifier_accuracy"] - out["classifier_commonest"]
     return out
 
 
@@ -223,6 +232,8 @@ def learnability_markdown(results: dict[str, dict]) -> str:
 
 
 def _clf(r: dict) -> str:
+    left = ", ".join(f"{m} {n}" for m, n in r.get("classifier_left_out", {}).items())
     if not np.isfinite(r.get("classifier_accuracy", float("nan"))):
         return "– (too few events of some manoeuvre for 2 folds)"
-    return f"{r['classifier_accuracy']:.1f}% ({r['classifier_folds']} folds)"
+    return (f"{r['classifier_accuracy']:.1f}% ({r['classifier_folds']} folds"
+            + (f"; left out, a single event: {left})" if left else ")"))

@@ -179,6 +179,29 @@ def test_evaluate_and_learnability_count_the_same_events(fitted_on_scene90):
         assert np.isfinite(r["decisions"][tau]["classifier_accuracy"])
 
 
+def test_a_manoeuvre_with_a_single_event_is_left_out_of_the_classifier():
+    """A manoeuvre seen once cannot be cross-validated: its event is left out and the others are
+    classified (before, the whole scene's readability was lost), with the commonest answer among
+    the events classified."""
+    from experiments.learnability import _classifier, approach_curb, protocol_scene
+
+    sc = protocol_scene(make_intersection(90.0, 60, seed=3))
+    events, _ = decision_events(sc, ProtocolConfig(), 2.0)
+    curbs = np.array([approach_curb(sc, e) for e in events])
+    canon = np.array(["cross2"] * len(events), dtype=object)
+    canon[: len(events) // 3] = "none"
+    canon[-1] = "cross1"  # the single event
+    r = _classifier(sc, events, curbs, canon, 5, 0)
+    assert r["classifier_left_out"] == {"cross1": 1}
+    assert np.isfinite(r["classifier_accuracy"]) and r["classifier_folds"] == 5
+    kept = canon[:-1]
+    assert r["classifier_commonest"] == pytest.approx(100.0 * np.mean(kept == "cross2"))
+    canon[0] = "cross1"  # two events of it: nothing is left out
+    assert _classifier(sc, events, curbs, canon, 5, 0)["classifier_left_out"] == {}
+    assert not np.isfinite(_classifier(sc, events, curbs, np.array(["none"] * (len(events) - 1) + ["cross1"]),
+                                       5, 0)["classifier_accuracy"])  # one manoeuvre left: no classifier
+
+
 @pytest.mark.slow
 @pytest.mark.sumo
 def test_the_quick_study_has_100_test_decision_events_per_scene(tmp_path):
