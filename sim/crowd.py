@@ -61,6 +61,10 @@ from .walkable import CrowdError, exit_polygons, walkable_area
 
 BEHAVIOUR_SEED_OFFSET = 7919  # the behaviour draws' stream: spec.seed + this
 CLEARANCE_M = 0.5  # waypoints and waiting slots at least this far from a wall (agents crowd and stall there)
+# JuPedSim's wall repulsion range (CollisionFreeSpeed's range_geometry_repulsion), m: walls push a
+# walker within about its radius plus a few times this. At 0.25 the push reached 1 m and squeezed
+# every walker toward its sidewalk's centre line; real walkers use the whole sidewalk (SinD).
+WALL_RANGE_M = 0.1
 AGENT_RADIUS_M = 0.2
 CHECK_ORDER = False  # read every agent's id each step, to check the order kept (tests)
 _ID, _STAGE, _POSITION = attrgetter("id"), attrgetter("stage_id"), attrgetter("position")  # native agents' fields
@@ -79,7 +83,8 @@ class Crowd(Journeys):
         p = spec.pedestrians
         self.area = walkable_area(net)
         self._clear = self.area.buffer(-CLEARANCE_M)  # where waypoints and slots may lie
-        model = jps.CollisionFreeSpeedModel(range_geometry_repulsion=0.25)
+        self.lateral_max = max(0.0, spec.sidewalk_width / 2 - CLEARANCE_M)  # |offset| of a walker's line, m
+        model = jps.CollisionFreeSpeedModel(range_geometry_repulsion=WALL_RANGE_M)
         self.sim = jps.Simulation(model=model, geometry=self.area, dt=p.step_s)
         self.substeps = max(1, int(round(dt / p.step_s)))
         rng = np.random.default_rng(spec.seed + BEHAVIOUR_SEED_OFFSET)
@@ -126,7 +131,7 @@ class Crowd(Journeys):
         for pl in self.pending[:n_due]:
             w = pl.walker
             side = 1 if w.approach == "curb1" else 2
-            pos = self._on_sidewalk(_sidewalk(w.corner, side), w.depart_pos, float(np.clip(w.lateral, -1.0, 1.0)))
+            pos = self._on_sidewalk(_sidewalk(w.corner, side), w.depart_pos, self._lateral(w))
             jid, stages, _ = pl.journeys[0]
             try:
                 pl.agent = self.sim.add_agent(jps.CollisionFreeSpeedModelAgentParameters(

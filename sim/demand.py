@@ -18,6 +18,7 @@ from scenarios.spec import ScenarioSpec
 
 from .network import Network
 
+LATERAL_MARGIN_M = 0.35  # walkers' lateral offsets stay this far inside their sidewalk's edges
 HIDDEN_WAYPOINT_RADIUS_M = 0.1  # a walker who hides its route reaches its decision waypoint this closely
 
 
@@ -49,6 +50,11 @@ def _sidewalk(k: int, side: int) -> str:
     return f"in{k % 4}_0" if side == 1 else f"out{(k + 1) % 4}_0"
 
 
+def lateral_half_width(spec: ScenarioSpec) -> float:
+    """Walkers' lateral offsets (``Walker.lateral``) are drawn uniform within this, m."""
+    return max(0.0, spec.sidewalk_width / 2 - LATERAL_MARGIN_M)
+
+
 def _decision_positions(spec: ScenarioSpec, net: Network, k: int, side: int) -> tuple[float, float, float]:
     """(lane length, lane position of the corner-zone entry, sign of the walking direction) for a
     walker approaching corner ``k`` along curb ``side``; lane positions of ``out`` edges run away
@@ -76,7 +82,7 @@ def draw_walkers(spec: ScenarioSpec, rng: np.random.Generator, net: Network) -> 
     rate = d.peds_per_hour / 3600.0
     names = list(d.route_mix)
     probs = np.array([d.route_mix[k] for k in names], float)
-    half = max(0.0, spec.sidewalk_width / 2 - 0.35)
+    half = lateral_half_width(spec)
     geo = {(k, side): _decision_positions(spec, net, k, side) for k in range(4) for side in (1, 2)}
     r_lo, r_hi = spec.pedestrians.waypoint_radius_m
     out, t, n = [], 0.0, 0

@@ -9,11 +9,15 @@ import numpy as np
 
 from tasnsc.curbside.geometry import unit
 
-from .demand import Walker, _sidewalk
+from .demand import Walker, _sidewalk, lateral_half_width
 from .walkable import LANE_ACROSS, CrowdError, _Kerb, waiting_slots
 
 LAND_PAST_M = 1.0  # the personal waypoint past the far kerb, m onto the far sidewalk
 APPROACH_M = 1.2  # a walker's kerb waypoint: this far before the crosswalk, on its own side
+# a walker's own line on its last sidewalk: it reaches its lateral offset this far from the junction
+# (uniform, m) and keeps it to the exit (the exit stage alone draws everyone to the sidewalk's centre)
+LINE_FROM_JUNCTION_M = (4.0, 10.0)
+LINE_BEFORE_EXIT_M = 4.5  # its second waypoint on that line: this far from the sidewalk's far end
 
 
 @dataclass
@@ -37,7 +41,7 @@ class _Plan:
 
 class Journeys:
     """The journey-building half of :class:`sim.crowd.Crowd` (which sets ``sim``, ``jps``, ``net``,
-    ``spec``, ``kerbs``, ``exits`` and ``_clear`` before calling these)."""
+    ``spec``, ``kerbs``, ``exits``, ``_clear`` and ``lateral_max`` before calling these)."""
 
     # -- geometry -------------------------------------------------------------------------------
     def _kerbs(self) -> dict[tuple[str, int], _Kerb]:
@@ -91,6 +95,30 @@ class Journeys:
         q = start + d * pos + np.array([-d[1], d[0]]) * lateral
         return float(q[0]), float(q[1])
 
+    def _own_line(self, lane: str, rng, *, from_junction: bool = True) -> list[tuple[float, float]]:
+        """Waypoints of a walker's own line on its last sidewalk ``lane``: at a lateral offset drawn
+        across the sidewalk, :data:`LINE_FROM_JUNCTION_M` from the junction (``from_junction``; not
+        for a walker turning back, who would walk toward the junction first) and
+        :data:`LINE_BEFORE_EXIT_M` before the exit; each pulled toward the centre line until walkable."""
+        from shapely import contains_xy
+
+        length = self.net.lane_length(lane)
+        lat = float(rng.uniform(-self.lateral_max, self.lateral_max))
+        near = min(float(rng.uniform(*LINE_FROM_JUNCTION_M)), length / 2)
+        out = []
+        for x in ((near,) if from_junction else ()) + (max(near, length - LINE_BEFORE_EXIT_M),):
+            for f in (1.0, 0.5, 0.0):
+                q = self._on_sidewalk(lane, length - x, lat * f)
+                if contains_xy(self._clear, *q):
+                    out.append(q)
+                    break
+        return out
+
+    def _lateral(self, w: Walker) -> float:
+        """``w``'s lateral offset (m) scaled from the drawn one to the walkable width (:attr:`lateral_max`)."""
+        half = lateral_half_width(self.spec)
+        return float(np.clip(w.lateral * self.lateral_max / half, -self.lateral_max, self.lateral_max)) if half else 0.0
+
     # -- walkers --------------------------------------------------------------------------------
     def _with_speed(self, w: Walker, rng) -> Walker:
         p = self.spec.pedestrians
@@ -104,7 +132,7 @@ class Journeys:
         here = _sidewalk(w.corner, side)
         length = self.net.lane_length(here)
         from_far = w.decision_pos if here.startswith("in") else length - w.decision_pos
-        lat = float(np.clip(w.lateral, -1.0, 1.0))
+        lat = self._lateral(w)
         decision_xy = self._on_sidewalk(here, from_far, lat)
         decision = self.sim.add_waypoint_stage(decision_xy, max(0.3, w.waypoint_radius))
         n = len(self.net.corners)
@@ -151,6 +179,9 @@ class Journeys:
                                self.sim.add_waypoint_stage(came_from, 0.8)]
                     kerbs += [None, kerb, None]
                 else:
+                    for q in self._own_line(what, rng, from_junction=w.route != "turn_back"):
+                        stages.append(self.sim.add_waypoint_stage(q, 1.0))
+                        kerbs.append(None)
                     stages.append(self.exits[what])
                     kerbs.append(None)
             desc = jps.JourneyDescription(stages)

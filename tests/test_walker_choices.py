@@ -136,3 +136,30 @@ def test_the_platoons_draw_from_their_own_stream():
     from sim.demand import PLATOON_SEED_OFFSET
 
     assert PLATOON_SEED_OFFSET != BEHAVIOUR_SEED_OFFSET
+
+
+def test_walkers_keep_their_own_lines_across_the_sidewalk(either):
+    """Each walker keeps a lateral line of its own, toward its corner and away from it after the
+    junction: the walkers' median distances from the curb spread over most of the 4 m sidewalk
+    (10th to 90th percentile over 2 m or more). Before 0.3.4 the walls' push and the exits' centre
+    squeezed them into 1.2 m around the centre line."""
+    from sim.simulate import _to_tracks
+
+    world, net, _, _ = either
+    tracks = _to_tracks(*world.recorded())
+    width = world.spec.sidewalk_width
+    toward, away = [], []
+    for _, g in tracks.groupby("track_id"):
+        xy = g[["x", "y"]].to_numpy()
+        for c in net.corners:
+            q = c.frame.to_curb(xy)
+            for along, across in ((0, 1), (1, 0)):
+                on = (q[:, along] > c.zone + 2.0) & (q[:, along] < c.zone + 20.0) & (q[:, across] > 0) & (
+                    q[:, across] < width)
+                if on.sum() >= 20:
+                    heading_in = np.mean(np.diff(q[on, along])) < 0
+                    (toward if heading_in else away).append(float(np.median(q[on, across])))
+    for name, d in (("toward the corner", toward), ("away from it", away)):
+        lo, hi = np.percentile(d, [10, 90])
+        assert len(d) > 100 and hi - lo >= 2.0, (name, len(d), lo, hi)
+        assert 0.3 < lo and hi < width - 0.3, (name, lo, hi)  # on the sidewalk, off its edges
