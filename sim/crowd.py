@@ -127,7 +127,7 @@ class Crowd(Journeys):
             w = pl.walker
             side = 1 if w.approach == "curb1" else 2
             pos = self._on_sidewalk(_sidewalk(w.corner, side), w.depart_pos, float(np.clip(w.lateral, -1.0, 1.0)))
-            jid, stages, _ = pl.journeys[0]
+            jid, stages, _ = (pl.journeys or self._journeys(pl))[0]
             try:
                 pl.agent = self.sim.add_agent(jps.CollisionFreeSpeedModelAgentParameters(
                     position=pos, journey_id=jid, stage_id=stages[0], desired_speed=w.speed,

@@ -21,7 +21,7 @@ class _Plan:
     """One walker in JuPedSim: its journeys (one, or two for a diagonal walker's two orders)."""
 
     walker: Walker
-    journeys: list  # [(journey id, [stage ids], [kerbs or None per stage])]
+    journeys: list  # [(journey id, [stage ids], [kerbs or None per stage])], made when it first spawns
     choice: int = 0
     agent: int | None = None
     decided: bool = False
@@ -34,6 +34,8 @@ class _Plan:
     go_at: dict = field(default_factory=dict)  # kerb stage -> time it crosses against the signal
     red_starts: list = field(default_factory=list)  # crossings it started on don't-walk (stage ids)
     started: set = field(default_factory=set)  # kerb stages it has left
+    # until then, what they will be: [([stage id, or (waypoint xy, radius) to add], [kerbs or None])]
+    recipe: list = field(default_factory=list)
 
 class Journeys:
     """The journey-building half of :class:`sim.crowd.Crowd` (which sets ``sim``, ``jps``, ``net``,
@@ -99,14 +101,14 @@ class Journeys:
         return replace(w, speed=round(float(np.clip(rng.normal(*law), d.speed_min, d.speed_max)), 3))
 
     def _plan(self, w: Walker, rng) -> _Plan:
-        jps, p = self.jps, self.spec.pedestrians
+        p = self.spec.pedestrians
         side = 1 if w.approach == "curb1" else 2
         here = _sidewalk(w.corner, side)
         length = self.net.lane_length(here)
         from_far = w.decision_pos if here.startswith("in") else length - w.decision_pos
         lat = float(np.clip(w.lateral, -1.0, 1.0))
         decision_xy = self._on_sidewalk(here, from_far, lat)
-        decision = self.sim.add_waypoint_stage(decision_xy, max(0.3, w.waypoint_radius))
+        decision = (decision_xy, max(0.3, w.waypoint_radius))  # a waypoint, added by _journeys()
         n = len(self.net.corners)
         orders = []
         if w.route == "walk_on":
@@ -135,7 +137,7 @@ class Journeys:
                 choice = w.then[len(steps) - 1]
                 dest = [_sidewalk(corner, landing), _sidewalk(corner, 3 - landing)][choice]
                 orders.append([*steps, ("exit", dest)])
-        journeys = []
+        recipe = []
         for order in orders:
             stages, kerbs = [decision], [None]
             came_from = decision_xy
@@ -146,16 +148,32 @@ class Journeys:
                     side = 1.0 if float((np.asarray(came_from) - kerb.near) @ kerb.across) >= 0 else -1.0
                     off = side * float(rng.uniform(*LANE_ACROSS)) * kerb.half_width
                     came_from = self._landing(kerb, off)
-                    stages += [self.sim.add_waypoint_stage(self._landing(kerb, off, at_near=True), 0.6),
-                               kerb.stages[int(side)],
-                               self.sim.add_waypoint_stage(came_from, 0.8)]
+                    stages += [(self._landing(kerb, off, at_near=True), 0.6), kerb.stages[int(side)], (came_from, 0.8)]
                     kerbs += [None, kerb, None]
                 else:
                     stages.append(self.exits[what])
                     kerbs.append(None)
+            recipe.append((stages, kerbs))
+        return _Plan(w, [], on_arrival=bool(rng.random() < p.cross_on_arrival),
+                     endurance_q=float(rng.random()), on_flash=bool(rng.random() < p.start_on_flash), recipe=recipe)
+
+    def _journeys(self, pl: _Plan) -> list:
+        """Add ``pl``'s waypoints and journeys to the simulation (when it first spawns: JuPedSim visits
+        every stage it holds each iteration, finished walkers' too, so that adding all of them up front
+        would slow every step of a long run)."""
+        jps, added = self.jps, {}
+        journeys = []
+        for recipe, kerbs in pl.recipe:
+            stages = []
+            for st in recipe:
+                if isinstance(st, tuple):  # a waypoint (the decision one is shared by both orders)
+                    if id(st) not in added:
+                        added[id(st)] = self.sim.add_waypoint_stage(*st)
+                    st = added[id(st)]
+                stages.append(st)
             desc = jps.JourneyDescription(stages)
             for a, b in zip(stages[:-1], stages[1:]):
                 desc.set_transition_for_stage(a, jps.Transition.create_fixed_transition(b))
             journeys.append((self.sim.add_journey(desc), stages, kerbs))
-        return _Plan(w, journeys, on_arrival=bool(rng.random() < p.cross_on_arrival),
-                     endurance_q=float(rng.random()), on_flash=bool(rng.random() < p.start_on_flash))
+        pl.journeys, pl.recipe = journeys, []
+        return journeys
