@@ -17,6 +17,8 @@ SLOT_ROWS = 3
 SLOT_BACK_M = 0.9  # the first row of waiting places, m back from the crosswalk (walkers overshoot by 0.5 m)
 LANE_ACROSS = (0.2, 0.9)  # a walker's line over a crosswalk: this share of its half width, on its own side
 EXIT_DEPTH_M = 3.0  # exit polygon: the last metres of a sidewalk's far end
+SIMPLIFY_M = 0.01  # the walkable area's outline kept within this of the rounded union (fewer vertices: JuPedSim
+# routes every walker over the triangles between it and its target, and repels it from each wall nearby)
 
 
 class CrowdError(RuntimeError):
@@ -33,7 +35,7 @@ def walkable_area(net: Network):
             parts.append(Polygon(shape).buffer(0))
         elif lane_id.startswith(":C_c") or lane_id.endswith("_0") and lane_id[:2] in ("in", "ou"):
             parts.append(LineString(shape).buffer(width / 2, cap_style="flat"))
-    area = unary_union(parts).buffer(CORNER_ROUNDING_M).buffer(-CORNER_ROUNDING_M).simplify(0.01)
+    area = unary_union(parts).buffer(CORNER_ROUNDING_M).buffer(-CORNER_ROUNDING_M).simplify(SIMPLIFY_M)
     if area.geom_type == "MultiPolygon":
         big = max(area.geoms, key=lambda g: g.area)
         if area.area - big.area > 1.0:
