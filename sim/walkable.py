@@ -17,7 +17,7 @@ SLOT_ROWS = 3
 SLOT_BACK_M = 0.9  # the first row of waiting places, m back from the crosswalk (walkers overshoot by 0.5 m)
 LANE_ACROSS = (0.2, 0.9)  # a walker's line over a crosswalk: this share of its half width, on its own side
 EXIT_DEPTH_M = 3.0  # exit polygon: the last metres of a sidewalk's far end
-SIMPLIFY_M = 0.01  # the walkable area's outline kept within this of the rounded union (fewer vertices: JuPedSim
+SIMPLIFY_M = 0.05  # the walkable area's outline kept within this of the rounded union (fewer vertices: JuPedSim
 # routes every walker over the triangles between it and its target, and repels it from each wall nearby)
 
 

@@ -1,5 +1,5 @@
-"""What in-process JuPedSim is given: each walker's stages, added when it spawns. Real netconvert and
-SUMO runs."""
+"""What in-process JuPedSim is given: the walkable area's outline (simplified, within a few cm of the
+exact one) and each walker's stages (added when it spawns). Real netconvert and SUMO runs."""
 
 from __future__ import annotations
 
@@ -8,11 +8,29 @@ from dataclasses import replace
 import pytest
 
 from scenarios.spec import load_spec
+from sim import walkable
 from sim.network import build
 from sim.session import SumoSession
 from sim.world import World
 
 pytestmark = pytest.mark.sumo
+
+
+def _vertices(area) -> int:
+    return len(area.exterior.coords) + sum(len(r.coords) for r in area.interiors)
+
+
+@pytest.mark.parametrize("angle", [30.0, 90.0, 150.0])
+def test_simplified_outline_stays_within_a_few_cm(angle, tmp_path, monkeypatch):
+    spec = replace(load_spec("orthogonal"), angle_deg=angle).validate()
+    net = build(spec, tmp_path / "net")
+    area, tol = walkable.walkable_area(net), walkable.SIMPLIFY_M
+    monkeypatch.setattr(walkable, "SIMPLIFY_M", 0.01)  # the outline as it was (1 cm)
+    fine = walkable.walkable_area(net)
+    assert area.is_valid and area.geom_type == "Polygon"
+    assert area.hausdorff_distance(fine) <= tol + 1e-9
+    assert abs(area.area - fine.area) < 0.005 * fine.area
+    assert _vertices(area) < 0.8 * _vertices(fine)
 
 
 def test_walker_stages_are_added_when_it_spawns(tmp_path):
