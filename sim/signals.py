@@ -33,7 +33,14 @@ def plan_phase(plan: SignalPlan, t: float) -> tuple[list[str], list[str]]:
 
 def time_to_walk(plan: SignalPlan, road: int, t: float) -> float:
     """Seconds from ``t`` until the crossings over ``road`` (0: A, 1: B) next show walk (0 while they do)."""
-    for k in range(int(plan.cycle_s * 10) + 1):
+    start = 0
+    if plan.walk_s >= 0.5 and plan_phase(plan, t)[1][road] != "green":
+        # the next walk starts (1 - road) half cycles into a cycle: the search begins two steps before
+        # it (the same answer as searching from t, since no walk comes sooner; walks this wide are not
+        # stepped over)
+        until = ((1 - road) * plan.cycle_s / 2 - t % plan.cycle_s) % plan.cycle_s
+        start = max(0, int(until * 10) - 2)
+    for k in range(start, int(plan.cycle_s * 10) + 1):
         if plan_phase(plan, t + 0.1 * k)[1][road] == "green":
             return 0.1 * k
     return float("inf")
