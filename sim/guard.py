@@ -49,8 +49,8 @@ class VehicleGuard:
         self._zones = [p.buffer(STEPPING_ON_M) for p in self.polys.values()]  # where a walker claims the crosswalk
         for z in self._zones:
             shapely.prepare(z)
-        # each zone's bounding box (minx, miny, maxx, maxy): walkers outside all of them claim nothing
-        self._boxes = np.array([z.bounds for z in self._zones], float).reshape(-1, 4)
+        # the zones' common bounding box (minx, miny, maxx, maxy): walkers outside it claim nothing
+        self._box = tuple(shapely.total_bounds(self._zones)) if self._zones else None
         self.meets: dict[str, list[tuple[str, float, float]]] = {}
         self.length: dict[str, float] = {}
         for lane, (shape, _) in net.lanes.items():
@@ -265,25 +265,17 @@ class VehicleGuard:
         ``free``: not waiting) on or at them."""
         from shapely import contains_xy
 
-        if not len(positions) or not free.any():
+        if self._box is None or not len(positions) or not free.any():
             return set()
-        b = self._boxes
-        if not len(b):
-            return set()
+        x0, y0, x1, y1 = self._box
         xy = positions[free]
         x, y = xy[:, 0], xy[:, 1]
-        near = (x >= b[:, 0].min()) & (x <= b[:, 2].max()) & (y >= b[:, 1].min()) & (y <= b[:, 3].max())
-        if not near.any():
+        near = np.flatnonzero((x >= x0) & (x <= x1) & (y >= y0) & (y <= y1))
+        if not len(near):
             return set()
-        x, y = x[near], y[near]  # most walkers are on the arms' sidewalks, far from every crosswalk
-        out = set()
-        for cid, z, (x0, y0, x1, y1) in zip(self._zone_ids, self._zones, b):
-            if among is not None and cid not in among:
-                continue
-            inside = (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
-            if inside.any() and contains_xy(z, x[inside], y[inside]).any():
-                out.add(cid)
-        return out
+        x, y = x[near], y[near]  # most walkers are on the arms' sidewalks, away from every crosswalk
+        return {cid for cid, z in zip(self._zone_ids, self._zones)
+                if (among is None or cid in among) and contains_xy(z, x, y).any()}
 
     def committed(self, crossing: str) -> bool:
         """A vehicle bound for ``crossing`` could not yield on it: it is on it, too close to stop
