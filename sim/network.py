@@ -26,6 +26,10 @@ from tasnsc.data.scene import Corner, Crossing
 from .sumo import binary
 
 ANGLE_TOLERANCE_DEG = 0.5
+# a corner's crosswalks may end this far from its corner point: the wide junction of a 30-degree
+# crossing puts its 150-degree corners' crosswalks 42-47 m away (tasnsc's default, 40 m, is for
+# recorded maps; here the network is known to have a crosswalk at every kerb)
+MAX_CROSSING_DIST_M = 80.0
 
 
 class NetworkError(RuntimeError):
@@ -150,8 +154,14 @@ def measure(spec: ScenarioSpec, net_file: Path) -> Network:
         poly = strip_polygon(shape[0], shape[-1], width / 2)
         crossings.append(Crossing(lane_id, tuple(map(tuple, shape.tolist())), f"ped_{lane_id}",
                                   tuple(tuple(p) for p in np.round(poly, 4).tolist())))
-    corners = [_with_zone(c, crossings, reach[k], spec.crossing_width)
-               for k, c in enumerate(assign_crossings(corners, crossings))]
+    corners = assign_crossings(corners, crossings, max_dist=MAX_CROSSING_DIST_M)
+    for k, c in enumerate(corners):
+        if c.crossing1 is None or c.crossing2 is None:
+            raise NetworkError(f"corner c{k} of scenario {spec.name!r} (angle_deg {spec.angle_deg}, sidewalk_width "
+                               f"{spec.sidewalk_width}, curb_radius {spec.curb_radius}): no crosswalk found at its "
+                               f"curb {1 if c.crossing1 is None else 2} within {MAX_CROSSING_DIST_M:.0f} m of the "
+                               "corner point; expected one at each kerb")
+    corners = [_with_zone(c, crossings, reach[k], spec.crossing_width) for k, c in enumerate(corners)]
     return Network(net_file, corners, crossings, crossing_arm, outline, lanes)
 
 

@@ -60,3 +60,15 @@ def test_measured_corners_match_the_xml_parser(preset, tmp_path):
     for k, (shape, width) in xml.items():
         assert np.array_equal(net.lanes[k][0], shape) and net.lanes[k][1] == width
     assert sorted(net.crossing_arm) == sorted(x.id for x in net.crossings) and len(net.crossings) == 4
+
+
+@pytest.mark.parametrize("angle", [30.0, 150.0])
+def test_wide_sidewalks_at_a_sharp_angle_still_give_every_corner_its_crosswalks(angle, tmp_path):
+    """At 30 degrees with 5 m sidewalks the obtuse corners' crosswalks end 42-47 m from their corner
+    point (beyond the 40 m the recorded-map assigner allows): each corner still gets both."""
+    from dataclasses import replace
+
+    spec = replace(load_spec("orthogonal"), angle_deg=angle, sidewalk_width=5.0).validate()
+    net = build(spec, tmp_path)
+    assert all(c.crossing1 is not None and c.crossing2 is not None for c in net.corners)
+    assert len({(c.crossing1, c.crossing2) for c in net.corners}) == 4
