@@ -45,7 +45,7 @@ def _check_settings(**values) -> None:
         integer, lo, lo_ok, hi = SETTINGS[name]
         kind = "an integer" if integer else "a number"
         ok_type = isinstance(v, (int, np.integer)) if integer else isinstance(v, (int, float, np.integer, np.floating))
-        if isinstance(v, (bool, np.bool_)) or not ok_type or not np.isfinite(float(v)):
-            raise ValueError(f"{name}={v!r}: expected {kind} in {'[' if lo_ok else '('}{lo:g}, {hi:g}]")
-        if not ((v >= lo if lo_ok else v > lo) and v <= hi):
+        ok = (not isinstance(v, (bool, np.bool_)) and ok_type and np.isfinite(float(v))
+              and (v >= lo if lo_ok else v > lo) and v <= hi)
+        if not ok:
             raise ValueError(f"{name}={v!r}: expected {kind} in {'[' if lo_ok else '('}{lo:g}, {hi:g}]")

@@ -173,7 +173,8 @@ class FlowFieldStack:
 
     def _scaled(self) -> tuple[np.ndarray, np.ndarray]:
         """Training inputs scaled by ``1 / length scale``, as ``(P, d + 2, n)`` rows ``x^T``, ones and
-        ``-|x|^2 / 2`` (for :meth:`_log_kernel`'s one product), and ``inv_ls`` as ``(P, 1, d)`` (cached).
+        ``-|x|^2 / 2`` (the log kernel's right factor, see :meth:`_kernel_inputs`), and ``inv_ls`` as
+        ``(P, 1, d)`` (cached).
         """
         cache = self.__dict__.setdefault("_cache", {})
         if "gp" not in cache:
@@ -183,19 +184,13 @@ class FlowFieldStack:
                                            (-0.5 * (Xs * Xs).sum(-1))[:, None, :]], axis=1), self.inv_ls[:, None, :])
         return cache["gp"]
 
-    def _log_kernel(self, z: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """``-0.5 * |(z - x) / l|^2`` for points ``z`` ``(m, d)`` against every pattern's data: ``(P, m, n)``.
-
-        Expanded as ``z.x - |z|^2/2 - |x|^2/2`` and computed as one matrix product of
-        ``[z, -|z|^2/2, 1]`` with ``[x, 1, -|x|^2/2]``: one pass over the ``(P, m, n)`` block, which is
-        what counts (it is memory-bound). Rounding can leave values a few 1e-13 above 0, which the
-        single-precision kernel of :meth:`loglik` does not see. ``out``: an array ``(P, m, n)`` to
-        write into.
-        """
-        return np.matmul(self._kernel_inputs(z), self._scaled()[0], out=out)
-
     def _kernel_inputs(self, z: np.ndarray) -> np.ndarray:
-        """``[z / l, -|z / l|^2 / 2, 1]`` per pattern, ``(P, m, d + 2)``: :meth:`_log_kernel`'s left factor."""
+        """``[z / l, -|z / l|^2 / 2, 1]`` per pattern, ``(P, m, d + 2)``: times :meth:`_scaled`'s
+        ``[x, 1, -|x|^2/2]`` it gives the log kernel ``-0.5 * |(z - x) / l|^2`` of points ``z`` ``(m, d)``
+        against every pattern's data, ``(P, m, n)``, expanded as ``z.x - |z|^2/2 - |x|^2/2`` so that it
+        is one matrix product (one pass over the memory-bound ``(P, m, n)`` block; rounding can leave
+        values a few 1e-13 above 0, which the single-precision kernel of :meth:`loglik` does not see).
+        """
         A, inv = self._scaled()
         d = A.shape[1] - 2
         Zb = np.empty((len(self), len(z), d + 2))
