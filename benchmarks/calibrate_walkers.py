@@ -2,7 +2,7 @@
 candidate setting, run the realism report against the real scenes, print one row per candidate.
 
     python benchmarks/calibrate_walkers.py --real SCENE --real SCENE [--preset orthogonal]
-        [--duration 900] [--set pedestrians.red_crossing=0.1,0.2 --set noise.position_sd=0,0.05]
+        [--duration 900] [--view full|real] [--set pedestrians.red_crossing=0.1,0.2 --set noise.position_sd=0,0.05]
         [--set demand.route_mix.walk_on=0.35,0.5]  (one share of a mix; the others rescaled)
 
 Every combination of the ``--set`` values is a candidate (the product). Rows: the candidate, the
@@ -62,6 +62,8 @@ def main(argv=None) -> int:
     ap.add_argument("--preset", default="orthogonal")
     ap.add_argument("--duration", type=float, default=900.0)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--view", choices=("full", "real"), default="full",
+                    help="the realism report's view: whole simulated tracks, or through the real sites' view")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.NAME=V1,V2",
                     help="candidate values of one spec field (repeatable; pairs as low:high)")
     args = ap.parse_args(argv)
@@ -79,7 +81,7 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         with tempfile.TemporaryDirectory() as d:
             out = simulate(spec, Path(d) / "scene", progress=False)
-            rep = realism_report(load_scene(out), reals)
+            rep = realism_report(load_scene(out), reals, view=args.view)
         feats = rep["features"]
         cells = []
         for k, f in feats.items():

@@ -74,6 +74,11 @@ def register(sub) -> None:
     rl.add_argument("--min-site-values", type=COUNT, default=10, metavar="N",
                     help="a real site with fewer values of a distribution or share feature is left out of that "
                          "feature (its value still shown as 'too few')")
+    rl.add_argument("--view", choices=("full", "real"), default="full",
+                    help="full: the whole simulated tracks; real: each simulated track cut to what the real sites' "
+                         "views would have recorded (begun and ended as far from a crosswalk as the real tracks "
+                         "are, the distances drawn from theirs), so both sides are measured on the same part of "
+                         "the walk")
     force_opt(rl, "folder")
     rl.set_defaults(func=cmd_realism)
 
@@ -228,7 +233,7 @@ def cmd_realism(args) -> int:
     from tasnsc import load_scene
 
     rep = write_report(load_scene(args.sim), [load_scene(d) for d in args.real], Path(args.out), force=args.force,
-                       min_site_values=args.min_site_values)
+                       min_site_values=args.min_site_values, view=args.view)
     print((Path(args.out) / "realism.md").read_text())
     print(f"-> {Path(args.out) / 'realism.json'}, {Path(args.out) / 'realism.png'}")
     print(summary_line(rep))

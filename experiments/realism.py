@@ -49,6 +49,12 @@ two such sites is no tolerance), is left out of that feature (``sites_used`` lis
 value is still shown): its spread is that of the remaining sites, or the stated band when one
 remains. A feature without values on the simulated side or at every real site is not
 evaluated (pass null). ``n_features`` counts the evaluated features, ``n_not_evaluated`` the others.
+
+View (``view``): ``"full"`` (default) takes the simulated tracks whole; ``"real"`` first cuts each
+simulated track to what the real sites' views would have recorded (:mod:`experiments.realism_view`:
+the real tracks begin and end a few metres from a crosswalk, the simulated ones far up the arms),
+so that both sides are measured on the same part of the walk. ``view`` in the JSON records the
+mode and, for ``"real"``, the real start and end distances and how many simulated tracks were seen.
 """
 
 from __future__ import annotations
@@ -73,6 +79,7 @@ from .realism_features import (  # noqa: F401  (re-exported: the report's consta
     scene_features,
     walker_statistics,
 )
+from .realism_view import VIEWS, real_view, through_view
 
 OWN_FILES = ("realism.json", "realism.md", "realism.png", "report.html")
 MIN_SITE_VALUES = 10  # a real site with fewer values of a distribution or share is left out of that feature
@@ -152,10 +159,21 @@ def _feature_row(name: str, s: dict[str, np.ndarray], ns: int, r: dict[str, dict
     return row
 
 
-def realism_report(sim: Scene, reals: list[Scene], *, min_site_values: int = MIN_SITE_VALUES) -> dict:
+def realism_report(sim: Scene, reals: list[Scene], *, min_site_values: int = MIN_SITE_VALUES,
+                   view: str = "full") -> dict:
     """The report as a dict (the structure of ``realism.json``, plus ``_values``: every scene's
     feature values, for the figure); a real site with fewer than ``min_site_values`` values of a
-    distribution or share feature is left out of it."""
+    distribution or share feature is left out of it. ``view``: ``"full"`` compares the whole
+    simulated tracks, ``"real"`` the simulated walkers as the real sites' views would have recorded
+    them (:mod:`experiments.realism_view`; ``view`` in the JSON says how it was measured)."""
+    if view not in VIEWS:
+        raise ValueError(f"view: expected one of {', '.join(VIEWS)}, got {view!r}")
+    seen = None
+    if view == "real":
+        rv = real_view(reals)
+        n_all = len(sim.track_list)
+        sim = through_view(sim, rv)
+        seen = {"mode": "real", **rv.summary(), "sim_tracks_seen": len(sim.track_list), "sim_tracks": n_all}
     s, ns = scene_features(sim)
     names = _site_names(reals)
     per = [scene_features(x) for x in reals]
@@ -163,7 +181,8 @@ def realism_report(sim: Scene, reals: list[Scene], *, min_site_values: int = MIN
     nr = {n: f[1] for n, f in zip(names, per)}
     features = {k: _feature_row(k, s, ns[k], r, {n: nr[n][k] for n in names}, min_site_values) for k in FEATURES}
     passes = [row["pass"] for row in features.values()]
-    out = {"sim": sim.name, "real": names, "min_site_values": int(min_site_values), "features": features,
+    out = {"sim": sim.name, "real": names, "min_site_values": int(min_site_values),
+           "view": seen or {"mode": "full"}, "features": features,
            "n_pass": sum(p is True for p in passes), "n_features": sum(p is not None for p in passes),
            "n_not_evaluated": sum(p is None for p in passes)}
     out["_values"] = {"sim": s, **{f"real:{n}": v for n, v in r.items()}}
@@ -213,6 +232,12 @@ def to_markdown(rep: dict) -> str:
             f"a site without a value, or with fewer than {rep.get('min_site_values', MIN_SITE_VALUES)} values of a "
             "distribution or share, is left out of that feature (its value is still shown), and with one site left "
             "the stated band applies; – : not evaluated (no values on the simulated side or at any real site).\n")
+    v = rep.get("view", {"mode": "full"})
+    if v["mode"] == "real":
+        note += (f"\nSimulated walkers seen through the real view ({v['sim_tracks_seen']} of {v['sim_tracks']} tracks): "
+                 f"each track cut to begin within a start distance and end within an end distance of a crosswalk, "
+                 f"drawn from the real tracks' own (median {v['start_m']['p50']:.1f} m and {v['end_m']['p50']:.1f} m "
+                 f"from the nearest crosswalk centre line, {v['n_tracks']} tracks of {', '.join(v['sites'])}).\n")
     return "\n".join(lines) + "\n" + note
 
 
@@ -274,7 +299,7 @@ def _verdict(rep: dict, k: str) -> str:
 
 
 def write_report(sim: Scene, reals: list[Scene], out: Path, *, force: bool = False,
-                 min_site_values: int = MIN_SITE_VALUES) -> dict:
+                 min_site_values: int = MIN_SITE_VALUES, view: str = "full") -> dict:
     """Write ``realism.json`` (strict JSON), ``realism.md`` and ``realism.png`` into ``out``; return
     the JSON's content."""
     import time
@@ -286,7 +311,7 @@ def write_report(sim: Scene, reals: list[Scene], out: Path, *, force: bool = Fal
 
     t0 = time.time()
     check_out_dir(out, "realism", force=force)  # before any work (rules: experiments.outputs)
-    rep = realism_report(sim, reals, min_site_values=min_site_values)
+    rep = realism_report(sim, reals, min_site_values=min_site_values, view=view)
     body = {k: v for k, v in rep.items() if k != "_values"}
     with output_dir(out, "realism", force=force) as out:
         realism_figure(rep, out / "realism.png")

@@ -210,3 +210,54 @@ def test_realism_refuses_a_bad_minimum(scenes, tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["realism", "--sim", str(a), "--real", str(b), "--out", str(tmp_path / "r"), "--min-site-values", "0"])
     assert "--min-site-values" in capsys.readouterr().err
+
+
+def _line_scene(tracks: dict[str, np.ndarray], crossings=True) -> Scene:
+    """Tracks (id -> (n, 2) positions at 0.1 s) beside one crosswalk whose centre line runs along x = 0."""
+    rows = [pd.DataFrame({"track_id": tid, "t": 0.1 * np.arange(len(xy)), "x": xy[:, 0], "y": xy[:, 1]})
+            for tid, xy in tracks.items()]
+    cross = [Crossing("x0", ((0.0, -3.0), (0.0, 3.0)))] if crossings else []
+    return Scene("line", pd.concat(rows, ignore_index=True), [], cross)
+
+
+def test_the_real_view_cuts_simulated_tracks_where_the_real_ones_begin_and_end():
+    from experiments.realism_view import RealView, ViewError, real_view, through_view
+
+    walk = np.c_[np.linspace(-50.0, 50.0, 1001), np.zeros(1001)]  # 50 m up an arm, across, 50 m down the other
+    far = np.c_[np.linspace(-50.0, -20.0, 301), np.zeros(301)]  # never nearer than 20 m
+    sim = _line_scene({"walk": walk, "far": far})
+    cut = through_view(sim, RealView(np.array([4.0]), np.array([6.0]), ("site",)))
+    assert [tr.id for tr in cut.track_list] == ["walk"]  # "far" is never in view
+    tr = cut.track_list[0]
+    assert tr.xy[0, 0] == pytest.approx(-4.0) and tr.xy[-1, 0] == pytest.approx(6.0)  # first within 4 m, last within 6
+    assert np.array_equal(tr.xy, walk[(walk[:, 0] >= -4.0 - 1e-9) & (walk[:, 0] <= 6.0 + 1e-9)])  # samples untouched
+    view = real_view([_line_scene({"a": walk[460:571], "b": walk[420:531]})])  # starts 4 and 8 m out, ends 7 and 3
+    assert sorted(view.starts) == pytest.approx([4.0, 8.0]) and sorted(view.ends) == pytest.approx([3.0, 7.0])
+    drawn = [through_view(sim, view, seed=s).track_list[0] for s in range(12)]
+    assert {round(float(t.xy[0, 0]), 6) for t in drawn} == {-4.0, -8.0}  # each start drawn from the real ones
+    assert {round(float(t.xy[-1, 0]), 6) for t in drawn} == {3.0, 7.0}
+    again = through_view(sim, view, seed=3).tracks
+    assert through_view(sim, view, seed=3).tracks.equals(again)  # the same seed, the same cut
+    with pytest.raises(ViewError, match="'line': no crosswalks"):
+        through_view(_line_scene({"walk": walk}, crossings=False), view)
+
+
+def test_realism_through_the_real_view(scene):
+    rep = realism_report(scene, [scene, _copy(scene, jitter_m=0.002, name="jittered")], view="real")
+    v = rep["view"]
+    assert v["mode"] == "real" and v["sites"] == [scene.name, "jittered"] and v["n_tracks"] == 160
+    assert 0 < v["sim_tracks_seen"] <= v["sim_tracks"] == 80
+    assert rep["features"]["speed"]["n"]["sim"] == v["sim_tracks_seen"]
+    assert "seen through the real view" in to_markdown(rep)
+    assert realism_report(scene, [scene])["view"] == {"mode": "full"}
+    with pytest.raises(ValueError, match="view: expected one of full, real, got 'drone'"):
+        realism_report(scene, [scene], view="drone")
+
+
+def test_realism_command_takes_the_view(scenes, tmp_path, capsys):
+    a, b = scenes
+    out = tmp_path / "viewed"
+    assert main(["realism", "--sim", str(a), "--real", str(b), "--view", "real", "--out", str(out)]) == 0
+    rep = _strict((out / "realism.json").read_text())
+    assert rep["view"]["mode"] == "real" and rep["view"]["sim_tracks"] == 80
+    assert "seen through the real view" in capsys.readouterr().out
