@@ -235,7 +235,8 @@ def to_markdown(rep: dict) -> str:
     v = rep.get("view", {"mode": "full"})
     if v["mode"] == "real":
         note += (f"\nSimulated walkers seen through the real view ({v['sim_tracks_seen']} of {v['sim_tracks']} "
-                 "tracks): each track cut to begin within a start distance and end within an end distance of a crosswalk, "
+                 "tracks): each track cut to begin within a start distance and end within an end distance of a "
+                 "crosswalk, "
                  f"drawn from the real tracks' own (median {v['start_m']['p50']:.1f} m and {v['end_m']['p50']:.1f} m "
                  f"from the nearest crosswalk centre line, {v['n_tracks']} tracks of {', '.join(v['sites'])}).\n")
     return "\n".join(lines) + "\n" + note
