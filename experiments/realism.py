@@ -289,7 +289,9 @@ def realism_figure(rep: dict, path: Path) -> Path:
     for ax in axes[len(dists) + 1:]:
         ax.set_visible(False)
     outside_legend(fig, axes)
-    fig.suptitle(f"simulated {rep['sim']} against " + ", ".join(rep["real"]) + f": {summary_line(rep)}", fontsize=11)
+    seen = " (through the real view)" if rep.get("view", {}).get("mode") == "real" else ""
+    fig.suptitle(f"simulated {rep['sim']}{seen} against " + ", ".join(rep["real"]) + f": {summary_line(rep)}",
+                 fontsize=11)
     save_figure(fig, path)
     plt.close(fig)
     return path
