@@ -53,6 +53,7 @@ def parse_value(v: str):
 
 def main(argv=None) -> int:
     from experiments.realism import realism_report
+    from experiments.realism_view import VIEWS
     from scenarios.spec import load_spec
     from sim.simulate import simulate
     from tasnsc import load_scene
@@ -62,7 +63,7 @@ def main(argv=None) -> int:
     ap.add_argument("--preset", default="orthogonal")
     ap.add_argument("--duration", type=float, default=900.0)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--view", choices=("full", "real"), default="full",
+    ap.add_argument("--view", choices=VIEWS, default="full",
                     help="the realism report's view: whole simulated tracks, or through the real sites' view")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.NAME=V1,V2",
                     help="candidate values of one spec field (repeatable; pairs as low:high)")

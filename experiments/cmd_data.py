@@ -22,6 +22,7 @@ from experiments.cliargs import (
     number,
 )
 from experiments.cliopts import bad_tracks_opt, force_opt, tau_opt, track_columns_opt
+from experiments.realism_view import VIEWS
 
 #: ``tasnsc corners --bootstrap`` default: walker resamples (seeded) for the corners' uncertainty
 CORNER_BOOTSTRAP = 30
@@ -74,7 +75,7 @@ def register(sub) -> None:
     rl.add_argument("--min-site-values", type=COUNT, default=10, metavar="N",
                     help="a real site with fewer values of a distribution or share feature is left out of that "
                          "feature (its value still shown as 'too few')")
-    rl.add_argument("--view", choices=("full", "real"), default="full",
+    rl.add_argument("--view", choices=VIEWS, default="full",
                     help="full: the whole simulated tracks; real: each simulated track cut to what the real sites' "
                          "views would have recorded (begun and ended as far from a crosswalk as the real tracks "
                          "are, the distances drawn from theirs), so both sides are measured on the same part of "

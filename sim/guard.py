@@ -198,10 +198,9 @@ class VehicleGuard:
         self.approach, self._first = approach, first
         self._holds = holds
         self._present = res
-        if len(cache) > len(res) or any(v not in res for v in cache):  # vehicles gone: forget them
-            for vid in [v for v in cache if v not in res]:
-                for memo in (self._routes, self._seen, self._lane_of, cache):
-                    memo.pop(vid, None)
+        for vid in [v for v in cache if v not in res]:  # vehicles gone: forget them
+            for memo in (self._routes, self._seen, self._lane_of, cache):
+                memo.pop(vid, None)
 
     def _vehicle(self, vid: str, lane: str, pos: float, v: float, odo: float, held: bool):
         """One vehicle's (crosswalk, approach row) per crosswalk on its path, and (crosswalk, vehicle,
