@@ -29,19 +29,23 @@ curbside frame of the corner concerned:
   counts: stepping on during "yellow" (flashing don't-walk, the end of the walk phase) is not a red
   crossing.
 - ``stop_share``: 1 for a track that stands still for at least ``STOP_S`` somewhere, else 0.
-- ``readability_tau1``, ``readability_tau2``, ``readability_tau3``: the classifier lift (points) of
-  :func:`experiments.learnability.decision_learnability` on the scene resampled at 0.1 s, tau = 1,
-  2, 3 s before the decision; none when the scene has too few decision events.
+- ``readability_tau1``, ``readability_tau2``, ``readability_tau3``: the skill (%) of the classifier
+  of :func:`experiments.learnability.decision_learnability` on the scene resampled at 0.1 s, tau =
+  1, 2, 3 s before the decision: its lift over the commonest answer as a share of the largest lift
+  the scene's manoeuvre mix allows (:func:`experiments.realism_features.skill`; a lift in points is
+  capped by 100 - commonest, so the lifts of scenes with different mixes are not comparable). The
+  JSON row's ``detail`` keeps each scene's accuracy, commonest answer and lift. None when the scene
+  has too few decision events.
 
 Distances: Wasserstein-1 (``scipy.stats.wasserstein_distance``, in the feature's unit) between
-distributions; the absolute difference between shares and between readability lifts.
+distributions; the absolute difference between shares and between readability skills.
 
 Pass or fail: the real spread of a feature is the largest distance between two real sites; the
 feature passes when the simulation's largest distance to a real site is at most the real spread
 (plus ``EPS``, for rounding). With one real site there is no spread: the feature passes when its
 distance is at most the stated band ``SINGLE_SITE_BAND`` (speed 0.15 m/s, acceleration 0.1 m/s^2,
 heading rate 5 deg/s, curb distance 0.5 m, crosswalk entry offset 0.5 m, corner heading change
-8 deg, waiting at don't-walk 5 s, red-crossing share 0.08, stop share 0.1, readability 10 points).
+8 deg, waiting at don't-walk 5 s, red-crossing share 0.08, stop share 0.1, readability 10 points of skill).
 A real site without a value of a feature (too few events there), or with fewer than
 ``min_site_values`` values of a distribution or share (default ``MIN_SITE_VALUES`` = 10: the
 Wasserstein distance or the share of 3 or 4 events says little about a site, and a spread between
@@ -174,12 +178,16 @@ def realism_report(sim: Scene, reals: list[Scene], *, min_site_values: int = MIN
         n_all = len(sim.track_list)
         sim = through_view(sim, rv)
         seen = {"mode": "real", **rv.summary(), "sim_tracks_seen": len(sim.track_list), "sim_tracks": n_all}
-    s, ns = scene_features(sim)
+    details: dict[str, dict] = {"sim": {}}
+    s, ns = scene_features(sim, details=details["sim"])
     names = _site_names(reals)
-    per = [scene_features(x) for x in reals]
+    per = [scene_features(x, details=details.setdefault(n, {})) for n, x in zip(names, reals)]
     r = {n: f[0] for n, f in zip(names, per)}
     nr = {n: f[1] for n, f in zip(names, per)}
     features = {k: _feature_row(k, s, ns[k], r, {n: nr[n][k] for n in names}, min_site_values) for k in FEATURES}
+    for k, row in features.items():
+        if FEATURES[k][0] == SCALAR:  # readability: each scene's accuracy, commonest answer and lift
+            row["detail"] = {n: d.get(k, {}) for n, d in details.items()}
     passes = [row["pass"] for row in features.values()]
     out = {"sim": sim.name, "real": names, "min_site_values": int(min_site_values),
            "view": seen or {"mode": "full"}, "features": features,
@@ -226,7 +234,8 @@ def to_markdown(rep: dict) -> str:
     band = ("the stated band of the feature (one real site: no spread between sites)" if one else
             "the real spread (the largest distance between two real sites)")
     note = (f"\n{summary_line(rep)}.\n\nValues: median over walkers or events (distributions), the share, or the "
-            "classifier lift in points (readability); n in brackets (readability: decision events). Distance: "
+            "classifier skill in % (readability: its lift over the commonest answer as a share of the largest lift the "
+            "scene's manoeuvre mix allows); n in brackets (readability: decision events). Distance: "
             "Wasserstein-1 in the feature's unit for distributions, the absolute difference for shares and "
             f"readability. A feature passes when its largest distance to a real site is within {band}; "
             f"a site without a value, or with fewer than {rep.get('min_site_values', MIN_SITE_VALUES)} values of a "
@@ -244,7 +253,7 @@ def to_markdown(rep: dict) -> str:
 
 def realism_figure(rep: dict, path: Path) -> Path:
     """A histogram panel per distribution feature (density, n of each site in the panel's title)
-    and a bar panel of the shares and readability lifts; one legend of the sites below them."""
+    and a bar panel of the shares and readability skills; one legend of the sites below them."""
     from .palette import SITE_COLOURS
     from .plots import _mpl, figure, outside_legend, save_figure
 
@@ -279,12 +288,12 @@ def realism_figure(rep: dict, path: Path) -> Path:
     x = np.arange(len(bars))
     for j, (name, v) in enumerate(vals.items()):
         h = [(100 if FEATURES[k][0] == SHARE else 1) * v[k].mean() if len(v[k]) else np.nan
-             for k in bars]  # shares as %, lifts in points
+             for k in bars]  # shares and skills as %
         ax.bar(x + (j - (len(vals) - 1) / 2) * width, h, width, color=colours[name], label=names[name])
     ax.set_xticks(x, [f"{k.replace('_share', '').replace('readability_', 'read ').replace('_', ' ')}"
                       .replace(" ", "\n") + f"\n[{_verdict(rep, k)}]" for k in bars], fontsize=7)
     ax.set_xlabel("feature [result]")
-    ax.set_ylabel("% (shares) / points (readability)")
+    ax.set_ylabel("% (shares; readability: skill)")
     ax.set_title("shares and readability", fontsize=8.5)
     for ax in axes[len(dists) + 1:]:
         ax.set_visible(False)

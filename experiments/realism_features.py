@@ -38,7 +38,7 @@ FEATURES = {  # name: (kind, unit, label, histogram range)
     "wait_at_dont_walk": (DIST, "s", "waiting time at don't-walk", (0.0, 60.0)),
     "red_crossing_share": (SHARE, "share", "crosswalk entries on red", (0.0, 1.0)),
     "stop_share": (SHARE, "share", "walkers who stop (>= 1 s)", (0.0, 1.0)),
-    **{f"readability_tau{t:g}": (SCALAR, "points", f"manoeuvre readability {t:g} s before (classifier lift)", None)
+    **{f"readability_tau{t:g}": (SCALAR, "%", f"manoeuvre readability {t:g} s before (classifier skill)", None)
        for t in READABILITY_TAUS_S},
 }
 
@@ -172,26 +172,42 @@ def _corner_heading_changes(scene: Scene) -> list[float]:
     return out
 
 
-def readability(scene: Scene) -> dict[str, tuple[float | None, int]]:
-    """``readability_tau{t}``: (classifier lift in points, number of decision events) at each tau of
-    ``READABILITY_TAUS_S``; the lift None when there are too few events (no events, or some manoeuvre
-    with fewer than 2: :func:`experiments.learnability.decision_learnability` then gives no lift or NaN)."""
+def skill(accuracy: float, commonest: float) -> float | None:
+    """The classifier's skill over the commonest answer, %: its lift as a share of the largest lift
+    the manoeuvre mix allows, ``100 (accuracy - commonest) / (100 - commonest)`` (100: every event
+    read right; 0: no better than always answering the commonest manoeuvre; negative: worse). The
+    lift in points is capped by ``100 - commonest``, so lifts of scenes with different mixes are not
+    comparable (a site whose events are 89% one manoeuvre lifts 11 points at most); the skill is.
+    None when an input is missing or every event is the commonest manoeuvre."""
+    if not (math.isfinite(accuracy) and math.isfinite(commonest)) or commonest >= 100.0:
+        return None
+    return 100.0 * (accuracy - commonest) / (100.0 - commonest)
+
+
+def readability(scene: Scene) -> dict[str, tuple[float | None, int, dict]]:
+    """``readability_tau{t}``: (classifier skill in %, number of decision events, detail) at each tau
+    of ``READABILITY_TAUS_S``; detail: the classifier's ``accuracy``, the ``commonest`` answer (%) and
+    the ``lift`` (points) of :func:`experiments.learnability.decision_learnability`. The skill is None
+    when there are too few events (no events, or some manoeuvre with fewer than 2: no accuracy)."""
     from experiments.learnability import decision_learnability, protocol_scene
     from tasnsc.evaluation.protocol import ProtocolConfig
 
     ps, cfg = protocol_scene(scene), ProtocolConfig()
-    out: dict[str, tuple[float | None, int]] = {}
+    out: dict[str, tuple[float | None, int, dict]] = {}
     for t in READABILITY_TAUS_S:
         r = decision_learnability(ps, cfg, t)
-        lift = r.get("classifier_lift")  # missing with no events, NaN with too few of some manoeuvre
-        value = float(lift) if isinstance(lift, (int, float)) and math.isfinite(lift) else None
-        out[f"readability_tau{t:g}"] = (value, int(r.get("n_events", 0)))
+        acc, common = (float(r.get(k, math.nan)) for k in ("classifier_accuracy", "classifier_commonest"))
+        value = skill(acc, common)
+        detail = {"accuracy": acc, "commonest": common, "lift": acc - common} if value is not None else {}
+        out[f"readability_tau{t:g}"] = (value, int(r.get("n_events", 0)), detail)
     return out
 
 
-def scene_features(scene: Scene, *, with_readability: bool = True) -> tuple[dict[str, np.ndarray], dict[str, int]]:
+def scene_features(scene: Scene, *, with_readability: bool = True,
+                   details: dict | None = None) -> tuple[dict[str, np.ndarray], dict[str, int]]:
     """The features of one scene, each an array (a scalar feature: one value, or none when it has
-    none), and the number of walkers or events behind each (for readability: decision events)."""
+    none), and the number of walkers or events behind each (for readability: decision events);
+    ``details``, when given, receives each readability feature's detail (see :func:`readability`)."""
     out: dict[str, list] = {k: [] for k in FEATURES}
     for tr, v, heading, dt, a, b in _windowed(scene):
         moving = v >= MOVING_MPS
@@ -209,9 +225,11 @@ def scene_features(scene: Scene, *, with_readability: bool = True) -> tuple[dict
     out["corner_heading_change"] = _corner_heading_changes(scene)
     n = {k: len(v) for k, v in out.items()}
     if with_readability:
-        for k, (lift, n_events) in readability(scene).items():
-            out[k] = [] if lift is None else [lift]
+        for k, (value, n_events, detail) in readability(scene).items():
+            out[k] = [] if value is None else [value]
             n[k] = n_events
+            if details is not None:
+                details[k] = detail
     return {k: np.asarray(v, float) for k, v in out.items()}, n
 
 

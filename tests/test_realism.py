@@ -174,6 +174,24 @@ def test_learnability_command(scenes, tmp_path, capsys):
     assert sum(r["manoeuvre_mix"].values()) == pytest.approx(1.0)
 
 
+def test_readability_is_the_skill_over_the_commonest_answer(scene):
+    """Readability is the classifier's lift as a share of the largest lift the manoeuvre mix
+    allows: a perfect classifier scores 100 whatever the mix (its lift in points does not), the
+    commonest answer scores 0; the JSON row keeps each scene's accuracy, commonest answer and lift."""
+    from experiments.realism_features import skill
+
+    assert skill(100.0, 89.0) == pytest.approx(100.0) and skill(100.0, 57.0) == pytest.approx(100.0)
+    assert skill(89.0, 89.0) == 0.0 and skill(94.5, 89.0) == pytest.approx(50.0)
+    assert skill(50.0, 60.0) == pytest.approx(-25.0)
+    assert skill(100.0, 100.0) is None and skill(float("nan"), 50.0) is None
+    rep = realism_report(scene, [scene])
+    row = rep["features"]["readability_tau2"]
+    d = row["detail"]["sim"]
+    assert set(d) == {"accuracy", "commonest", "lift"} and d["lift"] == pytest.approx(d["accuracy"] - d["commonest"])
+    assert row["sim"] == pytest.approx(skill(d["accuracy"], d["commonest"]))
+    assert row["detail"][scene.name] == d and row["unit"] == "%"
+
+
 def test_a_site_without_a_value_is_left_out_of_that_feature(scene):
     """A real site with too few events for a feature (here: one without corners, so no decision
     events) is left out of it: the feature is compared with the other site, in the stated band."""
