@@ -35,7 +35,14 @@ def approach_curb(scene: Scene, s: Sample) -> int:
     return 1 if q[0, 0] > c.zone or q[0, 0] - q[1, 0] > q[0, 1] - q[1, 1] else 2
 
 
-def canonical_window(scene: Scene, s: Sample, curb: int, n_points: int = 6) -> np.ndarray:
+WINDOW_POINTS = 6  # positions of an observed window in the classifier's features
+#: the classifier's features by cue (columns of :func:`canonical_window`): the path's shape (its
+#: positions relative to the last one), the last position, and the velocity over the last second
+CUES = {"shape": slice(0, 2 * WINDOW_POINTS), "position": slice(2 * WINDOW_POINTS, 2 * WINDOW_POINTS + 2),
+        "velocity": slice(2 * WINDOW_POINTS + 2, 2 * WINDOW_POINTS + 4)}
+
+
+def canonical_window(scene: Scene, s: Sample, curb: int, n_points: int = WINDOW_POINTS) -> np.ndarray:
     """Features of an observed window in the corner's curbside frame, mirrored so that every walker
     approaches along curb 1: ``n_points`` positions relative to the last one, the last position and
     the mean velocity over the last second."""
@@ -58,12 +65,14 @@ def _turned(s: Sample, th_deg: float) -> np.ndarray:
 
 
 def _classifier(scene: Scene, events: list[Sample], curbs: np.ndarray, canon: np.ndarray, folds: int,
-                seed: int) -> dict:
+                seed: int, cues: bool = False) -> dict:
     """Cross-validated accuracy (%) of a logistic regression of the (mirrored) manoeuvre from the
     observed window, with the commonest answer among the events it classifies
     (``classifier_commonest``, %). A manoeuvre with a single event cannot be cross-validated: its
     events are left out (``classifier_left_out``: {manoeuvre: events}) and the others classified.
-    NaN when fewer than 2 manoeuvres, or fewer than 2 events of one, are left."""
+    NaN when fewer than 2 manoeuvres, or fewer than 2 events of one, are left. ``cues``: also the
+    accuracy of the same classifier on each cue of :data:`CUES` alone (``cue_accuracy``, %; the
+    same folds), which tells what gives the manoeuvre away."""
     from sklearn.linear_model import LogisticRegression
     from sklearn.model_selection import StratifiedKFold, cross_val_score
     from sklearn.pipeline import make_pipeline
@@ -81,6 +90,9 @@ def _classifier(scene: Scene, events: list[Sample], curbs: np.ndarray, canon: np
     clf = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000))
     cv = StratifiedKFold(n_splits=k, shuffle=True, random_state=seed)
     scores = cross_val_score(clf, X, canon[keep], cv=cv)
+    if cues:
+        out["cue_accuracy"] = {name: float(100.0 * cross_val_score(clf, X[:, cols], canon[keep], cv=cv).mean())
+                               for name, cols in CUES.items()}
     return {**out, "classifier_accuracy": float(100.0 * scores.mean()),
             "classifier_accuracy_sd": float(100.0 * scores.std()), "classifier_folds": k,
             "classifier_commonest": float(100.0 * counts.max() / counts.sum())}
@@ -92,9 +104,10 @@ def protocol_scene(scene: Scene, dt: float = 0.1) -> Scene:
     return scene.resampled(dt)
 
 
-def decision_learnability(scene: Scene, cfg: ProtocolConfig, tau: float, *, folds: int = 5, seed: int = 0) -> dict:
+def decision_learnability(scene: Scene, cfg: ProtocolConfig, tau: float, *, folds: int = 5, seed: int = 0,
+                          cues: bool = False) -> dict:
     """The learnability numbers of ``scene``'s decision events at ``tau`` s (``scene`` already at the
-    protocol's step)."""
+    protocol's step); ``cues``: also the classifier's accuracy on each cue alone (``cue_accuracy``)."""
     from tasnsc import ConstantVelocity
     from tasnsc.evaluation.evaluate import score_samples
 
@@ -113,7 +126,7 @@ def decision_learnability(scene: Scene, cfg: ProtocolConfig, tau: float, *, fold
     curbs = np.array([approach_curb(scene, e) for e in events])
     canon = np.array([lab if c == 1 else SWAP[lab] for lab, c in zip(labels, curbs)])
     out["commonest_answer"] = float(100.0 * max(np.mean(canon == m) for m in MANOEUVRES))
-    out.update(_classifier(scene, events, curbs, canon, folds, seed))
+    out.update(_classifier(scene, events, curbs, canon, folds, seed, cues=cues))
     out["classifier_lift"] = out["classifier_accuracy"] - out["classifier_commonest"]
     return out
 

@@ -70,6 +70,7 @@ import numpy as np
 
 from tasnsc.data.scene import Scene
 
+from .learnability import CUES
 from .realism_features import (  # noqa: F401  (re-exported: the report's constants and per-scene values)
     DIST,
     FEATURES,
@@ -248,7 +249,28 @@ def to_markdown(rep: dict) -> str:
                  "crosswalk, "
                  f"drawn from the real tracks' own (median {v['start_m']['p50']:.1f} m and {v['end_m']['p50']:.1f} m "
                  f"from the nearest crosswalk centre line, {v['n_tracks']} tracks of {', '.join(v['sites'])}).\n")
-    return "\n".join(lines) + "\n" + note
+    return "\n".join(lines) + "\n" + note + _cues_markdown(rep)
+
+
+def _cues_markdown(rep: dict) -> str:
+    """What gives the route away: each scene's readability skill from all cues and from each alone."""
+    rows = {k: row for k, row in rep["features"].items() if FEATURES[k][0] == SCALAR and row.get("detail")}
+    scenes = ["sim", *rep["real"]]
+    if not any(row["detail"].get(n) for row in rows.values() for n in scenes):
+        return ""
+    cues = list(CUES)
+    lines = ["", "Readability by cue (skill %: all cues / " + " / ".join(cues) + " alone; the classifier on the "
+             "path's shape, the last position or the velocity over the last second alone):", "",
+             "| feature | " + " | ".join(f"sim {rep['sim']}" if n == "sim" else n for n in scenes) + " |",
+             "|" + "|".join(["---"] * (len(scenes) + 1)) + "|"]
+    for k, row in rows.items():
+        cells = []
+        for n in scenes:
+            d = row["detail"].get(n) or {}
+            vals = [row["sim"] if n == "sim" else row["real"].get(n)] + [d.get("cues", {}).get(c) for c in cues]
+            cells.append(" / ".join("–" if x is None else f"{x:.0f}" for x in vals) if d else "–")
+        lines.append(f"| `{k}` | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def realism_figure(rep: dict, path: Path) -> Path:

@@ -186,8 +186,10 @@ def skill(accuracy: float, commonest: float) -> float | None:
 
 def readability(scene: Scene) -> dict[str, tuple[float | None, int, dict]]:
     """``readability_tau{t}``: (classifier skill in %, number of decision events, detail) at each tau
-    of ``READABILITY_TAUS_S``; detail: the classifier's ``accuracy``, the ``commonest`` answer (%) and
-    the ``lift`` (points) of :func:`experiments.learnability.decision_learnability`. The skill is None
+    of ``READABILITY_TAUS_S``; detail: the classifier's ``accuracy``, the ``commonest`` answer (%), the
+    ``lift`` (points) of :func:`experiments.learnability.decision_learnability`, and ``cues``: the
+    skill of the classifier on each cue alone (:data:`experiments.learnability.CUES`: the path's
+    shape, the last position, the velocity), which says what gives the route away. The skill is None
     when there are too few events (no events, or some manoeuvre with fewer than 2: no accuracy)."""
     from experiments.learnability import decision_learnability, protocol_scene
     from tasnsc.evaluation.protocol import ProtocolConfig
@@ -195,10 +197,12 @@ def readability(scene: Scene) -> dict[str, tuple[float | None, int, dict]]:
     ps, cfg = protocol_scene(scene), ProtocolConfig()
     out: dict[str, tuple[float | None, int, dict]] = {}
     for t in READABILITY_TAUS_S:
-        r = decision_learnability(ps, cfg, t)
+        r = decision_learnability(ps, cfg, t, cues=True)
         acc, common = (float(r.get(k, math.nan)) for k in ("classifier_accuracy", "classifier_commonest"))
         value = skill(acc, common)
-        detail = {"accuracy": acc, "commonest": common, "lift": acc - common} if value is not None else {}
+        detail = {} if value is None else {
+            "accuracy": acc, "commonest": common, "lift": acc - common,
+            "cues": {k: skill(a, common) for k, a in r.get("cue_accuracy", {}).items()}}
         out[f"readability_tau{t:g}"] = (value, int(r.get("n_events", 0)), detail)
     return out
 

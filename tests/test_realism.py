@@ -187,7 +187,11 @@ def test_readability_is_the_skill_over_the_commonest_answer(scene):
     rep = realism_report(scene, [scene])
     row = rep["features"]["readability_tau2"]
     d = row["detail"]["sim"]
-    assert set(d) == {"accuracy", "commonest", "lift"} and d["lift"] == pytest.approx(d["accuracy"] - d["commonest"])
+    assert set(d) == {"accuracy", "commonest", "lift", "cues"}
+    assert d["lift"] == pytest.approx(d["accuracy"] - d["commonest"])
+    assert set(d["cues"]) == {"shape", "position", "velocity"}  # the classifier on each cue alone
+    assert all(v is None or v <= 100.0 + 1e-9 for v in d["cues"].values())
+    assert "Readability by cue" in to_markdown(rep) and "| `readability_tau2` |" in to_markdown(rep).split("by cue")[1]
     assert row["sim"] == pytest.approx(skill(d["accuracy"], d["commonest"]))
     assert row["detail"][scene.name] == d and row["unit"] == "%"
 
