@@ -2,12 +2,15 @@
 candidate setting, run the realism report against the real scenes, print one row per candidate.
 
     python benchmarks/calibrate_walkers.py --real SCENE --real SCENE [--preset orthogonal]
-        [--duration 900] [--view full|real] [--set pedestrians.red_crossing=0.1,0.2 --set noise.position_sd=0,0.05]
+        [--duration 900] [--seed 1,2,3] [--view full,real]
+        [--set pedestrians.red_crossing=0.1,0.2 --set noise.position_sd=0,0.05]
         [--set demand.route_mix.walk_on=0.35,0.5]  (one share of a mix; the others rescaled)
 
-Every combination of the ``--set`` values is a candidate (the product). Rows: the candidate, the
-number of features that pass, and per feature its largest distance to a real site over the real
-spread (<= 1 passes). Use real scenes that are not a test split.
+Every combination of the ``--set`` values is a candidate (the product), simulated once per seed;
+each simulated scene is reported through every view asked for. Rows: the candidate, per view the
+number of features that pass on each seed, and per feature its largest distance to a real site
+over the real spread (<= 1 passes), one number per seed (``!``: fails on some seed). Use real
+scenes that are not a test split.
 """
 
 from __future__ import annotations
@@ -51,9 +54,34 @@ def parse_value(v: str):
         return v
 
 
+def _ints(text: str) -> list[int]:
+    try:
+        out = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected integers separated by commas, got {text!r}") from None
+    return out
+
+
+def _views(text: str) -> list[str]:
+    from experiments.realism_view import VIEWS
+
+    out = text.split(",")
+    bad = [v for v in out if v not in VIEWS]
+    if bad:
+        raise argparse.ArgumentTypeError(f"expected views among {', '.join(VIEWS)} (comma-separated), got {text!r}")
+    return out
+
+
+def _ratios(rep: dict) -> dict[str, float | None]:
+    """Each feature's largest distance to a real site over its threshold (None: not evaluated)."""
+    out: dict[str, float | None] = {}
+    for k, f in rep["features"].items():
+        out[k] = None if f["pass"] is None else (f["max_distance"] / f["threshold"] if f["threshold"] else float("inf"))
+    return out
+
+
 def main(argv=None) -> int:
     from experiments.realism import realism_report
-    from experiments.realism_view import VIEWS
     from scenarios.spec import load_spec
     from sim.simulate import simulate
     from tasnsc import load_scene
@@ -62,9 +90,11 @@ def main(argv=None) -> int:
     ap.add_argument("--real", action="append", required=True, help="real scene folder (repeatable)")
     ap.add_argument("--preset", default="orthogonal")
     ap.add_argument("--duration", type=float, default=900.0)
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--view", choices=VIEWS, default="full",
-                    help="the realism report's view: whole simulated tracks, or through the real sites' view")
+    ap.add_argument("--seed", type=_ints, default=[1], metavar="S[,S...]",
+                    help="seed or seeds (comma-separated): each candidate is simulated once per seed")
+    ap.add_argument("--view", type=_views, default=["full"], metavar="VIEW[,VIEW...]",
+                    help="the realism report's view or views (comma-separated): full (whole simulated tracks) "
+                         "or real (through the real sites' view)")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.NAME=V1,V2",
                     help="candidate values of one spec field (repeatable; pairs as low:high)")
     args = ap.parse_args(argv)
@@ -73,27 +103,35 @@ def main(argv=None) -> int:
     for item in args.set:
         key, vals = item.split("=", 1)
         grid.append([(key, tuple(map(float, v.split(":"))) if ":" in v else parse_value(v)) for v in vals.split(",")])
-    base = load_spec(args.preset).with_overrides(duration_s=args.duration, seed=args.seed)
+    base = load_spec(args.preset).with_overrides(duration_s=args.duration)
     for combo in itertools.product(*grid) if grid else [()]:
-        spec = base
-        for key, val in combo:
-            spec = with_setting(spec, key, val)
-        spec.validate()
         t0 = time.perf_counter()
-        with tempfile.TemporaryDirectory() as d:
-            out = simulate(spec, Path(d) / "scene", progress=False)
-            rep = realism_report(load_scene(out), reals, view=args.view)
-        feats = rep["features"]
-        cells = []
-        for k, f in feats.items():
-            if f["pass"] is None:
-                cells.append(f"{k}=–")
-            else:
-                ratio = f["max_distance"] / f["threshold"] if f["threshold"] else float("inf")
-                cells.append(f"{k}={ratio:.2f}{'' if f['pass'] else '!'}")
+        reps: dict[str, list[dict]] = {v: [] for v in args.view}
+        for seed in args.seed:
+            spec = base.with_overrides(seed=seed)
+            for key, val in combo:
+                spec = with_setting(spec, key, val)
+            spec.validate()
+            with tempfile.TemporaryDirectory() as d:
+                scene = load_scene(simulate(spec, Path(d) / "scene", progress=False))
+            for v in args.view:
+                reps[v].append(realism_report(scene, reals, view=v))
         label = " ".join(f"{k}={v}" for k, v in combo) or "(preset)"
-        print(f"{label} | pass {rep['n_pass']}/{rep['n_features']} | {time.perf_counter() - t0:.0f} s\n    "
-              + " ".join(cells), flush=True)
+        seeds = ",".join(map(str, args.seed))
+        head = " | ".join(f"{v}: pass {'/'.join(str(r['n_pass']) for r in rs)} of {rs[0]['n_features']}"
+                          for v, rs in reps.items())
+        print(f"{label} | seed {seeds} | {head} | {time.perf_counter() - t0:.0f} s", flush=True)
+        for v, rs in reps.items():
+            per = [_ratios(r) for r in rs]
+            cells = []
+            for k in per[0]:
+                vals = [p[k] for p in per]
+                if all(x is None for x in vals):
+                    cells.append(f"{k}=–")
+                    continue
+                bad = any(x is not None and x > 1.0 + 1e-9 for x in vals)
+                cells.append(f"{k}=" + "/".join("–" if x is None else f"{x:.2f}" for x in vals) + ("!" if bad else ""))
+            print(f"    {v}: " + " ".join(cells), flush=True)
     return 0
 
 

@@ -283,3 +283,27 @@ def test_realism_command_takes_the_view(scenes, tmp_path, capsys):
     rep = _strict((out / "realism.json").read_text())
     assert rep["view"]["mode"] == "real" and rep["view"]["sim_tracks"] == 80
     assert "seen through the real view" in capsys.readouterr().out
+
+
+def test_calibration_script_runs_seeds_and_views(scenes, capsys):
+    """``benchmarks/calibrate_walkers.py``: each candidate simulated once per seed (a real SUMO and
+    JuPedSim run) and reported through each view, one ratio per seed and feature."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "calibrate_walkers.py"
+    spec = importlib.util.spec_from_file_location("calibrate_walkers", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    a, b = scenes
+    assert mod.main(["--real", str(a), "--real", str(b), "--duration", "60", "--seed", "1,2",
+                     "--view", "full,real", "--set", "noise.position_sd=0.1"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 3 and out[0].startswith("noise.position_sd=0.1 | seed 1,2 | full: pass ")
+    assert "| real: pass " in out[0]
+    full, real = out[1].split(), out[2].split()
+    assert full[0] == "full:" and real[0] == "real:" and len(full) == len(FEATURES) + 1
+    speed = dict(c.split("=", 1) for c in full[1:])["speed"].rstrip("!")
+    assert len(speed.split("/")) == 2 and all(float(x) >= 0 for x in speed.split("/"))  # one ratio per seed
+    with pytest.raises(SystemExit):
+        mod.main(["--real", str(a), "--seed", "1,x"])
