@@ -66,13 +66,25 @@ def _turned(s: Sample, th_deg: float) -> np.ndarray:
 
 def _classifier(scene: Scene, events: list[Sample], curbs: np.ndarray, canon: np.ndarray, folds: int,
                 seed: int, cues: bool = False) -> dict:
-    """Cross-validated accuracy (%) of a logistic regression of the (mirrored) manoeuvre from the
-    observed window, with the commonest answer among the events it classifies
-    (``classifier_commonest``, %). A manoeuvre with a single event cannot be cross-validated: its
-    events are left out (``classifier_left_out``: {manoeuvre: events}) and the others classified.
-    NaN when fewer than 2 manoeuvres, or fewer than 2 events of one, are left. ``cues``: also the
-    accuracy of the same classifier on each cue of :data:`CUES` alone (``cue_accuracy``, %; the
-    same folds), which tells what gives the manoeuvre away."""
+    """:func:`classify` of the events' observed windows (:func:`canonical_window`)."""
+    return classify(window_design(scene, events, curbs), canon, folds, seed, cues=cues)
+
+
+def window_design(scene: Scene, events: list[Sample], curbs: np.ndarray) -> np.ndarray:
+    """The classifier's features of each event, ``(n, 4 + 2 * WINDOW_POINTS)``: :func:`canonical_window`."""
+    if not events:
+        return np.zeros((0, 2 * WINDOW_POINTS + 4))
+    return np.array([canonical_window(scene, e, c) for e, c in zip(events, curbs)])
+
+
+def classify(X: np.ndarray, canon: np.ndarray, folds: int = 5, seed: int = 0, cues: bool = False) -> dict:
+    """Cross-validated accuracy (%) of a logistic regression of the (mirrored) manoeuvre ``canon``
+    from the windows' features ``X`` (:func:`window_design`), with the commonest answer among the
+    events it classifies (``classifier_commonest``, %). A manoeuvre with a single event cannot be
+    cross-validated: its events are left out (``classifier_left_out``: {manoeuvre: events}) and the
+    others classified. NaN when fewer than 2 manoeuvres, or fewer than 2 events of one, are left.
+    ``cues``: also the accuracy of the same classifier on each cue of :data:`CUES` alone
+    (``cue_accuracy``, %; the same folds), which tells what gives the manoeuvre away."""
     from sklearn.linear_model import LogisticRegression
     from sklearn.model_selection import StratifiedKFold, cross_val_score
     from sklearn.pipeline import make_pipeline
@@ -86,7 +98,7 @@ def _classifier(scene: Scene, events: list[Sample], curbs: np.ndarray, canon: np
     k = int(min(folds, counts.min())) if len(classes) > 1 else 0
     if k < 2:
         return {**out, "classifier_accuracy": float("nan"), "classifier_commonest": float("nan")}
-    X = np.array([canonical_window(scene, e, c) for e, c, kp in zip(events, curbs, keep) if kp])
+    X = X[keep]
     clf = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000))
     cv = StratifiedKFold(n_splits=k, shuffle=True, random_state=seed)
     scores = cross_val_score(clf, X, canon[keep], cv=cv)
@@ -105,9 +117,11 @@ def protocol_scene(scene: Scene, dt: float = 0.1) -> Scene:
 
 
 def decision_learnability(scene: Scene, cfg: ProtocolConfig, tau: float, *, folds: int = 5, seed: int = 0,
-                          cues: bool = False) -> dict:
+                          cues: bool = False, design: bool = False) -> dict:
     """The learnability numbers of ``scene``'s decision events at ``tau`` s (``scene`` already at the
-    protocol's step); ``cues``: also the classifier's accuracy on each cue alone (``cue_accuracy``)."""
+    protocol's step); ``cues``: also the classifier's accuracy on each cue alone (``cue_accuracy``);
+    ``design``: also the classifier's inputs, ``(features, mirrored manoeuvres)`` (``design``; arrays,
+    not for JSON)."""
     from tasnsc import ConstantVelocity
     from tasnsc.evaluation.evaluate import score_samples
 
@@ -126,8 +140,11 @@ def decision_learnability(scene: Scene, cfg: ProtocolConfig, tau: float, *, fold
     curbs = np.array([approach_curb(scene, e) for e in events])
     canon = np.array([lab if c == 1 else SWAP[lab] for lab, c in zip(labels, curbs)])
     out["commonest_answer"] = float(100.0 * max(np.mean(canon == m) for m in MANOEUVRES))
-    out.update(_classifier(scene, events, curbs, canon, folds, seed, cues=cues))
+    X = window_design(scene, events, curbs)
+    out.update(classify(X, canon, folds, seed, cues=cues))
     out["classifier_lift"] = out["classifier_accuracy"] - out["classifier_commonest"]
+    if design:
+        out["design"] = (X, canon)
     return out
 
 

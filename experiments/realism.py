@@ -38,7 +38,12 @@ curbside frame of the corner concerned:
   has too few decision events.
 
 Distances: Wasserstein-1 (``scipy.stats.wasserstein_distance``, in the feature's unit) between
-distributions; the absolute difference between shares and between readability skills.
+distributions; the absolute difference between shares and between readability skills. Two scenes'
+readabilities are compared at the smaller one's number of decision events: the other is read on
+seeded random subsets of that many (the mean skill of ``MATCH_DRAWS`` draws;
+:func:`experiments.realism_readability.readability_distance`; ``matched`` in the row says which was
+subsampled, to how many, and what it read): a classifier fitted on a few dozen events reads less than
+one fitted on hundreds, so skills from samples of different sizes would compare the sizes.
 
 Pass or fail: the real spread of a feature is the largest distance between two real sites; the
 feature passes when the simulation's largest distance to a real site is at most the real spread
@@ -70,7 +75,6 @@ import numpy as np
 
 from tasnsc.data.scene import Scene
 
-from .learnability import CUES
 from .realism_features import (  # noqa: F401  (re-exported: the report's constants and per-scene values)
     DIST,
     FEATURES,
@@ -84,6 +88,7 @@ from .realism_features import (  # noqa: F401  (re-exported: the report's consta
     scene_features,
     walker_statistics,
 )
+from .realism_readability import cues_markdown, matched_markdown, readability_distance
 from .realism_view import VIEWS, real_view, through_view
 
 OWN_FILES = ("realism.json", "realism.md", "realism.png", "report.html")
@@ -135,20 +140,36 @@ def _site_names(reals: list[Scene]) -> list[str]:
 
 
 def _feature_row(name: str, s: dict[str, np.ndarray], ns: int, r: dict[str, dict[str, np.ndarray]],
-                 nr: dict[str, int], min_site_values: int = MIN_SITE_VALUES) -> dict:
+                 nr: dict[str, int], min_site_values: int = MIN_SITE_VALUES, details: dict | None = None) -> dict:
     """Feature ``name``'s row of the report: ``s``, ``ns`` the simulation's values and count, ``r``, ``nr``
     the real sites' by site; a site with fewer than ``min_site_values`` values of a distribution or
-    share is left out."""
+    share is left out. ``details`` (by scene, ``"sim"`` and the sites): the readability details, whose
+    classifier inputs compare two scenes' readabilities at matched event counts
+    (:func:`experiments.realism_features.readability_distance`; ``matched`` in the row)."""
     kind, unit, label, _ = FEATURES[name]
     sites = list(r)
+    vals = {"sim": s, **r}
+    matched: dict = {}
+
+    def dist(a: str, b: str) -> float | None:
+        if kind != SCALAR or details is None:
+            return distance(name, vals[a][name], vals[b][name])
+        def pick(x: str) -> tuple[float | None, dict]:
+            return float(vals[x][name][0]) if len(vals[x][name]) else None, details[x].get(name, {})
+
+        d, info = readability_distance(pick(a), pick(b))
+        if info:
+            matched[b if a == "sim" else f"{a} ~ {b}"] = info
+        return d
+
     row: dict = {"unit": unit, "label": label, "kind": kind, "sim": _value(name, s[name]),
                  "real": {n: _value(name, v[name]) for n, v in r.items()},
-                 "distance": {n: distance(name, s[name], v[name]) for n, v in r.items()}}
+                 "distance": {n: dist("sim", n) for n in sites}}
     # the sites with a value (a site with too few events has none) from enough values: the spread
     # between them, or with one such site the stated band
     enough = (lambda n: len(r[n][name]) >= min_site_values) if kind in (DIST, SHARE) else (lambda n: True)
     used = [n for n in sites if row["real"][n] is not None and enough(n)]
-    pairs = [distance(name, r[a][name], r[b][name]) for i, a in enumerate(used) for b in used[i + 1:]]
+    pairs = [dist(a, b) for i, a in enumerate(used) for b in used[i + 1:]]
     known = [p for p in pairs if p is not None]
     row["real_spread"] = max(known) if len(used) > 1 and len(known) == len(pairs) else None
     row["band"] = "real spread" if len(used) > 1 else "stated"
@@ -161,6 +182,8 @@ def _feature_row(name: str, s: dict[str, np.ndarray], ns: int, r: dict[str, dict
     row["n"] = {"sim": ns, **{n: nr[n] for n in sites}}
     if kind == DIST:
         row["summary"] = {"sim": _summary(s[name]), **{n: _summary(v[name]) for n, v in r.items()}}
+    if matched:  # readability compared at matched event counts: which scene was subsampled, to how many
+        row["matched"] = matched
     return row
 
 
@@ -185,10 +208,12 @@ def realism_report(sim: Scene, reals: list[Scene], *, min_site_values: int = MIN
     per = [scene_features(x, details=details.setdefault(n, {})) for n, x in zip(names, reals)]
     r = {n: f[0] for n, f in zip(names, per)}
     nr = {n: f[1] for n, f in zip(names, per)}
-    features = {k: _feature_row(k, s, ns[k], r, {n: nr[n][k] for n in names}, min_site_values) for k in FEATURES}
+    features = {k: _feature_row(k, s, ns[k], r, {n: nr[n][k] for n in names}, min_site_values, details)
+                for k in FEATURES}
     for k, row in features.items():
-        if FEATURES[k][0] == SCALAR:  # readability: each scene's accuracy, commonest answer and lift
-            row["detail"] = {n: d.get(k, {}) for n, d in details.items()}
+        if FEATURES[k][0] == SCALAR:  # readability: each scene's accuracy, commonest answer, lift and cues
+            row["detail"] = {n: {f: v for f, v in d.get(k, {}).items() if not f.startswith("_")}
+                             for n, d in details.items()}
     passes = [row["pass"] for row in features.values()]
     out = {"sim": sim.name, "real": names, "min_site_values": int(min_site_values),
            "view": seen or {"mode": "full"}, "features": features,
@@ -249,28 +274,7 @@ def to_markdown(rep: dict) -> str:
                  "crosswalk, "
                  f"drawn from the real tracks' own (median {v['start_m']['p50']:.1f} m and {v['end_m']['p50']:.1f} m "
                  f"from the nearest crosswalk centre line, {v['n_tracks']} tracks of {', '.join(v['sites'])}).\n")
-    return "\n".join(lines) + "\n" + note + _cues_markdown(rep)
-
-
-def _cues_markdown(rep: dict) -> str:
-    """What gives the route away: each scene's readability skill from all cues and from each alone."""
-    rows = {k: row for k, row in rep["features"].items() if FEATURES[k][0] == SCALAR and row.get("detail")}
-    scenes = ["sim", *rep["real"]]
-    if not any(row["detail"].get(n) for row in rows.values() for n in scenes):
-        return ""
-    cues = list(CUES)
-    lines = ["", "Readability by cue (skill %: all cues / " + " / ".join(cues) + " alone; the classifier on the "
-             "path's shape, the last position or the velocity over the last second alone):", "",
-             "| feature | " + " | ".join(f"sim {rep['sim']}" if n == "sim" else n for n in scenes) + " |",
-             "|" + "|".join(["---"] * (len(scenes) + 1)) + "|"]
-    for k, row in rows.items():
-        cells = []
-        for n in scenes:
-            d = row["detail"].get(n) or {}
-            vals = [row["sim"] if n == "sim" else row["real"].get(n)] + [d.get("cues", {}).get(c) for c in cues]
-            cells.append(" / ".join("–" if x is None else f"{x:.0f}" for x in vals) if d else "–")
-        lines.append(f"| `{k}` | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n" + note + matched_markdown(rep) + cues_markdown(rep)
 
 
 def realism_figure(rep: dict, path: Path) -> Path:

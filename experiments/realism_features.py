@@ -16,6 +16,8 @@ from tasnsc.data.motion import MOVING_SPEED
 from tasnsc.data.scene import Scene
 from tasnsc.evaluation.protocol import entry_events
 
+from .realism_readability import MATCH_DRAWS, READABILITY_TAUS_S, readability, readability_distance, skill  # noqa: F401
+
 MOVING_MPS = MOVING_SPEED  # below this a walker stands still (the predictors' threshold)
 STOP_S = 1.0  # a stop lasts at least this long
 SPEED_WINDOW_S = 1.0  # speeds, headings and their rates of change are differences over this window
@@ -25,7 +27,6 @@ REENTRY_S = 3.0  # stays on one crosswalk apart by less than this are one crossi
 CROSSED_SHARE = 0.5  # a crossing gets at least this share of the way across
 SIDEWALK_REACH_M = 25.0
 SIDEWALK_MAX_M = 6.0
-READABILITY_TAUS_S = (1.0, 2.0, 3.0)
 
 DIST, SHARE, SCALAR = "distribution", "share", "scalar"
 FEATURES = {  # name: (kind, unit, label, histogram range)
@@ -169,41 +170,6 @@ def _corner_heading_changes(scene: Scene) -> list[float]:
         if approach_curb(scene, e) == 2:
             a, b = a[::-1], b[::-1]
         out.append(float(np.degrees(np.arctan2(a[0] * b[1] - a[1] * b[0], a @ b))))
-    return out
-
-
-def skill(accuracy: float, commonest: float) -> float | None:
-    """The classifier's skill over the commonest answer, %: its lift as a share of the largest lift
-    the manoeuvre mix allows, ``100 (accuracy - commonest) / (100 - commonest)`` (100: every event
-    read right; 0: no better than always answering the commonest manoeuvre; negative: worse). The
-    lift in points is capped by ``100 - commonest``, so lifts of scenes with different mixes are not
-    comparable (a site whose events are 89% one manoeuvre lifts 11 points at most); the skill is.
-    None when an input is missing or every event is the commonest manoeuvre."""
-    if not (math.isfinite(accuracy) and math.isfinite(commonest)) or commonest >= 100.0:
-        return None
-    return 100.0 * (accuracy - commonest) / (100.0 - commonest)
-
-
-def readability(scene: Scene) -> dict[str, tuple[float | None, int, dict]]:
-    """``readability_tau{t}``: (classifier skill in %, number of decision events, detail) at each tau
-    of ``READABILITY_TAUS_S``; detail: the classifier's ``accuracy``, the ``commonest`` answer (%), the
-    ``lift`` (points) of :func:`experiments.learnability.decision_learnability`, and ``cues``: the
-    skill of the classifier on each cue alone (:data:`experiments.learnability.CUES`: the path's
-    shape, the last position, the velocity), which says what gives the route away. The skill is None
-    when there are too few events (no events, or some manoeuvre with fewer than 2: no accuracy)."""
-    from experiments.learnability import decision_learnability, protocol_scene
-    from tasnsc.evaluation.protocol import ProtocolConfig
-
-    ps, cfg = protocol_scene(scene), ProtocolConfig()
-    out: dict[str, tuple[float | None, int, dict]] = {}
-    for t in READABILITY_TAUS_S:
-        r = decision_learnability(ps, cfg, t, cues=True)
-        acc, common = (float(r.get(k, math.nan)) for k in ("classifier_accuracy", "classifier_commonest"))
-        value = skill(acc, common)
-        detail = {} if value is None else {
-            "accuracy": acc, "commonest": common, "lift": acc - common,
-            "cues": {k: skill(a, common) for k, a in r.get("cue_accuracy", {}).items()}}
-        out[f"readability_tau{t:g}"] = (value, int(r.get("n_events", 0)), detail)
     return out
 
 

@@ -178,7 +178,7 @@ def test_readability_is_the_skill_over_the_commonest_answer(scene):
     """Readability is the classifier's lift as a share of the largest lift the manoeuvre mix
     allows: a perfect classifier scores 100 whatever the mix (its lift in points does not), the
     commonest answer scores 0; the JSON row keeps each scene's accuracy, commonest answer and lift."""
-    from experiments.realism_features import skill
+    from experiments.realism_readability import skill
 
     assert skill(100.0, 89.0) == pytest.approx(100.0) and skill(100.0, 57.0) == pytest.approx(100.0)
     assert skill(89.0, 89.0) == 0.0 and skill(94.5, 89.0) == pytest.approx(50.0)
@@ -194,6 +194,27 @@ def test_readability_is_the_skill_over_the_commonest_answer(scene):
     assert "Readability by cue" in to_markdown(rep) and "| `readability_tau2` |" in to_markdown(rep).split("by cue")[1]
     assert row["sim"] == pytest.approx(skill(d["accuracy"], d["commonest"]))
     assert row["detail"][scene.name] == d and row["unit"] == "%"
+
+
+def test_readability_is_compared_at_matched_event_counts(scene):
+    """Two scenes' readabilities are compared at the smaller one's number of decision events: the
+    other is read on seeded random subsets of that size (all of its events: its own skill exactly)."""
+    from experiments.realism_readability import readability, subsampled_skill
+
+    value, n, detail = readability(scene)["readability_tau2"]
+    assert len(detail["_design"][1]) == n
+    mean, sd = subsampled_skill(detail["_design"], n, draws=3)
+    assert mean == pytest.approx(value) and sd == pytest.approx(0.0)
+    ids = sorted(scene.tracks["track_id"].unique())[::2]
+    few = Scene("few", scene.tracks[scene.tracks["track_id"].isin(ids)].reset_index(drop=True), scene.corners,
+                scene.crossings, scene.signals, scene.dt, scene.source, dict(scene.meta))
+    rep = realism_report(scene, [few])
+    row = rep["features"]["readability_tau2"]
+    m = row["matched"]["few"]
+    assert m["subsampled"] == "a" and m["n"] == row["n"]["few"] < row["n"]["sim"] == n
+    assert m["draws"] == 20 and row["distance"]["few"] == pytest.approx(abs(m["skill"] - row["real"]["few"]))
+    assert "sim at %d events" % m["n"] in to_markdown(rep)
+    assert realism_report(scene, [scene])["features"]["readability_tau2"].get("matched") is None  # equal counts
 
 
 def test_a_site_without_a_value_is_left_out_of_that_feature(scene):
