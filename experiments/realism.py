@@ -316,6 +316,16 @@ def realism_figure(rep: dict, path: Path) -> Path:
         h = [(100 if FEATURES[k][0] == SHARE else 1) * v[k].mean() if len(v[k]) else np.nan
              for k in bars]  # shares and skills as %
         ax.bar(x + (j - (len(vals) - 1) / 2) * width, h, width, color=colours[name], label=names[name])
+    marked = False  # readability: the simulation read at each site's number of events, over that site's bar
+    for j, name in enumerate(vals):
+        site = name.replace("real:", "")
+        for i, k in enumerate(bars):
+            m = rep["features"][k].get("matched", {}).get(site) if name != "sim" else None
+            if m and m.get("skill") is not None and m.get("subsampled") == "a":
+                ax.errorbar(x[i] + (j - (len(vals) - 1) / 2) * width, m["skill"], yerr=m["sd"], fmt="D", ms=4,
+                            color="black", capsize=2, lw=1,
+                            label=None if marked else "simulated, read at the site's number of events (sd)")
+                marked = True
     ax.set_xticks(x, [f"{k.replace('_share', '').replace('readability_', 'read ').replace('_', ' ')}"
                       .replace(" ", "\n") + f"\n[{_verdict(rep, k)}]" for k in bars], fontsize=7)
     ax.set_xlabel("feature [result]")

@@ -213,7 +213,7 @@ def test_readability_is_compared_at_matched_event_counts(scene):
     m = row["matched"]["few"]
     assert m["subsampled"] == "a" and m["n"] == row["n"]["few"] < row["n"]["sim"] == n
     assert m["draws"] == 20 and row["distance"]["few"] == pytest.approx(abs(m["skill"] - row["real"]["few"]))
-    assert "sim at %d events" % m["n"] in to_markdown(rep)
+    assert f"sim at {m['n']} events" in to_markdown(rep)
     assert realism_report(scene, [scene])["features"]["readability_tau2"].get("matched") is None  # equal counts
 
 
