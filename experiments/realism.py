@@ -32,10 +32,11 @@ curbside frame of the corner concerned:
 - ``readability_tau1``, ``readability_tau2``, ``readability_tau3``: the skill (%) of the classifier
   of :func:`experiments.learnability.decision_learnability` on the scene resampled at 0.1 s, tau =
   1, 2, 3 s before the decision: its lift over the commonest answer as a share of the largest lift
-  the scene's manoeuvre mix allows (:func:`experiments.realism_features.skill`; a lift in points is
+  the scene's manoeuvre mix allows (:func:`experiments.realism_readability.skill`; a lift in points is
   capped by 100 - commonest, so the lifts of scenes with different mixes are not comparable). The
-  JSON row's ``detail`` keeps each scene's accuracy, commonest answer and lift. None when the scene
-  has too few decision events.
+  JSON row's ``detail`` keeps each scene's accuracy, commonest answer, lift and ``cues`` (the skill
+  on the path's shape, the last position and the velocity alone). None when the scene has too few
+  decision events.
 
 Distances: Wasserstein-1 (``scipy.stats.wasserstein_distance``, in the feature's unit) between
 distributions; the absolute difference between shares and between readability skills. Two scenes'
@@ -145,7 +146,7 @@ def _feature_row(name: str, s: dict[str, np.ndarray], ns: int, r: dict[str, dict
     the real sites' by site; a site with fewer than ``min_site_values`` values of a distribution or
     share is left out. ``details`` (by scene, ``"sim"`` and the sites): the readability details, whose
     classifier inputs compare two scenes' readabilities at matched event counts
-    (:func:`experiments.realism_features.readability_distance`; ``matched`` in the row)."""
+    (:func:`experiments.realism_readability.readability_distance`; ``matched`` in the row)."""
     kind, unit, label, _ = FEATURES[name]
     sites = list(r)
     vals = {"sim": s, **r}
