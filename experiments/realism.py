@@ -249,13 +249,14 @@ def to_markdown(rep: dict) -> str:
         cells = [f"`{k}`", row["label"], u, f"{_f(row['sim'], u)} ({row['n']['sim']})"]
         cells += [f"{_f(row['real'][n], u)} ({row['n'][n]}"
                   + (", too few)" if row["real"][n] is not None and n not in row["sites_used"] else ")") for n in reals]
-        cells += [_f(row["distance"][n]) for n in reals]
+        cells += [_f(row["distance"][n]) + _matched_cell(row, n) for n in reals]
         if row["threshold"] is None:
             cells.append("–")
         elif one or row["band"] == "stated":
             cells.append(f"stated band {row['threshold']:g}" + ("" if one else f" ({', '.join(row['sites_used'])})"))
         else:
-            cells.append(_f(row["real_spread"]))
+            pairs = [k for k in row.get("matched", {}) if " ~ " in k]
+            cells.append(_f(row["real_spread"]) + (_matched_cell(row, pairs[0]) if len(pairs) == 1 else ""))
         cells.append({True: "PASS", False: "FAIL", None: "–"}[row["pass"]])
         lines.append("| " + " | ".join(cells) + " |")
     band = ("the stated band of the feature (one real site: no spread between sites)" if one else
@@ -276,6 +277,16 @@ def to_markdown(rep: dict) -> str:
                  f"drawn from the real tracks' own (median {v['start_m']['p50']:.1f} m and {v['end_m']['p50']:.1f} m "
                  f"from the nearest crosswalk centre line, {v['n_tracks']} tracks of {', '.join(v['sites'])}).\n")
     return "\n".join(lines) + "\n" + note + matched_markdown(rep) + cues_markdown(rep)
+
+
+def _matched_cell(row: dict, site: str) -> str:
+    """" (sim at 26 events: 79)" when the distance to ``site`` (or between the pair ``"a ~ b"``) read one
+    side on subsets of the other's size: which side, how many events, its mean skill."""
+    m = row.get("matched", {}).get(site)
+    if not m or m.get("skill") is None:
+        return ""
+    a, b = site.split(" ~ ") if " ~ " in site else ("sim", site)
+    return f" ({a if m['subsampled'] == 'a' else b} at {m['n']} events: {m['skill']:.0f})"
 
 
 def realism_figure(rep: dict, path: Path) -> Path:
