@@ -5,7 +5,10 @@ For decision events (``decisions[tau]``): the manoeuvre mix, the commonest manoe
 walkers (the best fixed manoeuvre), constant velocity's manoeuvre accuracy, and the classifier's
 cross-validated accuracy of the manoeuvre from the observed window with its lift over the
 commonest answer among the events it classifies (a manoeuvre with a single event is left out, as
-it cannot be cross-validated): how readable the manoeuvre is tau seconds before the walker commits.
+it cannot be cross-validated) and its skill (:func:`skill`: the lift as a share of the largest the
+manoeuvre mix allows): how readable the manoeuvre is tau seconds before the walker commits. A
+classifier fitted on a few dozen events reads less than one fitted on hundreds: compare scenes of
+very different sizes at matched sizes (:func:`experiments.realism_readability.readability_distance`).
 
 ``tasnsc learnability SCENE`` prints, for the corner entry events of the shared protocol:
 the share of events arriving along each curb, the manoeuvre mix, constant velocity's accuracy,
@@ -18,6 +21,8 @@ accuracy is close to the commonest answer cannot rank predictors on direction.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from tasnsc.data.manoeuvres import MANOEUVRES, Manoeuvre
@@ -26,6 +31,18 @@ from tasnsc.evaluation.metrics import correct_paths
 from tasnsc.evaluation.protocol import DECISION_TAUS_S, ProtocolConfig, Sample, decision_events, entry_events
 
 SWAP = {Manoeuvre.CROSS1: Manoeuvre.CROSS2, Manoeuvre.CROSS2: Manoeuvre.CROSS1, Manoeuvre.NONE: Manoeuvre.NONE}
+
+
+def skill(accuracy: float, commonest: float) -> float | None:
+    """The classifier's skill over the commonest answer, %: its lift as a share of the largest lift
+    the manoeuvre mix allows, ``100 (accuracy - commonest) / (100 - commonest)`` (100: every event
+    read right; 0: no better than always answering the commonest manoeuvre; negative: worse). The
+    lift in points is capped by ``100 - commonest``, so lifts of scenes with different mixes are not
+    comparable (a site whose events are 89% one manoeuvre lifts 11 points at most); the skill is.
+    None when an input is missing or every event is the commonest manoeuvre."""
+    if not (math.isfinite(accuracy) and math.isfinite(commonest)) or commonest >= 100.0:
+        return None
+    return 100.0 * (accuracy - commonest) / (100.0 - commonest)
 
 
 def approach_curb(scene: Scene, s: Sample) -> int:
@@ -143,6 +160,7 @@ def decision_learnability(scene: Scene, cfg: ProtocolConfig, tau: float, *, fold
     X = window_design(scene, events, curbs)
     out.update(classify(X, canon, folds, seed, cues=cues))
     out["classifier_lift"] = out["classifier_accuracy"] - out["classifier_commonest"]
+    out["classifier_skill"] = skill(out["classifier_accuracy"], out["classifier_commonest"])
     if design:
         out["design"] = (X, canon)
     return out
@@ -206,7 +224,8 @@ def _format_decisions(r: dict) -> str:
         lines.append(f"  tau {tau} s: {d['n_events']} decision events ({d['n_tracks']} tracks, {d['n_standing']} "
                      f"standing); {mix}; best fixed manoeuvre {d['fixed_manoeuvre_accuracy']:.1f}%; constant "
                      f"velocity {d['cv_manoeuvre_accuracy']:.1f}%; classifier {_clf(d)}"
-                     + (f", lift {lift:+.1f} points" if np.isfinite(lift) else ""))
+                     + (f", lift {lift:+.1f} points" if np.isfinite(lift) else "")
+                     + (f", skill {d['classifier_skill']:.0f}%" if d.get("classifier_skill") is not None else ""))
     return "\n".join(lines)
 
 
@@ -228,18 +247,19 @@ def format_learnability(r: dict) -> str:
 def decision_learnability_markdown(results: dict[str, dict]) -> str:
     """One table row per scene and tau (``{label: learnability(...)}``): the decision events."""
     lines = ["| scene | tau s | events | standing | cross1 / cross2 / none | best fixed manoeuvre | CV manoeuvre | "
-             "commonest | classifier (CV folds) | lift |", "|" + "|".join(["---"] * 10) + "|"]
+             "commonest | classifier (CV folds) | lift | skill |", "|" + "|".join(["---"] * 11) + "|"]
     for label, r in results.items():
         for tau, d in r.get("decisions", {}).items():
             if not d.get("n_events"):
-                lines.append(f"| {label} | {tau} | 0 | – | – | – | – | – | – | – |")
+                lines.append(f"| {label} | {tau} | 0 | – | – | – | – | – | – | – | – |")
                 continue
             mx = d["manoeuvre_mix"]
             lift = d["classifier_lift"]
             lines.append(f"| {label} | {tau} | {d['n_events']} | {d['n_standing']} | {100 * mx['cross1']:.0f} / "
                          f"{100 * mx['cross2']:.0f} / {100 * mx['none']:.0f}% | {d['fixed_manoeuvre_accuracy']:.1f}% | "
                          f"{d['cv_manoeuvre_accuracy']:.1f}% | {d['commonest_answer']:.1f}% | {_clf(d)} | "
-                         + (f"{lift:+.1f} |" if np.isfinite(lift) else "– |"))
+                         + (f"{lift:+.1f} |" if np.isfinite(lift) else "– |")
+                         + (f" {d['classifier_skill']:.0f}% |" if d.get("classifier_skill") is not None else " – |"))
     return "\n".join(lines) + "\n"
 
 

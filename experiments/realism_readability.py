@@ -12,23 +12,11 @@ import numpy as np
 
 from tasnsc.data.scene import Scene
 
-from .learnability import CUES
+from .learnability import CUES, skill  # noqa: F401  (skill: re-exported)
 
 READABILITY_TAUS_S = (1.0, 2.0, 3.0)
 MATCH_DRAWS = 20  # readability of the scene with more events: random subsets of the other's size
 MATCH_SEED = 0
-
-
-def skill(accuracy: float, commonest: float) -> float | None:
-    """The classifier's skill over the commonest answer, %: its lift as a share of the largest lift
-    the manoeuvre mix allows, ``100 (accuracy - commonest) / (100 - commonest)`` (100: every event
-    read right; 0: no better than always answering the commonest manoeuvre; negative: worse). The
-    lift in points is capped by ``100 - commonest``, so lifts of scenes with different mixes are not
-    comparable (a site whose events are 89% one manoeuvre lifts 11 points at most); the skill is.
-    None when an input is missing or every event is the commonest manoeuvre."""
-    if not (math.isfinite(accuracy) and math.isfinite(commonest)) or commonest >= 100.0:
-        return None
-    return 100.0 * (accuracy - commonest) / (100.0 - commonest)
 
 
 def readability(scene: Scene) -> dict[str, tuple[float | None, int, dict]]:
