@@ -42,7 +42,7 @@ def skill(accuracy: float, commonest: float) -> float | None:
     None when an input is missing or every event is the commonest manoeuvre."""
     if not (math.isfinite(accuracy) and math.isfinite(commonest)) or commonest >= 100.0:
         return None
-    return 100.0 * (accuracy - commonest) / (100.0 - commonest)
+    return round(100.0 * (accuracy - commonest) / (100.0 - commonest), 9) + 0.0  # no -0.0 from rounding
 
 
 def approach_curb(scene: Scene, s: Sample) -> int:
