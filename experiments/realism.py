@@ -42,9 +42,10 @@ Distances: Wasserstein-1 (``scipy.stats.wasserstein_distance``, in the feature's
 distributions; the absolute difference between shares and between readability skills. Two scenes'
 readabilities are compared at the smaller one's number of decision events: the other is read on
 seeded random subsets of that many (the mean skill of ``MATCH_DRAWS`` draws;
-:func:`experiments.realism_readability.readability_distance`; ``matched`` in the row says which was
-subsampled, to how many, and what it read): a classifier fitted on a few dozen events reads less than
-one fitted on hundreds, so skills from samples of different sizes would compare the sizes.
+:func:`experiments.realism_readability.readability_distance`; ``matched`` in the row says which
+two scenes were compared (``scenes``), which was subsampled, to how many, and what it read): a
+classifier fitted on a few dozen events reads less than one fitted on hundreds, so skills from
+samples of different sizes would compare the sizes.
 
 Pass or fail: the real spread of a feature is the largest distance between two real sites; the
 feature passes when the simulation's largest distance to a real site is at most the real spread
@@ -160,7 +161,7 @@ def _feature_row(name: str, s: dict[str, np.ndarray], ns: int, r: dict[str, dict
 
         d, info = readability_distance(pick(a), pick(b))
         if info:
-            matched[b if a == "sim" else f"{a} ~ {b}"] = info
+            matched[b if a == "sim" else f"{a} ~ {b}"] = {**info, "scenes": [a, b]}
         return d
 
     row: dict = {"unit": unit, "label": label, "kind": kind, "sim": _value(name, s[name]),
@@ -285,7 +286,7 @@ def _matched_cell(row: dict, site: str) -> str:
     m = row.get("matched", {}).get(site)
     if not m or m.get("skill") is None:
         return ""
-    a, b = site.split(" ~ ") if " ~ " in site else ("sim", site)
+    a, b = m["scenes"]
     return f" ({a if m['subsampled'] == 'a' else b} at {m['n']} events: {m['skill']:.0f})"
 
 

@@ -16,7 +16,7 @@ from tasnsc.data.motion import MOVING_SPEED
 from tasnsc.data.scene import Scene
 from tasnsc.evaluation.protocol import entry_events
 
-from .realism_readability import MATCH_DRAWS, READABILITY_TAUS_S, readability, readability_distance, skill  # noqa: F401
+from .realism_readability import READABILITY_TAUS_S, readability
 
 MOVING_MPS = MOVING_SPEED  # below this a walker stands still (the predictors' threshold)
 STOP_S = 1.0  # a stop lasts at least this long

@@ -11,8 +11,9 @@ import math
 import numpy as np
 
 from tasnsc.data.scene import Scene
+from tasnsc.evaluation.protocol import ProtocolConfig
 
-from .learnability import CUES, skill  # noqa: F401  (skill: re-exported)
+from .learnability import CUES, classify, decision_learnability, protocol_scene, skill
 
 READABILITY_TAUS_S = (1.0, 2.0, 3.0)
 MATCH_DRAWS = 20  # readability of the scene with more events: random subsets of the other's size
@@ -27,9 +28,6 @@ def readability(scene: Scene) -> dict[str, tuple[float | None, int, dict]]:
     shape, the last position, the velocity), which says what gives the route away, and ``_design``:
     the classifier's inputs (for :func:`readability_distance`; not for JSON). The skill is None
     when there are too few events (no events, or some manoeuvre with fewer than 2: no accuracy)."""
-    from experiments.learnability import decision_learnability, protocol_scene
-    from tasnsc.evaluation.protocol import ProtocolConfig
-
     ps, cfg = protocol_scene(scene), ProtocolConfig()
     out: dict[str, tuple[float | None, int, dict]] = {}
     for t in READABILITY_TAUS_S:
@@ -48,8 +46,6 @@ def subsampled_skill(design: tuple[np.ndarray, np.ndarray], n: int, draws: int =
     """Mean and sd of the classifier's skill over ``draws`` seeded random subsets of ``n`` of the
     events of ``design`` (features, mirrored manoeuvres); a subset that cannot be classified (fewer
     than 2 manoeuvres with 2 events each) is skipped; (None, None) when none can."""
-    from experiments.learnability import classify
-
     X, y = design
     rng = np.random.default_rng(seed)
     vals = []
@@ -86,8 +82,8 @@ def matched_markdown(rep: dict) -> str:
     """Which readabilities were compared at a matched event count, and what the subsampled scene read."""
     lines = []
     for k, row in rep["features"].items():
-        for pair, m in row.get("matched", {}).items():
-            a, b = pair.split(" ~ ") if " ~ " in pair else ("sim", pair)
+        for m in row.get("matched", {}).values():
+            a, b = m["scenes"]
             big = a if m["subsampled"] == "a" else b
             got = "–" if m["skill"] is None else f"{m['skill']:.0f}% (sd {m['sd']:.0f})"
             lines.append(f"`{k}` {a}-{b}: {big} at {m['n']} events {got}")
