@@ -66,9 +66,9 @@ def register(sub) -> None:
     rl = sub.add_parser("realism", help="pass/fail realism report of simulated walkers against real recordings, "
                         "feature by feature: speed, acceleration, heading_rate, curb_distance, "
                         "crosswalk_entry_offset, corner_heading_change, wait_at_dont_walk, red_crossing_share, "
-                        "stop_share, readability_tau1/2/3 (the classifier's skill over the commonest manoeuvre, %) "
-                        "(Wasserstein-1 or difference; a feature passes within "
-                        "the spread between the real sites, or a stated band with one site)",
+                        "stop_share, readability_tau1/2/3 (the classifier's skill over the commonest manoeuvre, "
+                        "in percent, read at matched sample sizes) (Wasserstein-1 or difference; a feature passes "
+                        "within the spread between the real sites, or a stated band with one site)",
                         formatter_class=fmt)
     rl.add_argument("--sim", required=True, metavar="SCENE", help="simulated scene folder")
     rl.add_argument("--real", required=True, action="append", metavar="SCENE", help="real scene folder (repeatable)")

@@ -41,6 +41,20 @@ def test_help_shows_defaults():
     assert "(default: 2.5)" in out and "--obs OBS observed window, s; a number in (0, 60] s" in out
 
 
+def test_every_help_renders(capsys):
+    """``tasnsc --help`` and each command's help format without error (argparse formats help
+    strings with %: a bare % in one of them breaks the top-level help)."""
+    from experiments.cli import build_parser
+
+    parser = build_parser()
+    with pytest.raises(SystemExit) as done:
+        main(["--help"])
+    assert done.value.code == 0 and "realism" in capsys.readouterr().out
+    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    for name, p in sub.choices.items():
+        assert p.format_help(), name
+
+
 def test_tune_reports_a_grid(tmp_path, capsys):
     scene = tmp_path / "scene"
     assert main(["synth", "--angle", "90", "--tracks", "100", "--out", str(scene)]) == 0
