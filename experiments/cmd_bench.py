@@ -17,6 +17,8 @@ from experiments.cliargs import (
 )
 from experiments.cliopts import force_opt, param_opts
 
+SIM_MODELS = ("jupedsim", "striping", "sumo-jupedsim")  # bench sim --model, in this order by default
+
 
 def register(sub) -> None:
     """``tasnsc bench`` and its benchmarks."""
@@ -44,10 +46,10 @@ def register(sub) -> None:
                     help="simulated seconds per run")
     bs.add_argument("--repeats", type=number(1, 100, integer=True), default=3,
                     help="runs per model, interleaved across the models (the median is printed)")
-    bs.add_argument("--model", nargs="+", choices=("jupedsim", "striping", "sumo-jupedsim"),
-                    default=["jupedsim", "striping", "sumo-jupedsim"],
+    bs.add_argument("--model", nargs="+", action="extend", choices=SIM_MODELS,
+                    default=None,
                     help="pedestrian model(s) to time: JuPedSim in-process, SUMO's striping, JuPedSim through "
-                    "SUMO's coupling")
+                    "SUMO's coupling (repeatable; default: all three)")
     bs.add_argument("--jupedsim-step", type=number(0.01, 1.0, unit="s"), default=None,
                     help="JuPedSim update interval, s (default: the preset's pedestrians.step_s)")
     bs.set_defaults(func=cmd_bench_sim)
@@ -117,7 +119,7 @@ def cmd_bench(args) -> int:
 def cmd_bench_sim(args) -> int:
     from experiments.bench import bench_simulations
 
-    models = list(dict.fromkeys(args.model))
+    models = list(dict.fromkeys(args.model or SIM_MODELS))
     outs = bench_simulations(models, peds_per_hour=args.peds_per_hour, duration_s=args.duration,
                              repeats=args.repeats, step_s=args.jupedsim_step)
     rtf = {model: out["loop_sim_s_per_wall_s"] for model, out in outs.items()}

@@ -107,3 +107,16 @@ def test_bench_quality_refuses_parameters_no_model_takes(tmp_path, capsys):
             "bench quality sets them on the TASNSC models only", "would be ignored")
     refused(["bench", "quality", "--models", "tasnsc", "--param", "dt=0", "--quiet"], capsys, tmp_path,
             "dt=0: expected a number in [0.01, 1] s")
+
+
+def test_list_options_repeated_add_up():
+    """``--real A --real B`` means both sites (it once kept only the last, silently dropping a site),
+    like ``--real A B``; ``bench sim --model`` defaults to all three models and repeats add up too."""
+    p = build_parser()
+    fid = ["fidelity", "--out", "o", "--sim", "orthogonal", "--sim", "skew60", "skew75",
+           "--real", "a", "--real", "b"]
+    args = p.parse_args(fid)
+    assert args.sim == ["orthogonal", "skew60", "skew75"] and args.real == ["a", "b"]
+    assert p.parse_args(["fidelity", "--out", "o", "--sim", "x", "--real", "a", "b"]).real == ["a", "b"]
+    assert p.parse_args(["bench", "sim"]).model is None  # the handler reads None as all three
+    assert p.parse_args(["bench", "sim", "--model", "jupedsim", "--model", "striping"]).model == ["jupedsim", "striping"]
