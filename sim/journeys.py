@@ -10,10 +10,11 @@ import numpy as np
 from tasnsc.curbside.geometry import unit
 
 from .demand import Walker, _sidewalk, lateral_half_width
-from .walkable import LANE_ACROSS, CrowdError, _Kerb, waiting_slots
+from .walkable import LANE_ACROSS, CrowdError, _Kerb, lane_columns, waiting_slots
 
 LAND_PAST_M = 1.0  # the personal waypoint past the far kerb, m onto the far sidewalk
 APPROACH_M = 1.2  # a walker's kerb waypoint: this far before the crosswalk, on its own side
+KERB_RADIUS_M = 0.6  # the kerb waypoint is passed within this distance
 # a walker's own line on its last sidewalk: it reaches its lateral offset this far from the junction
 # (uniform, m) and keeps it to the exit (the exit stage alone draws everyone to the sidewalk's centre)
 LINE_FROM_JUNCTION_M = (4.0, 10.0)
@@ -60,13 +61,15 @@ class Journeys:
                 u = unit(far - near)
                 n = np.array([-u[1], u[0]])
                 kerb = _Kerb(cid, k, near, far, n, width / 2)
-                for side in (1, -1):  # one waiting set each side of the centre line: walkers keep to theirs
-                    slots = waiting_slots(kerb, side, self._clear)
-                    if not slots:
-                        raise CrowdError(f"{self.net.net_file}: no room to wait at the kerb of crossing {cid} "
-                                         f"by corner c{k}")
-                    kerb.slots[side] = slots
-                    kerb.stages[side] = self.sim.add_waiting_set_stage(slots)
+                kerb.columns = lane_columns(kerb)
+                for side in (1, -1):  # waiting sets each side of the centre line: walkers keep to theirs
+                    for j, o in enumerate(kerb.columns):  # and one per column, for walkers on that line
+                        slots = waiting_slots(kerb, side, self._clear, lane=o)
+                        if not slots:
+                            raise CrowdError(f"{self.net.net_file}: no room to wait at the kerb of crossing {cid} "
+                                             f"by corner c{k}")
+                        kerb.slots[(side, j)] = slots
+                        kerb.stages[(side, j)] = self.sim.add_waiting_set_stage(slots)
                 out[(cid, k)] = kerb
         return out
 
@@ -172,11 +175,11 @@ class Journeys:
             for kind, what in order:
                 if kind == "kerb":  # its kerb waypoint, the waiting set, its point past the far kerb
                     kerb = self.kerbs[what]
-                    # walkers keep to the side of the crosswalk they come from (the edge nearest them)
+                    # a walker's line anywhere across the crosswalk (LANE_ACROSS: + on the side it comes from)
                     side = 1.0 if float((np.asarray(came_from) - kerb.near) @ kerb.across) >= 0 else -1.0
                     off = side * float(rng.uniform(*LANE_ACROSS)) * kerb.half_width
                     came_from = self._landing(kerb, off)
-                    stages += [(self._landing(kerb, off, at_near=True), 0.6), kerb.stages[int(side)], (came_from, 0.8)]
+                    stages += [(self._landing(kerb, off, at_near=True), KERB_RADIUS_M), kerb.stage_for(off), (came_from, 0.8)]
                     kerbs += [None, kerb, None]
                 else:
                     for q in self._own_line(what, rng, from_junction=w.route != "turn_back"):

@@ -15,7 +15,11 @@ CORNER_ROUNDING_M = 1.0  # obstacle corners of the walkable area rounded to this
 SLOT_SPACING_M = 0.7  # waiting-set slots: spacing across the crosswalk and between rows
 SLOT_ROWS = 3
 SLOT_BACK_M = 0.9  # the first row of waiting places, m back from the crosswalk (walkers overshoot by 0.5 m)
-LANE_ACROSS = (0.2, 0.9)  # a walker's line over a crosswalk: this share of its half width, on its own side
+# a walker's line over a crosswalk, drawn uniformly: this share of its half width, positive on the
+# side it comes from (fitted on SinD: real walkers enter anywhere across the crosswalk's width;
+# (0.2, 0.9), each on its own side, bunched the entries 1-2 m from the centre line). Lines stay
+# 0.1 of the half width inside the edges: a vehicle held short of the crosswalk keeps 1 m from them
+LANE_ACROSS = (-0.9, 0.9)
 EXIT_DEPTH_M = 3.0  # exit polygon: the last metres of a sidewalk's far end
 SIMPLIFY_M = 0.05  # the walkable area's outline kept within this of the rounded union (fewer vertices: JuPedSim
 # routes every walker over the triangles between it and its target, and repels it from each wall nearby)
@@ -56,21 +60,36 @@ class _Kerb:
     far: np.ndarray
     across: np.ndarray  # unit, perpendicular to the crosswalk
     half_width: float
-    stages: dict = field(default_factory=dict)  # side (+1, -1 across) -> waiting set stage id
-    slots: dict = field(default_factory=dict)  # side -> its waiting places
+    # (side (+1, -1 across), column) -> waiting set stage id: one per column of waiting places
+    # (:func:`lane_columns`), its own column's places first, so that a walker waits on its own line
+    stages: dict = field(default_factory=dict)
+    slots: dict = field(default_factory=dict)  # (side, column) -> its waiting places, in the order they fill
+    columns: list = field(default_factory=list)  # the columns' distances from the centre line, m
+
+    def stage_for(self, off: float) -> int:
+        """The waiting set of a walker whose line is ``off`` m across (signed, as :attr:`across`)."""
+        side = 1 if off >= 0 else -1
+        j = int(np.argmin([abs(abs(off) - o) for o in self.columns]))
+        return self.stages[(side, j)]
 
 
+def lane_columns(kerb: _Kerb) -> list[float]:
+    """The columns of waiting places on each side of ``kerb``'s crosswalk: m from its centre line,
+    :data:`SLOT_SPACING_M` apart, kept 0.3 m inside its edge."""
+    offs = [SLOT_SPACING_M * (0.5 + j) for j in range(8)]
+    return [o for o in offs if o <= kerb.half_width - 0.3] or [0.0]
 
-def waiting_slots(kerb: _Kerb, side: int, clear) -> list[tuple[float, float]]:
+
+def waiting_slots(kerb: _Kerb, side: int, clear, lane: float | None = None) -> list[tuple[float, float]]:
     """Waiting places on ``side`` (+1 or -1 across) of ``kerb``'s crosswalk, in rows back from
-    the kerb, inside ``clear`` (the walkable area kept off its walls); in each row the walkers'
-    own lines (:data:`LANE_ACROSS`) fill first."""
+    the kerb, inside ``clear`` (the walkable area kept off its walls); in each row the places
+    nearest the line ``lane`` m from the centre line fill first (by default the middle of the
+    walkers' lines, :data:`LANE_ACROSS`): a walker waits on its own line, and the next ones beside it."""
     from shapely import contains_xy
 
     u = unit(kerb.far - kerb.near)
-    offs = [SLOT_SPACING_M * (0.5 + j) for j in range(8)]
-    offs = [o for o in offs if o <= kerb.half_width - 0.3] or [0.0]
-    mid = 0.5 * sum(LANE_ACROSS) * kerb.half_width
+    offs = lane_columns(kerb)
+    mid = 0.5 * sum(LANE_ACROSS) * kerb.half_width if lane is None else lane
     offs.sort(key=lambda o: abs(o - mid))
     slots = []
     for row in range(SLOT_ROWS):

@@ -141,7 +141,8 @@ def test_the_platoons_draw_from_their_own_stream():
 def test_walkers_keep_their_own_lines_across_the_sidewalk(either):
     """Each walker keeps a lateral line of its own, toward its corner and away from it after the
     junction: the walkers' median distances from the curb spread over most of the 4 m sidewalk
-    (10th to 90th percentile over 2 m or more). Before 0.3.4 the walls' push and the exits' centre
+    (10th to 90th percentile over 2 m or more; the preset's sidewalk is 5 m wide since 0.3.5, 4 m
+    before). Before 0.3.4 the walls' push and the exits' centre
     squeezed them into 1.2 m around the centre line."""
     from sim.simulate import _to_tracks
 
@@ -163,3 +164,41 @@ def test_walkers_keep_their_own_lines_across_the_sidewalk(either):
         lo, hi = np.percentile(d, [10, 90])
         assert len(d) > 100 and hi - lo >= 2.0, (name, len(d), lo, hi)
         assert 0.3 < lo and hi < width - 0.3, (name, lo, hi)  # on the sidewalk, off its edges
+
+
+def test_walkers_cross_anywhere_across_the_crosswalk(either):
+    """Walkers step onto a crosswalk anywhere across its width, as real ones do (SinD: the distance
+    of the entry from the centre line spreads over 0.3-2.8 m, 10th to 90th percentile), on both
+    sides of its centre line, and the walkers who waited at the kerb too (each waits on its own line,
+    not all at the middle of their side). Until 0.3.5 each walker kept to the side it came from, and
+    the waiting places filled from one line: entries bunched 1-2 m from the centre line, on the
+    corner's side. No line comes nearer the edge than a tenth of the half width."""
+    from sim.simulate import _to_tracks
+
+    world, net, states, _ = either
+    tracks = {tid: g for tid, g in _to_tracks(*world.recorded()).groupby("track_id")}
+    waited = {pl.walker.id for pl in world.crowd.plans() if pl.arrived}
+    polys = {x.id: x for x in net.crossings}
+    offs, corner_side, waited_offs = [], [], []
+    for tid, cid, t, _ in _entries(world, net, states):
+        x = polys[cid]
+        a, b = np.asarray(x.centreline, float)[[0, -1]]
+        u = (b - a) / np.linalg.norm(b - a)
+        n = np.array([-u[1], u[0]])
+        g = tracks[tid]
+        i = int(np.argmin(np.abs(g["t"].to_numpy() - t)))
+        q = g[["x", "y"]].to_numpy()[i]
+        end = a if np.linalg.norm(q - a) < np.linalg.norm(q - b) else b
+        corner = min(net.corners, key=lambda c: float(np.linalg.norm(np.asarray(c.point) - end))).point
+        off = float((q - a) @ n)
+        offs.append(abs(off))
+        corner_side.append(off * float((np.asarray(corner) - end) @ n) > 0)
+        if tid in waited:
+            waited_offs.append(abs(off))
+    half = world.spec.crossing_width / 2
+    lo, hi = np.percentile(offs, [10, 90])
+    assert len(offs) > 100 and lo < 0.6 and hi > 2.0, (len(offs), lo, hi)
+    assert max(offs) <= 0.9 * half + 0.35  # the lines' edge, and a step of tracking noise
+    assert 0.25 < np.mean(corner_side) < 0.75, np.mean(corner_side)
+    w_lo, w_hi = np.percentile(waited_offs, [10, 90])
+    assert len(waited_offs) > 30 and w_hi - w_lo >= 1.2, (len(waited_offs), w_lo, w_hi)
