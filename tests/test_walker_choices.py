@@ -141,8 +141,7 @@ def test_the_platoons_draw_from_their_own_stream():
 def test_walkers_keep_their_own_lines_across_the_sidewalk(either):
     """Each walker keeps a lateral line of its own, toward its corner and away from it after the
     junction: the walkers' median distances from the curb spread over most of the 4 m sidewalk
-    (10th to 90th percentile over 2 m or more; the preset's sidewalk is 5 m wide since 0.3.5, 4 m
-    before). Before 0.3.4 the walls' push and the exits' centre
+    (10th to 90th percentile over 2 m or more). Before 0.3.4 the walls' push and the exits' centre
     squeezed them into 1.2 m around the centre line."""
     from sim.simulate import _to_tracks
 
