@@ -21,9 +21,11 @@ def register(sub) -> None:
                     "bootstrap intervals over test tracks, each model's sim - real difference, and which pairs of "
                     "models the two sides order alike, misrank, or cannot tell apart.")
     fp.add_argument("--sim", nargs="+", action="extend", required=True, metavar="SCENE|PRESET",
-                    help="simulated scenes: scene folders, or scenario presets / .toml files simulated here (repeatable: the lists add up)")
+                    help="simulated scenes: scene folders, or scenario presets / .toml files simulated here "
+                    "(repeatable: the lists add up)")
     fp.add_argument("--real", nargs="+", action="extend", required=True, metavar="SCENE",
-                    help="real scene folders (from 'tasnsc import-sind' or 'tasnsc import-csv'; repeatable: the lists add up)")
+                    help="real scene folders (from 'tasnsc import-sind' or 'tasnsc import-csv'; repeatable: the lists "
+                    "add up)")
     models_opt(fp, ",".join(FIDELITY_MODELS))
     fp.add_argument("--tau", type=number(0, 60, unit="s"), default=2.0,
                     help="decision events: seconds before the walker commits at which the observation ends")

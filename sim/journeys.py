@@ -179,7 +179,8 @@ class Journeys:
                     side = 1.0 if float((np.asarray(came_from) - kerb.near) @ kerb.across) >= 0 else -1.0
                     off = side * float(rng.uniform(*LANE_ACROSS)) * kerb.half_width
                     came_from = self._landing(kerb, off)
-                    stages += [(self._landing(kerb, off, at_near=True), KERB_RADIUS_M), kerb.stage_for(off), (came_from, 0.8)]
+                    stages += [(self._landing(kerb, off, at_near=True), KERB_RADIUS_M), kerb.stage_for(off),
+                               (came_from, 0.8)]
                     kerbs += [None, kerb, None]
                 else:
                     for q in self._own_line(what, rng, from_junction=w.route != "turn_back"):

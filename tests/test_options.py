@@ -119,4 +119,5 @@ def test_list_options_repeated_add_up():
     assert args.sim == ["orthogonal", "skew60", "skew75"] and args.real == ["a", "b"]
     assert p.parse_args(["fidelity", "--out", "o", "--sim", "x", "--real", "a", "b"]).real == ["a", "b"]
     assert p.parse_args(["bench", "sim"]).model is None  # the handler reads None as all three
-    assert p.parse_args(["bench", "sim", "--model", "jupedsim", "--model", "striping"]).model == ["jupedsim", "striping"]
+    twice = p.parse_args(["bench", "sim", "--model", "jupedsim", "--model", "striping"])
+    assert twice.model == ["jupedsim", "striping"]
