@@ -157,6 +157,8 @@ class Pedestrians:
     endurance_s: tuple = (19.0, 53.0)  # waiting endurance: median and 95th percentile, s
     clear_s: float = 4.0  # a walker crossing against the signal needs no vehicle closer than this, s
     either_road: float = 0.0  # share of one-crossing walkers who cross whichever road walks first, as diagonal ones do
+    # a walker's line over a crosswalk, drawn uniform: shares of its half width, + on the side it comes from
+    crosswalk_lines: tuple = (-0.9, 0.9)
     speed_under_65: tuple = (1.45, 0.19)  # desired speed, mean and sd, m/s (15th percentile 1.25)
     speed_over_65: tuple = (1.20, 0.22)  # desired speed, mean and sd, m/s (15th percentile 0.97)
     share_over_65: float = 0.15  # share of walkers aged over 65
@@ -185,6 +187,11 @@ class Pedestrians:
         for name in ("red_crossing", "cross_on_arrival", "start_on_flash", "share_over_65", "either_road"):
             v = getattr(self, name)
             _check(isinstance(v, (int, float)) and 0 <= v <= 1, f"{p}.{name}", "a share in 0..1", v)
+        c = self.crosswalk_lines
+        _check(isinstance(c, tuple) and len(c) == 2 and all(isinstance(x, (int, float)) for x in c)
+               and -1 <= c[0] <= c[1] <= 1, f"{p}.crosswalk_lines",
+               "[low, high] shares of the crosswalk's half width with -1 <= low <= high <= 1",
+               list(c) if isinstance(c, tuple) else c)
         e = self.endurance_s
         _check(isinstance(e, tuple) and len(e) == 2 and all(isinstance(x, (int, float)) for x in e)
                and 0 < e[0] < e[1] <= 600, f"{p}.endurance_s",
@@ -366,7 +373,8 @@ class ScenarioSpec:
 
 
 _PAIRS = (("demand", "decision_m"), ("pedestrians", "waypoint_radius_m"), ("pedestrians", "endurance_s"),
-          ("pedestrians", "speed_under_65"), ("pedestrians", "speed_over_65"))  # pairs in TOML
+          ("pedestrians", "speed_under_65"), ("pedestrians", "speed_over_65"),
+          ("pedestrians", "crosswalk_lines"))  # pairs in TOML
 
 
 def presets() -> dict[str, Path]:

@@ -10,7 +10,7 @@ import numpy as np
 from tasnsc.curbside.geometry import unit
 
 from .demand import Walker, _sidewalk, lateral_half_width
-from .walkable import LANE_ACROSS, CrowdError, _Kerb, lane_columns, waiting_slots
+from .walkable import CrowdError, _Kerb, lane_columns, waiting_slots
 
 LAND_PAST_M = 1.0  # the personal waypoint past the far kerb, m onto the far sidewalk
 APPROACH_M = 1.2  # a walker's kerb waypoint: this far before the crosswalk, on its own side
@@ -175,9 +175,9 @@ class Journeys:
             for kind, what in order:
                 if kind == "kerb":  # its kerb waypoint, the waiting set, its point past the far kerb
                     kerb = self.kerbs[what]
-                    # a walker's line anywhere across the crosswalk (LANE_ACROSS: + on the side it comes from)
+                    # a walker's line anywhere across the crosswalk (crosswalk_lines: + on the side it comes from)
                     side = 1.0 if float((np.asarray(came_from) - kerb.near) @ kerb.across) >= 0 else -1.0
-                    off = side * float(rng.uniform(*LANE_ACROSS)) * kerb.half_width
+                    off = side * float(rng.uniform(*p.crosswalk_lines)) * kerb.half_width
                     came_from = self._landing(kerb, off)
                     stages += [(self._landing(kerb, off, at_near=True), KERB_RADIUS_M), kerb.stage_for(off),
                                (came_from, 0.8)]

@@ -15,11 +15,6 @@ CORNER_ROUNDING_M = 1.0  # obstacle corners of the walkable area rounded to this
 SLOT_SPACING_M = 0.7  # waiting-set slots: spacing across the crosswalk and between rows
 SLOT_ROWS = 3
 SLOT_BACK_M = 0.9  # the first row of waiting places, m back from the crosswalk (walkers overshoot by 0.5 m)
-# a walker's line over a crosswalk, drawn uniformly: this share of its half width, positive on the
-# side it comes from (fitted on SinD: real walkers enter anywhere across the crosswalk's width;
-# (0.2, 0.9), each on its own side, bunched the entries 1-2 m from the centre line). Lines stay
-# 0.1 of the half width inside the edges: a vehicle held short of the crosswalk keeps 1 m from them
-LANE_ACROSS = (-0.9, 0.9)
 EXIT_DEPTH_M = 3.0  # exit polygon: the last metres of a sidewalk's far end
 SIMPLIFY_M = 0.05  # the walkable area's outline kept within this of the rounded union (fewer vertices: JuPedSim
 # routes every walker over the triangles between it and its target, and repels it from each wall nearby)
@@ -80,24 +75,23 @@ def lane_columns(kerb: _Kerb) -> list[float]:
     return [o for o in offs if o <= kerb.half_width - 0.3] or [0.0]
 
 
-def waiting_slots(kerb: _Kerb, side: int, clear, lane: float | None = None) -> list[tuple[float, float]]:
+def waiting_slots(kerb: _Kerb, side: int, clear, lane: float) -> list[tuple[float, float]]:
     """Waiting places on ``side`` (+1 or -1 across) of ``kerb``'s crosswalk, in rows back from
     the kerb, inside ``clear`` (the walkable area kept off its walls); in each row the places
-    nearest the line ``lane`` m from the centre line fill first (by default the middle of the
-    walkers' lines, :data:`LANE_ACROSS`): a walker waits on its own line, and the next ones beside it."""
+    nearest the line ``lane`` m from the centre line fill first: a walker waits on its own line
+    (its column's waiting set), and the next ones beside it."""
     from shapely import contains_xy
 
     u = unit(kerb.far - kerb.near)
     offs = lane_columns(kerb)
-    mid = 0.5 * sum(LANE_ACROSS) * kerb.half_width if lane is None else lane
-    offs.sort(key=lambda o: abs(o - mid))
+    offs.sort(key=lambda o: abs(o - lane))
     slots = []
     for row in range(SLOT_ROWS):
         for o in offs:
             q = kerb.near - u * (SLOT_BACK_M + SLOT_SPACING_M * row) + kerb.across * side * o
             if contains_xy(clear, *q):
                 slots.append((float(q[0]), float(q[1])))
-    return slots or _nearest_places(kerb, side, clear, u, mid)
+    return slots or _nearest_places(kerb, side, clear, u, lane)
 
 
 def _nearest_places(kerb: _Kerb, side: int, clear, u: np.ndarray, mid: float) -> list[tuple[float, float]]:

@@ -100,6 +100,9 @@ def test_jupedsim_errors_are_reported_not_recorded(tmp_path):
     ("demand", {"route_mix": {"walk_on": 1.5, "cross1": -0.5}}, r"demand.route_mix.walk_on: expected a probability"),
     ("demand", {"curb2_share": 1.2}, r"demand.curb2_share: expected a probability in 0..1"),
     ("demand", {"decision_m": [10.0, 2.0]}, r"demand.decision_m"),
+    ("pedestrians", {"crosswalk_lines": [0.5, 1.5]},
+     r"pedestrians.crosswalk_lines: expected \[low, high\] shares of the crosswalk's half width"),
+    ("pedestrians", {"crosswalk_lines": [0.5, -0.5]}, r"pedestrians.crosswalk_lines"),
 ])
 def test_bad_pedestrian_input_names_the_field(section, change, field):
     d = load_spec("orthogonal").to_dict()

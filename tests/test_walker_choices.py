@@ -165,16 +165,11 @@ def test_walkers_keep_their_own_lines_across_the_sidewalk(either):
         assert 0.3 < lo and hi < width - 0.3, (name, lo, hi)  # on the sidewalk, off its edges
 
 
-def test_walkers_cross_anywhere_across_the_crosswalk(either):
-    """Walkers step onto a crosswalk anywhere across its width, as real ones do (SinD: the distance
-    of the entry from the centre line spreads over 0.3-2.8 m, 10th to 90th percentile), on both
-    sides of its centre line, and the walkers who waited at the kerb too (each waits on its own line,
-    not all at the middle of their side). Until 0.3.5 each walker kept to the side it came from, and
-    the waiting places filled from one line: entries bunched 1-2 m from the centre line, on the
-    corner's side. No line comes nearer the edge than a tenth of the half width."""
+def _entry_offsets(world, net, states):
+    """Each step onto a crosswalk: its distance from the centre line (m), whether on the corner's
+    side of it, and the distances of the walkers who waited at the kerb."""
     from sim.simulate import _to_tracks
 
-    world, net, states, _ = either
     tracks = {tid: g for tid, g in _to_tracks(*world.recorded()).groupby("track_id")}
     waited = {pl.walker.id for pl in world.crowd.plans() if pl.arrived}
     polys = {x.id: x for x in net.crossings}
@@ -194,10 +189,35 @@ def test_walkers_cross_anywhere_across_the_crosswalk(either):
         corner_side.append(off * float((np.asarray(corner) - end) @ n) > 0)
         if tid in waited:
             waited_offs.append(abs(off))
+    return np.array(offs), np.array(corner_side), np.array(waited_offs)
+
+
+def test_walkers_cross_anywhere_across_the_crosswalk(either):
+    """Walkers step onto a crosswalk anywhere across its width, as real ones do (SinD: the distance
+    of the entry from the centre line spreads over 0.3-2.8 m, 10th to 90th percentile), on both
+    sides of its centre line, and the walkers who waited at the kerb too (each waits on its own line,
+    not all at the middle of their side). Until 0.3.5 each walker kept to the side it came from, and
+    the waiting places filled from one line: entries bunched 1-2 m from the centre line, on the
+    corner's side. No line comes nearer the edge than a tenth of the half width."""
+    world, net, states, _ = either
+    offs, corner_side, waited_offs = _entry_offsets(world, net, states)
     half = world.spec.crossing_width / 2
     lo, hi = np.percentile(offs, [10, 90])
     assert len(offs) > 100 and lo < 0.6 and hi > 2.0, (len(offs), lo, hi)
-    assert max(offs) <= 0.9 * half + 0.35  # the lines' edge, and a step of tracking noise
-    assert 0.25 < np.mean(corner_side) < 0.75, np.mean(corner_side)
+    assert offs.max() <= 0.9 * half + 0.35  # the lines' edge, and a step of tracking noise
+    assert 0.25 < corner_side.mean() < 0.75, corner_side.mean()
     w_lo, w_hi = np.percentile(waited_offs, [10, 90])
     assert len(waited_offs) > 30 and w_hi - w_lo >= 1.2, (len(waited_offs), w_lo, w_hi)
+
+
+def test_crosswalk_lines_set_where_walkers_cross(tmp_path):
+    """``pedestrians.crosswalk_lines`` [0.5, 0.5]: every walker's line is half way to the edge on
+    the side it comes from, so the entries gather there (the corner's side, for most; measured
+    10th-90th percentile 0.4-1.8 m, half of them within 1.1-1.7 m: the crowd and the pull toward
+    walkable ground spread them)."""
+    world, net, states, _ = _run(_spec(180.0, crosswalk_lines=(0.5, 0.5)), tmp_path)
+    offs, corner_side, _ = _entry_offsets(world, net, states)
+    half = world.spec.crossing_width / 2
+    q25, q50, q75 = np.percentile(offs, [25, 50, 75])
+    assert len(offs) > 40 and abs(q50 - 0.5 * half) < 0.3 and q75 - q25 < 0.9, (len(offs), q25, q50, q75)
+    assert corner_side.mean() > 0.75, corner_side.mean()
