@@ -129,7 +129,7 @@ def main(argv=None) -> int:
                 if all(x is None for x in vals):
                     cells.append(f"{k}=–")
                     continue
-                bad = any(x is not None and x > 1.0 + 1e-9 for x in vals)
+                bad = any(r["features"][k]["pass"] is False for r in rs)  # the report's verdict, not a second rule
                 cells.append(f"{k}=" + "/".join("–" if x is None else f"{x:.2f}" for x in vals) + ("!" if bad else ""))
             print(f"    {v}: " + " ".join(cells), flush=True)
     return 0

@@ -16,6 +16,7 @@ from experiments.cliargs import (
     parse_params,
 )
 from experiments.cliopts import force_opt, param_opts
+from scenarios.spec import PEDESTRIAN_MODELS
 
 SIM_MODELS = ("jupedsim", "striping", "sumo-jupedsim")  # bench sim --model, in this order by default
 
@@ -46,7 +47,7 @@ def register(sub) -> None:
                     help="simulated seconds per run")
     bs.add_argument("--repeats", type=number(1, 100, integer=True), default=3,
                     help="runs per model, interleaved across the models (the median is printed)")
-    bs.add_argument("--model", nargs="+", action="extend", choices=SIM_MODELS,
+    bs.add_argument("--model", nargs="+", action="extend", choices=PEDESTRIAN_MODELS,
                     default=None,
                     help="pedestrian model(s) to time: JuPedSim in-process, SUMO's striping, JuPedSim through "
                     "SUMO's coupling (repeatable; default: all three)")

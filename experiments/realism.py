@@ -32,7 +32,7 @@ curbside frame of the corner concerned:
 - ``readability_tau1``, ``readability_tau2``, ``readability_tau3``: the skill (%) of the classifier
   of :func:`experiments.learnability.decision_learnability` on the scene resampled at 0.1 s, tau =
   1, 2, 3 s before the decision: its lift over the commonest answer as a share of the largest lift
-  the scene's manoeuvre mix allows (:func:`experiments.realism_readability.skill`; a lift in points is
+  the scene's manoeuvre mix allows (:func:`experiments.learnability.skill`; a lift in points is
   capped by 100 - commonest, so the lifts of scenes with different mixes are not comparable). The
   JSON row's ``detail`` keeps each scene's accuracy, commonest answer, lift and ``cues`` (the skill
   on the path's shape, the last position and the velocity alone). None when the scene has too few
