@@ -6,7 +6,8 @@ SUMO's vehicles yield to SUMO's own persons only. With the walkers in JuPedSim
 speed from which it stops before it at a comfortable deceleration (``vehicle.setSpeed``), and
 hands it back to SUMO once the crosswalk is clear. It tells walkers when a vehicle could not
 yield (:meth:`committed`), and a walker who would cross against the signal whether the road is
-clear (:meth:`road_clear`).
+clear (:meth:`road_clear`). Nor does it let a vehicle onto a crosswalk behind a queued (or held)
+leader unless its whole body would be past it there: don't block the box.
 
 Paths are lane chains read from the network once: a vehicle's lane, then the junction's
 internal lanes toward the next edge of its route, then that edge's lane; each lane knows where
@@ -34,6 +35,9 @@ STOP_SPARE_M = 1.0  # held vehicles aim to stop this far before a crosswalk's zo
 STOP_LINE_M = -0.4  # a vehicle's front corners may stop this far into a crosswalk's zone (1.1 m short)
 HELD_LINE_M = -(CLEARANCE_M - 0.1)  # a held vehicle that overshot its aim stays held to 0.1 m short of the crosswalk
 VEHICLE_LENGTH_M = 5.0
+MIN_GAP_M = 2.5  # SUMO's standing gap between queued vehicles (its passenger type's minGap)
+QUEUE_SPEED = 1.0  # m/s: a leader slower than this (or held) is queued; a follower waits for room behind it
+BOX_REACH_M = 40.0  # followers this close to their next crosswalk are kept out of the box when there is no room
 
 
 class VehicleGuard:
@@ -81,6 +85,7 @@ class VehicleGuard:
         self._present: dict = {}
         self._by_vehicle: dict[str, tuple] = {}  # vehicle -> (its reading, rows, holds) at the last read
         self._first: dict[str, str] = {}  # vehicle -> the first crosswalk on its path, at the last read
+        self._box_holds: dict[str, float] = {}  # vehicle -> speed allowed, kept out of a blocked box
 
     def _chain(self, lane: str, next_edge: str | None) -> list[tuple[str, float]]:
         """(lane, offset of its start from ``lane``'s start) along the path from ``lane`` to ``next_edge``."""
@@ -171,6 +176,7 @@ class VehicleGuard:
         approach: dict[str, list[tuple[str, float, float, bool]]] = {}
         holds: list[tuple[str, str, float]] = []  # (crosswalk, vehicle, speed allowed), were it claimed
         first: dict[str, str] = {}  # vehicle -> the first crosswalk on its path
+        box: list[tuple[str, str, float, tuple[float, float, float]]] = []  # followers that could be kept out
         meets, exempt, held_before = self.meets, self.exempt, self.held
         cache = self._by_vehicle
         for vid, r in res.items():
@@ -181,10 +187,12 @@ class VehicleGuard:
             key = (lane, r[pos_v], r[speed_v], r[odo_v], held)
             last = cache.get(vid)
             if last is not None and last[0] == key:  # not moved (waiting at a light, held): as last step
-                rows, mine = last[1], last[2]
+                rows, mine, near = last[1], last[2], last[3]
             else:
-                rows, mine = self._vehicle(vid, *key)
-                cache[vid] = (key, rows, mine)
+                rows, mine, near = self._vehicle(vid, *key)
+                cache[vid] = (key, rows, mine, near)
+            if near is not None:
+                box.append((vid, lane, r[pos_v], near))
             for cid, row in rows:
                 got = approach.get(cid)
                 if got is None:
@@ -198,6 +206,7 @@ class VehicleGuard:
         self.approach, self._first = approach, first
         self._holds = holds
         self._present = res
+        self._box_holds = self._keep_clear(res, box) if box else {}
         for vid in [v for v in cache if v not in res]:  # vehicles gone: forget them
             for memo in (self._routes, self._seen, self._lane_of, cache):
                 memo.pop(vid, None)
@@ -208,7 +217,7 @@ class VehicleGuard:
         rows, holds = [], []
         path = self._reach(vid, lane, pos, odo)
         if not path:
-            return rows, holds
+            return rows, holds, None
         # a vehicle standing still (held for walkers a little past its aim, or queued at its stop line
         # with its nose in the zone) can be held where it is (it is not on the crosswalk itself); a
         # moving one must stop short of STOP_LINE_M
@@ -238,12 +247,41 @@ class VehicleGuard:
                     if allowed < v + 0.5 or held:
                         holds.append((cid, vid, allowed))
                     break
-        return rows, holds
+        near = None  # (distance to the next crosswalk's zone, to its far side, speed to stop before it)
+        d, out = path[0][1], path[0][2]
+        if line < d < BOX_REACH_M and d - line >= hard:
+            near = (d, out, math.sqrt(2.0 * COMFORT_DECEL * max(d - STOP_SPARE_M, 0.0)))
+        return rows, holds, near
+
+    def _keep_clear(self, res, box) -> dict[str, float]:
+        """Don't block the box: vehicle -> speed allowed, for the followers (``box``: vehicle, lane,
+        position, its next crosswalk as :meth:`_vehicle` reads it) whose leader is queued on or past
+        that crosswalk with too little room behind it for the follower's body to clear the
+        crosswalk (its polygon). Such a follower stops before the crosswalk, not on it, and walkers
+        at walk are not held by a car that sits on their crosswalk through a turn's wait."""
+        lane_v, pos_v, speed_v = self.vars[0], self.vars[1], self.vars[2]
+        on: dict[str, list[tuple[float, float, str]]] = {}
+        for vid, r in res.items():
+            on.setdefault(r[lane_v], []).append((r[pos_v], r[speed_v], vid))
+        held, out_caps = self.held, {}
+        for vid, lane, pos, (d, out, allowed) in box:
+            tail = None  # the leader's tail, m ahead of this vehicle's front, and whether it is queued
+            for ln, off in self._chain(lane, self._next_edge(vid, lane)):
+                for p, v, other in on.get(ln, ()):
+                    ahead = off + p - pos - VEHICLE_LENGTH_M
+                    if other != vid and off + p > pos and (tail is None or ahead < tail[0]):
+                        tail = (ahead, v < QUEUE_SPEED or other in held)
+                if tail is not None:
+                    break
+            if tail is not None and tail[1] and tail[0] > d and \
+                    tail[0] - MIN_GAP_M - VEHICLE_LENGTH_M < out - CLEARANCE_M:
+                out_caps[vid] = allowed
+        return out_caps
 
     def hold(self, claimed: set[str]) -> None:
         """Slow the vehicles (as last :meth:`read`) bound for a ``claimed`` crosswalk so that they stop
         before it; hand the others held so far back to SUMO."""
-        cap: dict[str, float] = {}
+        cap: dict[str, float] = dict(self._box_holds)
         for cid, vid, allowed in self._holds:
             if cid in claimed:
                 cap[vid] = min(cap.get(vid, math.inf), allowed)

@@ -50,16 +50,14 @@ def test_either_road_walkers_take_the_road_that_walks_first(either):
     assert checked >= 0.9 * sum(pl.walker.id in first_entry for pl in flexible) > 20
 
 
-def test_walkers_start_at_walk_though_vehicles_wait_at_their_red(either):
-    """A vehicle queued at its red light (its nose in the crosswalk's clearance) does not hold the
-    walkers of the crosswalk in front of it: of the walkers who wait at a kerb, nearly none still
-    stand there more than a few seconds into the walk."""
+def _walk_waits(world, net, states) -> np.ndarray:
+    """Per walker who stood at a kerb before stepping onto a crosswalk: the seconds of it stood
+    there while that crosswalk showed walk."""
     from sim.simulate import _to_tracks
 
-    world, net, states, _ = either
     tracks = _to_tracks(*world.recorded())
     at = {round(t, 1): s for t, s in states}
-    waited, walks = 0, []
+    walks = []
     for tid, cid, t_in, _ in _entries(world, net, states):
         g = tracks[tracks.track_id == tid]
         t, xy = g.t.to_numpy(), g[["x", "y"]].to_numpy()
@@ -68,18 +66,33 @@ def test_walkers_start_at_walk_though_vehicles_wait_at_their_red(either):
         speed = np.r_[np.full(10, np.inf), np.linalg.norm(xy[10:] - xy[:-10], axis=1)][j0:i]  # m/s over 1 s
         near = np.linalg.norm(xy[j0:i] - xy[i], axis=1) < 3.0
         still = (speed < 0.3) & near
-        if not still.any():
-            continue
-        waited += 1
-        walk_s = 0.1 * sum(at.get(round(float(x), 1), {}).get(cid) == "green" for x in t[j0:i][still])
-        walks.append(walk_s)
-    assert waited > 20
+        if still.any():
+            walks.append(0.1 * sum(at.get(round(float(x), 1), {}).get(cid) == "green" for x in t[j0:i][still]))
+    return np.array(walks)
+
+
+def test_walkers_start_at_walk_though_vehicles_wait_at_their_red(either):
+    """A vehicle queued at its red light (its nose in the crosswalk's clearance) does not hold the
+    walkers of the crosswalk in front of it: of the walkers who wait at a kerb, nearly none still
+    stand there more than a few seconds into the walk."""
+    walks = _walk_waits(*either[:3])
+    assert len(walks) > 20
     # the rows behind the kerb take a few seconds to move off; before, vehicles queued at their red
     # held the walkers through most of the walk (45% more than 2 s, up to 28 s of it). A vehicle that
     # cannot stop before the crosswalk still holds its walkers now and then: on seeds 1-6, 0-2 of
-    # 28-45 waiting walkers stand more than 6 s into the walk, except seed 4 (12 of 37; 26 of 48
-    # with 0.3.4's walkers), so the bound is a share, not the largest wait
-    walks = np.array(walks)
+    # 27-41 waiting walkers stand more than 6 s into the walk, so the bound is a share, not the largest wait
+    assert np.mean(walks > 6.0) <= 0.1 and np.median(walks) <= 1.0, sorted(walks)[-5:]
+
+
+def test_vehicles_queued_in_the_box_do_not_hold_the_walk(tmp_path):
+    """Don't block the box: a follower does not drive onto a crosswalk behind a leader held inside
+    the junction (a left turn waiting for walkers on the far crosswalk) unless it can clear the
+    crosswalk. At this seed, before the rule, two such followers stood on the near crosswalk
+    through its walk and 12 of its 37 waiting walkers stood more than 6 s into the walk (24 s the
+    longest); with it, 1 of 30."""
+    world, net, states, _ = _run(_spec(300.0, either_road=1.0).with_overrides(seed=4), tmp_path)
+    walks = _walk_waits(world, net, states)
+    assert len(walks) > 20
     assert np.mean(walks > 6.0) <= 0.1 and np.median(walks) <= 1.0, sorted(walks)[-5:]
 
 
