@@ -28,7 +28,7 @@ from .predictors.knn import CurbsideKNN
 from .predictors.patterns import ASNSC, TASNSC
 from .predictors.persist import load_model
 
-__version__ = "0.3.5"
+__version__ = "0.3.6"
 
 __all__ = ["ASNSC", "MODEL_FORMAT", "MODEL_VERSION", "TASNSC", "ConstantVelocity", "Corner", "CurbsideKNN",
            "Crossing", "CurbsideFrame", "Prediction", "Predictor", "ProtocolConfig", "Scene", "SceneError",
