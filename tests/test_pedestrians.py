@@ -155,3 +155,18 @@ def test_corners_from_tracks_match_the_built_network(jps_scene):
     # waited at the centre line); the issue's bound for corners from tracks is 1.5 m
     assert err.point_m.max() < 1.5, err
     assert err.angle_deg.max() < 1.0 and err.curb_deg.max() < 1.0, err
+
+
+def test_corners_from_tracks_on_wide_sidewalks(tmp_path):
+    """On 5 m sidewalks the walkers spread wider than the sidewalk band read around the busiest
+    walking line; the band reaches on toward the road while walkers still walk at its edge. With
+    the fixed 2.5 m band this 60-degree scene's corners were 1.5-1.8 m off; 0.6-1.0 m now."""
+    from tasnsc.data.corners import corner_errors, estimate_corners
+
+    spec = _spec(60.0, duration=480.0).with_overrides(sidewalk_width=5.0)
+    sc = load_scene(simulate(spec, tmp_path / "scene", progress=False))
+    est, _, rep = estimate_corners(sc.tracks)
+    err = corner_errors(est, sc.corners)
+    assert rep["method"] == "sidewalks" and len(err) == 4
+    assert err.point_m.max() < 1.5, err
+    assert err.angle_deg.max() < 1.0 and err.curb_deg.max() < 1.0, err
