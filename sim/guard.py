@@ -36,7 +36,8 @@ STOP_LINE_M = -0.4  # a vehicle's front corners may stop this far into a crosswa
 HELD_LINE_M = -(CLEARANCE_M - 0.1)  # a held vehicle that overshot its aim stays held to 0.1 m short of the crosswalk
 VEHICLE_LENGTH_M = 5.0
 MIN_GAP_M = 2.5  # SUMO's standing gap between queued vehicles (its passenger type's minGap)
-QUEUE_SPEED = 1.0  # m/s: a leader slower than this (or held) is queued; a follower waits for room behind it
+QUEUE_SPEED = 3.0  # m/s: a leader slower than this (or held) may stop; a follower waits for room behind it
+LEADER_DECEL = 4.5  # m/s^2: where a slow leader would stop, braking now
 BOX_REACH_M = 40.0  # followers this close to their next crosswalk are kept out of the box when there is no room
 
 
@@ -86,6 +87,7 @@ class VehicleGuard:
         self._by_vehicle: dict[str, tuple] = {}  # vehicle -> (its reading, rows, holds) at the last read
         self._first: dict[str, str] = {}  # vehicle -> the first crosswalk on its path, at the last read
         self._box_holds: dict[str, float] = {}  # vehicle -> speed allowed, kept out of a blocked box
+        self._caps: dict[str, float] = {}  # held vehicle -> its speed allowed, at the last hold
 
     def _chain(self, lane: str, next_edge: str | None) -> list[tuple[str, float]]:
         """(lane, offset of its start from ``lane``'s start) along the path from ``lane`` to ``next_edge``."""
@@ -255,26 +257,36 @@ class VehicleGuard:
 
     def _keep_clear(self, res, box) -> dict[str, float]:
         """Don't block the box: vehicle -> speed allowed, for the followers (``box``: vehicle, lane,
-        position, its next crosswalk as :meth:`_vehicle` reads it) whose leader is queued on or past
-        that crosswalk with too little room behind it for the follower's body to clear the
-        crosswalk (its polygon). Such a follower stops before the crosswalk, not on it, and walkers
-        at walk are not held by a car that sits on their crosswalk through a turn's wait."""
+        position, its next crosswalk as :meth:`_vehicle` reads it) whose leader will stop on or
+        past that crosswalk with too little room behind it for the follower's body to clear the
+        crosswalk (its polygon): a held leader where its speed cap runs out (braking comfortably),
+        a slow one (under :data:`QUEUE_SPEED`) where braking now stops it. Such a follower stops
+        before the crosswalk, not on it, and walkers at walk are not held by a car that stands on
+        their crosswalk through a turn's wait."""
         lane_v, pos_v, speed_v = self.vars[0], self.vars[1], self.vars[2]
-        on: dict[str, list[tuple[float, float, str]]] = {}
-        for vid, r in res.items():
-            on.setdefault(r[lane_v], []).append((r[pos_v], r[speed_v], vid))
-        held, out_caps = self.held, {}
+        caps, on = self._caps, {}
+        for vid, r in res.items():  # the vehicles in the junction or past it that will stop
+            lane, v = r[lane_v], r[speed_v]
+            if (v < QUEUE_SPEED or vid in caps) and lane.startswith((":", "out")):
+                on.setdefault(lane, []).append((r[pos_v], v, vid))
+        if not on:
+            return {}
+        out_caps = {}
         for vid, lane, pos, (d, out, allowed) in box:
-            tail = None  # the leader's tail, m ahead of this vehicle's front, and whether it is queued
+            lead = None  # the nearest stopping leader: (its tail, m ahead of this vehicle's front; speed; id)
             for ln, off in self._chain(lane, self._next_edge(vid, lane)):
                 for p, v, other in on.get(ln, ()):
                     ahead = off + p - pos - VEHICLE_LENGTH_M
-                    if other != vid and off + p > pos and (tail is None or ahead < tail[0]):
-                        tail = (ahead, v < QUEUE_SPEED or other in held)
-                if tail is not None:
+                    if other != vid and off + p > pos and (lead is None or ahead < lead[0]):
+                        lead = (ahead, v, other)
+                if lead is not None:
                     break
-            if tail is not None and tail[1] and tail[0] > d and \
-                    tail[0] - MIN_GAP_M - VEHICLE_LENGTH_M < out - CLEARANCE_M:
+            if lead is None:
+                continue
+            ahead, v, other = lead
+            cap = caps.get(other)
+            stop = ahead + (min(v, cap) ** 2 / (2 * COMFORT_DECEL) if cap is not None else v * v / (2 * LEADER_DECEL))
+            if stop > d and stop - MIN_GAP_M - VEHICLE_LENGTH_M < out - CLEARANCE_M:
                 out_caps[vid] = allowed
         return out_caps
 
@@ -291,7 +303,7 @@ class VehicleGuard:
         for vid in self.held:
             if vid not in cap and vid in present:
                 set_speed(vid, -1.0)
-        self.held = set(cap)
+        self.held, self._caps = set(cap), cap
 
     def holdable(self) -> set[str]:
         """The crosswalks whose claim would hold a vehicle, as last :meth:`read`."""

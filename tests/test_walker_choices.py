@@ -80,7 +80,7 @@ def test_walkers_start_at_walk_though_vehicles_wait_at_their_red(either):
     # the rows behind the kerb take a few seconds to move off; before, vehicles queued at their red
     # held the walkers through most of the walk (45% more than 2 s, up to 28 s of it). A vehicle that
     # cannot stop before the crosswalk still holds its walkers now and then: on seeds 1-6, 0-2 of
-    # 27-41 waiting walkers stand more than 6 s into the walk, so the bound is a share, not the largest wait
+    # 31-39 waiting walkers stand more than 6 s into the walk, so the bound is a share, not the largest wait
     assert np.mean(walks > 6.0) <= 0.1 and np.median(walks) <= 1.0, sorted(walks)[-5:]
 
 
@@ -88,8 +88,9 @@ def test_vehicles_queued_in_the_box_do_not_hold_the_walk(tmp_path):
     """Don't block the box: a follower does not drive onto a crosswalk behind a leader held inside
     the junction (a left turn waiting for walkers on the far crosswalk) unless it can clear the
     crosswalk. At this seed, before the rule, two such followers stood on the near crosswalk
-    through its walk and 12 of its 37 waiting walkers stood more than 6 s into the walk (24 s the
-    longest); with it, 1 of 30."""
+    through its walk and 9 of its 40 waiting walkers stood more than 6 s into the walk (21 s the
+    longest); with it, 2 of 32 (a leader held for walkers after its follower has entered still
+    holds the follower on the crosswalk behind it)."""
     world, net, states, _ = _run(_spec(300.0, either_road=1.0).with_overrides(seed=4), tmp_path)
     walks = _walk_waits(world, net, states)
     assert len(walks) > 20

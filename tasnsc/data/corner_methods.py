@@ -10,17 +10,11 @@ import numpy as np
 import pandas as pd
 
 from ..curbside.geometry import angle_between, line_intersection
-from .walking_lines import Segment, Waits, track_samples, walking_segments
+from .walking_lines import SIDEWALK_M, Segment, Waits, kerb_edge, track_samples, walking_segments
 
-#: Arms: radial lines within this of each other (deg); sidewalk half-band (m); kerb percentile.
+#: Arms: radial lines within this of each other (deg). The sidewalk band and kerb percentile:
+#: :data:`tasnsc.data.walking_lines.SIDEWALK_M`, :data:`~tasnsc.data.walking_lines.KERB_PCT`.
 ARM_DEG = 20.0
-SIDEWALK_M = 2.5
-KERB_PCT = 0.5
-#: A sidewalk's band reaches further toward the road, a step at a time up to the most, while walkers
-#: still walk at its road-side limit (a wide sidewalk's kerb-side walkers are not cut off).
-SIDEWALK_STEP_M = 0.5
-SIDEWALK_MAX_M = 6.0
-RIM_DENSITY = 0.5  # the band grows while its outermost step holds this share of the band's mean density
 #: Arms walked less than this share of the busiest arm are dropped (corner short-cuts).
 MIN_ARM_SHARE = 0.2
 #: Tangential: a segment's direction is within this of perpendicular to the centre's ray (deg).
@@ -315,7 +309,7 @@ def _corners_from_sidewalks(pos, head, w, tid, centre, min_tracks) -> tuple[list
             sides[side] = sg
         edges = {}
         for side, sg in sides.items():
-            edge = _kerb_edge(pos, theta, centre, d, nrm, side, sg)
+            edge = kerb_edge(pos, theta, centre, d, nrm, side, sg)
             if edge is not None:
                 edges[side] = edge
         info.append((ang, d, nrm, edges, sum(sg.n_tracks for _, _, sg in arm), sides))
@@ -336,33 +330,6 @@ def _corners_from_sidewalks(pos, head, w, tid, centre, min_tracks) -> tuple[list
             meet = _meet(sa.centre, sa.direction, sb.centre, sb.direction)
             out.append(_Found(pt, a[1], b[1], min(a[4], b[4]), pt if meet is None else meet))
     return out, new_centre
-
-
-def _kerb_edge(pos, theta, centre, d, nrm, side: int, sg: Segment) -> float | None:
-    """The road-side edge (lateral offset from the arm's axis ``d``, ``nrm`` its left) of the
-    sidewalk whose walking line is ``sg``, on ``side`` of the axis: the :data:`KERB_PCT` percentile
-    of the lateral offsets of the samples walking along it, within :data:`SIDEWALK_M` of the line
-    away from the road and, toward it, as far as the sidewalk's walkers reach (the band grows by
-    :data:`SIDEWALK_STEP_M` while the edge lies within a step of its limit, up to
-    :data:`SIDEWALK_MAX_M`). None with fewer than 20 samples.
-    """
-    n_sg = np.array([-sg.direction[1], sg.direction[0]])
-    out = (pos - sg.centre) @ n_sg * (side * np.sign(n_sg @ nrm) or 1.0)  # > 0: away from the road
-    dth = np.abs((theta - np.arctan2(sg.direction[1], sg.direction[0]) + np.pi / 2) % np.pi - np.pi / 2)
-    base = (out < SIDEWALK_M) & (dth < np.radians(15.0)) & ((pos - centre) @ d > 0)
-    reach = SIDEWALK_M
-    while True:
-        near = base & (out > -reach)
-        n = int(near.sum())
-        if n < 20:
-            return None
-        # walkers still as dense at the band's road-side limit as across the band: the sidewalk goes on
-        rim = int((near & (out < SIDEWALK_STEP_M - reach)).sum())
-        if rim < RIM_DENSITY * n * SIDEWALK_STEP_M / (reach + SIDEWALK_M) or reach >= SIDEWALK_MAX_M:
-            break
-        reach += SIDEWALK_STEP_M
-    lat = (pos[near] - centre) @ nrm  # left of the arm's axis > 0
-    return float(np.percentile(lat, KERB_PCT if side > 0 else 100 - KERB_PCT))
 
 
 def _tangential_samples(pos: np.ndarray, head: np.ndarray, centre: np.ndarray) -> np.ndarray:

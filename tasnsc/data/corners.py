@@ -8,8 +8,9 @@ junction centre:
    arms (lines within :data:`ARM_DEG`; arms walked less than :data:`MIN_ARM_SHARE` of the busiest
    are corner short-cuts and dropped); the centre is the least-squares point of the arms' lines.
    The curb of a sidewalk is its walkers' edge towards the road (the :data:`KERB_PCT` percentile
-   of their lateral offsets); the curbs of neighbouring arms meet at the corner, and the curbs
-   point along the arms.
+   of their lateral offsets, within :data:`SIDEWALK_M` of its walking line and as far toward the
+   road as its walkers reach: :func:`tasnsc.data.walking_lines.kerb_edge`); the curbs of
+   neighbouring arms meet at the corner, and the curbs point along the arms.
 2. **Crosswalks** (when the walkers keep to the crosswalks and few walk along the arms, as on the
    SinD samples). Lines running round the centre (*tangential*) ring the junction; each pair of
    neighbouring crosswalks shares a corner. Each crosswalk crosses its road at a right angle
@@ -67,11 +68,9 @@ from .adapters.lanelet import CornerWarning
 from .corner_methods import (  # noqa: F401 - the methods' constants, documented here
     ANGLE_OK_DEG,
     ARM_DEG,
-    KERB_PCT,
     MEET_OK_M,
     MIN_ARM_SHARE,
     MIN_WAITERS,
-    SIDEWALK_M,
     TANGENTIAL_DEG,
     WAIT_ALIGN_DEG,
     WAIT_BAND_M,
@@ -84,7 +83,7 @@ from .corner_methods import (  # noqa: F401 - the methods' constants, documented
 )
 from .local_frame import local_origin, shifted
 from .scene import Corner, Crossing, SceneError
-from .walking_lines import Segment
+from .walking_lines import KERB_PCT, SIDEWALK_M, Segment  # noqa: F401 - documented here
 
 #: Bootstrap: a corner whose point or angle spreads wider than this (sd, m / deg) warns.
 SD_OK_M = 1.0

@@ -27,6 +27,15 @@ INLIER_M = 0.75
 GAP_M = 2.5
 #: A segment's ends: these percentiles of its walkers' positions along it.
 END_PCT = 5.0
+#: A sidewalk's band around its walking line (m), and the percentile of its walkers' lateral
+#: offsets that places its kerb-side edge (:func:`kerb_edge`).
+SIDEWALK_M = 2.5
+KERB_PCT = 0.5
+#: The band reaches further toward the road, a step at a time up to the most, while walkers
+#: still walk at its road-side limit (a wide sidewalk's kerb-side walkers are not cut off).
+SIDEWALK_STEP_M = 0.5
+SIDEWALK_MAX_M = 6.0
+RIM_DENSITY = 0.5  # the band grows while its outermost step holds this share of the band's mean density
 
 
 @dataclass(frozen=True)
@@ -205,3 +214,30 @@ def walking_segments(pos, head, w, tid, *, max_lines: int = 24, min_tracks: int 
             mid = 0.5 * (lo_s + hi_s)
             segments.append(Segment(base + mid * d, d, lo_s - mid, hi_s - mid, n_tr, float(w_sorted[a:b].sum())))
     return segments
+
+
+def kerb_edge(pos, theta, centre, d, nrm, side: int, sg: Segment) -> float | None:
+    """The road-side edge (lateral offset from the arm's axis ``d``, ``nrm`` its left) of the
+    sidewalk whose walking line is ``sg``, on ``side`` of the axis: the :data:`KERB_PCT` percentile
+    of the lateral offsets of the samples walking along it, within :data:`SIDEWALK_M` of the line
+    away from the road and, toward it, as far as the sidewalk's walkers reach (the band grows by
+    :data:`SIDEWALK_STEP_M` while the edge lies within a step of its limit, up to
+    :data:`SIDEWALK_MAX_M`). None with fewer than 20 samples.
+    """
+    n_sg = np.array([-sg.direction[1], sg.direction[0]])
+    out = (pos - sg.centre) @ n_sg * (side * np.sign(n_sg @ nrm) or 1.0)  # > 0: away from the road
+    dth = np.abs((theta - np.arctan2(sg.direction[1], sg.direction[0]) + np.pi / 2) % np.pi - np.pi / 2)
+    base = (out < SIDEWALK_M) & (dth < np.radians(15.0)) & ((pos - centre) @ d > 0)
+    reach = SIDEWALK_M
+    while True:
+        near = base & (out > -reach)
+        n = int(near.sum())
+        if n < 20:
+            return None
+        # walkers still as dense at the band's road-side limit as across the band: the sidewalk goes on
+        rim = int((near & (out < SIDEWALK_STEP_M - reach)).sum())
+        if rim < RIM_DENSITY * n * SIDEWALK_STEP_M / (reach + SIDEWALK_M) or reach >= SIDEWALK_MAX_M:
+            break
+        reach += SIDEWALK_STEP_M
+    lat = (pos[near] - centre) @ nrm  # left of the arm's axis > 0
+    return float(np.percentile(lat, KERB_PCT if side > 0 else 100 - KERB_PCT))
