@@ -6,8 +6,9 @@ SUMO's vehicles yield to SUMO's own persons only. With the walkers in JuPedSim
 speed from which it stops before it at a comfortable deceleration (``vehicle.setSpeed``), and
 hands it back to SUMO once the crosswalk is clear. It tells walkers when a vehicle could not
 yield (:meth:`committed`), and a walker who would cross against the signal whether the road is
-clear (:meth:`road_clear`). Nor does it let a vehicle onto a crosswalk behind a queued (or held)
-leader unless its whole body would be past it there: don't block the box.
+clear (:meth:`road_clear`). Nor does it let a vehicle onto a crosswalk behind a leader that will
+stop (held, or slow) on or past it, unless its whole body would be past the crosswalk there:
+don't block the box (:meth:`_keep_clear`).
 
 Paths are lane chains read from the network once: a vehicle's lane, then the junction's
 internal lanes toward the next edge of its route, then that edge's lane; each lane knows where
@@ -84,7 +85,7 @@ class VehicleGuard:
         self.approach: dict[str, list[tuple[str, float, float, bool]]] = {}
         self._holds: list[tuple[str, str, float]] = []
         self._present: dict = {}
-        self._by_vehicle: dict[str, tuple] = {}  # vehicle -> (its reading, rows, holds) at the last read
+        self._by_vehicle: dict[str, tuple] = {}  # vehicle -> (reading, rows, holds, next crosswalk) at the last read
         self._first: dict[str, str] = {}  # vehicle -> the first crosswalk on its path, at the last read
         self._box_holds: dict[str, float] = {}  # vehicle -> speed allowed, kept out of a blocked box
         self._caps: dict[str, float] = {}  # held vehicle -> its speed allowed, at the last hold
@@ -214,8 +215,10 @@ class VehicleGuard:
                 memo.pop(vid, None)
 
     def _vehicle(self, vid: str, lane: str, pos: float, v: float, odo: float, held: bool):
-        """One vehicle's (crosswalk, approach row) per crosswalk on its path, and (crosswalk, vehicle,
-        speed allowed) per crosswalk whose claim would hold it (see :meth:`read`)."""
+        """One vehicle's (crosswalk, approach row) per crosswalk on its path, (crosswalk, vehicle,
+        speed allowed) per crosswalk whose claim would hold it (see :meth:`read`), and its next
+        crosswalk for :meth:`_keep_clear` (distance to its zone, to its far side, the speed that
+        stops it before it), None when it is too far, on it, or cannot stop before it."""
         rows, holds = [], []
         path = self._reach(vid, lane, pos, odo)
         if not path:

@@ -220,9 +220,9 @@ def kerb_edge(pos, theta, centre, d, nrm, side: int, sg: Segment) -> float | Non
     """The road-side edge (lateral offset from the arm's axis ``d``, ``nrm`` its left) of the
     sidewalk whose walking line is ``sg``, on ``side`` of the axis: the :data:`KERB_PCT` percentile
     of the lateral offsets of the samples walking along it, within :data:`SIDEWALK_M` of the line
-    away from the road and, toward it, as far as the sidewalk's walkers reach (the band grows by
-    :data:`SIDEWALK_STEP_M` while the edge lies within a step of its limit, up to
-    :data:`SIDEWALK_MAX_M`). None with fewer than 20 samples.
+    away from the road and, toward it, as far as the sidewalk's walkers reach: the band grows by
+    :data:`SIDEWALK_STEP_M` while its road-side step holds at least :data:`RIM_DENSITY` of the
+    band's mean density of samples, up to :data:`SIDEWALK_MAX_M`. None with fewer than 20 samples.
     """
     n_sg = np.array([-sg.direction[1], sg.direction[0]])
     out = (pos - sg.centre) @ n_sg * (side * np.sign(n_sg @ nrm) or 1.0)  # > 0: away from the road
