@@ -42,6 +42,17 @@ LEADER_DECEL = 4.5  # m/s^2: where a slow leader would stop, braking now
 BOX_REACH_M = 40.0  # followers this close to their next crosswalk are kept out of the box when there is no room
 
 
+def _stop_speed(d: float) -> float:
+    """The speed from which :data:`COMFORT_DECEL` stops a vehicle :data:`STOP_SPARE_M` short of a
+    zone ``d`` m ahead."""
+    return math.sqrt(2.0 * COMFORT_DECEL * max(d - STOP_SPARE_M, 0.0))
+
+
+def _past_stop_line(lane: str) -> bool:
+    """Whether ``lane`` is inside the junction (an internal lane) or leaves it."""
+    return lane.startswith((":", "out"))
+
+
 class VehicleGuard:
     """Holds SUMO's vehicles (``ls``: the libsumo module) before crosswalks walkers claim."""
 
@@ -78,7 +89,7 @@ class VehicleGuard:
         self._seen: dict[str, dict[str, tuple[float, float]]] = {}  # vehicle -> crosswalk -> zone by odometer
         self._lane_of: dict[str, str] = {}  # vehicle -> its lane at the last update
         self._merged: dict[tuple[str, str], list[tuple[str, float, float]]] = {}
-        self.held: set[str] = set()
+        self.held: dict[str, float] = {}  # vehicle held -> its speed allowed, at the last hold
         self.vars = (ls.VAR_LANE_ID, ls.VAR_LANEPOSITION, ls.VAR_SPEED, ls.VAR_DISTANCE)  # libsumo's own constants
         ls.junction.subscribeContext(junction, ls.CMD_GET_VEHICLE_VARIABLE, REACH_M, list(self.vars))
         # crossing -> [(vehicle, distance, speed, whether it can still yield)]
@@ -88,7 +99,6 @@ class VehicleGuard:
         self._by_vehicle: dict[str, tuple] = {}  # vehicle -> (reading, rows, holds, next crosswalk) at the last read
         self._first: dict[str, str] = {}  # vehicle -> the first crosswalk on its path, at the last read
         self._box_holds: dict[str, float] = {}  # vehicle -> speed allowed, kept out of a blocked box
-        self._caps: dict[str, float] = {}  # held vehicle -> its speed allowed, at the last hold
 
     def _chain(self, lane: str, next_edge: str | None) -> list[tuple[str, float]]:
         """(lane, offset of its start from ``lane``'s start) along the path from ``lane`` to ``next_edge``."""
@@ -120,7 +130,7 @@ class VehicleGuard:
         if vid not in self._routes:
             route = self.ls.vehicle.getRoute(vid)
             self._routes[vid] = route[1] if len(route) > 1 else None
-        return self._routes[vid] if not lane.startswith((":", "out")) else None
+        return self._routes[vid] if not _past_stop_line(lane) else None
 
     def _lane_meets(self, lane: str, next_edge: str | None) -> list[tuple[str, float, float]]:
         """(crosswalk, start, end of its zone) in m from ``lane``'s start along the chain toward
@@ -248,14 +258,14 @@ class VehicleGuard:
             rows.append((cid, (vid, d, v, yields)))
             for x in stops:
                 if x - line >= hard:
-                    allowed = math.sqrt(2.0 * COMFORT_DECEL * max(x - STOP_SPARE_M, 0.0))
+                    allowed = _stop_speed(x)
                     if allowed < v + 0.5 or held:
                         holds.append((cid, vid, allowed))
                     break
         near = None  # (distance to the next crosswalk's zone, to its far side, speed to stop before it)
         d, out = path[0][1], path[0][2]
         if line < d < BOX_REACH_M and d - line >= hard:
-            near = (d, out, math.sqrt(2.0 * COMFORT_DECEL * max(d - STOP_SPARE_M, 0.0)))
+            near = (d, out, _stop_speed(d))
         return rows, holds, near
 
     def _keep_clear(self, res, box) -> dict[str, float]:
@@ -267,10 +277,10 @@ class VehicleGuard:
         before the crosswalk, not on it, and walkers at walk are not held by a car that stands on
         their crosswalk through a turn's wait."""
         lane_v, pos_v, speed_v = self.vars[0], self.vars[1], self.vars[2]
-        caps, on = self._caps, {}
+        caps, on = self.held, {}
         for vid, r in res.items():  # the vehicles in the junction or past it that will stop
             lane, v = r[lane_v], r[speed_v]
-            if (v < QUEUE_SPEED or vid in caps) and lane.startswith((":", "out")):
+            if (v < QUEUE_SPEED or vid in caps) and _past_stop_line(lane):
                 on.setdefault(lane, []).append((r[pos_v], v, vid))
         if not on:
             return {}
@@ -306,7 +316,7 @@ class VehicleGuard:
         for vid in self.held:
             if vid not in cap and vid in present:
                 set_speed(vid, -1.0)
-        self.held, self._caps = set(cap), cap
+        self.held = cap
 
     def holdable(self) -> set[str]:
         """The crosswalks whose claim would hold a vehicle, as last :meth:`read`."""

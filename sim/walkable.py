@@ -83,8 +83,7 @@ def waiting_slots(kerb: _Kerb, side: int, clear, lane: float) -> list[tuple[floa
     from shapely import contains_xy
 
     u = unit(kerb.far - kerb.near)
-    offs = lane_columns(kerb)
-    offs.sort(key=lambda o: abs(o - lane))
+    offs = sorted(kerb.columns or lane_columns(kerb), key=lambda o: abs(o - lane))
     slots = []
     for row in range(SLOT_ROWS):
         for o in offs:
